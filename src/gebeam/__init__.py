@@ -1,0 +1,32 @@
+"""gebeam: nonlinear dynamics of very flexible beams (Simo's geometrically exact rod).
+
+>>> import gebeam as gb
+>>> sec = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=500, EI2=500, GJ=500, rhoA=1.0, rhoI=(10, 10, 20))
+>>> beam = gb.Line("beam", start=(0, 0, 0), end=(10, 0, 0), n_elements=5, order=2, section=sec)
+>>> model = gb.Model(beams=[beam], supports=[gb.Clamped("beam.start")],
+...                  loads=[gb.PointLoad("beam.end", force=(0, -1.0, 0), amplitude=gb.Ramp(t1=1.0))])
+>>> res = gb.solve_dynamic(model, t_end=0.5, dt=0.1)
+>>> res.history("beam.end", "uy").shape
+(6,)
+"""
+
+from .amplitudes import Constant, Hat, Ramp, Rectangular, Sine, Table
+from .integrators import Newmark, Static
+from .mesh import discretize
+from .model import (Arc, Clamped, Damping, DistributedLoad, Gravity, Hinge, InitialVelocity, Line,
+                    Model, NodeSet, Pinned, PointLoad, Polyline, PrescribedDisplacement,
+                    PrescribedRotation, Support)
+from .newton import NewtonSettings
+from .results import Result
+from .section import Section
+from .solver import ConvergenceError, solve_dynamic, solve_static
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Arc", "Clamped", "Constant", "ConvergenceError", "Damping", "DistributedLoad", "Gravity",
+    "Hat", "Hinge", "InitialVelocity", "Line", "Model", "Newmark", "NewtonSettings", "NodeSet",
+    "Pinned", "PointLoad", "Polyline", "PrescribedDisplacement", "PrescribedRotation", "Ramp",
+    "Rectangular", "Result", "Section", "Sine", "Static", "Support", "Table", "discretize",
+    "solve_dynamic", "solve_static", "__version__",
+]

@@ -1,0 +1,303 @@
+"""Discretisation: a :class:`~gebeam.model.Model` turned into node and element arrays, computed once.
+
+Lagrange elements of order p (p + 1 equally spaced nodes) with reduced Gauss integration of the
+stiffness (p points, which avoids shear locking) and p + 1 points for the mass.  Every element
+keeps its reference section frame Lambda0 at its Gauss points from the exact geometry (straight
+line or circular arc), so initially curved beams are represented without approximating the frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from . import so3
+from .model import Arc, Line, Model, NodeSet, Polyline
+
+__all__ = ["lagrange", "gauss", "Discretization", "ElementGroup", "discretize"]
+
+
+def gauss(n: int):
+    """Gauss-Legendre points and weights on [-1, 1]."""
+    return np.polynomial.legendre.leggauss(n)
+
+
+def lagrange(order: int, xi):
+    """Shape functions N (nxi, order+1) and dN/dxi of equally spaced Lagrange nodes on [-1, 1]."""
+    xi = np.atleast_1d(np.asarray(xi, float))
+    nodes = np.linspace(-1.0, 1.0, order + 1)
+    N = np.ones((xi.size, order + 1))
+    dN = np.zeros((xi.size, order + 1))
+    for a in range(order + 1):
+        for b in range(order + 1):
+            if b == a:
+                continue
+            N[:, a] *= (xi - nodes[b]) / (nodes[a] - nodes[b])
+        for c in range(order + 1):
+            if c == a:
+                continue
+            term = np.full(xi.size, 1.0 / (nodes[a] - nodes[c]))
+            for b in range(order + 1):
+                if b not in (a, c):
+                    term *= (xi - nodes[b]) / (nodes[a] - nodes[b])
+            dN[:, a] += term
+    return N, dN
+
+
+@dataclass
+class ElementGroup:
+    """Elements of one order, with everything the kernels need at their Gauss points."""
+
+    order: int
+    conn: np.ndarray  # (ne, nen) global node indices
+    elements: np.ndarray  # (ne,) global element indices
+    N: np.ndarray  # (nq, nen) shape functions at the stiffness points
+    dNds: np.ndarray  # (ne, nq, nen) derivatives in reference arclength
+    wJ: np.ndarray  # (ne, nq) weight times jacobian
+    Q0: np.ndarray  # (ne, nq, 4) reference section frames at the stiffness points
+    K0: np.ndarray  # (ne, nq, 3) reference material curvature
+    Gamma0: np.ndarray  # (ne, nq, 3) reference material stretch Lambda0^T X' - E3
+    C: np.ndarray  # (ne, 6, 6) section stiffness
+    Me: np.ndarray  # (ne, nen, nen) translational element mass (scalar, times I3)
+    length: np.ndarray  # (ne,) reference element length
+
+    @property
+    def n_elements(self):
+        return self.conn.shape[0]
+
+
+@dataclass
+class Discretization:
+    """Node and element arrays of a model."""
+
+    X: np.ndarray  # (n, 3) reference node positions
+    Q0: np.ndarray  # (n, 4) reference section frame of each node (from its first element)
+    groups: list  # of ElementGroup
+    node_sets: dict  # name -> node index array
+    beam_elements: dict  # beam name -> global element indices
+    element_nodes: list  # per global element: its node indices
+    J_node: np.ndarray  # (n, 3, 3) lumped rotational inertia, global reference axes
+    m_node: np.ndarray  # (n,) lumped translational mass (row sums of the consistent mass)
+    w_node_beam: dict  # beam name -> (n,) consistent nodal weights int N_I ds
+    rhoA_elem: np.ndarray  # (ne,) mass per length per element
+    length: float  # characteristic model size (bounding-box diagonal, or total length)
+    model: Model = field(repr=False, default=None)
+
+    @property
+    def n_nodes(self):
+        return self.X.shape[0]
+
+    @property
+    def n_elements(self):
+        return len(self.element_nodes)
+
+    def nodes(self, name: str) -> np.ndarray:
+        """Node indices of the node set ``name``."""
+        try:
+            return self.node_sets[name]
+        except KeyError:
+            raise KeyError(
+                f"unknown node set {name!r}; defined: {', '.join(sorted(self.node_sets))}"
+            ) from None
+
+
+def _frame(t3, orientation):
+    """Quaternion of the section frame (t1, t2, t3) with t1 along orientation, turned normal to t3."""
+    t3 = t3 / np.linalg.norm(t3)
+    if orientation is None:
+        orientation = np.eye(3)[np.argmin(np.abs(t3))]
+    o = np.asarray(orientation, float)
+    t1 = o - np.dot(o, t3) * t3
+    if np.linalg.norm(t1) < 1e-8 * np.linalg.norm(o):
+        raise ValueError("the orientation vector is parallel to the beam axis")
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(t3, t1)
+    return so3.quat_from_matrix(np.column_stack([t1, t2, t3]))
+
+
+class _Curve:
+    """Exact geometry of one straight segment or arc: position and frame as functions of s."""
+
+    def __init__(self, length, pos, frame, curvature):
+        self.length, self.pos, self.frame, self.curvature = length, pos, frame, curvature
+
+
+def _curves(beam):
+    if isinstance(beam, Line):
+        pts, nes = [np.array(beam.start), np.array(beam.end)], [beam.n_elements]
+    elif isinstance(beam, Polyline):
+        pts, nes = [np.array(p) for p in beam.points], beam.segment_elements
+    elif isinstance(beam, Arc):
+        c, r0, n = np.array(beam.center), np.subtract(beam.start, beam.center), np.array(beam.normal)
+        R = np.linalg.norm(r0)
+        sgn = np.sign(beam.angle)
+        L = abs(beam.angle) * R
+        t3 = sgn * np.cross(n, r0 / R)
+        q_start = _frame(t3, beam.orientation if beam.orientation is not None else n)
+
+        def pos(s):
+            q = so3.quat_from_rotvec(np.outer(sgn * s / R, n))
+            return c + so3.rotate(q, r0)
+
+        def frame(s):
+            return so3.quat_mul(so3.quat_from_rotvec(np.outer(sgn * s / R, n)), q_start)
+
+        k = sgn * n / R  # spatial curvature, constant
+
+        def curvature(s):
+            return so3.rotate(so3.quat_conj(frame(s)), np.broadcast_to(k, (np.size(s), 3)))
+
+        return [(_Curve(L, pos, frame, curvature), beam.n_elements)]
+    else:  # pragma: no cover
+        raise TypeError(f"unknown beam type {type(beam).__name__}")
+    out = []
+    for a, b, ne in zip(pts[:-1], pts[1:], nes):
+        L = np.linalg.norm(b - a)
+        q = _frame((b - a) / L, beam.orientation)
+
+        def pos(s, a=a, b=b, L=L):
+            return a + np.outer(np.asarray(s) / L, b - a)
+
+        def frame(s, q=q):
+            return np.broadcast_to(q, (np.size(s), 4)).copy()
+
+        def curvature(s):
+            return np.zeros((np.size(s), 3))
+
+        out.append((_Curve(L, pos, frame, curvature), ne))
+    return out
+
+
+def discretize(model: Model) -> Discretization:
+    """Mesh every beam of ``model``, merge coincident nodes and precompute the element data."""
+    raw_x, raw_q, elems = [], [], []  # per element: node coords (nen,3), local data
+    beam_of_elem, beam_elements = [], {}
+    for ib, beam in enumerate(model.beams):
+        p = beam.order
+        ids = []
+        for curve, ne in _curves(beam):
+            s_nodes = np.linspace(0.0, curve.length, ne * p + 1)
+            xs = curve.pos(s_nodes)
+            qs = curve.frame(s_nodes)
+            for e in range(ne):
+                sl = slice(e * p, e * p + p + 1)
+                raw_x.append(xs[sl])
+                raw_q.append(qs[sl])
+                elems.append((beam, curve, s_nodes[e * p], s_nodes[e * p + p], len(ids)))
+                ids.append(len(elems) - 1)
+                beam_of_elem.append(ib)
+        beam_elements[beam.name] = np.array(ids, dtype=np.int64)
+
+    # merge coincident nodes (shared nodes of frames and of consecutive elements)
+    allx = np.concatenate(raw_x)
+    allq = np.concatenate(raw_q)
+    span = np.ptp(allx, axis=0).max() if allx.shape[0] > 1 else 1.0
+    tol = 1e-9 * max(span, 1e-300)
+    tree = cKDTree(allx)
+    rep = np.arange(allx.shape[0])
+    for i, j in sorted(tree.query_pairs(tol)):
+        ri, rj = rep[i], rep[j]
+        while rep[ri] != ri:
+            ri = rep[ri]
+        while rep[rj] != rj:
+            rj = rep[rj]
+        if ri != rj:
+            rep[max(ri, rj)] = min(ri, rj)
+    for i in range(rep.size):
+        r = i
+        while rep[r] != r:
+            r = rep[r]
+        rep[i] = r
+    uniq, node_of_raw = np.unique(rep, return_inverse=True)
+    X = allx[uniq]
+    Q0n = allq[uniq]
+    offs = np.cumsum([0] + [x.shape[0] for x in raw_x])
+    element_nodes = [node_of_raw[offs[e]:offs[e + 1]] for e in range(len(raw_x))]
+    n = X.shape[0]
+
+    # element groups by order
+    groups = []
+    J_node = np.zeros((n, 3, 3))
+    m_node = np.zeros(n)
+    w_node_beam = {b.name: np.zeros(n) for b in model.beams}
+    rhoA_elem = np.zeros(len(elems))
+    for p in sorted({b.order for b in model.beams}):
+        ids = np.array([e for e, el in enumerate(elems) if el[0].order == p], dtype=np.int64)
+        conn = np.array([element_nodes[e] for e in ids], dtype=np.int64)
+        xi_k, w_k = gauss(p)
+        xi_m, w_m = gauss(p + 1)
+        Nk, dNk = lagrange(p, xi_k)
+        Nm, dNm = lagrange(p, xi_m)
+        ne, nq = ids.size, xi_k.size
+        Xe = X[conn]  # (ne, nen, 3)
+        dXk = np.einsum("qa,eai->eqi", dNk, Xe)
+        Jk = np.linalg.norm(dXk, axis=2)
+        Jm = np.linalg.norm(np.einsum("qa,eai->eqi", dNm, Xe), axis=2)
+        dNds = dNk[None, :, :] / Jk[:, :, None]
+        Q0 = np.empty((ne, nq, 4))
+        K0 = np.empty((ne, nq, 3))
+        C = np.empty((ne, 6, 6))
+        Me = np.empty((ne, p + 1, p + 1))
+        for k, e in enumerate(ids):  # set-up only, once per model
+            beam, curve, s0, s1, local = elems[e]
+            sec = model.section_of(beam.section)
+            for first, last, s in beam.section_ranges:
+                if first <= local <= last:
+                    sec = model.section_of(s)
+            sk = 0.5 * (s0 + s1) + 0.5 * (s1 - s0) * xi_k
+            sm = 0.5 * (s0 + s1) + 0.5 * (s1 - s0) * xi_m
+            Q0[k] = curve.frame(sk)
+            K0[k] = curve.curvature(sk)
+            C[k] = sec.C
+            rhoA_elem[e] = sec.rhoA
+            Me[k] = sec.rhoA * np.einsum("q,qa,qb->ab", w_m * Jm[k], Nm, Nm)
+            Rm = so3.quat_to_matrix(curve.frame(sm))
+            Jsp = np.einsum("qij,jk,qlk->qil", Rm, sec.inertia, Rm)  # Lambda0 rhoI Lambda0^T
+            J_node[conn[k]] += np.einsum("q,qa,qij->aij", w_m * Jm[k], Nm, Jsp)
+            wn = np.einsum("q,qa->a", w_m * Jm[k], Nm)
+            w_node_beam[beam.name][conn[k]] += wn
+        if model.lumped_mass:
+            Me = np.einsum("ea,ab->eab", Me.sum(axis=2), np.eye(p + 1))
+        np.add.at(m_node, conn, Me.sum(axis=2))
+        R0 = so3.quat_to_matrix(Q0)
+        Gamma0 = np.einsum("eqji,eqj->eqi", R0, np.einsum("eqa,eai->eqi", dNds, Xe))
+        Gamma0[..., 2] -= 1.0
+        groups.append(ElementGroup(
+            order=p, conn=conn, elements=ids, N=Nk, dNds=np.ascontiguousarray(dNds),
+            wJ=w_k[None, :] * Jk, Q0=Q0, K0=K0, Gamma0=Gamma0, C=C, Me=Me,
+            length=np.array([elems[e][3] - elems[e][2] for e in ids])))
+
+    # node sets
+    sets = {"all": np.arange(n)}
+    for beam in model.beams:
+        ids = beam_elements[beam.name]
+        nodes = np.unique(np.concatenate([element_nodes[e] for e in ids]))
+        sets[beam.name] = nodes
+        sets[beam.name + ".start"] = np.array([element_nodes[ids[0]][0]])
+        sets[beam.name + ".end"] = np.array([element_nodes[ids[-1]][-1]])
+    if len(model.beams) == 1:
+        b = model.beams[0].name
+        sets.setdefault("start", sets[b + ".start"])
+        sets.setdefault("end", sets[b + ".end"])
+    for ns in model.node_sets:
+        if not isinstance(ns, NodeSet):
+            raise TypeError("node_sets must hold NodeSet objects")
+        if ns.name in sets:
+            raise ValueError(f"node set {ns.name!r} is defined twice")
+        if ns.nodes is not None:
+            idx = np.asarray(ns.nodes, dtype=np.int64).reshape(-1)
+            if idx.size == 0 or idx.min() < 0 or idx.max() >= n:
+                raise ValueError(f"node set {ns.name!r}: node indices must lie in [0, {n - 1}]")
+        else:
+            pts = np.asarray(ns.near, float).reshape(-1, 3)
+            idx = cKDTree(X).query(pts)[1].astype(np.int64)
+        sets[ns.name] = np.unique(idx)
+
+    total_length = sum(g.length.sum() for g in groups)
+    size = max(np.linalg.norm(np.ptp(X, axis=0)), total_length / max(len(model.beams), 1))
+    return Discretization(
+        X=X, Q0=Q0n, groups=groups, node_sets=sets, beam_elements=beam_elements,
+        element_nodes=element_nodes, J_node=J_node, m_node=m_node, w_node_beam=w_node_beam,
+        rhoA_elem=rhoA_elem, length=float(size), model=model)

@@ -1,0 +1,99 @@
+"""A small, generic Newton-Raphson solver with the configuration update injected.
+
+Newton never sees rotations: ``update(dx)`` applies an increment (multiplicatively on SO(3) for the
+rotational part) and the caller's ``evaluate()`` reassembles.  It never prints and never raises for
+non-convergence: the :class:`NewtonResult` says what happened, and the caller decides.
+
+>>> import numpy as np
+>>> x = np.array([2.0])
+>>> def evaluate():
+...     r = x**2 - 2.0
+...     return r, np.array([[2.0 * x[0]]]), float(abs(r[0])) / 2.0
+>>> def solve(K, r):
+...     return -r / K[0, 0]
+>>> def update(dx):
+...     x[:] += dx
+>>> res = newton(evaluate, solve, update, lambda dx: float(abs(dx[0])), NewtonSettings())
+>>> res.converged, round(float(x[0]), 12)
+(True, 1.414213562373)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["NewtonSettings", "NewtonResult", "newton"]
+
+
+@dataclass
+class NewtonSettings:
+    """Convergence controls.
+
+    Converged when ``|r| <= rtol * scale`` (scale: the magnitude of the forces in balance, so the
+    test is independent of units and of how stiff the beam is), or when the last increment is below
+    ``xtol`` (relative to the model size for displacements, in radians for rotations) while the
+    residual has dropped below ``sqrt(rtol)`` of its scale.  ``max_iter`` iterations at most.
+    """
+
+    rtol: float = 1e-9
+    xtol: float = 1e-11
+    max_iter: int = 25
+
+    def __post_init__(self):
+        for k in ("rtol", "xtol"):
+            v = getattr(self, k)
+            if not (np.isfinite(v) and 0.0 < v < 1.0):
+                raise ValueError(f"newton {k} must lie in (0, 1), got {v}")
+        if int(self.max_iter) != self.max_iter or self.max_iter < 1:
+            raise ValueError("newton max_iter must be an integer >= 1")
+
+
+@dataclass
+class NewtonResult:
+    converged: bool
+    iterations: int
+    residuals: list = field(default_factory=list)  # relative residual norm per evaluation
+    increments: list = field(default_factory=list)  # relative increment norm per iteration
+    message: str = ""
+
+
+def newton(evaluate, solve, update, increment_norm, settings: NewtonSettings) -> NewtonResult:
+    """Solve ``r(x) = 0``.
+
+    evaluate() -> (r, K, rel) at the current state, rel the residual norm relative to the scale of
+    the forces in balance; solve(K, r) -> dx with K dx = -r;
+    update(dx) applies dx to the state; increment_norm(dx) -> relative size of dx.
+    """
+    res = NewtonResult(False, 0)
+    rel = np.inf
+    for it in range(settings.max_iter + 1):
+        r, K, rel = evaluate()
+        if not np.isfinite(rel):
+            res.message = "residual is not finite"
+            return res
+        res.residuals.append(rel)
+        if rel <= settings.rtol or (res.increments and res.increments[-1] <= settings.xtol
+                                    and rel <= np.sqrt(settings.rtol)):
+            res.converged = True
+            res.iterations = it
+            return res
+        if it == settings.max_iter:
+            break
+        try:
+            dx = solve(K, r)
+        except np.linalg.LinAlgError as exc:
+            res.message = str(exc)
+            res.iterations = it
+            return res
+        inc = float(increment_norm(dx))
+        if not np.isfinite(inc):
+            res.message = "increment is not finite"
+            res.iterations = it
+            return res
+        res.increments.append(inc)
+        update(dx)
+    res.iterations = settings.max_iter
+    res.message = f"no convergence in {settings.max_iter} iterations (relative residual {rel:.3e})"
+    return res

@@ -1,0 +1,259 @@
+"""The discrete system: DOF numbering, state, assembly of residual and tangent, linear solves.
+
+Knows nothing about time stepping: integrators ask it for internal, inertial, damping and external
+forces with their tangents, and for the multiplicative state update.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.linalg import lapack
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+from . import kernels, so3
+from .mesh import Discretization
+from .model import (DOF_NAMES, DistributedLoad, Gravity, PointLoad, PrescribedDisplacement,
+                    PrescribedRotation)
+
+__all__ = ["State", "System"]
+
+
+@dataclass
+class State:
+    """Everything that evolves: node positions ``x``, node rotations ``q`` (unit quaternions of the
+    rotation from the reference frame), linear velocity ``v`` and acceleration ``a``, material
+    angular velocity ``W`` and acceleration ``A`` (spatial: ``omega = R W``), and the Gauss-point
+    rotations and curvatures ``gauss`` [(Qg, Kg) per element group]."""
+
+    t: float
+    x: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    W: np.ndarray
+    A: np.ndarray
+    gauss: list = field(default_factory=list)
+    dynamic: bool = False  # accelerations are those of a dynamic solution (else computed at t0)
+
+    def copy(self) -> "State":
+        return replace(self, x=self.x.copy(), q=self.q.copy(), v=self.v.copy(), a=self.a.copy(),
+                       W=self.W.copy(), A=self.A.copy(),
+                       gauss=[(Q.copy(), K.copy()) for Q, K in self.gauss])
+
+    def is_finite(self) -> bool:
+        return bool(all(np.all(np.isfinite(z)) for z in (self.x, self.q, self.v, self.a, self.W, self.A)))
+
+
+class System:
+    """Assembly of one discretised model into a banded non-symmetric system."""
+
+    def __init__(self, disc: Discretization):
+        self.disc = disc
+        model = disc.model
+        n = disc.n_nodes
+        self.n_nodes = n
+        self.ndof = 6 * n
+        # node ordering that keeps the band narrow (frames, closed rings)
+        rows, cols = [], []
+        for g in disc.groups:
+            for a in range(g.conn.shape[1]):
+                for b in range(g.conn.shape[1]):
+                    rows.append(g.conn[:, a])
+                    cols.append(g.conn[:, b])
+        adj = coo_matrix((np.ones(sum(r.size for r in rows)), (np.concatenate(rows), np.concatenate(cols))),
+                         shape=(n, n)).tocsr()
+        order = reverse_cuthill_mckee(adj, symmetric_mode=True)
+        perm = np.empty(n, dtype=np.int64)
+        perm[order] = np.arange(n)
+        self.perm = perm  # node -> position in the ordering
+        self.dof0 = 6 * perm
+        bw = max(int(np.max(np.abs(perm[g.conn][:, :, None] - perm[g.conn][:, None, :]))) for g in disc.groups)
+        self.kl = self.ku = 6 * bw + 5
+        self.ab = np.zeros((2 * self.kl + self.ku + 1, self.ndof), order="F")
+        self.r = np.zeros(self.ndof)
+        self._empty_sect = np.zeros((0, 0, 18))
+
+        # supports and prescribed motion
+        fixed = np.zeros(self.ndof, dtype=np.bool_)
+        owner = {}
+        for s in model.supports:
+            for node in disc.nodes(s.nodes):
+                for d in s.dofs:
+                    fixed[self.dof0[node] + DOF_NAMES.index(d)] = True
+        self.prescribed = []
+        for p in model.prescribed:
+            nodes = disc.nodes(p.nodes)
+            ks = [DOF_NAMES.index(p.dof)] if isinstance(p, PrescribedDisplacement) else [3, 4, 5]
+            for node in nodes:
+                for k in ks:
+                    key = (int(node), k)
+                    if key in owner:
+                        raise ValueError(f"DOF {DOF_NAMES[k]} of node {node} is prescribed twice")
+                    owner[key] = p
+                    fixed[self.dof0[node] + k] = True
+            self.prescribed.append((p, nodes))
+        self.fixed = fixed
+        self._fixed_pos = np.nonzero(fixed)[0]
+
+        # loads, grouped into arrays once
+        self.loads = []
+        for ld in model.loads:
+            if isinstance(ld, PointLoad):
+                nodes = disc.nodes(ld.nodes)
+                F = np.tile(np.r_[ld.force, ld.moment], (nodes.size, 1))
+                self.loads.append((ld.amplitude, ld.follower, nodes, F))
+            elif isinstance(ld, DistributedLoad):
+                names = [b.name for b in model.beams] if ld.beam == "all" else [ld.beam]
+                w = np.zeros(n)
+                for nm in names:
+                    if nm not in disc.w_node_beam:
+                        raise KeyError(f"distributed load on unknown beam {nm!r}")
+                    w += disc.w_node_beam[nm]
+                nodes = np.nonzero(w)[0]
+                F = w[nodes, None] * np.r_[ld.force, ld.moment][None, :]
+                self.loads.append((ld.amplitude, ld.follower, nodes, F))
+            elif isinstance(ld, Gravity):
+                nodes = np.nonzero(disc.m_node)[0]
+                F = np.zeros((nodes.size, 6))
+                F[:, :3] = disc.m_node[nodes, None] * np.asarray(ld.g)[None, :]
+                self.loads.append((ld.amplitude, False, nodes, F))
+            else:
+                raise TypeError(f"unknown load type {type(ld).__name__}")
+        self.f_ext = np.zeros((n, 6))
+        self.damping = list(model.damping)
+
+    # ------------------------------------------------------------------------------------------
+    def initial_state(self) -> State:
+        d = self.disc
+        n = d.n_nodes
+        q = np.zeros((n, 4))
+        q[:, 0] = 1.0
+        z = np.zeros((n, 3))
+        gauss = [(g.Q0.copy(), g.K0.copy()) for g in d.groups]
+        return State(0.0, d.X.copy(), q, z.copy(), z.copy(), z.copy(), z.copy(), gauss)
+
+    def begin(self, want_K=True):
+        self.r[:] = 0.0
+        if want_K:
+            self.ab[:] = 0.0
+
+    def finish(self):
+        """Ones on the diagonal of fixed DOFs."""
+        self.ab[self.kl + self.ku, self._fixed_pos] = 1.0
+
+    def internal(self, state: State, want_K=True, sections=None):
+        """Add internal forces (and tangent); return (strain energy, ref_u^2, ref_r^2)."""
+        e = ru = rr = 0.0
+        for k, g in enumerate(self.disc.groups):
+            Qg, Kg = state.gauss[k]
+            out = self._empty_sect if sections is None else sections[k]
+            de, du, dr = kernels.beam_internal(
+                state.x, g.conn, Qg, Kg, g.K0, g.Gamma0, g.N, g.dNds, g.wJ, g.C, self.dof0,
+                self.fixed, self.r, self.ab, self.kl, self.ku, want_K, out)
+            e += de
+            ru += du
+            rr += dr
+        return e, ru, rr
+
+    def external_forces(self, state: State, t: float, factor: float = 1.0):
+        """Nodal external forces (n, 6) at time t in the current configuration (spatial)."""
+        f = self.f_ext
+        f[:] = 0.0
+        for amp, follower, nodes, F in self.loads:
+            s = factor * amp(t)
+            if s == 0.0:
+                continue
+            if follower:
+                R = so3.quat_to_matrix(state.q[nodes])
+                np.add.at(f, (nodes, slice(0, 3)), s * np.einsum("kij,kj->ki", R, F[:, :3]))
+                np.add.at(f, (nodes, slice(3, 6)), s * np.einsum("kij,kj->ki", R, F[:, 3:]))
+            else:
+                np.add.at(f, nodes, s * F)
+        return f
+
+    def external(self, state: State, t: float, factor: float = 1.0, want_K=True):
+        """Subtract external forces from the residual, add the follower-load stiffness (eq. 24);
+        return ref_u^2, ref_r^2 of the loads."""
+        f = self.external_forces(state, t, factor)
+        self.r -= np.where(self.fixed, 0.0, self._to_dofs(f))
+        if want_K:
+            for amp, follower, nodes, F in self.loads:
+                s = factor * amp(t)
+                if follower and s != 0.0:
+                    R = so3.quat_to_matrix(state.q[nodes])
+                    Fs = s * np.einsum("kij,kj->ki", R, F[:, :3])
+                    Ms = s * np.einsum("kij,kj->ki", R, F[:, 3:])
+                    # d(-R F0)/d theta = +skew(R F0)
+                    kernels.add_blocks(nodes, 0, 3, so3.skew(Fs), self.dof0, self.fixed, self.ab, self.kl, self.ku)
+                    kernels.add_blocks(nodes, 3, 3, so3.skew(Ms), self.dof0, self.fixed, self.ab, self.kl, self.ku)
+        return float(np.sum(f[:, :3] ** 2)), float(np.sum(f[:, 3:] ** 2))
+
+    def inertia(self, state: State, D, ca, cv, want_K=True):
+        """Add translational and rotational inertia and velocity damping at time ``state.t``."""
+        mu_v = sum(d.mu for d in self.damping if d.kind == "linear" and d.active(state.t))
+        mu_w = sum(d.mu for d in self.damping if d.kind == "angular" and d.active(state.t))
+        vec = state.a + mu_v * state.v if mu_v else state.a
+        for g in self.disc.groups:
+            kernels.mass_apply(g.conn, g.Me, vec, ca + mu_v * cv, self.dof0, self.fixed, self.r,
+                               self.ab, self.kl, self.ku, want_K)
+        kernels.rot_inertia(state.q, state.W, state.A, self.disc.J_node, D, ca, cv, mu_w, self.dof0,
+                            self.fixed, self.r, self.ab, self.kl, self.ku, want_K)
+
+    def solve(self):
+        """Solve ``K dx = -r``; returns dx per node (n, 6)."""
+        lub, piv, x, info = lapack.dgbsv(self.kl, self.ku, self.ab, -self.r[:, None],
+                                         overwrite_ab=True, overwrite_b=True)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"singular tangent (LAPACK gbsv info={info})")
+        return x[:, 0].reshape(-1, 6)[self.perm]
+
+    def _to_dofs(self, f):
+        out = np.empty(self.ndof)
+        out.reshape(-1, 6)[self.perm] = f
+        return out
+
+    def residual_by_node(self):
+        return self.r.reshape(-1, 6)[self.perm]
+
+    def update(self, state: State, dx):
+        """Multiplicative configuration update with nodal increments dx (n, 6)."""
+        dx = np.ascontiguousarray(dx)
+        kernels.update_nodes(state.x, state.q, dx)
+        th = np.ascontiguousarray(dx[:, 3:])
+        for k, g in enumerate(self.disc.groups):
+            Qg, Kg = state.gauss[k]
+            kernels.update_gauss(g.conn, g.N, g.dNds, Qg, Kg, th)
+
+    def prescribed_increment(self, state: State, t: float, factor: float = 1.0):
+        """Nodal increments (n, 6) that bring the prescribed DOFs to ``factor`` times their values
+        at time t."""
+        dx = np.zeros((self.n_nodes, 6))
+        for p, nodes in self.prescribed:
+            if isinstance(p, PrescribedDisplacement):
+                k = DOF_NAMES.index(p.dof)
+                dx[nodes, k] = self.disc.X[nodes, k] + factor * p.amplitude(t) - state.x[nodes, k]
+            elif isinstance(p, PrescribedRotation):
+                target = so3.quat_from_rotvec(np.asarray(p.axis) * factor * p.amplitude(t))
+                rel = so3.quat_mul(target[None, :], so3.quat_conj(state.q[nodes]))
+                dx[nodes, 3:] = so3.rotvec_from_quat(rel)
+        return dx
+
+    # ---------------------------------------------------------------- derived quantities
+    def momentum(self, state: State):
+        """Linear momentum and angular momentum about the origin (spatial)."""
+        p = np.zeros((self.n_nodes, 3))
+        for g in self.disc.groups:
+            kernels.mass_times(g.conn, g.Me, state.v, p)
+        R = so3.quat_to_matrix(state.q)
+        h_rot = np.einsum("nij,njk,nk->i", R, self.disc.J_node, state.W)
+        return p.sum(axis=0), np.cross(state.x, p).sum(axis=0) + h_rot
+
+    def kinetic_energy(self, state: State):
+        p = np.zeros((self.n_nodes, 3))
+        for g in self.disc.groups:
+            kernels.mass_times(g.conn, g.Me, state.v, p)
+        return 0.5 * float(np.sum(p * state.v)) + 0.5 * float(
+            np.einsum("ni,nij,nj->", state.W, self.disc.J_node, state.W))

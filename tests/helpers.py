@@ -1,0 +1,38 @@
+"""Shared helpers of the test suite: dense views of the banded tangent, finite differences."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gebeam.system import System
+
+
+def dense_tangent(system: System) -> np.ndarray:
+    """The assembled tangent as a dense matrix in node order (rows/cols 6*node + k)."""
+    kl, ku, n = system.kl, system.ku, system.ndof
+    K = np.zeros((n, n))
+    for j in range(n):
+        for i in range(max(0, j - ku), min(n, j + kl + 1)):
+            K[i, j] = system.ab[kl + ku + i - j, j]
+    p = (system.dof0[:, None] + np.arange(6)).reshape(-1)  # node-order dof -> band position
+    return K[np.ix_(p, p)]
+
+
+def residual_nodes(system: System) -> np.ndarray:
+    return system.residual_by_node().reshape(-1).copy()
+
+
+def fd_tangent(system: System, state, evaluate, eps=1e-6):
+    """Central differences of ``evaluate(state) -> residual (node order)`` over nodal increments."""
+    n = system.n_nodes
+    cols = []
+    for j in range(6 * n):
+        rs = []
+        for s in (+1.0, -1.0):
+            st = state.copy()
+            dx = np.zeros((n, 6))
+            dx.reshape(-1)[j] = s * eps
+            system.update(st, dx)
+            rs.append(evaluate(st))
+        cols.append((rs[0] - rs[1]) / (2 * eps))
+    return np.array(cols).T
