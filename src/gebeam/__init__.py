@@ -10,6 +10,7 @@
 (6,)
 """
 
+from .analysis import Analysis, run
 from .amplitudes import Constant, Hat, Ramp, Rectangular, Sine, Table
 from .integrators import Newmark, Static
 from .mesh import discretize
@@ -24,7 +25,7 @@ from .solver import ConvergenceError, solve_dynamic, solve_static
 __version__ = "0.1.0"
 
 __all__ = [
-    "Arc", "Clamped", "Constant", "ConvergenceError", "Damping", "DistributedLoad", "Gravity",
+    "Analysis", "run", "Arc", "Clamped", "Constant", "ConvergenceError", "Damping", "DistributedLoad", "Gravity",
     "Hat", "Hinge", "InitialVelocity", "Line", "Model", "Newmark", "NewtonSettings", "NodeSet",
     "Pinned", "PointLoad", "Polyline", "PrescribedDisplacement", "PrescribedRotation", "Ramp",
     "Rectangular", "Result", "Section", "Sine", "Static", "Support", "Table", "discretize",

@@ -38,7 +38,7 @@ class ConvergenceError(RuntimeError):
 class Recorder:
     """Collects stored steps in preallocated arrays (no per-step copies of the history)."""
 
-    def __init__(self, system: System, n_store: int, n_steps: int, sections=True):
+    def __init__(self, system: System, n_store: int, n_steps: int, sections=True, observer=None):
         d = system.disc
         n = d.n_nodes
         self.system = system
@@ -62,6 +62,7 @@ class Recorder:
                 self.data[key] = np.full((n_store, ne, nq, 6), np.nan)
         self._sect = [np.zeros((g.n_elements, g.N.shape[0], 18)) for g in d.groups]
         self.n_step = 0
+        self.observer = observer
 
     def step_stats(self, t, res):
         i = self.n_step
@@ -94,6 +95,8 @@ class Recorder:
                 D["stress"][k, g.elements, :nq] = s[..., 6:12]
                 D["stress_spatial"][k, g.elements, :nq] = s[..., 12:18]
         self.k += 1
+        if self.observer is not None:
+            self.observer.store(self, k, state)
 
     def result(self, info, final_state):
         d = self.system.disc
@@ -114,7 +117,8 @@ def _settings(newton):
     return newton
 
 
-def solve_static(model: Model, analysis: Static | None = None, newton=None, **kwargs) -> Result:
+def solve_static(model: Model, analysis: Static | None = None, newton=None, observer=None,
+                 **kwargs) -> Result:
     """Static equilibrium under the load-factor schedule of ``analysis`` (or ``Static(**kwargs)``).
 
     Each load step is solved by Newton-Raphson with the consistent tangent; the Newton history of
@@ -125,7 +129,7 @@ def solve_static(model: Model, analysis: Static | None = None, newton=None, **kw
     settings = _settings(newton)
     system = System(model.discretize())
     factors = analysis.factors()
-    rec = Recorder(system, factors.size + 1, factors.size)
+    rec = Recorder(system, factors.size + 1, factors.size, observer=observer)
     state = system.initial_state()
     rec.store(state, 0.0, 0.0)
     info = {"analysis": "static", "newton_history": []}
@@ -164,13 +168,15 @@ def _apply_initial(system: System, state: State, model: Model):
 
 def solve_dynamic(model: Model, t_end: float, dt: float, integrator=None, newton=None,
                   output_every: int = 1, initial_state: State | Result | None = None,
-                  sections: bool = True, progress=None) -> Result:
+                  sections: bool = True, progress=None, observer=None) -> Result:
     """Integrate the motion from ``t0`` (0, or the time of ``initial_state``) to ``t_end`` with
     steps ``dt`` (the last one shortened if needed), storing every ``output_every``-th step.
 
     ``integrator`` defaults to :class:`~gebeam.integrators.Newmark` (beta 1/4, gamma 1/2).
     ``initial_state`` may be a State or a Result (its final state, e.g. a static solution).
-    ``progress(t, step, iterations)`` is called after each step if given.
+    ``progress(t, step, iterations)`` is called after each step if given.  ``observer.store(recorder,
+    k, state)`` is called after each stored step ``k`` (``recorder.data[name][k]`` holds its fields),
+    e.g. to write results to a file while the run goes.
     Raises :class:`ConvergenceError` with the converged part of the run in ``.result``.
     """
     integrator = integrator or Newmark()
@@ -197,7 +203,7 @@ def solve_dynamic(model: Model, t_end: float, dt: float, integrator=None, newton
         integrator.initial_accelerations(system, state)
         state.dynamic = True
     stored = [k for k in range(n_steps) if (k + 1) % output_every == 0 or k == n_steps - 1]
-    rec = Recorder(system, len(stored) + 1, n_steps, sections)
+    rec = Recorder(system, len(stored) + 1, n_steps, sections, observer=observer)
     rec.store(state, 0.0, 0.0)
     info = {"analysis": "dynamic", "integrator": integrator.name, "dt": dt, "t_end": t_end}
     w_ext = w_damp = 0.0

@@ -1,0 +1,57 @@
+"""Analysis settings and the single entry point :func:`run` (static or dynamic).
+
+>>> import gebeam as gb
+>>> a = gb.Analysis(kind="dynamic", t_end=1.0, dt=0.01)
+>>> a.integrator
+Newmark(beta=0.25, gamma=0.5)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .integrators import INTEGRATORS, Newmark, Static
+from .newton import NewtonSettings
+
+__all__ = ["Analysis", "run"]
+
+
+@dataclass
+class Analysis:
+    """What to solve and how.
+
+    kind: "static" (load stepping, ``static``) or "dynamic" (time stepping from 0 to ``t_end``
+    with step ``dt`` and ``integrator``).  ``output_every``: store every k-th step.
+    """
+
+    kind: str = "dynamic"
+    t_end: float = 1.0
+    dt: float = 0.01
+    integrator: object = field(default_factory=Newmark)
+    newton: NewtonSettings = field(default_factory=NewtonSettings)
+    output_every: int = 1
+    static: Static = field(default_factory=Static)
+    sections: bool = True
+
+    def __post_init__(self):
+        if self.kind not in ("static", "dynamic"):
+            raise ValueError(f"analysis kind must be 'static' or 'dynamic', not {self.kind!r}")
+        if isinstance(self.integrator, str):
+            if self.integrator not in INTEGRATORS:
+                raise ValueError(f"unknown integrator {self.integrator!r}; choose from {', '.join(INTEGRATORS)}")
+            self.integrator = INTEGRATORS[self.integrator]()
+        if isinstance(self.newton, dict):
+            self.newton = NewtonSettings(**self.newton)
+        if isinstance(self.static, dict):
+            self.static = Static(**self.static)
+
+
+def run(model, analysis: Analysis, *, initial_state=None, progress=None, observer=None):
+    """Run ``analysis`` on ``model`` and return the :class:`~gebeam.results.Result`."""
+    from .solver import solve_dynamic, solve_static
+
+    if analysis.kind == "static":
+        return solve_static(model, analysis.static, newton=analysis.newton, observer=observer)
+    return solve_dynamic(model, analysis.t_end, analysis.dt, analysis.integrator, analysis.newton,
+                         analysis.output_every, initial_state=initial_state,
+                         sections=analysis.sections, progress=progress, observer=observer)
