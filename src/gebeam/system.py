@@ -37,11 +37,13 @@ class State:
     A: np.ndarray
     gauss: list = field(default_factory=list)
     dynamic: bool = False  # accelerations are those of a dynamic solution (else computed at t0)
+    aux: dict = field(default_factory=dict)  # integrator-specific arrays (e.g. algorithmic accelerations)
 
     def copy(self) -> "State":
         return replace(self, x=self.x.copy(), q=self.q.copy(), v=self.v.copy(), a=self.a.copy(),
                        W=self.W.copy(), A=self.A.copy(),
-                       gauss=[(Q.copy(), K.copy()) for Q, K in self.gauss])
+                       gauss=[(Q.copy(), K.copy()) for Q, K in self.gauss],
+                       aux={k: np.array(v, copy=True) for k, v in self.aux.items()})
 
     def is_finite(self) -> bool:
         return bool(all(np.all(np.isfinite(z)) for z in (self.x, self.q, self.v, self.a, self.W, self.A)))
