@@ -1,0 +1,1 @@
+"""File formats: model files, HDF5 results, VTK and CSV export."""
