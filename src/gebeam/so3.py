@@ -159,7 +159,8 @@ def dexpmat(th):
         b = 0.5 - ang2 / 24.0
         c = 1.0 / 6.0 - ang2 / 120.0
     else:
-        b = (1.0 - math.cos(ang)) / ang2
+        sh = math.sin(0.5 * ang)
+        b = 2.0 * sh * sh / ang2  # (1 - cos a)/a^2 without cancellation
         c = (ang - math.sin(ang)) / (ang2 * ang)
     S = hat(th)
     D = b * S + c * (S @ S)

@@ -132,12 +132,13 @@ def solve_static(model: Model, analysis: Static | None = None, newton=None, obse
     rec = Recorder(system, factors.size + 1, factors.size, observer=observer)
     state = system.initial_state()
     rec.store(state, 0.0, 0.0)
-    info = {"analysis": "static", "newton_history": []}
+    info = {"analysis": "static", "newton_history": [], "newton_increments": []}
     w_ext = 0.0
     f_prev = np.zeros((system.n_nodes, 6))
     for k, lam in enumerate(factors):
         new, res = analysis.solve_step(system, state, float(lam), settings)
         info["newton_history"].append(res.residuals)
+        info["newton_increments"].append(res.increments)
         if not res.converged:
             raise ConvergenceError(
                 f"static step {k + 1} (load factor {lam:g}) failed after {res.iterations} Newton "
