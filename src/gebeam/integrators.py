@@ -1,4 +1,5 @@
-"""Integrators: load stepping for statics and Newmark on SO(3) for dynamics.
+"""Integrators: load stepping for statics; Newmark on SO(3), Lie-group generalised-alpha and an
+energy-momentum conserving scheme for dynamics.
 
 An integrator owns the time discretisation: it predicts a state, turns the current iterate into
 velocities and accelerations, tells the :class:`~gebeam.system.System` how they depend on the
@@ -15,19 +16,22 @@ from . import so3
 from .newton import NewtonSettings, newton
 from .system import State, System
 
-__all__ = ["Static", "Newmark", "INTEGRATORS"]
+__all__ = ["Static", "Newmark", "GeneralizedAlpha", "EnergyMomentum", "INTEGRATORS"]
 
 
 def _relative(system: System, ru2, rr2):
-    """Residual norm relative to the force and moment scales of the current balance."""
+    """Residual norm relative to the force and moment scales of the current balance, and relative
+    to the residual's round-off floor."""
     rn = system.residual_by_node()
     L = system.disc.length
     su = np.sqrt(ru2)
     sr = np.sqrt(rr2)
-    su, sr = max(su, sr / L), max(sr, su * L)
-    if su == 0.0:  # nothing loaded, nothing stressed, nothing moving
-        return float(np.linalg.norm(rn))
-    return float(np.sqrt(np.sum(rn[:, :3] ** 2) / su**2 + np.sum(rn[:, 3:] ** 2) / sr**2))
+    su, sr = max(su, sr / L, 1e-300), max(sr, su * L, 1e-300)
+    nu = float(np.sum(rn[:, :3] ** 2))
+    nr = float(np.sum(rn[:, 3:] ** 2))
+    rel = float(np.sqrt(nu / su**2 + nr / sr**2))
+    rel_noise = float(np.sqrt(nu / system.noise_u**2 + nr / system.noise_r**2))
+    return rel, rel_noise
 
 
 def _increment_norm(system: System):
@@ -37,6 +41,44 @@ def _increment_norm(system: System):
         return max(float(np.max(np.abs(dx[:, :3]))) / L, float(np.max(np.abs(dx[:, 3:]))))
 
     return norm
+
+
+def initial_accelerations(system: System, state: State):
+    """Set ``state.a``, ``state.A`` to the accelerations that balance the initial state
+    (the mass matrix M and R J R^T solved against the initial forces); kept if it is singular."""
+    R = so3.quat_to_matrix(state.q)
+    a0, A0 = state.a.copy(), state.A.copy()
+    state.a[:] = 0.0
+    state.A[:] = 0.0
+    system.begin()
+    system.internal(state, want_K=False)
+    system.external(state, state.t, want_K=False)
+    system.inertia(state, np.ascontiguousarray(np.transpose(R, (0, 2, 1))), 0.0, 0.0, want_K=False)
+    # mass matrix: translational M and spatial rotational R J R^T
+    W = state.W.copy()
+    state.W[:] = 0.0
+    r_keep = system.r.copy()
+    system.ab[:] = 0.0
+    system.inertia(state, np.ascontiguousarray(np.transpose(R, (0, 2, 1))), 1.0, 0.0, want_K=True)
+    system.r[:] = r_keep
+    state.W[:] = W
+    system.finish()
+    try:
+        d = system.solve()
+    except np.linalg.LinAlgError:
+        state.a[:], state.A[:] = a0, A0
+        return
+    state.a[:] = d[:, :3]
+    state.A[:] = np.einsum("nji,nj->ni", R, d[:, 3:])
+
+
+def predict(system: System, s0: State, h):
+    """Increment that assumes constant accelerations over the step (zero on fixed DOFs)."""
+    dx = np.zeros((system.n_nodes, 6))
+    dx[:, :3] = h * s0.v + 0.5 * h * h * s0.a
+    dx[:, 3:] = so3.rotate(s0.q, h * s0.W + 0.5 * h * h * s0.A)
+    dx.reshape(-1)[np.nonzero(system.fixed[system.dof0[:, None] + np.arange(6)].reshape(-1))[0]] = 0.0
+    return dx
 
 
 @dataclass
@@ -72,12 +114,23 @@ class Static:
             _, ru, rr = system.internal(st)
             fu, fr = system.external(st, self.time, factor)
             system.finish()
-            return system.r, None, _relative(system, ru + fu, rr + fr)
+            return (system.r, None, *_relative(system, ru + fu, rr + fr))
 
         res = newton(evaluate, lambda K, r: system.solve(), lambda dx: system.update(st, dx),
                      _increment_norm(system), settings)
         st.t = factor
         return st, res
+
+
+def _inertia_scale(m_node, J_node, st: State):
+    """Squared sizes of the lumped translational and rotational inertia forces (residual scale)."""
+    JW = np.einsum("nij,nj->ni", J_node, st.W)
+    return (float(np.sum((m_node[:, None] * st.a) ** 2)),
+            float(np.sum((np.einsum("nij,nj->ni", J_node, st.A) + np.cross(st.W, JW)) ** 2)))
+
+
+def _mu(system: System, kind: str, t: float) -> float:
+    return sum(d.mu for d in system.damping if d.kind == kind and d.active(t))
 
 
 @dataclass
@@ -106,30 +159,7 @@ class Newmark:
     # ------------------------------------------------------------------------------------------
     def initial_accelerations(self, system: System, state: State):
         """Accelerations at t0 from the balance of the initial state."""
-        R = so3.quat_to_matrix(state.q)
-        a0, A0 = state.a.copy(), state.A.copy()
-        state.a[:] = 0.0
-        state.A[:] = 0.0
-        system.begin()
-        system.internal(state, want_K=False)
-        system.external(state, state.t, want_K=False)
-        system.inertia(state, np.ascontiguousarray(np.transpose(R, (0, 2, 1))), 0.0, 0.0, want_K=False)
-        # mass matrix: translational M and spatial rotational R J R^T
-        W = state.W.copy()
-        state.W[:] = 0.0
-        r_keep = system.r.copy()
-        system.ab[:] = 0.0
-        system.inertia(state, np.ascontiguousarray(np.transpose(R, (0, 2, 1))), 1.0, 0.0, want_K=True)
-        system.r[:] = r_keep
-        state.W[:] = W
-        system.finish()
-        try:
-            d = system.solve()
-        except np.linalg.LinAlgError:
-            state.a[:], state.A[:] = a0, A0
-            return
-        state.a[:] = d[:, :3]
-        state.A[:] = np.einsum("nji,nj->ni", R, d[:, 3:])
+        initial_accelerations(system, state)
 
     def _kinematics(self, st: State, s0: State, h, R0T):
         b, g = self.beta, self.gamma
@@ -143,11 +173,7 @@ class Newmark:
 
     def predict(self, system: System, s0: State, h):
         """Increment that assumes constant accelerations over the step (zero on fixed DOFs)."""
-        dx = np.zeros((system.n_nodes, 6))
-        dx[:, :3] = h * s0.v + 0.5 * h * h * s0.a
-        dx[:, 3:] = so3.rotate(s0.q, h * s0.W + 0.5 * h * h * s0.A)
-        dx.reshape(-1)[np.nonzero(system.fixed[system.dof0[:, None] + np.arange(6)].reshape(-1))[0]] = 0.0
-        return dx
+        return predict(system, s0, h)
 
     def step(self, system: System, s0: State, t1: float, settings: NewtonSettings):
         """Advance from ``s0`` to time ``t1``; returns (state, NewtonResult, work increments)."""
@@ -172,14 +198,184 @@ class Newmark:
             system.inertia(st, D, ca, cv)
             fu, fr = system.external(st, t1)
             system.finish()
-            iu = float(np.sum((mn[:, None] * st.a) ** 2))
-            ir = float(np.sum((np.einsum("nij,nj->ni", Jn, st.A) + np.cross(st.W, np.einsum("nij,nj->ni", Jn, st.W))) ** 2))
-            return system.r, None, _relative(system, ru + fu + iu, rr + fr + ir)
+            iu, ir = _inertia_scale(mn, Jn, st)
+            return (system.r, None, *_relative(system, ru + fu + iu, rr + fr + ir))
 
         res = newton(evaluate, lambda K, r: system.solve(), lambda dx: system.update(st, dx),
                      _increment_norm(system), settings)
         return st, res, cache.get("th")
 
 
-INTEGRATORS = {"newmark": Newmark}
+@dataclass
+class GeneralizedAlpha:
+    """Lie-group generalised-alpha (Brüls, Cardona & Arnold 2012) on SO(3) x R^3, with the
+    Chung-Hulbert parameters of the spectral radius at infinity ``rho_inf`` in [0, 1].
+
+    Configuration and velocities as in :class:`Newmark`, but driven by algorithmic accelerations
+    ``a`` (kept in ``State.aux``, translational ``a_alg`` and material rotational ``A_alg``):
+    ``x1 = x0 + h v0 + h^2 ((1/2 - beta) a0 + beta a1)``, ``R1 = R0 exp(Theta)`` with
+    ``Theta = h W0 + h^2 ((1/2 - beta) A0 + beta A1)``, ``v1 = v0 + h ((1 - gamma) a0 + gamma a1)``,
+    and ``(1 - alpha_m) a1 + alpha_m a0 = (1 - alpha_f) vdot1 + alpha_f vdot0`` relating them to
+    the true accelerations ``vdot`` that enter the balance, which is enforced at ``t1`` (forces,
+    damping and loads all at the end of the step).  ``alpha_m = (2 rho - 1)/(rho + 1)``,
+    ``alpha_f = rho/(rho + 1)``, ``gamma = 1/2 + alpha_f - alpha_m``, ``beta = (gamma + 1/2)^2 / 4``:
+    second order, unconditionally stable for linear problems, high frequencies damped to
+    ``rho_inf`` per step.  ``rho_inf = 1`` is the trapezoidal rule (no numerical dissipation).
+
+    >>> GeneralizedAlpha(rho_inf=1.0).parameters()
+    (0.5, 0.5, 0.5, 0.25)
+    """
+
+    rho_inf: float = 0.8
+    name = "generalized_alpha"
+    order = 2
+
+    def __post_init__(self):
+        if not (np.isfinite(self.rho_inf) and 0.0 <= self.rho_inf <= 1.0):
+            raise ValueError(f"generalized_alpha needs 0 <= rho_inf <= 1, got {self.rho_inf}")
+
+    def parameters(self):
+        """(alpha_m, alpha_f, gamma, beta) of ``rho_inf`` (Chung & Hulbert 1993)."""
+        r = float(self.rho_inf)
+        am = (2.0 * r - 1.0) / (r + 1.0)
+        af = r / (r + 1.0)
+        g = 0.5 + af - am
+        return am, af, g, 0.25 * (g + 0.5) ** 2
+
+    def initial_accelerations(self, system: System, state: State):
+        initial_accelerations(system, state)
+        state.aux["a_alg"] = state.a.copy()
+        state.aux["A_alg"] = state.A.copy()
+
+    def _kinematics(self, st: State, s0: State, h, R0T):
+        am, af, g, b = self.parameters()
+        a0 = s0.aux.get("a_alg", s0.a)
+        A0 = s0.aux.get("A_alg", s0.A)
+        a1 = (st.x - s0.x - h * s0.v - h * h * (0.5 - b) * a0) / (b * h * h)
+        st.v[:] = s0.v + h * ((1.0 - g) * a0 + g * a1)
+        st.a[:] = ((1.0 - am) * a1 + am * a0 - af * s0.a) / (1.0 - af)
+        th = so3.rotvec_from_quat(so3.quat_mul(st.q, so3.quat_conj(s0.q)))  # spatial step rotation
+        Th = np.einsum("nij,nj->ni", R0T, th)
+        A1 = (Th - h * s0.W - h * h * (0.5 - b) * A0) / (b * h * h)
+        st.W[:] = s0.W + h * ((1.0 - g) * A0 + g * A1)
+        st.A[:] = ((1.0 - am) * A1 + am * A0 - af * s0.A) / (1.0 - af)
+        return np.ascontiguousarray(R0T @ so3.tangent_T(th)), th, a1, A1
+
+    def step(self, system: System, s0: State, t1: float, settings: NewtonSettings):
+        """Advance from ``s0`` to time ``t1``; returns (state, NewtonResult, spatial rotation
+        increments of the nodes)."""
+        h = t1 - s0.t
+        st = s0.copy()
+        st.t = t1
+        system.update(st, predict(system, s0, h))
+        if system.prescribed:
+            system.update(st, system.prescribed_increment(st, t1))
+        R0T = np.ascontiguousarray(np.transpose(so3.quat_to_matrix(s0.q), (0, 2, 1)))
+        am, af, g, b = self.parameters()
+        ca = (1.0 - am) / ((1.0 - af) * b * h * h)  # d vdot1 / d x1
+        cv = g / (b * h)  # d v1 / d x1
+        Jn = system.disc.J_node
+        mn = system.disc.m_node
+        cache = {}
+
+        def evaluate():
+            D, th, a1, A1 = self._kinematics(st, s0, h, R0T)
+            cache.update(th=th, a1=a1, A1=A1)
+            system.begin()
+            _, ru, rr = system.internal(st)
+            system.inertia(st, D, ca, cv)
+            fu, fr = system.external(st, t1)
+            system.finish()
+            iu, ir = _inertia_scale(mn, Jn, st)
+            return (system.r, None, *_relative(system, ru + fu + iu, rr + fr + ir))
+
+        res = newton(evaluate, lambda K, r: system.solve(), lambda dx: system.update(st, dx),
+                     _increment_norm(system), settings)
+        if "a1" in cache:
+            st.aux["a_alg"] = cache["a1"]
+            st.aux["A_alg"] = cache["A1"]
+        return st, res, cache.get("th")
+
+
+@dataclass
+class EnergyMomentum:
+    """Energy-momentum conserving midpoint scheme for the rod (Simo, Tarnow & Doblaré 1995 with the
+    rotation increments parametrised by their Cayley vectors; Simo & Wong 1991 for the nodal
+    rotational inertia); see :mod:`gebeam.kernels_em` for the discrete equations.
+
+    ``x1 - x0 = h (v0 + v1)/2``, ``R0^T R1 = cay(h (W0 + W1)/2)``; balance
+    ``M (v1 - v0)/h + f_int = (f_ext0 + f_ext1)/2`` and ``(pi1 - pi0)/h + m_int = (m_ext0 + m_ext1)/2``
+    with ``pi = R J W`` and midpoint internal forces.  For free motion under conservative loads the
+    total energy and the linear and angular momentum are conserved to the Newton tolerance for any
+    step; damping ``(mu0 M v0 + mu1 M v1)/2`` dissipates exactly the work the results report.
+    Second order, no numerical dissipation; the tangent is exact.  The accelerations it reports are
+    the step averages ``(v1 - v0)/h`` and ``(W1 - W0)/h``.  The step's rotation increments returned
+    for the work of the moments are the spatial Cayley vectors, the variables moments work on.
+
+    >>> EnergyMomentum().order
+    2
+    """
+
+    name = "energy_momentum"
+    order = 2
+
+    def initial_accelerations(self, system: System, state: State):
+        initial_accelerations(system, state)
+
+    def step(self, system: System, s0: State, t1: float, settings: NewtonSettings):
+        """Advance from ``s0`` to time ``t1``; returns (state, NewtonResult, spatial Cayley vectors
+        of the nodal rotation increments)."""
+        from . import kernels, kernels_em
+
+        h = t1 - s0.t
+        st = s0.copy()
+        st.t = t1
+        system.update(st, predict(system, s0, h))
+        if system.prescribed:
+            system.update(st, system.prescribed_increment(st, t1))
+        n = system.n_nodes
+        tau = np.zeros((n, 3))
+        G = np.zeros((n, 3, 3))
+        mu_v0, mu_v1 = _mu(system, "linear", s0.t), _mu(system, "linear", t1)
+        mu_w0, mu_w1 = _mu(system, "angular", s0.t), _mu(system, "angular", t1)
+        f0 = system.external_forces(s0, s0.t).copy()
+        f0_dofs = np.where(system.fixed, 0.0, system._to_dofs(f0))
+        f0u, f0r = float(np.sum(f0[:, :3] ** 2)), float(np.sum(f0[:, 3:] ** 2))
+        disc = system.disc
+        mn = disc.m_node
+
+        def evaluate():
+            kernels_em.cayley_increments(s0.q, st.q, tau, G)
+            st.v[:] = 2.0 * (st.x - s0.x) / h - s0.v
+            system.begin()
+            ru = rr = 0.0
+            for k, g in enumerate(disc.groups):
+                Qg0, Kg0 = s0.gauss[k]
+                Qg1, Kg1 = st.gauss[k]
+                _, du, dr = kernels_em.em_internal(
+                    s0.x, st.x, g.conn, Qg0, Kg0, Qg1, Kg1, tau, G, g.K0, g.Gamma0, g.N, g.dNds, g.wJ,
+                    g.C, system.dof0, system.fixed, system.r, system.ab, system.kl, system.ku, True)
+                ru += du
+                rr += dr
+            vec = (st.v - s0.v) / h + 0.5 * (mu_v0 * s0.v + mu_v1 * st.v)
+            for g in disc.groups:
+                kernels.mass_apply(g.conn, g.Me, vec, 2.0 / (h * h) + mu_v1 / h, system.dof0, system.fixed,
+                                   system.r, system.ab, system.kl, system.ku, True)
+            ir = kernels_em.em_rot_inertia(s0.q, st.q, s0.W, disc.J_node, tau, G, h, mu_w0, mu_w1,
+                                           system.dof0, system.fixed, system.r, system.ab, system.kl,
+                                           system.ku, True, st.W)
+            fu, fr = system.external(st, t1, 0.5)
+            system.r -= 0.5 * f0_dofs
+            system.finish()
+            iu = float(np.sum((mn[:, None] * vec) ** 2))
+            return system.r, None, _relative(system, ru + fu + 0.25 * f0u + iu, rr + fr + 0.25 * f0r + ir)
+
+        res = newton(evaluate, lambda K, r: system.solve(), lambda dx: system.update(st, dx),
+                     _increment_norm(system), settings)
+        st.a[:] = (st.v - s0.v) / h
+        st.A[:] = (st.W - s0.W) / h
+        return st, res, tau.copy()
+
+
+INTEGRATORS = {"newmark": Newmark, "generalized_alpha": GeneralizedAlpha, "energy_momentum": EnergyMomentum}
 
