@@ -34,7 +34,9 @@ class NewtonSettings:
     Converged when ``|r| <= rtol * scale`` (scale: the magnitude of the forces in balance, so the
     test is independent of units and of how stiff the beam is), or when the last increment is below
     ``xtol`` (relative to the model size for displacements, in radians for rotations) while the
-    residual has dropped below ``sqrt(rtol)`` of its scale.  ``max_iter`` iterations at most.
+    residual has dropped below ``sqrt(rtol)`` of its scale or to its round-off floor (which, when
+    EA is huge compared with the loads, lies above ``rtol * scale``: there the increment, which
+    measures the error of the solution, decides).  ``max_iter`` iterations at most.
     """
 
     rtol: float = 1e-9
@@ -62,20 +64,22 @@ class NewtonResult:
 def newton(evaluate, solve, update, increment_norm, settings: NewtonSettings) -> NewtonResult:
     """Solve ``r(x) = 0``.
 
-    evaluate() -> (r, K, rel) at the current state, rel the residual norm relative to the scale of
-    the forces in balance; solve(K, r) -> dx with K dx = -r;
+    evaluate() -> (r, K, rel) or (r, K, rel, rel_noise) at the current state: rel is the residual
+    norm relative to the scale of the forces in balance, rel_noise relative to its round-off floor;
+    solve(K, r) -> dx with K dx = -r;
     update(dx) applies dx to the state; increment_norm(dx) -> relative size of dx.
     """
     res = NewtonResult(False, 0)
     rel = np.inf
     for it in range(settings.max_iter + 1):
-        r, K, rel = evaluate()
+        r, K, rel, *noise = evaluate()
+        rel_noise = noise[0] if noise else np.inf
         if not np.isfinite(rel):
             res.message = "residual is not finite"
             return res
         res.residuals.append(rel)
         if rel <= settings.rtol or (res.increments and res.increments[-1] <= settings.xtol
-                                    and rel <= np.sqrt(settings.rtol)):
+                                    and (rel <= np.sqrt(settings.rtol) or rel_noise <= 1.0)):
             res.converged = True
             res.iterations = it
             return res

@@ -126,6 +126,18 @@ class System:
                 raise TypeError(f"unknown load type {type(ld).__name__}")
         self.f_ext = np.zeros((n, 6))
         self.damping = list(model.damping)
+        # Round-off floor of the residual: strains come from differences of nodal coordinates of
+        # size |x| over elements of length h, so their round-off is ~eps |x| / h and that of the
+        # internal forces ~eps EA |x| / h (EA the largest stiffness); a residual below that floor
+        # (with a safety factor of 10) cannot be reduced by iterating.
+        ne = sum(g.n_elements for g in disc.groups)
+        h_min = min(float(g.length.min()) for g in disc.groups)
+        extent = float(np.max(np.abs(disc.X))) + disc.length
+        cn = max(float(np.max(np.abs(g.C[:, :3, :3]))) for g in disc.groups)
+        cm = max(float(np.max(np.abs(g.C[:, 3:, 3:]))) for g in disc.groups)
+        eps = np.finfo(float).eps
+        self.noise_u = 10 * eps * np.sqrt(ne) * cn * extent / h_min
+        self.noise_r = self.noise_u * h_min + 10 * eps * np.sqrt(ne) * cm / h_min
 
     # ------------------------------------------------------------------------------------------
     def initial_state(self) -> State:
