@@ -140,10 +140,13 @@ def _models():
     a2 = gb.Analysis(kind="static", static=gb.Static(n_steps=3, load_factors=(0.25, 0.5, 1.0), time=1.5))
     # 3: the defaults
     plain = gb.Model(beams=[gb.Line("b", (0, 0, 0), (1, 0, 0), section=SEC)])
-    return [(everything, a1), (static, a2), (plain, gb.Analysis())]
+    # 4, 5: the other registered integrators, by name and parameters
+    a4 = gb.Analysis(t_end=2.0, dt=0.02, integrator=gb.integrators.GeneralizedAlpha(rho_inf=0.6))
+    a5 = gb.Analysis(t_end=2.0, dt=0.02, integrator=gb.integrators.EnergyMomentum())
+    return [(everything, a1), (static, a2), (plain, gb.Analysis()), (plain, a4), (plain, a5)]
 
 
-@pytest.mark.parametrize("case", range(3))
+@pytest.mark.parametrize("case", range(5))
 def test_round_trip_equal(case, tmp_path):
     model, analysis = _models()[case]
     path = tmp_path / "m.toml"

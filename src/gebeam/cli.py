@@ -1,0 +1,541 @@
+"""The ``gebeam`` command: run model files, plot and export results, built-in examples.
+
+Exit status: 0 success, 1 the analysis failed (Newton did not converge; the steps computed so far are
+kept in the results file), 2 a user error (bad model file, option or path; existing results without
+``--overwrite``), reported as one line on stderr without a traceback.
+
+>>> main(["--version"])  # doctest: +ELLIPSIS
+gebeam ...
+0
+"""
+
+from __future__ import annotations
+
+import argparse
+import difflib
+import importlib
+import math
+import shutil
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["main", "build_parser", "UserError"]
+
+
+class UserError(Exception):
+    """A problem with the user's input: reported in one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line instead of usage + message
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+def _need(module: str, extra: str | None = None):
+    """Import a gebeam module that needs an optional dependency, or explain what to install."""
+    try:
+        return importlib.import_module(module)
+    except ModuleNotFoundError as e:
+        if e.name and not e.name.startswith("gebeam"):
+            hint = f": pip install 'gebeam[{extra}]'" if extra else ""
+            raise UserError(f"this command needs the package {e.name}{hint}") from None
+        raise UserError(f"{module} is not available in this installation of gebeam") from None
+
+
+def _existing(path, what="file") -> Path:
+    p = Path(path)
+    if not p.exists():
+        raise UserError(f"{p}: no such {what}")
+    return p
+
+
+# ----------------------------------------------------------------------------------------------
+# progress and summary
+# ----------------------------------------------------------------------------------------------
+class Progress:
+    """Progress line on ``stream`` (stderr): shown only when it is a terminal and the run has taken
+    more than ``delay`` seconds; redrawn at most ten times a second, erased at the end."""
+
+    def __init__(self, t_end=None, dt=None, stream=None, enabled=True, delay=1.0):
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.t_end, self.dt, self.delay = t_end, dt, delay
+        self.start = time.perf_counter()
+        self.last = 0.0
+        self.t0 = None
+        self.iterations = 0
+        self.steps = 0
+        self.width = 0
+
+    def __call__(self, t, step, iterations):
+        self.iterations += int(iterations)
+        self.steps = step
+        if self.t0 is None:  # the start time: one step before the first report
+            self.t0 = t - self.dt if self.dt else t
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if now - self.start < self.delay or now - self.last < 0.1:
+            return
+        self.last = now
+        elapsed = now - self.start
+        line = f"t = {t:.6g}"
+        if self.t_end:
+            frac = min(max((t - self.t0) / max(self.t_end - self.t0, 1e-300), 0.0), 1.0)
+            bar = "#" * int(24 * frac)
+            eta = elapsed * (1.0 - frac) / frac if frac > 0 else math.nan
+            line = f"[{bar:<24}] {100 * frac:3.0f}%  t = {t:.6g} / {self.t_end:g}"
+            n = math.ceil((self.t_end - self.t0) / self.dt - 1e-9) if self.dt else None
+            line += f"  step {step}" + (f"/{n}" if n else "")
+            line += f"  Newton {iterations} (total {self.iterations})  {elapsed:.0f} s, ETA {eta:.0f} s"
+        else:
+            line += f"  step {step}  Newton {iterations} (total {self.iterations})  {elapsed:.0f} s"
+        pad = max(self.width - len(line), 0)
+        self.width = len(line)
+        self.stream.write("\r" + line + " " * pad)
+        self.stream.flush()
+
+    def clear(self):
+        if self.enabled and self.width:
+            self.stream.write("\r" + " " * self.width + "\r")
+            self.stream.flush()
+            self.width = 0
+
+
+def _vec(v):
+    return "(" + ", ".join(f"{x:.6g}" for x in v) + ")"
+
+
+def summary(result, wall_time=None, status="completed") -> str:
+    """The closing summary of a run: steps, Newton iterations, wall time, energy and momentum balance."""
+    import numpy as np
+
+    d = result.data
+    its = np.asarray(d.get("newton_iterations", []))
+    n = int(its.size)
+    t = d["t"]
+    kind = result.info.get("analysis", "dynamic")
+    lines = []
+    what = "load steps" if kind == "static" else "time steps"
+    head = f"{status}: {n} {what}"
+    if len(t):
+        head += f" to {'load factor' if kind == 'static' else 't ='} {t[-1]:.6g}"
+    if n:
+        head += f", {int(its.sum())} Newton iterations (mean {its.mean():.2f}, max {int(its.max())} per step)"
+    if wall_time is not None:
+        head += f", wall time {wall_time:.2f} s"
+    lines.append(head)
+    if len(t):
+        E = d["kinetic_energy"] + d["strain_energy"]
+        left = float(E[-1] - E[0])
+        right = float(d["external_work"][-1] - d["damping_work"][-1])
+        scale = max(float(np.max(np.abs(E))), float(np.max(np.abs(d["external_work"]))),
+                    float(np.max(np.abs(d["damping_work"]))), 1e-300)
+        lines.append(f"energy: kinetic + strain - initial = {left:.6g}; external work - damping work = "
+                     f"{right:.6g}; difference {left - right:.3g} ({abs(left - right) / scale:.2e} of the "
+                     f"largest energy)")
+        if kind != "static":
+            lines.append(f"linear momentum: {_vec(d['linear_momentum'][0])} -> "
+                         f"{_vec(d['linear_momentum'][-1])}")
+            lines.append(f"angular momentum (about the origin): {_vec(d['angular_momentum'][0])} -> "
+                         f"{_vec(d['angular_momentum'][-1])}")
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------------------------
+# commands
+# ----------------------------------------------------------------------------------------------
+def _fmt_float(x: float) -> str:
+    return repr(float(x))
+
+
+def cmd_run(args) -> int:
+    import gebeam as gb
+    from gebeam.io.model_file import dumps_model, load_model
+    from gebeam.solver import ConvergenceError
+
+    if args.resume:
+        return _resume(args)
+    if not args.model:
+        raise UserError("give a model file (gebeam run MODEL.toml) or --resume RESULTS.h5")
+    overrides = list(args.set or [])
+    if args.t_end is not None:
+        overrides.append(f"analysis.t_end={_fmt_float(args.t_end)}")
+    model_path = _existing(args.model)
+    model, analysis = load_model(model_path, overrides)
+    out = Path(args.output) if args.output else model_path.with_suffix(".h5")
+    if out.resolve() == model_path.resolve():
+        raise UserError(f"{out}: the results file would replace the model file; choose another -o")
+    if out.exists() and not args.overwrite:
+        raise UserError(f"{out}: results file exists; use --overwrite to replace it or -o for another name")
+    if out.is_dir():
+        raise UserError(f"{out}: is a directory")
+    hdf5 = _need("gebeam.io.hdf5", "io")
+    meta = {"model_file": str(model_path), "overrides": " ".join(overrides), "gebeam_version": gb.__version__}
+    try:
+        writer = hdf5.ResultsWriter(out, model_text=dumps_model(model, analysis), meta=meta,
+                                    overwrite=args.overwrite)
+    except FileExistsError:
+        raise UserError(f"{out}: results file exists; use --overwrite to replace it") from None
+    except (OSError, hdf5.ResultsFileError) as e:
+        raise UserError(f"{out}: cannot write results: {e}") from None
+    progress = Progress(analysis.t_end, analysis.dt, enabled=not args.quiet)
+    t0 = time.perf_counter()
+    try:
+        result = gb.run(model, analysis, observer=writer, progress=progress)
+    except ConvergenceError as e:
+        progress.clear()
+        writer.close("failed", str(e))
+        print(f"gebeam: analysis failed: {e}", file=sys.stderr)
+        if e.result is not None and not args.quiet:
+            print(summary(e.result, time.perf_counter() - t0, status="failed"))
+        print(f"results so far: {out}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        progress.clear()
+        writer.close("failed", "interrupted by the user")
+        print(f"gebeam: interrupted; results so far: {out}", file=sys.stderr)
+        return 130
+    except BaseException as e:
+        progress.clear()
+        writer.close("failed", f"{type(e).__name__}: {e}")
+        raise
+    progress.clear()
+    writer.close("completed")
+    if not args.quiet:
+        print(summary(result, time.perf_counter() - t0))
+        print(f"results: {out}")
+    return 0
+
+
+def _resume(args) -> int:
+    from gebeam.io.model_file import loads_model
+    from gebeam.solver import ConvergenceError
+
+    if args.set:
+        raise UserError("--set cannot be used with --resume (the stored model is continued); use --t-end")
+    if args.output:
+        raise UserError("-o cannot be used with --resume: the results file is extended in place")
+    path = _existing(args.resume)
+    hdf5 = _need("gebeam.io.hdf5", "io")
+    if args.model:  # it must be the model the results were computed with
+        from gebeam.io.model_file import load_model
+
+        try:
+            stored = loads_model(hdf5.load_results(path).info.get("model_text", ""), f"{path} (stored model)")
+        except (KeyError, hdf5.ResultsFileError, ValueError):
+            stored = None
+        given = load_model(_existing(args.model))
+        if stored is not None and given[0] != stored[0]:
+            raise UserError(f"{args.model}: differs from the model stored in {path}; --resume continues the "
+                            "stored model (leave MODEL out)")
+    progress = Progress(args.t_end, None, enabled=not args.quiet)
+    t0 = time.perf_counter()
+    try:
+        result = hdf5.resume(path, t_end=args.t_end, progress=progress)
+    except hdf5.ResultsFileError as e:
+        progress.clear()
+        raise UserError(str(e)) from None
+    except ValueError as e:  # e.g. t_end before the stored end
+        progress.clear()
+        raise UserError(f"{path}: cannot resume: {e}") from None
+    except ConvergenceError as e:
+        progress.clear()
+        print(f"gebeam: analysis failed: {e}", file=sys.stderr)
+        print(f"results so far: {path}", file=sys.stderr)
+        return 1
+    progress.clear()
+    if not args.quiet:
+        print(summary(result, time.perf_counter() - t0))
+        print(f"results: {path}")
+    return 0
+
+
+def _load_results(path):
+    hdf5 = _need("gebeam.io.hdf5", "io")
+    p = _existing(path)
+    try:
+        return hdf5.load_results(p)
+    except hdf5.ResultsFileError as e:
+        raise UserError(str(e)) from None
+    except OSError as e:
+        raise UserError(f"{p}: not a gebeam results file ({e})") from None
+
+
+def _check_node(result, node):
+    try:
+        result.nodes(node)
+    except KeyError as e:
+        names = sorted(result.node_sets)
+        close = difflib.get_close_matches(node, names, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else f"; defined: {', '.join(names)}"
+        raise UserError(f"unknown node set {node!r}{hint}") from e
+
+
+def _default_out(results, suffix):
+    p = Path(results)
+    return p.with_name(p.stem + suffix)
+
+
+def _writable(path: Path, overwrite: bool):
+    if path.exists() and not overwrite:
+        raise UserError(f"{path}: file exists; use --overwrite to replace it")
+    if not path.parent.exists():
+        raise UserError(f"{path.parent}: no such directory")
+
+
+def cmd_plot(args) -> int:
+    from gebeam.results import QUANTITIES
+
+    quantities = [q.strip() for q in args.quantity.split(",") if q.strip()]
+    if not quantities:
+        raise UserError("--quantity needs at least one name, e.g. ux,uy")
+    for q in quantities:
+        if q not in QUANTITIES:
+            close = difflib.get_close_matches(q, list(QUANTITIES), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else f"; choose from {', '.join(QUANTITIES)}"
+            raise UserError(f"unknown quantity {q!r}{hint}")
+    out = Path(args.output) if args.output else _default_out(args.results, f"_{args.node}.png")
+    _check_ext(out, (".png", ".svg", ".pdf"))
+    _writable(out, args.overwrite)
+    result = _load_results(args.results)
+    _check_node(result, args.node)
+    plot = _need("gebeam.plot", "plot")
+    plot.plot_history(result, args.node, quantities, out)
+    print(out)
+    return 0
+
+
+def _check_ext(path: Path, allowed):
+    if path.suffix.lower() not in allowed:
+        raise UserError(f"{path}: unsupported file type {path.suffix or '(none)'!r}; use "
+                        + ", ".join(allowed))
+
+
+def cmd_snapshots(args) -> int:
+    if not (math.isfinite(args.every) and args.every > 0):
+        raise UserError(f"--every must be a positive time, got {args.every:g}")
+    out = Path(args.output) if args.output else _default_out(args.results, "_snapshots.png")
+    _check_ext(out, (".png", ".svg", ".pdf"))
+    _writable(out, args.overwrite)
+    result = _load_results(args.results)
+    plot = _need("gebeam.plot", "plot")
+    plot.plot_snapshots(result, args.every, out)
+    print(out)
+    return 0
+
+
+def cmd_animate(args) -> int:
+    out = Path(args.output) if args.output else _default_out(args.results, ".gif")
+    _check_ext(out, (".gif", ".mp4"))
+    _writable(out, args.overwrite)
+    result = _load_results(args.results)
+    plot = _need("gebeam.plot", "plot")
+    plot.animate(result, out)
+    print(out)
+    return 0
+
+
+def cmd_export(args) -> int:
+    result_path = args.results
+    if args.vtk:
+        if args.node or args.output:
+            raise UserError("--node and -o go with --csv; --vtk takes a directory")
+        d = Path(args.vtk)
+        if d.exists() and not d.is_dir():
+            raise UserError(f"{d}: exists and is not a directory")
+        result = _load_results(result_path)
+        vtk = _need("gebeam.io.vtk")
+        written = vtk.export_vtk(result, d)
+    else:
+        if not args.node:
+            raise UserError("--csv needs --node NAME")
+        out = Path(args.output) if args.output else _default_out(result_path, f"_{args.node}.csv")
+        _writable(out, args.overwrite)
+        result = _load_results(result_path)
+        _check_node(result, args.node)
+        csv = _need("gebeam.io.csv")
+        written = csv.export_csv(result, args.node, out) or out
+    for p in written if isinstance(written, (list, tuple)) else [written]:
+        print(p)
+    return 0
+
+
+def _examples():
+    ex = _need("gebeam.examples")
+    return ex
+
+
+def _example(name):
+    ex = _examples()
+    if name not in ex.EXAMPLES:
+        close = difflib.get_close_matches(name, list(ex.EXAMPLES), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else "; see 'gebeam examples'"
+        raise UserError(f"unknown example {name!r}{hint}")
+    return ex, ex.EXAMPLES[name]
+
+
+def _model_source(example):
+    src = example.model_file
+    p = Path(str(src))
+    if p.is_absolute() and p.exists():
+        return p
+    from importlib import resources
+
+    cand = resources.files("gebeam.examples") / str(src)
+    if cand.is_file():
+        return cand
+    if p.exists():
+        return p
+    raise UserError(f"example model file {src} is missing from the installation")
+
+
+def cmd_examples(args) -> int:
+    ex = _examples()
+    width = max((len(n) for n in ex.EXAMPLES), default=0)
+    for name, e in ex.EXAMPLES.items():
+        desc = " ".join(str(e.description).split())
+        print(f"{name:<{width}}  {desc}")
+    return 0
+
+
+def cmd_example(args) -> int:
+    ex, e = _example(args.name)
+    directory = Path(args.directory)
+    if not directory.is_dir():
+        raise UserError(f"{directory}: no such directory")
+    src = _model_source(e)
+    dest = directory / Path(str(src.name)).name
+    if not args.run:
+        _writable(dest, args.overwrite)
+        with src.open("rb") as f_in, open(dest, "wb") as f_out:
+            shutil.copyfileobj(f_in, f_out)
+        print(dest)
+        return 0
+    from gebeam.solver import ConvergenceError
+
+    try:
+        written = ex.run_example(args.name, directory)
+    except ConvergenceError as err:
+        print(f"gebeam: example {args.name} failed: {err}", file=sys.stderr)
+        return 1
+    except FileExistsError as err:
+        raise UserError(f"{err}; use another -C directory") from None
+    for p in written:
+        print(p)
+    return 0
+
+
+# ----------------------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    from gebeam import __version__
+
+    p = _Parser(prog="gebeam", description=(
+        "Nonlinear dynamics of very flexible beams (Simo's geometrically exact rod). Run a TOML model file, "
+        "plot, animate and export its results, or start from a built-in example. The model format is "
+        "described in docs/model-format.md."),
+        epilog="Exit status: 0 success; 1 the analysis failed (the steps computed so far are kept); 2 bad "
+               "input (model file, option, path, existing results without --overwrite).")
+    p.add_argument("--version", action="version", version=f"gebeam {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", title="commands")
+
+    r = sub.add_parser("run", help="run the analysis of a model file", description=(
+        "Validate MODEL.toml, run its analysis and write the results (HDF5) next to it (MODEL.h5) or to -o. "
+        "A progress line (simulated time, step, Newton iterations) is shown on stderr when it is a terminal "
+        "and the run takes more than a second; a summary (steps, Newton iterations, wall time, energy "
+        "balance, momentum) is printed at the end."),
+        epilog="Examples: gebeam run beam.toml --set analysis.dt=0.005 --set beams[0].n_elements=20; "
+               "gebeam run --resume beam.h5 --t-end 20.  Exit status 0 success, 1 the analysis failed, 2 bad "
+               "input.")
+    r.add_argument("model", nargs="?", metavar="MODEL.toml", help="the model file")
+    r.add_argument("-o", "--output", metavar="RESULTS.h5",
+                   help="results file (default: MODEL.h5 next to the model)")
+    r.add_argument("--set", action="append", metavar="KEY=VALUE", default=[],
+                   help="override a key of the model file before validation, e.g. analysis.dt=0.005 or "
+                        "beams[0].n_elements=20 (value in TOML syntax; repeatable)")
+    r.add_argument("--overwrite", action="store_true", help="replace an existing results file")
+    r.add_argument("--resume", metavar="RESULTS.h5",
+                   help="continue the run stored in RESULTS.h5 (to --t-end)")
+    r.add_argument("--t-end", type=float, metavar="T", help="end time (same as --set analysis.t_end=T)")
+    r.add_argument("-q", "--quiet", action="store_true", help="no progress line and no summary")
+    r.set_defaults(func=cmd_run)
+
+    pl = sub.add_parser("plot", help="time histories of node quantities", description=(
+        "Plot time histories of quantities at a node set (PNG, or SVG/PDF by the extension of -o)."))
+    pl.add_argument("results", metavar="RESULTS.h5")
+    pl.add_argument("--node", required=True, metavar="NAME", help="node set, e.g. beam.end")
+    pl.add_argument("--quantity", required=True, metavar="Q1,Q2",
+                    help="comma-separated: x y z ux uy uz vx vy vz ax ay az wx wy wz rx ry rz angle_z")
+    pl.add_argument("-o", "--output", metavar="FIG", help="figure file (default: RESULTS_NODE.png)")
+    pl.add_argument("--overwrite", action="store_true", help="replace an existing figure")
+    pl.set_defaults(func=cmd_plot)
+
+    sn = sub.add_parser("snapshots", help="deformed shapes overlaid", description=(
+        "Draw the deformed shapes every EVERY time units, overlaid in one figure."))
+    sn.add_argument("results", metavar="RESULTS.h5")
+    sn.add_argument("--every", type=float, default=0.5, metavar="DT",
+                    help="time between shapes (default 0.5)")
+    sn.add_argument("-o", "--output", metavar="FIG", help="figure file (default: RESULTS_snapshots.png)")
+    sn.add_argument("--overwrite", action="store_true", help="replace an existing figure")
+    sn.set_defaults(func=cmd_snapshots)
+
+    an = sub.add_parser("animate", help="animation of the motion", description=(
+        "Write an animation (GIF): a 2D view for plane problems, 3D with section triads for spatial ones."))
+    an.add_argument("results", metavar="RESULTS.h5")
+    an.add_argument("-o", "--output", metavar="ANIM.gif", help="animation file (default: RESULTS.gif)")
+    an.add_argument("--overwrite", action="store_true", help="replace an existing file")
+    an.set_defaults(func=cmd_animate)
+
+    ex = sub.add_parser("export", help="export results to VTK or CSV", description=(
+        "Export results: --vtk DIR writes a VTK series for ParaView; --csv --node NAME writes the node's "
+        "time histories as CSV."))
+    ex.add_argument("results", metavar="RESULTS.h5")
+    g = ex.add_mutually_exclusive_group(required=True)
+    g.add_argument("--vtk", metavar="DIR", help="directory for the VTK files")
+    g.add_argument("--csv", action="store_true", help="CSV of a node set's histories")
+    ex.add_argument("--node", metavar="NAME", help="node set for --csv")
+    ex.add_argument("-o", "--output", metavar="FILE.csv", help="CSV file (default: RESULTS_NODE.csv)")
+    ex.add_argument("--overwrite", action="store_true", help="replace an existing CSV file")
+    ex.set_defaults(func=cmd_export)
+
+    ls = sub.add_parser("examples", help="list the built-in examples", description="List the built-in "
+                        "examples, one line each.")
+    ls.set_defaults(func=cmd_examples)
+
+    e1 = sub.add_parser("example", help="copy (or run) a built-in example", description=(
+        "Copy the model file of a built-in example into DIR (default: the current folder); with --run, run "
+        "it there and write its figures and animation."))
+    e1.add_argument("name", metavar="NAME", help="example name (see 'gebeam examples')")
+    e1.add_argument("--run", action="store_true", help="run it and write its figures and animation")
+    e1.add_argument("-C", dest="directory", default=".", metavar="DIR", help="target directory (default .)")
+    e1.add_argument("--overwrite", action="store_true", help="replace an existing model file")
+    e1.set_defaults(func=cmd_example)
+    return p
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``gebeam`` command; returns the exit status."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # --help, --version and usage errors
+        return int(e.code or 0) if not isinstance(e.code, str) else 2
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    from gebeam.io.model_file import ModelFileError
+
+    try:
+        return int(args.func(args) or 0)
+    except (UserError, ModelFileError) as e:
+        msg = " ".join(str(e).split("\n"))
+        print(f"gebeam {args.command}: error: {msg}", file=sys.stderr)
+        return 2
+    except (FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError, PermissionError) as e:
+        print(f"gebeam {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
