@@ -100,7 +100,7 @@ class Result:
             qr = so3.quat_mul(self.data["q"][:, nodes], so3.quat_conj(self.Q0[None, nodes]))
             return so3.rotvec_from_quat(qr)
         if kind == "angle_z":  # unwrapped rotation about z (plane problems), from the frame's t3
-            t3 = self.rotation_matrices[:, nodes, :, 2]
+            t3 = so3.quat_to_matrix(self.data["q"][:, nodes])[..., 2]
             t30 = so3.quat_to_matrix(self.Q0[nodes])[:, :, 2]
             ang = np.arctan2(t3[..., 1], t3[..., 0]) - np.arctan2(t30[:, 1], t30[:, 0])[None]
             return np.unwrap(ang, axis=0)[..., None]

@@ -1,0 +1,182 @@
+"""Dynamic verification: natural frequencies, Newmark's order, free flight conservation, rigid
+spin through many turns, objectivity, slowly applied follower/dead loads (seed P3)."""
+
+import numpy as np
+import pytest
+from helpers import dense_tangent
+
+import gebeam as gb
+from gebeam import so3
+from gebeam.system import System
+
+P4_SEC = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=500, EI2=500, GJ=500, rhoA=1.0, rhoI=(10, 10, 20))
+
+
+def p4_model(sec=P4_SEC, n_elements=5, order=2):
+    pulse = gb.Rectangular(t0=0.0, t1=2.5, value=1.0)
+    beam = gb.Line("beam", (6, 0, 0), (0, 8, 0), n_elements=n_elements, order=order, section=sec)
+    return gb.Model(beams=[beam], loads=[gb.PointLoad("beam.start", force=(8, 0, 0), moment=(0, 0, -80),
+                                                       amplitude=pulse)])
+
+
+def _linear_modes(model, dofs_of_interest):
+    """Eigenpairs of the linearised system (tangent at the reference, mass) on the free DOFs."""
+    from scipy.linalg import eig
+
+    system = System(model.discretize())
+    st = system.initial_state()
+    system.begin()
+    system.internal(st)
+    K = dense_tangent(system)
+    system.begin()
+    eye = np.ascontiguousarray(np.broadcast_to(np.eye(3), (system.n_nodes, 3, 3)))
+    system.inertia(st, eye, 1.0, 0.0)
+    M = dense_tangent(system)
+    free = np.nonzero(dofs_of_interest & ~system.fixed[(system.dof0[:, None] + np.arange(6)).reshape(-1)])[0]
+    w2, V = eig(K[np.ix_(free, free)], M[np.ix_(free, free)])
+    order = np.argsort(w2.real)
+    return np.sqrt(w2.real[order]), V[:, order].real, free, system
+
+
+def test_clamped_free_natural_frequencies_from_free_vibration():
+    """First three bending frequencies of a slender cantilever (EB: beta_n L = 1.8751, 4.6941,
+    7.8548) measured from small free vibrations started in each linear mode, within 1%.
+    Slender: shear and rotary-inertia corrections < 1e-4 here; trapezoidal period error
+    (w h)^2/12 ~ 3e-4 at 100 steps per period."""
+    L, EI, rhoA = 1.0, 1.0, 1.0
+    sec = gb.Section(EA=1e6, GA1=1e6, GA2=1e6, EI1=EI, EI2=EI, GJ=EI, rhoA=rhoA, rhoI=1e-9)
+    model = gb.Model(beams=[gb.Line("beam", (0, 0, 0), (L, 0, 0), n_elements=16, order=2, section=sec,
+                                    orientation=(0, 0, 1))], supports=[gb.Clamped("beam.start")])
+    n = model.discretize().n_nodes
+    inplane = np.zeros(6 * n, bool)
+    inplane[1::6] = True  # uy
+    inplane[5::6] = True  # rz
+    w, V, free, system = _linear_modes(model, inplane)
+    for k, bl in enumerate((1.8751, 4.6941, 7.8548)):
+        exact = bl**2 * np.sqrt(EI / (rhoA * L**4))
+        assert w[k] == pytest.approx(exact, rel=1e-3)  # the discrete linear model itself
+        # free vibration: initial velocity in mode k, amplitude 1e-6 L (linear regime)
+        st = system.initial_state()
+        vel = np.zeros(6 * n)
+        vel[free] = V[:, k] / np.max(np.abs(V[:, k])) * 1e-6 * exact
+        st.v[:] = vel.reshape(n, 6)[:, :3]
+        st.W[:] = vel.reshape(n, 6)[:, 3:]
+        T = 2 * np.pi / exact
+        res = gb.solve_dynamic(model, t_end=2 * T, dt=T / 100, initial_state=st, sections=False)
+        y = res.history("beam.end", "uy")
+        # zero crossings (linear interpolation) give the period
+        s = np.nonzero(np.sign(y[1:]) != np.sign(y[:-1]))[0]
+        s = s[y[s] != 0]
+        tz = res.t[s] - y[s] * (res.t[s + 1] - res.t[s]) / (y[s + 1] - y[s])
+        period = 2 * np.mean(np.diff(tz))
+        assert 2 * np.pi / period == pytest.approx(exact, rel=1e-2)
+
+
+def _p4_tip(h, t_end=3.0):
+    sec = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=500, EI2=300, GJ=400, rhoA=1.0, rhoI=(10, 10, 20))
+    hat = gb.Hat(t0=0.0, t_peak=1.5, t1=3.0)
+    beam = gb.Line("beam", (6, 0, 0), (0, 8, 0), n_elements=4, order=2, section=sec)
+    model = gb.Model(beams=[beam], loads=[gb.PointLoad("beam.start", force=(20, 0, 0), moment=(0, 100, 200),
+                                                        amplitude=hat)])
+    res = gb.solve_dynamic(model, t_end=t_end, dt=h, sections=False)
+    return res.x[-1], res.q[-1]
+
+
+def test_newmark_second_order_on_3d_free_flight():
+    """3D flying beam (hat pulse, large rotations): error at t = 3 against h = 1/320 decays as h^2."""
+    ref_x, _ = _p4_tip(3.0 / 960)
+    hs = np.array([0.1, 0.05, 0.025])
+    errs = [np.max(np.abs(_p4_tip(h)[0] - ref_x)) for h in hs]
+    rate = np.polyfit(np.log(hs), np.log(errs), 1)[0]
+    assert abs(rate - 2.0) < 0.15, (errs, rate)
+    assert gb.Newmark().order == 2
+
+
+@pytest.mark.parametrize("h", [0.1, 0.05])
+def test_free_flight_momentum_equals_sampled_impulse(h):
+    """Seed P4: after the pulse the linear momentum equals the impulse the trapezoidal rule applies,
+    8 (2.5 + h/2) along x (load on at t = 2.5, off after), to solver tolerance; angular momentum
+    and energy drift of Newmark on SO(3) (not conservative) measured and bounded."""
+    res = gb.solve_dynamic(p4_model(), t_end=15.0, dt=h, sections=False)
+    after = res.t > 2.5 + 1e-9
+    p = res.linear_momentum[after]
+    assert np.allclose(p, [8 * (2.5 + h / 2), 0, 0], rtol=0, atol=1e-8 * 20)
+    H = res.angular_momentum[after]
+    E = res.total_energy[after]
+    # measured: |dH|/|H| ~ 5e-4 and |dE|/E ~ 1.3e-3 over 12.5 s at h = 0.1 (trapezoidal Newmark on
+    # SO(3) does not conserve them exactly); the bound allows 4x that, and shrinks as h^2
+    assert np.max(np.abs(H - H[0])) / np.abs(H[0]).max() < 2e-3 * (h / 0.1) ** 2
+    assert np.max(np.abs(E - E[0])) / E[0] < 5e-3 * (h / 0.1) ** 2
+    # energy balance: the work of the pulse went into motion and deformation
+    assert E[0] == pytest.approx(res.external_work[after][0], rel=2e-2)
+    # the centre of mass moves at p / m = 2.0 + 0.4 h
+    assert p[0, 0] / 10.0 == pytest.approx(2.0 + 0.4 * h, rel=1e-9)
+
+
+def test_rigid_spin_many_turns_stays_straight():
+    """A free beam (seed P4 section) given a rigid spin about a transverse principal axis turns 10
+    full revolutions and stays straight.  Its only strain is the centrifugal stretch: at steady
+    state U/K = 2.27e-4 (tension rhoA w^2 (L^2/4 - s^2)/2); started unstretched it oscillates about
+    it, so U/K stays below 4x that.  Measured: max U/K = 4.5e-4, transverse deviation 2e-4 L."""
+    w, L = 0.5, 10.0
+    model = gb.Model(beams=[gb.Line("beam", (-5, 0, 0), (5, 0, 0), n_elements=5, order=2, section=P4_SEC)],
+                     initial=[gb.InitialVelocity("all", omega=(0, 0, w), about=(0, 0, 0))])
+    T = 2 * np.pi / w
+    res = gb.solve_dynamic(model, t_end=10 * T, dt=T / 64, output_every=8, sections=False)
+    ke = res.kinetic_energy
+    steady = (1.0 * w**2) ** 2 * L**5 / (120 * 1e4) / (0.5 * w**2 * (L**3 / 12 + 10 * L))
+    assert steady == pytest.approx(2.27e-4, rel=1e-2)
+    assert np.max(res.strain_energy / ke) < 4 * steady
+    ang = res.history("beam.end", "angle_z")
+    # the stretched beam spins slightly slower (its inertia grows by ~2 strain ~ 6e-4) and the
+    # trapezoidal rule lags in phase: measured 1.7e-3 behind the rigid 10 turns
+    assert ang[-1] == pytest.approx(10 * 2 * np.pi, rel=3e-3)
+    assert np.all(np.diff(ang) > 0)
+    # straight: every node within 1e-3 L of the line through the two ends
+    x = res.x
+    d = x[:, -1] - x[:, 0]
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    rel = x - x[:, :1]
+    off = rel - np.einsum("tni,ti->tn", rel, d)[..., None] * d[:, None]
+    assert np.max(np.linalg.norm(off, axis=2)) < 1e-3 * L
+    # angular momentum about z is kept to 0.1% (measured 4e-4), the other components vanish
+    H = res.angular_momentum
+    assert np.allclose(H[:, 2], H[0, 2], rtol=1e-3) and np.max(np.abs(H[:, :2])) < 1e-9 * H[0, 2]
+
+
+def test_dynamic_objectivity():
+    """Flying beam turned by a rigid rotation Q (geometry, loads, initial spin): the turned motion."""
+    Q = so3.quat_to_matrix(so3.quat_from_rotvec(np.array([0.4, 1.3, -0.7])))
+
+    def run(R):
+        hat = gb.Hat(t0=0.0, t_peak=1.0, t1=2.0)
+        beam = gb.Line("beam", R @ [6, 0, 0], R @ [0, 8, 0], n_elements=4, order=2, section=P4_SEC,
+                       orientation=R @ [0, 0, 1])
+        loads = [gb.PointLoad("beam.start", force=R @ [20, 0, 5], moment=R @ [0, 100, 200], amplitude=hat),
+                 gb.PointLoad("beam.end", force=R @ [0, 3, 1], amplitude=hat, follower=True)]
+        ic = [gb.InitialVelocity("all", v=R @ [0.1, 0, 0], omega=R @ [0, 0.2, 0.1])]
+        return gb.solve_dynamic(gb.Model(beams=[beam], loads=loads, initial=ic), t_end=3.0, dt=0.05,
+                                sections=False)
+
+    a, b = run(np.eye(3)), run(Q)
+    assert np.max(np.abs(b.x[-1] - a.x[-1] @ Q.T)) < 1e-8 * 10
+    assert np.max(np.abs(b.rotation_matrices[-1] - Q @ a.rotation_matrices[-1])) < 1e-8
+
+
+P3 = gb.Section(EA=1.57e9, GA1=1.57e9, GA2=1.57e9, EI1=9.82e5, EI2=9.82e5, GJ=9.82e5, rhoA=61.7, rhoI=3.86e-2)
+
+
+@pytest.mark.parametrize("follower,expected", [(False, (0.05820, 0.30626)), (True, (0.06665, 0.32606))])
+def test_p3_slowly_applied_load_approaches_static(follower, expected):
+    """Seed P3 with the tip load ramped slowly (20 s, ~14 periods of the first mode, 4.44 rad/s)
+    and held with velocity damping (mu = 2, ~20% of critical for the first mode): at t = 30 the
+    tip sits at the static continuum values (references.md) to 0.3% (ramp residue + damping decay
+    ~ e^{-0.9*10} + mesh error 1e-4)."""
+    ramp = gb.Ramp(t1=20.0, value=1.0)
+    model = gb.Model(beams=[gb.Line("beam", (0, 0, 0), (10, 0, 0), n_elements=10, order=2, section=P3)],
+                     supports=[gb.Clamped("beam.start")],
+                     loads=[gb.PointLoad("beam.end", force=(0, 1e4, 0), amplitude=ramp, follower=follower)],
+                     damping=[gb.Damping(mu=2.0)])
+    res = gb.solve_dynamic(model, t_end=30.0, dt=0.05, output_every=20, sections=False)
+    got = (-res.history("end", "ux")[-1] / 10, res.history("end", "uy")[-1] / 10)
+    assert np.allclose(got, expected, rtol=3e-3), got
