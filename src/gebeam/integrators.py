@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import so3
+from . import kernels, so3
 from .newton import NewtonSettings, newton
 from .system import State, System
 
@@ -26,7 +26,7 @@ def _relative(system: System, ru2, rr2):
     L = system.disc.length
     su = np.sqrt(ru2)
     sr = np.sqrt(rr2)
-    su, sr = max(su, sr / L, 1e-300), max(sr, su * L, 1e-300)
+    su, sr = max(su, sr / L, 1e-150), max(sr, su * L, 1e-150)
     nu = float(np.sum(rn[:, :3] ** 2))
     nr = float(np.sum(rn[:, 3:] ** 2))
     rel = float(np.sqrt(nu / su**2 + nr / sr**2))
@@ -72,11 +72,13 @@ def initial_accelerations(system: System, state: State):
     state.A[:] = np.einsum("nji,nj->ni", R, d[:, 3:])
 
 
-def predict(system: System, s0: State, h):
-    """Increment that assumes constant accelerations over the step (zero on fixed DOFs)."""
+def predict(system: System, s0: State, h, accelerations: bool = True):
+    """Increment that assumes constant accelerations over the step (or constant velocities if not
+    ``accelerations``), zero on fixed DOFs."""
+    c = 0.5 * h * h if accelerations else 0.0
     dx = np.zeros((system.n_nodes, 6))
-    dx[:, :3] = h * s0.v + 0.5 * h * h * s0.a
-    dx[:, 3:] = so3.rotate(s0.q, h * s0.W + 0.5 * h * h * s0.A)
+    dx[:, :3] = h * s0.v + c * s0.a
+    dx[:, 3:] = so3.rotate(s0.q, h * s0.W + c * s0.A)
     dx.reshape(-1)[np.nonzero(system.fixed[system.dof0[:, None] + np.arange(6)].reshape(-1))[0]] = 0.0
     return dx
 
@@ -122,11 +124,26 @@ class Static:
         return st, res
 
 
-def _inertia_scale(m_node, J_node, st: State):
-    """Squared sizes of the lumped translational and rotational inertia forces (residual scale)."""
-    JW = np.einsum("nij,nj->ni", J_node, st.W)
-    return (float(np.sum((m_node[:, None] * st.a) ** 2)),
-            float(np.sum((np.einsum("nij,nj->ni", J_node, st.A) + np.cross(st.W, JW)) ** 2)))
+def _rotation_step(st: State, s0: State):
+    """Spatial step rotation th = log(R1 R0^T), material Th = R0^T th and D = R0^T T(th) per node."""
+    n = st.q.shape[0]
+    th, Th, D = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3, 3))
+    kernels.rotation_step(st.q, s0.q, th, Th, D)
+    return th, Th, D
+
+
+def _capped(system: System, apply, max_rotation: float):
+    """An update that scales a Newton correction down so that no nodal rotation exceeds
+    ``max_rotation`` (rad) and no displacement ``max_rotation * L / 10`` (L the model size): a
+    correction that large comes from a linearisation far from the root and would overshoot it.
+    Near the root corrections are small and Newton is unchanged (quadratic)."""
+    lim_u = max_rotation * system.disc.length / 10.0
+
+    def update(dx):
+        big = max(float(np.max(np.abs(dx[:, 3:]))) / max_rotation, float(np.max(np.abs(dx[:, :3]))) / lim_u)
+        apply(dx / big if big > 1.0 else dx)
+
+    return update
 
 
 def _mu(system: System, kind: str, t: float) -> float:
@@ -165,11 +182,10 @@ class Newmark:
         b, g = self.beta, self.gamma
         st.a[:] = (st.x - s0.x - h * s0.v - h * h * (0.5 - b) * s0.a) / (b * h * h)
         st.v[:] = s0.v + h * ((1.0 - g) * s0.a + g * st.a)
-        th = so3.rotvec_from_quat(so3.quat_mul(st.q, so3.quat_conj(s0.q)))  # spatial step rotation
-        Th = np.einsum("nij,nj->ni", R0T, th)
+        th, Th, D = _rotation_step(st, s0)  # spatial and material step rotation, dTh/dtheta
         st.A[:] = (Th - h * s0.W - h * h * (0.5 - b) * s0.A) / (b * h * h)
         st.W[:] = s0.W + h * ((1.0 - g) * s0.A + g * st.A)
-        return np.ascontiguousarray(R0T @ so3.tangent_T(th)), th
+        return D, th
 
     def predict(self, system: System, s0: State, h):
         """Increment that assumes constant accelerations over the step (zero on fixed DOFs)."""
@@ -186,8 +202,6 @@ class Newmark:
         R0T = np.ascontiguousarray(np.transpose(so3.quat_to_matrix(s0.q), (0, 2, 1)))
         ca = 1.0 / (self.beta * h * h)
         cv = self.gamma / (self.beta * h)
-        Jn = system.disc.J_node
-        mn = system.disc.m_node
         cache = {}
 
         def evaluate():
@@ -195,10 +209,9 @@ class Newmark:
             cache["th"] = th
             system.begin()
             _, ru, rr = system.internal(st)
-            system.inertia(st, D, ca, cv)
+            iu, ir = system.inertia(st, D, ca, cv)
             fu, fr = system.external(st, t1)
             system.finish()
-            iu, ir = _inertia_scale(mn, Jn, st)
             return (system.r, None, *_relative(system, ru + fu + iu, rr + fr + ir))
 
         res = newton(evaluate, lambda K, r: system.solve(), lambda dx: system.update(st, dx),
@@ -254,12 +267,11 @@ class GeneralizedAlpha:
         a1 = (st.x - s0.x - h * s0.v - h * h * (0.5 - b) * a0) / (b * h * h)
         st.v[:] = s0.v + h * ((1.0 - g) * a0 + g * a1)
         st.a[:] = ((1.0 - am) * a1 + am * a0 - af * s0.a) / (1.0 - af)
-        th = so3.rotvec_from_quat(so3.quat_mul(st.q, so3.quat_conj(s0.q)))  # spatial step rotation
-        Th = np.einsum("nij,nj->ni", R0T, th)
+        th, Th, D = _rotation_step(st, s0)  # spatial and material step rotation, dTh/dtheta
         A1 = (Th - h * s0.W - h * h * (0.5 - b) * A0) / (b * h * h)
         st.W[:] = s0.W + h * ((1.0 - g) * A0 + g * A1)
         st.A[:] = ((1.0 - am) * A1 + am * A0 - af * s0.A) / (1.0 - af)
-        return np.ascontiguousarray(R0T @ so3.tangent_T(th)), th, a1, A1
+        return D, th, a1, A1
 
     def step(self, system: System, s0: State, t1: float, settings: NewtonSettings):
         """Advance from ``s0`` to time ``t1``; returns (state, NewtonResult, spatial rotation
@@ -274,8 +286,6 @@ class GeneralizedAlpha:
         am, af, g, b = self.parameters()
         ca = (1.0 - am) / ((1.0 - af) * b * h * h)  # d vdot1 / d x1
         cv = g / (b * h)  # d v1 / d x1
-        Jn = system.disc.J_node
-        mn = system.disc.m_node
         cache = {}
 
         def evaluate():
@@ -283,10 +293,9 @@ class GeneralizedAlpha:
             cache.update(th=th, a1=a1, A1=A1)
             system.begin()
             _, ru, rr = system.internal(st)
-            system.inertia(st, D, ca, cv)
+            iu, ir = system.inertia(st, D, ca, cv)
             fu, fr = system.external(st, t1)
             system.finish()
-            iu, ir = _inertia_scale(mn, Jn, st)
             return (system.r, None, *_relative(system, ru + fu + iu, rr + fr + ir))
 
         res = newton(evaluate, lambda K, r: system.solve(), lambda dx: system.update(st, dx),
@@ -316,11 +325,27 @@ class EnergyMomentum:
     2
     """
 
+    max_rotation: float = 1.0
     name = "energy_momentum"
     order = 2
 
+    def __post_init__(self):
+        if not (np.isfinite(self.max_rotation) and self.max_rotation > 0.0):
+            raise ValueError(f"energy_momentum max_rotation must be > 0, got {self.max_rotation}")
+
     def initial_accelerations(self, system: System, state: State):
         initial_accelerations(system, state)
+
+    def predict(self, system: System, s0: State, h):
+        """The last step's increment again, scaled to the step (its mean velocities filter the
+        step-to-step oscillation of the end-point velocities of a non-dissipative midpoint rule);
+        constant velocities at the first step (the initial nodal accelerations of lumped rotational
+        inertia under point moments can be far too large to extrapolate with)."""
+        if "em_last_increment" not in s0.aux:
+            return predict(system, s0, h, accelerations=False)
+        dx = h * s0.aux["em_last_increment"]
+        dx.reshape(-1)[np.nonzero(system.fixed[system.dof0[:, None] + np.arange(6)].reshape(-1))[0]] = 0.0
+        return dx
 
     def step(self, system: System, s0: State, t1: float, settings: NewtonSettings):
         """Advance from ``s0`` to time ``t1``; returns (state, NewtonResult, spatial Cayley vectors
@@ -330,7 +355,7 @@ class EnergyMomentum:
         h = t1 - s0.t
         st = s0.copy()
         st.t = t1
-        system.update(st, predict(system, s0, h))
+        system.update(st, self.predict(system, s0, h))
         if system.prescribed:
             system.update(st, system.prescribed_increment(st, t1))
         n = system.n_nodes
@@ -344,7 +369,7 @@ class EnergyMomentum:
         disc = system.disc
         mn = disc.m_node
 
-        def evaluate():
+        def assemble():
             kernels_em.cayley_increments(s0.q, st.q, tau, G)
             st.v[:] = 2.0 * (st.x - s0.x) / h - s0.v
             system.begin()
@@ -368,12 +393,17 @@ class EnergyMomentum:
             system.r -= 0.5 * f0_dofs
             system.finish()
             iu = float(np.sum((mn[:, None] * vec) ** 2))
-            return system.r, None, _relative(system, ru + fu + 0.25 * f0u + iu, rr + fr + 0.25 * f0r + ir)
+            return (system.r, None, *_relative(system, ru + fu + 0.25 * f0u + iu, rr + fr + 0.25 * f0r + ir))
 
-        res = newton(evaluate, lambda K, r: system.solve(), lambda dx: system.update(st, dx),
+        res = newton(assemble, lambda K, r: system.solve(),
+                     _capped(system, lambda dx: kernels.update_nodes(st.x, st.q, dx), self.max_rotation),
                      _increment_norm(system), settings)
         st.a[:] = (st.v - s0.v) / h
         st.A[:] = (st.W - s0.W) / h
+        dx = np.empty((n, 6))
+        dx[:, :3] = st.x - s0.x
+        dx[:, 3:] = so3.rotvec_from_quat(so3.quat_mul(st.q, so3.quat_conj(s0.q)))
+        st.aux["em_last_increment"] = dx / h
         return st, res, tau.copy()
 
 

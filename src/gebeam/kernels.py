@@ -19,14 +19,26 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .so3 import dexpmat, hat, qexp, qmat, qmul, qnormalize
-
 
 @njit(cache=True)
 def _add(ab, kl, ku, fixed, i, j, v):
     if fixed[i] or fixed[j]:
         return
     ab[kl + ku + i - j, j] += v
+
+
+@njit(cache=True, inline="always")
+def _qmat_into(q, R):
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    R[0, 1] = 2.0 * (x * y - w * z)
+    R[0, 2] = 2.0 * (x * z + w * y)
+    R[1, 0] = 2.0 * (x * y + w * z)
+    R[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    R[1, 2] = 2.0 * (y * z - w * x)
+    R[2, 0] = 2.0 * (x * z - w * y)
+    R[2, 1] = 2.0 * (y * z + w * x)
+    R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
 
 
 @njit(cache=True)
@@ -43,72 +55,142 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, a
     want_sect = sect.shape[0] == ne
     fe = np.zeros((nen, 6))
     Ke = np.zeros((nen * 6, nen * 6))
-    eye = np.eye(3)
+    dphi = np.zeros(3)
+    Lam = np.zeros((3, 3))
+    eps = np.zeros(6)
+    S = np.zeros(6)
+    nsp = np.zeros(3)
+    msp = np.zeros(3)
+    PC = np.zeros((6, 6))  # Pi C
+    c = np.zeros((6, 6))  # Pi C Pi^T, spatial stiffness (blocks c11 c12 / c21 c22)
+    P = np.zeros((3, 3))  # skew(phi')
+    cP = np.zeros((6, 3))  # [c11; c21] P
+    Pc = np.zeros((3, 6))  # P [c11 c12]
+    PcP = np.zeros((3, 3))  # P c11 P
+    G = np.zeros((3, 3))  # n (x) phi' - (n . phi') 1
     for e in range(ne):
         fe[:] = 0.0
         if want_K:
             Ke[:] = 0.0
         for g in range(nq):
-            dphi = np.zeros(3)
+            dphi[:] = 0.0
             for a in range(nen):
-                dphi += dNds[e, g, a] * x[conn[e, a]]
-            Lam = qmat(Qg[e, g])
-            eps = np.empty(6)
-            eps[:3] = Lam.T @ dphi - Gamma0[e, g]
+                na = conn[e, a]
+                d = dNds[e, g, a]
+                dphi[0] += d * x[na, 0]
+                dphi[1] += d * x[na, 1]
+                dphi[2] += d * x[na, 2]
+            _qmat_into(Qg[e, g], Lam)
+            for i in range(3):  # Gamma = Lambda^T phi' - Lambda0^T X', K - K0
+                eps[i] = Lam[0, i] * dphi[0] + Lam[1, i] * dphi[1] + Lam[2, i] * dphi[2] - Gamma0[e, g, i]
+                eps[3 + i] = Kg[e, g, i] - K0[e, g, i]
             eps[2] -= 1.0
-            eps[3:] = Kg[e, g] - K0[e, g]
-            S = C[e] @ eps  # material N, M (eq. 12)
-            nsp = Lam @ S[:3]
-            msp = Lam @ S[3:]
             w = wJ[e, g]
-            energy += 0.5 * w * (eps @ S)
+            for i in range(6):  # material N, M (eq. 12)
+                acc = 0.0
+                for j in range(6):
+                    acc += C[e, i, j] * eps[j]
+                S[i] = acc
+                energy += 0.5 * w * eps[i] * acc
+            for i in range(3):  # spatial n = Lambda N, m = Lambda M
+                nsp[i] = Lam[i, 0] * S[0] + Lam[i, 1] * S[1] + Lam[i, 2] * S[2]
+                msp[i] = Lam[i, 0] * S[3] + Lam[i, 1] * S[4] + Lam[i, 2] * S[5]
             if want_sect:
-                sect[e, g, 0:6] = eps
-                sect[e, g, 6:12] = S
-                sect[e, g, 12:15] = nsp
-                sect[e, g, 15:18] = msp
-            nxp = np.cross(nsp, dphi)
+                for i in range(6):
+                    sect[e, g, i] = eps[i]
+                    sect[e, g, 6 + i] = S[i]
+                for i in range(3):
+                    sect[e, g, 12 + i] = nsp[i]
+                    sect[e, g, 15 + i] = msp[i]
+            nx0 = nsp[1] * dphi[2] - nsp[2] * dphi[1]  # n x phi'
+            nx1 = nsp[2] * dphi[0] - nsp[0] * dphi[2]
+            nx2 = nsp[0] * dphi[1] - nsp[1] * dphi[0]
             for a in range(nen):
-                Na = N[g, a]
-                dNa = dNds[e, g, a]
-                fe[a, :3] += w * dNa * nsp
-                fe[a, 3:] += w * (dNa * msp + Na * nxp)
+                Na = N[g, a] * w
+                dNa = dNds[e, g, a] * w
+                fe[a, 0] += dNa * nsp[0]
+                fe[a, 1] += dNa * nsp[1]
+                fe[a, 2] += dNa * nsp[2]
+                fe[a, 3] += dNa * msp[0] + Na * nx0
+                fe[a, 4] += dNa * msp[1] + Na * nx1
+                fe[a, 5] += dNa * msp[2] + Na * nx2
             if not want_K:
                 continue
-            # spatial stiffness c = Pi C Pi^T in 3x3 blocks
-            c11 = Lam @ C[e, :3, :3] @ Lam.T
-            c12 = Lam @ C[e, :3, 3:] @ Lam.T
-            c21 = Lam @ C[e, 3:, :3] @ Lam.T
-            c22 = Lam @ C[e, 3:, 3:] @ Lam.T
-            P = hat(dphi)
-            c11P = c11 @ P
-            c21P = c21 @ P
-            Pc11 = P @ c11
-            Pc12 = P @ c12
-            Pc11P = Pc11 @ P
-            nh = hat(nsp)
-            mh = hat(msp)
-            ndp = np.outer(nsp, dphi) - (nsp @ dphi) * eye
+            # c = Pi C Pi^T with Pi = diag(Lambda, Lambda)
+            for I in range(6):
+                bi = 3 * (I // 3)
+                i = I % 3
+                for J in range(6):
+                    PC[I, J] = (Lam[i, 0] * C[e, bi, J] + Lam[i, 1] * C[e, bi + 1, J]
+                                + Lam[i, 2] * C[e, bi + 2, J])
+            for I in range(6):
+                for J in range(6):
+                    bj = 3 * (J // 3)
+                    j = J % 3
+                    c[I, J] = PC[I, bj] * Lam[j, 0] + PC[I, bj + 1] * Lam[j, 1] + PC[I, bj + 2] * Lam[j, 2]
+            P[0, 1] = -dphi[2]
+            P[0, 2] = dphi[1]
+            P[1, 0] = dphi[2]
+            P[1, 2] = -dphi[0]
+            P[2, 0] = -dphi[1]
+            P[2, 1] = dphi[0]
+            for I in range(6):
+                for j in range(3):
+                    cP[I, j] = c[I, 0] * P[0, j] + c[I, 1] * P[1, j] + c[I, 2] * P[2, j]
+            for i in range(3):
+                for J in range(6):
+                    Pc[i, J] = P[i, 0] * c[0, J] + P[i, 1] * c[1, J] + P[i, 2] * c[2, J]
+            for i in range(3):
+                for j in range(3):
+                    PcP[i, j] = Pc[i, 0] * P[0, j] + Pc[i, 1] * P[1, j] + Pc[i, 2] * P[2, j]
+            nd = nsp[0] * dphi[0] + nsp[1] * dphi[1] + nsp[2] * dphi[2]
+            for i in range(3):
+                for j in range(3):
+                    G[i, j] = nsp[i] * dphi[j]
+                G[i, i] -= nd
+            # material part B_a^T c B_b with B_a = [[N_a' 1, N_a P], [0, N_a' 1]] and the geometric
+            # part: -N_a' N_b skew(n) (u-th), N_a N_b' skew(n) (th-u), -N_a' N_b skew(m) + N_a N_b G
+            n0, n1, n2 = nsp[0], nsp[1], nsp[2]
+            m0, m1, m2 = msp[0], msp[1], msp[2]
             for a in range(nen):
                 Na = N[g, a]
                 dNa = dNds[e, g, a]
+                ia = 6 * a
                 for b in range(nen):
                     Nb = N[g, b]
                     dNb = dNds[e, g, b]
-                    ia = 6 * a
                     ib = 6 * b
+                    f_uu = w * dNa * dNb
+                    f_ut = w * dNa * Nb
+                    f_tu = w * Na * dNb
+                    f_tt = w * Na * Nb
                     for i in range(3):
                         for j in range(3):
-                            uu = dNa * dNb * c11[i, j]
-                            ut = dNa * (Nb * c11P[i, j] + dNb * c12[i, j]) - dNa * Nb * nh[i, j]
-                            tu = -Na * dNb * Pc11[i, j] + dNa * dNb * c21[i, j] + Na * dNb * nh[i, j]
-                            tt = (-Na * (Nb * Pc11P[i, j] + dNb * Pc12[i, j])
-                                  + dNa * (Nb * c21P[i, j] + dNb * c22[i, j])
-                                  - dNa * Nb * mh[i, j] + Na * Nb * ndp[i, j])
-                            Ke[ia + i, ib + j] += w * uu
-                            Ke[ia + i, ib + 3 + j] += w * ut
-                            Ke[ia + 3 + i, ib + j] += w * tu
-                            Ke[ia + 3 + i, ib + 3 + j] += w * tt
+                            Ke[ia + i, ib + j] += f_uu * c[i, j]
+                            Ke[ia + i, ib + 3 + j] += f_ut * cP[i, j] + f_uu * c[i, 3 + j]
+                            Ke[ia + 3 + i, ib + j] += -f_tu * Pc[i, j] + f_uu * c[3 + i, j]
+                            Ke[ia + 3 + i, ib + 3 + j] += (-f_tt * PcP[i, j] - f_tu * Pc[i, 3 + j]
+                                                           + f_ut * cP[3 + i, j] + f_uu * c[3 + i, 3 + j]
+                                                           + f_tt * G[i, j])
+                    # geometric skew terms: skew(v)[i, j] entries
+                    Ke[ia + 0, ib + 4] -= f_ut * -n2
+                    Ke[ia + 0, ib + 5] -= f_ut * n1
+                    Ke[ia + 1, ib + 3] -= f_ut * n2
+                    Ke[ia + 1, ib + 5] -= f_ut * -n0
+                    Ke[ia + 2, ib + 3] -= f_ut * -n1
+                    Ke[ia + 2, ib + 4] -= f_ut * n0
+                    Ke[ia + 3, ib + 1] += f_tu * -n2
+                    Ke[ia + 3, ib + 2] += f_tu * n1
+                    Ke[ia + 4, ib + 0] += f_tu * n2
+                    Ke[ia + 4, ib + 2] += f_tu * -n0
+                    Ke[ia + 5, ib + 0] += f_tu * -n1
+                    Ke[ia + 5, ib + 1] += f_tu * n0
+                    Ke[ia + 3, ib + 4] -= f_ut * -m2
+                    Ke[ia + 3, ib + 5] -= f_ut * m1
+                    Ke[ia + 4, ib + 3] -= f_ut * m2
+                    Ke[ia + 4, ib + 5] -= f_ut * -m0
+                    Ke[ia + 5, ib + 3] -= f_ut * -m1
+                    Ke[ia + 5, ib + 4] -= f_ut * m0
         for a in range(nen):
             da = dof0[conn[e, a]]
             for i in range(6):
@@ -122,9 +204,42 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, a
                 for b in range(nen):
                     db = dof0[conn[e, b]]
                     for i in range(6):
+                        if fixed[da + i]:
+                            continue
+                        row = da + i
                         for j in range(6):
-                            _add(ab, kl, ku, fixed, da + i, db + j, Ke[6 * a + i, 6 * b + j])
+                            if not fixed[db + j]:
+                                ab[kl + ku + row - db - j, db + j] += Ke[6 * a + i, 6 * b + j]
     return energy, ref_u, ref_r
+
+
+@njit(cache=True, inline="always")
+def _qexp_t(t0, t1, t2):
+    """Quaternion (w, x, y, z) of the rotation vector (t0, t1, t2), as a tuple (no allocation)."""
+    a2 = t0 * t0 + t1 * t1 + t2 * t2
+    if a2 < 1e-8:  # series to O(a^4), below 1e-16 relative here
+        s = 0.5 - a2 / 48.0
+        w = 1.0 - a2 / 8.0 + a2 * a2 / 384.0
+    else:
+        a = np.sqrt(a2)
+        s = np.sin(0.5 * a) / a
+        w = np.cos(0.5 * a)
+    return w, s * t0, s * t1, s * t2
+
+
+@njit(cache=True, inline="always")
+def _qmul_into(aw, ax, ay, az, q):
+    """q <- normalise((aw, ax, ay, az) * q)."""
+    bw, bx, by, bz = q[0], q[1], q[2], q[3]
+    w = aw * bw - ax * bx - ay * by - az * bz
+    x = aw * bx + ax * bw + ay * bz - az * by
+    y = aw * by - ax * bz + ay * bw + az * bx
+    z = aw * bz + ax * by - ay * bx + az * bw
+    n = 1.0 / np.sqrt(w * w + x * x + y * y + z * z)
+    q[0] = w * n
+    q[1] = x * n
+    q[2] = y * n
+    q[3] = z * n
 
 
 @njit(cache=True)
@@ -133,16 +248,43 @@ def update_gauss(conn, N, dNds, Qg, Kg, dth):
     (n, 3) to the Gauss points and update their rotation and curvature."""
     ne, nen = conn.shape
     nq = N.shape[0]
+    th = np.zeros(3)
+    ths = np.zeros(3)
+    v = np.zeros(3)
+    R = np.zeros((3, 3))
     for e in range(ne):
         for g in range(nq):
-            th = np.zeros(3)
-            dth_s = np.zeros(3)
+            th[:] = 0.0
+            ths[:] = 0.0
             for a in range(nen):
-                th += N[g, a] * dth[conn[e, a]]
-                dth_s += dNds[e, g, a] * dth[conn[e, a]]
-            q = qnormalize(qmul(qexp(th), Qg[e, g]))
-            Qg[e, g] = q
-            Kg[e, g] += qmat(q).T @ (dexpmat(th) @ dth_s)
+                na = conn[e, a]
+                for k in range(3):
+                    th[k] += N[g, a] * dth[na, k]
+                    ths[k] += dNds[e, g, a] * dth[na, k]
+            w, x, y, z = _qexp_t(th[0], th[1], th[2])
+            _qmul_into(w, x, y, z, Qg[e, g])
+            # K += Lambda^T dexp(th) th',  dexp = 1 + b skew(th) + c skew(th)^2
+            a2 = th[0] * th[0] + th[1] * th[1] + th[2] * th[2]
+            if a2 < 1e-8:
+                b = 0.5 - a2 / 24.0
+                cc = 1.0 / 6.0 - a2 / 120.0
+            else:
+                an = np.sqrt(a2)
+                sh = np.sin(0.5 * an)
+                b = 2.0 * sh * sh / a2
+                cc = (an - np.sin(an)) / (a2 * an)
+            c0 = th[1] * ths[2] - th[2] * ths[1]  # th x th'
+            c1 = th[2] * ths[0] - th[0] * ths[2]
+            c2 = th[0] * ths[1] - th[1] * ths[0]
+            d0 = th[1] * c2 - th[2] * c1  # th x (th x th')
+            d1 = th[2] * c0 - th[0] * c2
+            d2 = th[0] * c1 - th[1] * c0
+            v[0] = ths[0] + b * c0 + cc * d0
+            v[1] = ths[1] + b * c1 + cc * d1
+            v[2] = ths[2] + b * c2 + cc * d2
+            _qmat_into(Qg[e, g], R)
+            for k in range(3):
+                Kg[e, g, k] += R[0, k] * v[0] + R[1, k] * v[1] + R[2, k] * v[2]
 
 
 @njit(cache=True)
@@ -152,25 +294,89 @@ def update_nodes(x, q, dx):
     for i in range(x.shape[0]):
         for k in range(3):
             x[i, k] += dx[i, k]
-        q[i] = qnormalize(qmul(qexp(dx[i, 3:]), q[i]))
+        w, a, b, c = _qexp_t(dx[i, 3], dx[i, 4], dx[i, 5])
+        _qmul_into(w, a, b, c, q[i])
+
+
+@njit(cache=True)
+def rotation_step(q1, q0, th, Th, D):
+    """Per node: spatial step rotation ``th = log(q1 q0^-1)``, its material form ``Th = R0^T th`` and
+    ``D = R0^T T(th)`` (seed eq. 19), the derivative of Th with respect to a spatial iterative
+    rotation of q1."""
+    R0 = np.zeros((3, 3))
+    for i in range(q0.shape[0]):
+        a = q1[i]
+        b = q0[i]
+        w = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]
+        vx = -a[0] * b[1] + a[1] * b[0] - a[2] * b[3] + a[3] * b[2]
+        vy = -a[0] * b[2] + a[1] * b[3] + a[2] * b[0] - a[3] * b[1]
+        vz = -a[0] * b[3] - a[1] * b[2] + a[2] * b[1] + a[3] * b[0]
+        if w < 0.0:
+            w, vx, vy, vz = -w, -vx, -vy, -vz
+        sn = np.sqrt(vx * vx + vy * vy + vz * vz)
+        if sn < 1e-8:
+            f = 2.0 / w * (1.0 - sn * sn / (3.0 * w * w))
+        else:
+            f = 2.0 * np.arctan2(sn, w) / sn
+        t0, t1, t2 = f * vx, f * vy, f * vz
+        th[i, 0], th[i, 1], th[i, 2] = t0, t1, t2
+        a2 = t0 * t0 + t1 * t1 + t2 * t2
+        if a2 < 1e-8:
+            cdiag = 1.0 - a2 / 12.0
+            dd = 1.0 / 12.0 + a2 / 720.0
+        else:
+            an = np.sqrt(a2)
+            cdiag = 0.5 * an / np.tan(0.5 * an)
+            dd = (1.0 - cdiag) / a2
+        # T = c 1 + d th th^T - skew(th)/2
+        T00 = cdiag + dd * t0 * t0
+        T11 = cdiag + dd * t1 * t1
+        T22 = cdiag + dd * t2 * t2
+        T01 = dd * t0 * t1 + 0.5 * t2
+        T10 = dd * t0 * t1 - 0.5 * t2
+        T02 = dd * t0 * t2 - 0.5 * t1
+        T20 = dd * t0 * t2 + 0.5 * t1
+        T12 = dd * t1 * t2 + 0.5 * t0
+        T21 = dd * t1 * t2 - 0.5 * t0
+        _qmat_into(b, R0)
+        for k in range(3):
+            r0, r1, r2 = R0[0, k], R0[1, k], R0[2, k]  # row k of R0^T
+            Th[i, k] = r0 * t0 + r1 * t1 + r2 * t2
+            D[i, k, 0] = r0 * T00 + r1 * T10 + r2 * T20
+            D[i, k, 1] = r0 * T01 + r1 * T11 + r2 * T21
+            D[i, k, 2] = r0 * T02 + r1 * T12 + r2 * T22
 
 
 @njit(cache=True)
 def mass_apply(conn, Me, vec, coef, dof0, fixed, r, ab, kl, ku, want_K):
-    """Translational consistent mass: ``r += M vec`` and ``K += coef M`` (M = Me (x) 1_3)."""
+    """Translational consistent mass: ``r += M vec`` and ``K += coef M`` (M = Me (x) 1_3).
+    Returns the sum of squares of the element inertial forces (their scale)."""
     ne, nen = conn.shape
+    ref = 0.0
     for e in range(ne):
         for a in range(nen):
             da = dof0[conn[e, a]]
+            f0 = 0.0
+            f1 = 0.0
+            f2 = 0.0
             for b in range(nen):
                 m = Me[e, a, b]
                 db = dof0[conn[e, b]]
                 nb = conn[e, b]
-                for i in range(3):
-                    if not fixed[da + i]:
-                        r[da + i] += m * vec[nb, i]
-                    if want_K:
+                f0 += m * vec[nb, 0]
+                f1 += m * vec[nb, 1]
+                f2 += m * vec[nb, 2]
+                if want_K:
+                    for i in range(3):
                         _add(ab, kl, ku, fixed, da + i, db + i, coef * m)
+            ref += f0 * f0 + f1 * f1 + f2 * f2
+            if not fixed[da]:
+                r[da] += f0
+            if not fixed[da + 1]:
+                r[da + 1] += f1
+            if not fixed[da + 2]:
+                r[da + 2] += f2
+    return ref
 
 
 @njit(cache=True)
@@ -191,23 +397,68 @@ def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, ab, kl, ku, want_K):
     its material angular velocity and acceleration and J its inertia in reference axes.  The
     integrator gives ``dA = ca D dtheta`` and ``dW = cv D dtheta`` for a spatial iterative rotation
     ``dtheta`` (Newmark: D = R_n^T T(theta), ca = 1/(beta h^2), cv = gamma/(beta h)); the tangent is
-    ``-skew(m) + R [ca J + cv (skew(W) J - skew(J W)) + mu cv J] D``.
+    ``-skew(m) + R [ca J + cv (skew(W) J - skew(J W)) + mu cv J] D``.  Returns the sum of squares of
+    the inertial moments (their scale for the convergence test).
     """
     n = q.shape[0]
+    R = np.zeros((3, 3))
+    JW = np.zeros(3)
+    mm = np.zeros(3)
+    msp = np.zeros(3)
+    Mt = np.zeros((3, 3))
+    RM = np.zeros((3, 3))
+    ref = 0.0
     for i in range(n):
-        R = qmat(q[i])
-        JW = J[i] @ W[i]
-        mm = J[i] @ A[i] + np.cross(W[i], JW) + mu * JW
-        msp = R @ mm
+        _qmat_into(q[i], R)
+        Ji = J[i]
+        w0, w1, w2 = W[i, 0], W[i, 1], W[i, 2]
+        for k in range(3):
+            JW[k] = Ji[k, 0] * w0 + Ji[k, 1] * w1 + Ji[k, 2] * w2
+        for k in range(3):  # J A + mu J W
+            mm[k] = Ji[k, 0] * A[i, 0] + Ji[k, 1] * A[i, 1] + Ji[k, 2] * A[i, 2] + mu * JW[k]
+        mm[0] += w1 * JW[2] - w2 * JW[1]  # + W x J W
+        mm[1] += w2 * JW[0] - w0 * JW[2]
+        mm[2] += w0 * JW[1] - w1 * JW[0]
+        for k in range(3):
+            msp[k] = R[k, 0] * mm[0] + R[k, 1] * mm[1] + R[k, 2] * mm[2]
+            ref += msp[k] * msp[k]
         d = dof0[i] + 3
         for k in range(3):
             if not fixed[d + k]:
                 r[d + k] += msp[k]
         if want_K:
-            Kt = R @ ((ca * J[i] + cv * (hat(W[i]) @ J[i] - hat(JW)) + mu * cv * J[i]) @ D[i]) - hat(msp)
+            # Mt = ca J + cv (skew(W) J - skew(J W)) + mu cv J
             for k in range(3):
                 for l in range(3):
-                    _add(ab, kl, ku, fixed, d + k, d + l, Kt[k, l])
+                    Mt[k, l] = (ca + mu * cv) * Ji[k, l]
+            for l in range(3):
+                Mt[0, l] += cv * (-w2 * Ji[1, l] + w1 * Ji[2, l])
+                Mt[1, l] += cv * (w2 * Ji[0, l] - w0 * Ji[2, l])
+                Mt[2, l] += cv * (-w1 * Ji[0, l] + w0 * Ji[1, l])
+            Mt[0, 1] -= cv * -JW[2]
+            Mt[0, 2] -= cv * JW[1]
+            Mt[1, 0] -= cv * JW[2]
+            Mt[1, 2] -= cv * -JW[0]
+            Mt[2, 0] -= cv * -JW[1]
+            Mt[2, 1] -= cv * JW[0]
+            for k in range(3):
+                for l in range(3):
+                    RM[k, l] = R[k, 0] * Mt[0, l] + R[k, 1] * Mt[1, l] + R[k, 2] * Mt[2, l]
+            Di = D[i]
+            for k in range(3):
+                for l in range(3):
+                    v = RM[k, 0] * Di[0, l] + RM[k, 1] * Di[1, l] + RM[k, 2] * Di[2, l]
+                    Mt[k, l] = v
+            Mt[0, 1] -= -msp[2]
+            Mt[0, 2] -= msp[1]
+            Mt[1, 0] -= msp[2]
+            Mt[1, 2] -= -msp[0]
+            Mt[2, 0] -= -msp[1]
+            Mt[2, 1] -= msp[0]
+            for k in range(3):
+                for l in range(3):
+                    _add(ab, kl, ku, fixed, d + k, d + l, Mt[k, l])
+    return ref
 
 
 @njit(cache=True)

@@ -206,15 +206,18 @@ class System:
         return float(np.sum(f[:, :3] ** 2)), float(np.sum(f[:, 3:] ** 2))
 
     def inertia(self, state: State, D, ca, cv, want_K=True):
-        """Add translational and rotational inertia and velocity damping at time ``state.t``."""
+        """Add translational and rotational inertia and velocity damping at time ``state.t``; return
+        the squared sizes of the inertial forces and moments (the residual's scale)."""
         mu_v = sum(d.mu for d in self.damping if d.kind == "linear" and d.active(state.t))
         mu_w = sum(d.mu for d in self.damping if d.kind == "angular" and d.active(state.t))
         vec = state.a + mu_v * state.v if mu_v else state.a
+        iu = 0.0
         for g in self.disc.groups:
-            kernels.mass_apply(g.conn, g.Me, vec, ca + mu_v * cv, self.dof0, self.fixed, self.r,
-                               self.ab, self.kl, self.ku, want_K)
-        kernels.rot_inertia(state.q, state.W, state.A, self.disc.J_node, D, ca, cv, mu_w, self.dof0,
-                            self.fixed, self.r, self.ab, self.kl, self.ku, want_K)
+            iu += kernels.mass_apply(g.conn, g.Me, vec, ca + mu_v * cv, self.dof0, self.fixed, self.r,
+                                     self.ab, self.kl, self.ku, want_K)
+        ir = kernels.rot_inertia(state.q, state.W, state.A, self.disc.J_node, D, ca, cv, mu_w, self.dof0,
+                                 self.fixed, self.r, self.ab, self.kl, self.ku, want_K)
+        return iu, ir
 
     def solve(self):
         """Solve ``K dx = -r``; returns dx per node (n, 6)."""
