@@ -22,6 +22,8 @@ class Analysis:
 
     kind: "static" (load stepping, ``static``) or "dynamic" (time stepping from 0 to ``t_end``
     with step ``dt`` and ``integrator``).  ``output_every``: store every k-th step.
+    ``max_cuts``: a dynamic step whose Newton iteration fails is halved and retried up to this
+    many times (down to ``dt / 2**max_cuts``); 0 disables step cutting.
     """
 
     kind: str = "dynamic"
@@ -32,6 +34,7 @@ class Analysis:
     output_every: int = 1
     static: Static = field(default_factory=Static)
     sections: bool = True
+    max_cuts: int = 8
 
     def __post_init__(self):
         if self.kind not in ("static", "dynamic"):
@@ -54,4 +57,5 @@ def run(model, analysis: Analysis, *, initial_state=None, progress=None, observe
         return solve_static(model, analysis.static, newton=analysis.newton, observer=observer)
     return solve_dynamic(model, analysis.t_end, analysis.dt, analysis.integrator, analysis.newton,
                          analysis.output_every, initial_state=initial_state,
-                         sections=analysis.sections, progress=progress, observer=observer)
+                         sections=analysis.sections, progress=progress, observer=observer,
+                         max_cuts=analysis.max_cuts)
