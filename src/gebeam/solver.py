@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import inspect
 import time as _time
 
 import numpy as np
@@ -23,7 +24,7 @@ from .newton import NewtonSettings
 from .results import Result
 from .system import State, System
 
-__all__ = ["ConvergenceError", "solve_static", "solve_dynamic", "Recorder"]
+__all__ = ["ConvergenceError", "solve_static", "solve_dynamic", "continue_dynamic", "Recorder"]
 
 
 class ConvergenceError(RuntimeError):
@@ -33,6 +34,9 @@ class ConvergenceError(RuntimeError):
         super().__init__(message)
         self.result, self.time, self.step = result, time, step
         self.iteration, self.residual = iteration, residual
+
+
+STEP_FIELDS = ("newton_iterations", "newton_residual", "step_time", "step_cuts", "substeps", "min_step")
 
 
 class Recorder:
@@ -55,7 +59,8 @@ class Recorder:
             "external_work": z(n_store), "damping_work": z(n_store),
             "linear_momentum": z((n_store, 3)), "angular_momentum": z((n_store, 3)),
             "newton_iterations": np.zeros(n_steps, dtype=np.int64), "newton_residual": z(n_steps),
-            "step_time": z(n_steps),
+            "step_time": z(n_steps), "step_cuts": np.zeros(n_steps, dtype=np.int64),
+            "substeps": np.zeros(n_steps, dtype=np.int64), "min_step": z(n_steps),
         }
         if sections:
             for key in ("strain", "stress", "stress_spatial"):
@@ -63,12 +68,22 @@ class Recorder:
         self._sect = [np.zeros((g.n_elements, g.N.shape[0], 18)) for g in d.groups]
         self.n_step = 0
         self.observer = observer
+        self.march = None  # stepping record of a dynamic run (see solve_dynamic), for restarts
+        self.run_info = {}  # settings of the run, for results files
+        self.pending = None  # last user step not stored yet (state, w_ext, w_damp)
+        self.last_state = None
 
-    def step_stats(self, t, res):
+    def step_stats(self, t, res, iterations=None, cuts=0, substeps=1, min_step=np.nan):
+        """Record a computed step: Newton iterations (summed over its sub-steps), the final
+        residual, the time reached, the number of step cuts, sub-steps and the smallest sub-step."""
         i = self.n_step
-        self.data["newton_iterations"][i] = res.iterations
-        self.data["newton_residual"][i] = res.residuals[-1] if res.residuals else 0.0
-        self.data["step_time"][i] = t
+        D = self.data
+        D["newton_iterations"][i] = res.iterations if iterations is None else iterations
+        D["newton_residual"][i] = res.residuals[-1] if res.residuals else 0.0
+        D["step_time"][i] = t
+        D["step_cuts"][i] = cuts
+        D["substeps"][i] = substeps
+        D["min_step"][i] = min_step
         self.n_step += 1
 
     def store(self, state: State, w_ext, w_damp):
@@ -102,10 +117,12 @@ class Recorder:
         d = self.system.disc
         data = {}
         for key, arr in self.data.items():
-            if key in ("newton_iterations", "newton_residual", "step_time"):
+            if key in STEP_FIELDS:
                 data[key] = arr[: self.n_step]
             else:
                 data[key] = arr[: self.k]
+        info = dict(info)
+        info.setdefault("group_elements", [g.elements for g in d.groups])
         return Result(d.X, d.Q0, [g.conn for g in d.groups], d.node_sets, data, info, final_state)
 
 
@@ -167,18 +184,57 @@ def _apply_initial(system: System, state: State, model: Model):
         state.W[nodes] = np.einsum("nji,j->ni", R, om)
 
 
+def _grid(t0: float, dt: float, t_from: float, t_end: float) -> np.ndarray:
+    """User step times ``t0 + dt * j`` after ``t_from`` up to ``t_end`` (the last one clamped to
+    ``t_end``).  Computed the same way for a fresh run and a resumed one, so that a resumed run
+    lands on bit-identical times."""
+    n_total = int(np.ceil((t_end - t0) / dt - 1e-9))
+    times = t0 + dt * np.arange(1, n_total + 1)
+    times[-1] = t_end
+    return times[times > t_from + 1e-9 * dt]
+
+
+def _accepts(fn, name):
+    """Whether ``fn`` takes the keyword ``name`` (or ``**kwargs``)."""
+    try:
+        params = inspect.signature(fn).parameters.values()
+    except (TypeError, ValueError):
+        return False
+    return any(p.kind is p.VAR_KEYWORD or (p.name == name and p.kind is not p.POSITIONAL_ONLY)
+               for p in params)
+
+
 def solve_dynamic(model: Model, t_end: float, dt: float, integrator=None, newton=None,
                   output_every: int = 1, initial_state: State | Result | None = None,
-                  sections: bool = True, progress=None, observer=None) -> Result:
+                  sections: bool = True, progress=None, observer=None, max_cuts: int = 8) -> Result:
     """Integrate the motion from ``t0`` (0, or the time of ``initial_state``) to ``t_end`` with
     steps ``dt`` (the last one shortened if needed), storing every ``output_every``-th step.
 
     ``integrator`` defaults to :class:`~gebeam.integrators.Newmark` (beta 1/4, gamma 1/2).
     ``initial_state`` may be a State or a Result (its final state, e.g. a static solution).
-    ``progress(t, step, iterations)`` is called after each step if given.  ``observer.store(recorder,
-    k, state)`` is called after each stored step ``k`` (``recorder.data[name][k]`` holds its fields),
-    e.g. to write results to a file while the run goes.
-    Raises :class:`ConvergenceError` with the converged part of the run in ``.result``.
+
+    Robust stepping: when Newton fails or the new state is not finite, the step is halved and
+    retried, at most ``max_cuts`` times (down to ``dt / 2**max_cuts``); after
+    ``GROW_AFTER`` converged sub-steps in a row it is doubled again, back towards ``dt``.
+    Sub-steps always land exactly on the user's step times ``t0 + k dt``, so stored outputs stay
+    on the user's grid.  Per user step the results hold ``step_cuts`` (failed attempts),
+    ``substeps`` and ``min_step`` (the smallest sub-step used); ``info["step_cuts"]`` is the total.
+
+    ``progress(t, step, iterations)`` is called after each user step if given; if it accepts the
+    keywords ``dt`` and ``cuts`` (or ``**kwargs``) it also gets the smallest sub-step of that step
+    and the number of cuts in it.  ``observer.store(recorder, k, state)`` is called after each
+    stored step ``k`` (``recorder.data[name][k]`` holds its fields), e.g. to write results to a
+    file while the run goes.
+    Raises :class:`ConvergenceError` with the converged part of the run in ``.result`` (its last
+    stored step is the last converged user step) if even the smallest step fails.
+
+    >>> import gebeam as gb
+    >>> sec = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=100, EI2=100, GJ=100, rhoA=1.0, rhoI=1.0)
+    >>> m = gb.Model(beams=[gb.Line("b", (0, 0, 0), (1, 0, 0), n_elements=2, order=2, section=sec)],
+    ...              supports=[gb.Clamped("b.start")], loads=[gb.PointLoad("b.end", force=(0, -1, 0))])
+    >>> res = gb.solve_dynamic(m, t_end=0.3, dt=0.1, max_cuts=4)
+    >>> [round(float(t), 12) for t in res.t], int(res.info["step_cuts"])
+    ([0.0, 0.1, 0.2, 0.3], 0)
     """
     integrator = integrator or Newmark()
     settings = _settings(newton)
@@ -186,6 +242,8 @@ def solve_dynamic(model: Model, t_end: float, dt: float, integrator=None, newton
         raise ValueError(f"time step dt must be > 0, got {dt}")
     if int(output_every) != output_every or output_every < 1:
         raise ValueError("output_every must be an integer >= 1")
+    if int(max_cuts) != max_cuts or max_cuts < 0:
+        raise ValueError(f"max_cuts must be an integer >= 0, got {max_cuts}")
     system = System(model.discretize())
     if isinstance(initial_state, Result):
         initial_state = initial_state.final_state
@@ -195,46 +253,130 @@ def solve_dynamic(model: Model, t_end: float, dt: float, integrator=None, newton
         state = system.initial_state()
         _apply_initial(system, state, model)
     t0 = float(state.t)
-    if not (t_end > t0):
-        raise ValueError(f"t_end ({t_end}) must be after the start time ({t0})")
-    n_steps = int(np.ceil((t_end - t0) / dt - 1e-9))
-    times = t0 + dt * np.arange(1, n_steps + 1)
-    times[-1] = t_end
+    if not (np.isfinite(t_end) and t_end > t0):
+        raise ValueError(f"t_end ({t_end}) must be finite and after the start time ({t0})")
     if not state.dynamic:
         integrator.initial_accelerations(system, state)
         state.dynamic = True
-    stored = [k for k in range(n_steps) if (k + 1) % output_every == 0 or k == n_steps - 1]
-    rec = Recorder(system, len(stored) + 1, n_steps, sections, observer=observer)
-    rec.store(state, 0.0, 0.0)
-    info = {"analysis": "dynamic", "integrator": integrator.name, "dt": dt, "t_end": t_end}
-    w_ext = w_damp = 0.0
+    march = dict(t0=t0, dt=float(dt), output_every=int(output_every), max_cuts=int(max_cuts),
+                 step0=0, level=0, easy=0, w_ext=0.0, w_damp=0.0)
+    return _march(system, state, float(t_end), integrator, settings, march, sections, progress, observer,
+                  store_initial=True)
+
+
+def continue_dynamic(model: Model, state: State, march: dict, t_end: float, integrator, newton=None,
+                     sections: bool = True, progress=None, observer=None) -> Result:
+    """Go on with a run from its stored ``state`` and stepping record ``march`` (the dict kept in
+    ``Recorder.march``: t0, dt, output_every, max_cuts, step0, level, easy, w_ext, w_damp), as if
+    it had never stopped: the same step times, the same step-size control.  Used by
+    :func:`gebeam.io.hdf5.resume`; the initial state is not stored again."""
+    system = System(model.discretize())
+    if not (np.isfinite(t_end) and t_end > state.t):
+        raise ValueError(f"t_end ({t_end}) must be finite and after the stored time ({state.t})")
+    return _march(system, state.copy(), float(t_end), integrator, _settings(newton), dict(march), sections,
+                  progress, observer, store_initial=False)
+
+
+GROW_AFTER = 3  # easy sub-steps in a row before a cut step is doubled again
+EASY_ITER = 6  # a sub-step is easy if Newton needs at most this many iterations
+
+
+def _march(system, state, t_end, integrator, settings, march, sections, progress, observer, store_initial):
+    t0, dt, oe, max_cuts = march["t0"], march["dt"], march["output_every"], march["max_cuts"]
+    step0 = march["step0"]
+    times = _grid(t0, dt, float(state.t), t_end)
+    n_steps = times.size
+    n_stored = sum(1 for k in range(n_steps) if (step0 + k + 1) % oe == 0 or k == n_steps - 1)
+    rec = Recorder(system, n_stored + 2, n_steps, sections, observer=observer)
+    rec.march = march
+    rec.run_info = {"analysis": "dynamic", "integrator": integrator.name,
+                    "integrator_settings": {k: v for k, v in vars(integrator).items()
+                                            if not k.startswith("_")},
+                    "newton": {"rtol": settings.rtol, "xtol": settings.xtol, "max_iter": settings.max_iter},
+                    "t0": t0, "dt": dt, "t_end": t_end, "output_every": oe, "max_cuts": max_cuts,
+                    "sections": bool(sections)}
+    rec.last_state = state
+    if store_initial:
+        rec.store(state, march["w_ext"], march["w_damp"])
+    info = {"analysis": "dynamic", "integrator": integrator.name, "dt": dt, "t_end": t_end,
+            "max_cuts": max_cuts, "step_cuts": 0}
+    w_ext, w_damp = march["w_ext"], march["w_damp"]
     f0 = system.external_forces(state, state.t).copy()
     fd0 = _damping_force(system, state)
+    tell = progress is not None and _accepts(progress, "cuts") and _accepts(progress, "dt")
     wall = _time.perf_counter()
+    full = 1 << max_cuts  # sub-step positions inside a user step, in units of its length / 2**max_cuts
+    level, easy = march["level"], march["easy"]
     for k, t1 in enumerate(times):
-        new, res, th = integrator.step(system, state, float(t1), settings)
-        if not res.converged or not new.is_finite():
-            why = res.message or "non-finite state"
-            raise ConvergenceError(
-                f"time step {k + 1} to t = {t1:.6g} (dt = {t1 - state.t:.3g}) failed after "
-                f"{res.iterations} Newton iterations, relative residual "
-                f"{res.residuals[-1] if res.residuals else float('nan'):.3e}: {why}",
-                rec.result(info, state), time=float(t1), step=k + 1, iteration=res.iterations,
-                residual=res.residuals[-1] if res.residuals else None)
-        f1 = system.external_forces(new, new.t).copy()
-        fd1 = _damping_force(system, new)
-        dx = new.x - state.x
-        w_ext += float(np.sum(0.5 * (f0[:, :3] + f1[:, :3]) * dx) + np.sum(0.5 * (f0[:, 3:] + f1[:, 3:]) * th))
-        w_damp += float(np.sum(0.5 * (fd0 + fd1) * dx))
-        f0, fd0 = f1, fd1
-        rec.step_stats(float(t1), res)
-        state = new
-        if (k + 1) % output_every == 0 or k == n_steps - 1:
+        t_start = float(state.t)
+        span = float(t1) - t_start
+        pos, cuts, subs, iters, h_min, res = 0, 0, 0, 0, np.inf, None
+        while pos < full:
+            target = min(pos + (full >> level), full)
+            ts = float(t1) if target == full else t_start + span * target / full
+            new, res, th = integrator.step(system, state, ts, settings)
+            if not res.converged or not _finite(new):
+                if level >= max_cuts:
+                    rr = res.residuals[-1] if res.residuals else float("nan")
+                    if res.converged:
+                        why = "the new state is not finite"
+                    elif res.message.startswith("no convergence"):
+                        why = "no convergence"
+                    else:
+                        why = res.message
+                    if rec.pending is not None:  # keep the last converged user step
+                        rec.store(*rec.pending)
+                        rec.pending = None
+                    t_at = float(state.t)
+                    msg = (f"time step {step0 + k + 1} to t = {float(t1):.6g} failed at t = {t_at:.6g} even "
+                           f"with the smallest step {ts - t_at:.3g} (dt = {dt:g} halved {max_cuts} times): "
+                           f"{why}, Newton iterations {res.iterations}, relative residual {rr:.3e}")
+                    info["wall_time"] = _time.perf_counter() - wall
+                    raise ConvergenceError(msg, rec.result(info, rec.last_state), time=ts,
+                                           step=step0 + k + 1, iteration=res.iterations,
+                                           residual=res.residuals[-1] if res.residuals else None)
+                level += 1
+                easy = 0
+                cuts += 1
+                continue
+            f1 = system.external_forces(new, new.t).copy()
+            fd1 = _damping_force(system, new)
+            dx = new.x - state.x
+            w_ext += float(np.sum(0.5 * (f0[:, :3] + f1[:, :3]) * dx)
+                           + np.sum(0.5 * (f0[:, 3:] + f1[:, 3:]) * th))
+            w_damp += float(np.sum(0.5 * (fd0 + fd1) * dx))
+            f0, fd0 = f1, fd1
+            h_min = min(h_min, ts - float(state.t))
+            state = new
+            pos = target
+            subs += 1
+            iters += res.iterations
+            if level > 0:
+                easy = easy + 1 if res.iterations <= EASY_ITER else 0
+                if easy >= GROW_AFTER and pos % (full >> (level - 1)) == 0:
+                    level -= 1
+                    easy = 0
+        info["step_cuts"] += cuts
+        rec.step_stats(float(t1), res, iterations=iters, cuts=cuts, substeps=subs, min_step=h_min)
+        march.update(step0=step0 + k + 1, level=level, easy=easy, w_ext=w_ext, w_damp=w_damp)
+        if (step0 + k + 1) % oe == 0 or k == n_steps - 1:
+            rec.pending = None
             rec.store(state, w_ext, w_damp)
+        else:
+            rec.pending = (state, w_ext, w_damp)
+        rec.last_state = state
         if progress is not None:
-            progress(float(t1), k + 1, res.iterations)
+            if tell:
+                progress(float(t1), step0 + k + 1, iters, dt=h_min, cuts=cuts)
+            else:
+                progress(float(t1), step0 + k + 1, iters)
     info["wall_time"] = _time.perf_counter() - wall
     return rec.result(info, state)
+
+
+def _finite(state: State) -> bool:
+    return state.is_finite() and all(np.all(np.isfinite(Q)) and np.all(np.isfinite(K))
+                                     for Q, K in state.gauss)
 
 
 def _damping_force(system: System, state: State):
