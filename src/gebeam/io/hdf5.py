@@ -1,0 +1,594 @@
+"""HDF5 results store: written while the run goes, readable while it runs, restartable.
+
+A :class:`ResultsWriter` is an observer of :func:`gebeam.run` / :func:`gebeam.solve_dynamic`: after
+every stored step it appends the step's fields to extendible datasets and keeps the full solver
+state of the newest stored step, so that :func:`resume` can continue a stopped or killed run
+exactly where it was.  :func:`load_results` gives a :class:`~gebeam.results.Result` back, reading
+the arrays from the file only when they are used.  The layout is described in
+``docs/results-format.md``.
+
+Crash safety (how a file that was killed with SIGKILL still opens):
+
+* The file is built with all its datasets under a temporary name, closed cleanly and only then
+  renamed to its final name (``os.link``, so an existing file is never replaced unless
+  ``overwrite=True``, and then atomically with ``os.replace``).
+* It is then reopened in HDF5's single-writer/multiple-reader (SWMR) mode, whose metadata writes
+  are ordered so that the file is consistent on disk at every moment; readers may open it while
+  the run goes (``h5py.File(path, "r", swmr=True)``; :func:`load_results` does this by itself).
+* Rows are appended as they come; at most every ``flush_interval`` seconds (default 1 s) the
+  writer flushes, then records how many rows are complete in ``/progress`` and flushes again.
+  Readers trust ``/progress``, never the dataset extents, so a row that was half written when the
+  process died is ignored.  The solver state for restarts lives in two alternating slots
+  (``/checkpoint/slot0`` and ``slot1``); ``/progress`` names the complete one.
+
+>>> import gebeam as gb, numpy as np, tempfile, os
+>>> from gebeam.io.hdf5 import ResultsWriter, load_results
+>>> sec = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=100, EI2=100, GJ=100, rhoA=1.0, rhoI=1.0)
+>>> model = gb.Model(beams=[gb.Line("b", (0, 0, 0), (1, 0, 0), n_elements=2, order=2, section=sec)],
+...                  supports=[gb.Clamped("b.start")], loads=[gb.PointLoad("b.end", force=(0, -1, 0))])
+>>> path = os.path.join(tempfile.mkdtemp(), "run.h5")
+>>> writer = ResultsWriter(path, model_text="# built in Python", meta={"case": "doctest"})
+>>> res = gb.run(model, gb.Analysis(t_end=0.2, dt=0.1), observer=writer)
+>>> writer.close("completed")
+>>> stored = load_results(path)
+>>> stored.status, stored.n_steps, bool(np.all(stored.history("b.end", "uy") == res.history("b.end", "uy")))
+('completed', 3, True)
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time as _time
+from collections.abc import Mapping
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["ResultsWriter", "ResultsFileError", "load_results", "resume", "SCHEMA_VERSION", "StoredResult"]
+
+SCHEMA_VERSION = 1
+FORMAT = "gebeam-results"
+STATUS_LEN = 16
+MESSAGE_LEN = 4096
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
+class ResultsFileError(Exception):
+    """A results file that cannot be used: not HDF5, truncated or damaged, not written by gebeam,
+    or from an incompatible schema version."""
+
+
+def _h5py():
+    try:
+        import h5py
+    except ImportError as exc:  # pragma: no cover - h5py is in the io extra
+        raise ImportError("HDF5 results need h5py: pip install 'gebeam[io]'") from exc
+    return h5py
+
+
+def _fixed(text: str, n: int) -> np.bytes_:
+    b = str(text).encode("utf-8")[:n]
+    return np.bytes_(b)
+
+
+def _text(v) -> str:
+    if isinstance(v, np.ndarray):
+        v = v[()]
+    if isinstance(v, bytes | np.bytes_):
+        return bytes(v).decode("utf-8", errors="replace")
+    return str(v)
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def _json(obj) -> str:
+    def default(o):
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+        if isinstance(o, np.generic):
+            return o.item()
+        return str(o)
+
+    return json.dumps(obj, default=default, sort_keys=True)
+
+
+def _key(name: str) -> str:  # node-set names may hold '/', which HDF5 takes as a path separator
+    return name.replace("%", "%25").replace("/", "%2F")
+
+
+def _unkey(key: str) -> str:
+    return key.replace("%2F", "/").replace("%25", "%")
+
+
+def _chunk_rows(row_shape, itemsize=8):
+    row = int(np.prod(row_shape, dtype=np.int64)) * itemsize or itemsize
+    return int(np.clip((1 << 17) // row, 1, 1024))
+
+
+def _extendible(group, name, row_shape, dtype):
+    return group.create_dataset(name, shape=(0,) + tuple(row_shape), maxshape=(None,) + tuple(row_shape),
+                                chunks=(_chunk_rows(row_shape),) + tuple(row_shape), dtype=dtype)
+
+
+def _state_arrays(state) -> dict:
+    out = {"t": np.float64(state.t), "x": state.x, "q": state.q, "v": state.v, "a": state.a,
+           "W": state.W, "A": state.A, "dynamic": np.int8(bool(state.dynamic))}
+    for k, (Q, K) in enumerate(state.gauss):
+        out[f"gauss_Q_{k}"] = Q
+        out[f"gauss_K_{k}"] = K
+    for name, arr in state.aux.items():
+        out[f"aux_{name}"] = np.asarray(arr)
+    return out
+
+
+def _march_arrays(march) -> dict:
+    if march is None:
+        return {}
+    return {"march_float": np.array([march["t0"], march["dt"], march["w_ext"], march["w_damp"]]),
+            "march_int": np.array([march["output_every"], march["max_cuts"], march["step0"], march["level"],
+                                   march["easy"]], dtype=np.int64)}
+
+
+# ----------------------------------------------------------------------------------------------
+class ResultsWriter:
+    """Write a run into the HDF5 file ``path`` while it goes (an observer for :func:`gebeam.run`).
+
+    ``model_text`` (the model file, verbatim) and ``meta`` (settings of the caller, JSON-able)
+    are embedded.  Raises :class:`FileExistsError` if ``path`` exists and ``overwrite`` is false;
+    nothing is created on disk before the first stored step.  ``close(status, message)`` with
+    status "completed", "failed" or "interrupted" must end every run (also failed ones: the
+    converged steps stay in the file with the reason).
+    """
+
+    def __init__(self, path, *, model_text: str, meta: dict, overwrite: bool = False,
+                 flush_interval: float = 1.0):
+        _h5py()
+        self.path = Path(path)
+        if self.path.exists() and not overwrite:
+            raise FileExistsError(f"{self.path}: results file exists (use overwrite to replace it)")
+        self.model_text = str(model_text)
+        self.meta = dict(meta or {})
+        self.overwrite = overwrite
+        self.flush_interval = float(flush_interval)
+        self.f = None
+        self.closed = False
+        self._row0 = 0  # file rows before this run's first row (resume)
+        self._step0 = 0
+        self._rows = 0  # rows written to the datasets
+        self._steps = 0
+        self._latest = None  # (state copy, march copy, n_rows) of the newest stored step
+        self._slot = -1
+        self._last_flush = _time.monotonic()
+
+    # ------------------------------------------------------------------ creation
+    def _create(self, recorder, state):
+        h5py = _h5py()
+        d = recorder.system.disc
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".h5", dir=self.path.parent or ".")
+        os.close(fd)
+        try:
+            with h5py.File(tmp, "w", libver="latest") as f:
+                f.attrs["format"] = FORMAT
+                f.attrs["schema_version"] = SCHEMA_VERSION
+                f.create_dataset("model_text", data=self.model_text, dtype=h5py.string_dtype("utf-8"))
+                m = f.create_group("meta")
+                from .. import __version__
+
+                m.attrs["gebeam_version"] = __version__
+                m.attrs["start_time"] = _now()
+                m.attrs["meta"] = _json(self.meta)
+                m.attrs["run_info"] = _json(recorder.run_info)
+                m.create_dataset("status", data=_fixed("running", STATUS_LEN), dtype=f"S{STATUS_LEN}")
+                m.create_dataset("message", data=_fixed("", MESSAGE_LEN), dtype=f"S{MESSAGE_LEN}")
+                m.create_dataset("end_time", data=_fixed("", 32), dtype="S32")
+                m.create_dataset("t_end", data=float(recorder.run_info.get("t_end", np.nan)))
+                g = f.create_group("mesh")
+                g.create_dataset("X", data=d.X)
+                g.create_dataset("Q0", data=d.Q0)
+                for k, grp in enumerate(d.groups):
+                    g.create_dataset(f"conn_{k}", data=grp.conn)
+                    g.create_dataset(f"elements_{k}", data=grp.elements)
+                g.attrs["n_groups"] = len(d.groups)
+                ns = g.create_group("node_sets")
+                for name, nodes in d.node_sets.items():
+                    ns.create_dataset(_key(name), data=np.asarray(nodes, dtype=np.int64))
+                fl = f.create_group("fields")
+                st = f.create_group("steps")
+                from ..solver import STEP_FIELDS
+
+                for name, arr in recorder.data.items():
+                    if name in STEP_FIELDS:
+                        _extendible(st, name, (), arr.dtype)
+                    else:
+                        _extendible(fl, name, arr.shape[1:], arr.dtype)
+                cp = f.create_group("checkpoint")
+                arrays = {**_state_arrays(state), **_march_arrays(recorder.march)}
+                for s in ("slot0", "slot1"):
+                    sg = cp.create_group(s)
+                    for name, arr in arrays.items():
+                        sg.create_dataset(name, data=arr)
+                f.create_dataset("progress", data=np.array([0, 0, -1], dtype=np.int64))
+            if self.overwrite:
+                os.replace(tmp, self.path)
+            else:
+                try:
+                    os.link(tmp, self.path)
+                except FileExistsError:
+                    raise FileExistsError(f"{self.path}: results file exists (use overwrite to replace it)"
+                                          ) from None
+                os.unlink(tmp)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+        self._open_swmr()
+
+    def _open_swmr(self):
+        h5py = _h5py()
+        fapl = h5py.h5p.create(h5py.h5p.FILE_ACCESS)
+        fapl.set_libver_bounds(h5py.h5f.LIBVER_LATEST, h5py.h5f.LIBVER_LATEST)
+        fid = h5py.h5f.open(os.fsencode(str(self.path)), h5py.h5f.ACC_RDWR | h5py.h5f.ACC_SWMR_WRITE,
+                            fapl=fapl)
+        self.f = h5py.File(fid)
+        self.f["meta/status"][()] = _fixed("running", STATUS_LEN)
+        self.f.flush()
+
+    # ------------------------------------------------------------------ observer
+    def store(self, recorder, k, state):
+        """Append stored step ``k`` of ``recorder`` (called by the solver)."""
+        if self.closed:
+            raise RuntimeError(f"{self.path}: results writer is closed")
+        if self.f is None:
+            self._create(recorder, state)
+        from ..solver import STEP_FIELDS
+
+        row = self._row0 + k
+        fields, steps = self.f["fields"], self.f["steps"]
+        for name, arr in recorder.data.items():
+            if name in STEP_FIELDS:
+                continue
+            ds = fields[name]
+            if ds.shape[0] < row + 1:
+                ds.resize(row + 1, axis=0)
+            ds[row] = arr[k]
+        self._rows = max(self._rows, row + 1)
+        n = self._step0 + recorder.n_step
+        if n > self._steps:
+            lo = self._steps - self._step0
+            for name in STEP_FIELDS:
+                if name in recorder.data:
+                    ds = steps[name]
+                    ds.resize(n, axis=0)
+                    ds[self._steps:n] = recorder.data[name][lo:recorder.n_step]
+            self._steps = n
+        march = dict(recorder.march) if recorder.march is not None else None
+        self._latest = (state.copy(), march, row + 1, self._steps)
+        if self._slot < 0 or _time.monotonic() - self._last_flush >= self.flush_interval:
+            self.flush()  # at once for the first row, then every flush_interval seconds
+
+    def flush(self):
+        """Make every appended row and the newest state durable (survives SIGKILL)."""
+        if self.f is None or self._latest is None:
+            return
+        state, march, rows, steps = self._latest
+        slot = 1 - self._slot if self._slot >= 0 else 0
+        sg = self.f["checkpoint"][f"slot{slot}"]
+        for name, arr in {**_state_arrays(state), **_march_arrays(march)}.items():
+            if name not in sg:
+                raise RuntimeError(f"{self.path}: state array {name!r} appeared during the run")
+            sg[name][...] = arr
+        self.f.flush()  # rows and the slot are on disk before /progress points at them
+        self.f["progress"][...] = np.array([rows, steps, slot], dtype=np.int64)
+        self.f.flush()
+        self._slot = slot
+        self._last_flush = _time.monotonic()
+
+    def close(self, status: str, message: str = ""):
+        """Finish the file with ``status`` ("completed", "failed", "interrupted") and a message."""
+        if status not in ("completed", "failed", "interrupted"):
+            raise ValueError(f"status must be completed, failed or interrupted, not {status!r}")
+        if self.closed:
+            return
+        self.closed = True
+        if self.f is None:
+            return
+        self.flush()
+        m = self.f["meta"]
+        m["message"][()] = _fixed(message, MESSAGE_LEN)
+        m["end_time"][()] = _fixed(_now(), 32)
+        self.f.flush()
+        m["status"][()] = _fixed(status, STATUS_LEN)
+        self.f.flush()
+        self.f.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if not self.closed:
+            if exc_type is None:
+                self.close("completed")
+            elif issubclass(exc_type, KeyboardInterrupt):
+                self.close("interrupted", "interrupted by the user")
+            else:
+                self.close("failed", f"{exc_type.__name__}: {exc}".splitlines()[0] if exc else "failed")
+        return False
+
+    # ------------------------------------------------------------------ resume
+    @classmethod
+    def _append(cls, path, t_end):
+        """A writer that continues the file at ``path``: its valid part is copied into a fresh file
+        (which also clears the marks a killed writer leaves), renamed over the old one atomically,
+        and reopened for appending."""
+        h5py = _h5py()
+        path = Path(path)
+        src = _open(path)
+        try:
+            rows, steps, slot = (int(v) for v in src["progress"][()])
+            fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".h5", dir=path.parent or ".")
+            os.close(fd)
+            try:
+                with h5py.File(tmp, "w", libver="latest") as f:
+                    for k, v in src.attrs.items():
+                        f.attrs[k] = v
+                    for name in ("model_text", "meta", "mesh"):
+                        src.copy(src[name], f, name=name)
+                    f["meta"].attrs["resumed"] = _json(list(json.loads(f["meta"].attrs.get("resumed", "[]")))
+                                                       + [_now()])
+                    f["meta/t_end"][()] = float(t_end)
+                    for grp, n in (("fields", rows), ("steps", steps)):
+                        g = f.create_group(grp)
+                        for name, ds in src[grp].items():
+                            new = _extendible(g, name, ds.shape[1:], ds.dtype)
+                            new.resize(n, axis=0)
+                            if n:
+                                new[...] = ds[:n]
+                    cp = f.create_group("checkpoint")
+                    for s in ("slot0", "slot1"):
+                        src.copy(src["checkpoint"][f"slot{slot}"], cp, name=s)
+                    f.create_dataset("progress", data=np.array([rows, steps, 0], dtype=np.int64))
+                src.close()
+                os.replace(tmp, path)
+            finally:
+                if os.path.exists(tmp):
+                    os.unlink(tmp)
+        finally:
+            if src.id.valid:
+                src.close()
+        w = cls.__new__(cls)
+        w.path, w.model_text, w.meta, w.overwrite = path, None, {}, True
+        w.flush_interval, w.closed = 1.0, False
+        w._row0 = w._rows = rows
+        w._step0 = w._steps = steps
+        w._latest, w._slot, w._last_flush = None, 0, _time.monotonic()
+        w._open_swmr()
+        return w
+
+
+# ----------------------------------------------------------------------------------------------
+def _open(path):
+    """Open a results file for reading, with a clear error for anything unusable."""
+    h5py = _h5py()
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such results file")
+    with open(path, "rb") as fh:
+        head = fh.read(64)
+    if head[:8] != _HDF5_SIGNATURE:
+        raise ResultsFileError(f"{path}: not an HDF5 file (no HDF5 signature)")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        first = str(exc)
+        if "truncated" in first:
+            raise ResultsFileError(f"{path}: truncated results file (it was cut short: {first})") from None
+        if "already open for write" not in first:
+            raise ResultsFileError(f"{path}: damaged HDF5 file that cannot be opened ({first})") from None
+        # still being written, or the writer was killed: the SWMR reader opens it, but skips
+        # HDF5's own end-of-file check, so compare the size with the superblock's end address
+        if head[8] in (2, 3) and len(head) >= 12 + 3 * head[9]:
+            o = head[9]
+            eof = int.from_bytes(head[12 + 2 * o:12 + 3 * o], "little")
+            if eof > path.stat().st_size:
+                size = path.stat().st_size
+                raise ResultsFileError(f"{path}: truncated results file (it was cut short: {size} bytes, "
+                                       f"the file says {eof})") from None
+        try:
+            f = h5py.File(path, "r", swmr=True)
+        except OSError as exc2:
+            raise ResultsFileError(f"{path}: damaged HDF5 file that cannot be opened ({first}; {exc2})"
+                                   ) from None
+    try:
+        fmt = _text(f.attrs.get("format", ""))
+        if fmt != FORMAT:
+            raise ResultsFileError(f"{path}: HDF5 file but not a gebeam results file "
+                                   f"(attribute format={fmt!r})")
+        ver = int(f.attrs.get("schema_version", -1))
+        if ver != SCHEMA_VERSION:
+            raise ResultsFileError(f"{path}: results schema version {ver}; this gebeam reads version "
+                                   f"{SCHEMA_VERSION}")
+        for name in ("progress", "fields", "steps", "mesh", "meta", "checkpoint"):
+            if name not in f:
+                raise ResultsFileError(f"{path}: damaged results file: {name!r} is missing")
+        f["progress"][()]
+    except ResultsFileError:
+        f.close()
+        raise
+    except Exception as exc:
+        f.close()
+        raise ResultsFileError(f"{path}: damaged results file ({type(exc).__name__}: {exc})") from None
+    return f
+
+
+class _LazyData(Mapping):
+    """The result fields, read from the file on first access (only the complete rows)."""
+
+    def __init__(self, f, rows, steps):
+        self._f, self._rows, self._steps = f, rows, steps
+        self._names = {**{k: "fields" for k in f["fields"]}, **{k: "steps" for k in f["steps"]}}
+        self._cache = {}
+
+    def __getitem__(self, name):
+        if name not in self._cache:
+            grp = self._names[name]  # KeyError for unknown names, as a dict
+            self._cache[name] = self._f[grp][name][: self._rows if grp == "fields" else self._steps]
+        return self._cache[name]
+
+    def loaded(self, name):
+        return name in self._cache
+
+    def read(self, name, nodes):
+        """Rows of field ``name`` at the (sorted, unique) ``nodes`` only."""
+        if name in self._cache:
+            return self._cache[name][:, nodes]
+        return self._f["fields"][name][: self._rows, nodes]
+
+    def __iter__(self):
+        return iter(self._names)
+
+    def __len__(self):
+        return len(self._names)
+
+
+def _import_result():
+    from ..results import Result
+
+    return Result
+
+
+class StoredResult(_import_result()):
+    """A :class:`~gebeam.results.Result` backed by a results file: the arrays are read when used,
+    and node-set histories read only the columns of their nodes.  ``status``, ``message``,
+    ``meta``, ``model_text`` and ``run_info`` describe the run; ``close()`` releases the file."""
+
+    def _field(self, kind, nodes):
+        src = {"u": "x", "rotvec": "q", "angle_z": "q"}.get(kind, kind)
+        data = self.__dict__["data"]
+        per_node = ("x", "q", "v", "a", "omega", "alpha")
+        if isinstance(data, _LazyData) and src in per_node and not data.loaded(src):
+            uniq, inv = np.unique(np.asarray(nodes), return_inverse=True)
+            block = data.read(src, uniq)
+            Result = _import_result()
+            sub = Result(self.X[uniq], self.Q0[uniq], [], {}, {src: block})
+            return sub._field(kind, np.arange(uniq.size))[:, inv.reshape(-1)]
+        return super()._field(kind, nodes)
+
+    def close(self):
+        f = self.__dict__.get("_file")
+        if f is not None and f.id.valid:
+            f.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+def _read_state(group, n_groups):
+    from ..system import State
+
+    g = {k: group[k][()] for k in group}
+    gauss = [(g[f"gauss_Q_{k}"], g[f"gauss_K_{k}"]) for k in range(n_groups)]
+    aux = {k[4:]: v for k, v in g.items() if k.startswith("aux_")}
+    state = State(float(g["t"]), g["x"], g["q"], g["v"], g["a"], g["W"], g["A"], gauss,
+                  dynamic=bool(g["dynamic"]), aux=aux)
+    march = None
+    if "march_float" in g:
+        mf, mi = g["march_float"], g["march_int"]
+        march = {"t0": float(mf[0]), "dt": float(mf[1]), "w_ext": float(mf[2]), "w_damp": float(mf[3]),
+                 "output_every": int(mi[0]), "max_cuts": int(mi[1]), "step0": int(mi[2]),
+                 "level": int(mi[3]), "easy": int(mi[4])}
+    return state, march
+
+
+def load_results(path) -> StoredResult:
+    """Open the results file ``path`` (also one still being written, or left by a killed run)
+    as a :class:`StoredResult`, with the same queries by node set as a fresh result.
+
+    Raises :class:`ResultsFileError` for a file that is not HDF5, truncated or damaged, not a
+    gebeam results file or from another schema version.
+    """
+    f = _open(path)
+    try:
+        rows, steps, slot = (int(v) for v in f["progress"][()])
+        if rows < 1:
+            raise ResultsFileError(f"{path}: results file holds no complete step yet")
+        mesh = f["mesh"]
+        n_groups = int(mesh.attrs["n_groups"])
+        conn = [mesh[f"conn_{k}"][()] for k in range(n_groups)]
+        node_sets = {_unkey(k): v[()] for k, v in mesh["node_sets"].items()}
+        meta = f["meta"]
+        run_info = json.loads(_text(meta.attrs.get("run_info", "{}")))
+        info = dict(run_info)
+        info["group_elements"] = [mesh[f"elements_{k}"][()] for k in range(n_groups)]
+        state, march = _read_state(f["checkpoint"][f"slot{slot}"], n_groups) if slot >= 0 else (None, None)
+        data = _LazyData(f, rows, steps)
+        res = StoredResult(mesh["X"][()], mesh["Q0"][()], conn, node_sets, data, info, state)
+    except ResultsFileError:
+        f.close()
+        raise
+    except Exception as exc:
+        f.close()
+        raise ResultsFileError(f"{path}: damaged results file ({type(exc).__name__}: {exc})") from None
+    extra = dict(
+        path=Path(path), status=_text(meta["status"][()]), message=_text(meta["message"][()]),
+        meta=json.loads(_text(meta.attrs.get("meta", "{}"))), run_info=run_info, march=march,
+        model_text=_text(f["model_text"][()]), gebeam_version=_text(meta.attrs.get("gebeam_version", "")),
+        start_time=_text(meta.attrs.get("start_time", "")), end_time=_text(meta["end_time"][()]),
+        t_end=float(meta["t_end"][()]))
+    res.info.update(extra)
+    res.__dict__.update(extra, _file=f)
+    return res
+
+
+def resume(path, t_end=None, progress=None, *, model=None) -> StoredResult:
+    """Continue the dynamic run stored in ``path`` from its last stored state, appending to the
+    file, to ``t_end`` (default: the run's own end time; a later one extends a finished run).
+
+    The model comes from the embedded model file (through :func:`gebeam.io.model_file.loads_model`)
+    unless ``model`` is given.  The step times, step-size control and state are restored exactly,
+    so the steps are those of a run that was never stopped.  Returns the whole result, loaded from
+    the file; a run that fails again raises :class:`~gebeam.solver.ConvergenceError` with the file
+    closed as "failed".
+    """
+    from ..integrators import INTEGRATORS
+    from ..newton import NewtonSettings
+    from ..solver import ConvergenceError, continue_dynamic
+
+    old = load_results(path)
+    try:
+        state, march, info = old.final_state, old.march, old.run_info
+        if march is None or info.get("analysis") != "dynamic":
+            raise ResultsFileError(f"{path}: only dynamic runs can be resumed")
+        if model is None:
+            from .model_file import loads_model
+
+            model = loads_model(old.model_text)[0]
+        t_end = float(old.t_end if t_end is None else t_end)
+    finally:
+        old.close()
+    if not (np.isfinite(t_end) and t_end >= state.t):
+        raise ValueError(f"t_end ({t_end}) is before the last stored time ({state.t}) of {path}")
+    writer = ResultsWriter._append(path, t_end)
+    if t_end - state.t > 1e-9 * march["dt"]:
+        integrator = INTEGRATORS[info["integrator"]](**info.get("integrator_settings", {}))
+        try:
+            continue_dynamic(model, state, march, t_end, integrator, NewtonSettings(**info["newton"]),
+                             sections=info.get("sections", True), progress=progress, observer=writer)
+        except ConvergenceError as exc:
+            writer.close("failed", str(exc))
+            raise
+        except KeyboardInterrupt:
+            writer.close("interrupted", "interrupted by the user")
+            raise
+        except BaseException as exc:
+            writer.close("failed", f"{type(exc).__name__}: {exc}")
+            raise
+    writer.close("completed")
+    return load_results(path)
