@@ -1,0 +1,107 @@
+"""Robust time stepping: step cutting on Newton failure, growth back, outputs on the user grid.
+
+The cases are the seed's flexible free-flying beam (P4 with EI = 250, h = 0.5; references.md): it
+runs to t = 10 at the user's step, and past t = 11 it needs cut steps.  The check of the cut
+steps is a conservation law that holds for any sequence of Newmark steps: the beam is free and the
+loads are off after t = 2.5, so the total linear momentum stays at the impulse the trapezoidal
+rule applied, 8 * (2.5 + h/2) = 22 for h = 0.5 (rectangular pulse on at t = 2.5, off after it), to
+round-off (sums of ~100 terms of size ~20: 1e-12 relative).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import gebeam as gb
+
+H = 0.5
+
+
+def p4_flexible(EI=250.0, amplitude=None):
+    sec = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=EI, EI2=EI, GJ=EI, rhoA=1.0, rhoI=(10, 10, 20))
+    beam = gb.Line("beam", (6, 0, 0), (0, 8, 0), n_elements=5, order=2, section=sec)
+    amp = gb.Rectangular(t1=2.5) if amplitude is None else amplitude
+    return gb.Model(beams=[beam], loads=[gb.PointLoad("beam.start", force=(8, 0, 0), moment=(0, 0, -80),
+                                                      amplitude=amp)])
+
+
+def _all_finite(res):
+    sections = ("strain", "stress", "stress_spatial")  # NaN-padded for mixed element orders
+    return all(np.all(np.isfinite(np.asarray(v))) for k, v in res.data.items() if k not in sections)
+
+
+def _on_grid(res, h=H):
+    k = np.rint(res.t / h)
+    return np.array_equal(res.t, k * h)  # exactly the user's step times (h = 0.5 is exact in binary)
+
+
+def test_flexible_p4_at_the_seed_step():
+    res = gb.solve_dynamic(p4_flexible(), t_end=10.0, dt=H)
+    assert _on_grid(res) and res.n_steps == 21 and _all_finite(res)
+    after = res.t >= 2.5 + H
+    p = res.linear_momentum[after]
+    assert np.allclose(p[:, 0], 8 * (2.5 + H / 2), rtol=1e-12, atol=0)
+    assert np.all(np.abs(p[:, 1:]) < 1e-10)
+    assert res.data["step_cuts"].shape == (20,) and int(res.info["step_cuts"]) == res.data["step_cuts"].sum()
+
+
+def test_a_run_that_needs_cut_steps():
+    with pytest.raises(gb.ConvergenceError) as err:  # at the user's step it stops past t = 11
+        gb.solve_dynamic(p4_flexible(), t_end=12.0, dt=H, max_cuts=0)
+    assert err.value.time > 10.0
+    reports = []
+    res = gb.solve_dynamic(p4_flexible(), t_end=12.0, dt=H,
+                           progress=lambda t, step, its, dt=None, cuts=0: reports.append((t, step, dt, cuts)))
+    cuts = res.data["step_cuts"]
+    assert res.info["step_cuts"] == cuts.sum() > 0
+    assert _on_grid(res) and res.n_steps == 25 and _all_finite(res)
+    assert np.array_equal(res.data["step_time"], H * np.arange(1, 25))
+    # a cut step used sub-steps dt / 2**k, a clean one the user's step
+    cut = cuts > 0
+    assert np.all(res.data["min_step"][cut] < H) and np.all(res.data["substeps"][cut] >= 2)
+    assert np.all(res.data["min_step"][~cut] <= H)
+    k = np.log2(H / res.data["min_step"])
+    assert np.allclose(k, np.rint(k), atol=1e-9, rtol=0)
+    assert [r[3] for r in reports] == list(cuts) and [r[2] for r in reports] == list(res.data["min_step"])
+    # every sub-step is a proper Newmark step: momentum stays at the applied impulse
+    p = res.linear_momentum[res.t >= 2.5 + H]
+    assert np.allclose(p[:, 0], 8 * (2.5 + H / 2), rtol=1e-12, atol=0)
+    assert np.all(np.abs(p[:, 1:]) < 1e-9)
+
+
+def test_old_style_progress_still_works():
+    seen = []
+    gb.solve_dynamic(p4_flexible(), t_end=1.0, dt=H, progress=lambda t, step, its: seen.append(step))
+    assert seen == [1, 2]
+
+
+def test_gives_up_with_a_clear_message_and_keeps_the_converged_steps():
+    with pytest.raises(gb.ConvergenceError) as err:
+        gb.solve_dynamic(p4_flexible(), t_end=20.0, dt=H, max_cuts=2, output_every=2)
+    e = err.value
+    msg = str(e)
+    assert "\n" not in msg and "smallest step 0.125" in msg and "relative residual" in msg and "t = " in msg
+    assert e.step >= 23 and e.time > 11.0 and e.residual > 0 and e.iteration >= 1
+    res = e.result
+    assert _on_grid(res) and _all_finite(res)
+    # the last converged user step is kept even when it is not on the output_every grid
+    assert res.t[-1] == H * (e.step - 1)
+    assert res.final_state.t == res.t[-1] and res.final_state.is_finite()
+    assert np.array_equal(res.t[:-1], 2 * H * np.arange(res.n_steps - 1))
+
+
+def test_non_finite_loads_stop_the_run_at_the_step_that_produced_them():
+    def bad(t):
+        return np.nan if t > 0.6 else 1.0
+
+    with pytest.raises(gb.ConvergenceError) as err:
+        gb.solve_dynamic(p4_flexible(amplitude=bad), t_end=2.0, dt=H, max_cuts=3)
+    res = err.value.result
+    assert "not finite" in str(err.value) and err.value.step == 2
+    assert np.array_equal(res.t, [0.0, 0.5]) and _all_finite(res)
+
+
+def test_max_cuts_is_checked():
+    with pytest.raises(ValueError, match="max_cuts"):
+        gb.solve_dynamic(p4_flexible(), t_end=1.0, dt=H, max_cuts=-1)
