@@ -184,11 +184,18 @@ def _apply_initial(system: System, state: State, model: Model):
         state.W[nodes] = np.einsum("nji,j->ni", R, om)
 
 
+MAX_STEPS = 10**7  # more user steps than this is taken for a mistake in t_end or dt
+
+
 def _grid(t0: float, dt: float, t_from: float, t_end: float) -> np.ndarray:
     """User step times ``t0 + dt * j`` after ``t_from`` up to ``t_end`` (the last one clamped to
     ``t_end``).  Computed the same way for a fresh run and a resumed one, so that a resumed run
     lands on bit-identical times."""
-    n_total = int(np.ceil((t_end - t0) / dt - 1e-9))
+    n = np.ceil((t_end - t0) / dt - 1e-9)
+    if not n <= MAX_STEPS:
+        raise ValueError(f"t_end = {t_end:g} with dt = {dt:g} would take {n:.3g} time steps; at most "
+                         f"{MAX_STEPS:.0e} (choose a larger dt or an earlier t_end)")
+    n_total = int(n)
     times = t0 + dt * np.arange(1, n_total + 1)
     times[-1] = t_end
     return times[times > t_from + 1e-9 * dt]
