@@ -13,6 +13,7 @@
 from .analysis import Analysis, run
 from .amplitudes import Constant, Hat, Ramp, Rectangular, Sine, Table
 from .integrators import Newmark, Static
+from .io.hdf5 import load_results  # h5py is imported only when a file is opened
 from .mesh import discretize
 from .model import (Arc, Clamped, Damping, DistributedLoad, Gravity, Hinge, InitialVelocity, Line,
                     Model, NodeSet, Pinned, PointLoad, Polyline, PrescribedDisplacement,
@@ -29,5 +30,5 @@ __all__ = [
     "Hat", "Hinge", "InitialVelocity", "Line", "Model", "Newmark", "NewtonSettings", "NodeSet",
     "Pinned", "PointLoad", "Polyline", "PrescribedDisplacement", "PrescribedRotation", "Ramp",
     "Rectangular", "Result", "Section", "Sine", "Static", "Support", "Table", "discretize",
-    "solve_dynamic", "solve_static", "__version__",
+    "solve_dynamic", "solve_static", "load_results", "__version__",
 ]
