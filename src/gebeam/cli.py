@@ -123,6 +123,9 @@ def summary(result, wall_time=None, status="completed") -> str:
         head += f" to {'load factor' if kind == 'static' else 't ='} {t[-1]:.6g}"
     if n:
         head += f", {int(its.sum())} Newton iterations (mean {its.mean():.2f}, max {int(its.max())} per step)"
+    cuts = int(result.info.get("step_cuts", 0) or 0)
+    if cuts:
+        head += f", {cuts} step cut{'s' if cuts > 1 else ''}"
     if wall_time is not None:
         head += f", wall time {wall_time:.2f} s"
     lines.append(head)
@@ -194,7 +197,7 @@ def cmd_run(args) -> int:
         return 1
     except KeyboardInterrupt:
         progress.clear()
-        writer.close("failed", "interrupted by the user")
+        writer.close("interrupted", "interrupted by the user")
         print(f"gebeam: interrupted; results so far: {out}", file=sys.stderr)
         return 130
     except BaseException as e:
@@ -223,9 +226,12 @@ def _resume(args) -> int:
         from gebeam.io.model_file import load_model
 
         try:
-            stored = loads_model(hdf5.load_results(path).info.get("model_text", ""), f"{path} (stored model)")
-        except (KeyError, hdf5.ResultsFileError, ValueError):
-            stored = None
+            old = hdf5.load_results(path)
+            text = old.model_text
+            old.close()
+        except hdf5.ResultsFileError as e:
+            raise UserError(str(e)) from None
+        stored = loads_model(text, f"{path} (stored model)")
         given = load_model(_existing(args.model))
         if stored is not None and given[0] != stored[0]:
             raise UserError(f"{args.model}: differs from the model stored in {path}; --resume continues the "
@@ -347,7 +353,7 @@ def cmd_export(args) -> int:
             raise UserError(f"{d}: exists and is not a directory")
         result = _load_results(result_path)
         vtk = _need("gebeam.io.vtk")
-        written = vtk.export_vtk(result, d)
+        written = vtk.export_vtk(result, d, overwrite=args.overwrite)
     else:
         if not args.node:
             raise UserError("--csv needs --node NAME")
@@ -356,7 +362,7 @@ def cmd_export(args) -> int:
         result = _load_results(result_path)
         _check_node(result, args.node)
         csv = _need("gebeam.io.csv")
-        written = csv.export_csv(result, args.node, out) or out
+        written = csv.export_csv(result, args.node, out, overwrite=args.overwrite) or out
     for p in written if isinstance(written, (list, tuple)) else [written]:
         print(p)
     return 0
@@ -400,28 +406,52 @@ def cmd_examples(args) -> int:
     return 0
 
 
+def _copy_models(example, directory: Path, overwrite: bool, skip_existing=False) -> list[Path]:
+    files = list(getattr(example, "model_files", None) or [example.model_file])
+    sources = [_model_source(type("E", (), {"model_file": f})) for f in files]
+    dests = [directory / Path(str(src.name)).name for src in sources]
+    if not skip_existing:
+        for d in dests:
+            _writable(d, overwrite)
+    out = []
+    for src, dest in zip(sources, dests):
+        if skip_existing and dest.exists():
+            continue
+        with src.open("rb") as f_in, open(dest, "wb") as f_out:
+            shutil.copyfileobj(f_in, f_out)
+        out.append(dest)
+    return out
+
+
 def cmd_example(args) -> int:
     ex, e = _example(args.name)
     directory = Path(args.directory)
     if not directory.is_dir():
         raise UserError(f"{directory}: no such directory")
-    src = _model_source(e)
-    dest = directory / Path(str(src.name)).name
     if not args.run:
-        _writable(dest, args.overwrite)
-        with src.open("rb") as f_in, open(dest, "wb") as f_out:
-            shutil.copyfileobj(f_in, f_out)
-        print(dest)
+        if args.set:
+            raise UserError("--set goes with --run (edit the copied model file otherwise)")
+        for p in _copy_models(e, directory, args.overwrite):
+            print(p)
         return 0
+    from gebeam.io.model_file import ModelFileError
     from gebeam.solver import ConvergenceError
 
+    progress = Progress(None, None, enabled=not args.quiet)
     try:
-        written = ex.run_example(args.name, directory)
+        written = ex.run_example(args.name, directory, overrides=list(args.set or []), progress=progress)
     except ConvergenceError as err:
+        progress.clear()
         print(f"gebeam: example {args.name} failed: {err}", file=sys.stderr)
         return 1
     except FileExistsError as err:
+        progress.clear()
         raise UserError(f"{err}; use another -C directory") from None
+    except ModelFileError:
+        progress.clear()
+        raise
+    progress.clear()
+    written = _copy_models(e, directory, False, skip_existing=True) + list(written)
     for p in written:
         print(p)
     return 0
@@ -496,7 +526,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--csv", action="store_true", help="CSV of a node set's histories")
     ex.add_argument("--node", metavar="NAME", help="node set for --csv")
     ex.add_argument("-o", "--output", metavar="FILE.csv", help="CSV file (default: RESULTS_NODE.csv)")
-    ex.add_argument("--overwrite", action="store_true", help="replace an existing CSV file")
+    ex.add_argument("--overwrite", action="store_true", help="replace existing files")
     ex.set_defaults(func=cmd_export)
 
     ls = sub.add_parser("examples", help="list the built-in examples", description="List the built-in "
@@ -509,7 +539,10 @@ def build_parser() -> argparse.ArgumentParser:
     e1.add_argument("name", metavar="NAME", help="example name (see 'gebeam examples')")
     e1.add_argument("--run", action="store_true", help="run it and write its figures and animation")
     e1.add_argument("-C", dest="directory", default=".", metavar="DIR", help="target directory (default .)")
-    e1.add_argument("--overwrite", action="store_true", help="replace an existing model file")
+    e1.add_argument("--overwrite", action="store_true", help="replace an existing model file (without --run)")
+    e1.add_argument("--set", action="append", metavar="KEY=VALUE", default=[],
+                    help="with --run: override a key of the example's model files, e.g. analysis.t_end=1")
+    e1.add_argument("-q", "--quiet", action="store_true", help="no progress line")
     e1.set_defaults(func=cmd_example)
     return p
 
