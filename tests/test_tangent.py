@@ -7,7 +7,6 @@ import pytest
 from helpers import dense_tangent, fd_tangent, residual_nodes
 
 import gebeam as gb
-from gebeam import so3
 from gebeam.system import System
 
 rng = np.random.default_rng(42)
@@ -81,11 +80,10 @@ def test_dynamic_tangent_at_nonzero_velocities(order):
     st = s0.copy()
     st.t = s0.t + h
     system.update(st, rng.normal(size=(n, 6)) * 0.1)  # an iterate inside the step
-    R0T = np.ascontiguousarray(np.transpose(so3.quat_to_matrix(s0.q), (0, 2, 1)))
     ca, cv = 1 / (integ.beta * h * h), integ.gamma / (integ.beta * h)
 
     def evaluate(s, want_K=False):
-        D, _ = integ._kinematics(s, s0, h, R0T)
+        D, _ = integ._kinematics(s, s0, h)
         system.begin(want_K)
         system.internal(s, want_K)
         system.inertia(s, D, ca, cv, want_K)

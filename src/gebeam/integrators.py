@@ -22,13 +22,11 @@ __all__ = ["Static", "Newmark", "GeneralizedAlpha", "EnergyMomentum", "INTEGRATO
 def _relative(system: System, ru2, rr2):
     """Residual norm relative to the force and moment scales of the current balance, and relative
     to the residual's round-off floor."""
-    rn = system.residual_by_node()
     L = system.disc.length
     su = np.sqrt(ru2)
     sr = np.sqrt(rr2)
     su, sr = max(su, sr / L, 1e-150), max(sr, su * L, 1e-150)
-    nu = float(np.sum(rn[:, :3] ** 2))
-    nr = float(np.sum(rn[:, 3:] ** 2))
+    nu, nr = system.residual_norms()
     rel = float(np.sqrt(nu / su**2 + nr / sr**2))
     rel_noise = float(np.sqrt(nu / system.noise_u**2 + nr / system.noise_r**2))
     return rel, rel_noise
@@ -178,13 +176,13 @@ class Newmark:
         """Accelerations at t0 from the balance of the initial state."""
         initial_accelerations(system, state)
 
-    def _kinematics(self, st: State, s0: State, h, R0T):
-        b, g = self.beta, self.gamma
-        st.a[:] = (st.x - s0.x - h * s0.v - h * h * (0.5 - b) * s0.a) / (b * h * h)
-        st.v[:] = s0.v + h * ((1.0 - g) * s0.a + g * st.a)
-        th, Th, D = _rotation_step(st, s0)  # spatial and material step rotation, dTh/dtheta
-        st.A[:] = (Th - h * s0.W - h * h * (0.5 - b) * s0.A) / (b * h * h)
-        st.W[:] = s0.W + h * ((1.0 - g) * s0.A + g * st.A)
+    def _kinematics(self, st: State, s0: State, h, R0T=None):
+        """Velocities and accelerations of the iterate ``st`` (compiled, see
+        :func:`gebeam.kernels.newmark_kinematics`); returns (D, th)."""
+        n = st.q.shape[0]
+        th, D = np.empty((n, 3)), np.empty((n, 3, 3))
+        kernels.newmark_kinematics(st.x, st.q, s0.x, s0.q, s0.v, s0.a, s0.W, s0.A, h, self.beta,
+                                   self.gamma, st.v, st.a, st.W, st.A, th, D)
         return D, th
 
     def predict(self, system: System, s0: State, h):
@@ -199,13 +197,12 @@ class Newmark:
         system.update(st, self.predict(system, s0, h))
         if system.prescribed:
             system.update(st, system.prescribed_increment(st, t1))
-        R0T = np.ascontiguousarray(np.transpose(so3.quat_to_matrix(s0.q), (0, 2, 1)))
         ca = 1.0 / (self.beta * h * h)
         cv = self.gamma / (self.beta * h)
         cache = {}
 
         def evaluate():
-            D, th = self._kinematics(st, s0, h, R0T)
+            D, th = self._kinematics(st, s0, h)
             cache["th"] = th
             system.begin()
             _, ru, rr = system.internal(st)

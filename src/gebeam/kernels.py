@@ -299,6 +299,25 @@ def update_nodes(x, q, dx):
 
 
 @njit(cache=True)
+def newmark_kinematics(x, q, x0, q0, v0, a0, W0, A0, h, beta, gamma, v, a, W, A, th, D):
+    """Newmark on SO(3) (Simo & Vu-Quoc 1988) for the current iterate (x, q): accelerations and
+    velocities from the translation and the material step rotation, per node; ``th`` receives the
+    spatial step rotation and ``D = R0^T T(th)`` (see :func:`rotation_step`)."""
+    Th = np.empty_like(th)
+    rotation_step(q, q0, th, Th, D)
+    cb = 1.0 / (beta * h * h)
+    c2 = 0.5 - beta
+    for i in range(x.shape[0]):
+        for k in range(3):
+            ak = (x[i, k] - x0[i, k] - h * v0[i, k] - h * h * c2 * a0[i, k]) * cb
+            a[i, k] = ak
+            v[i, k] = v0[i, k] + h * ((1.0 - gamma) * a0[i, k] + gamma * ak)
+            Ak = (Th[i, k] - h * W0[i, k] - h * h * c2 * A0[i, k]) * cb
+            A[i, k] = Ak
+            W[i, k] = W0[i, k] + h * ((1.0 - gamma) * A0[i, k] + gamma * Ak)
+
+
+@njit(cache=True)
 def rotation_step(q1, q0, th, Th, D):
     """Per node: spatial step rotation ``th = log(q1 q0^-1)``, its material form ``Th = R0^T th`` and
     ``D = R0^T T(th)`` (seed eq. 19), the derivative of Th with respect to a spatial iterative

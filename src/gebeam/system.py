@@ -15,8 +15,7 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from . import kernels, so3
 from .mesh import Discretization
-from .model import (DOF_NAMES, DistributedLoad, Gravity, PointLoad, PrescribedDisplacement,
-                    PrescribedRotation)
+from .model import DOF_NAMES, DistributedLoad, Gravity, PointLoad, PrescribedDisplacement, PrescribedRotation
 
 __all__ = ["State", "System"]
 
@@ -39,7 +38,7 @@ class State:
     dynamic: bool = False  # accelerations are those of a dynamic solution (else computed at t0)
     aux: dict = field(default_factory=dict)  # integrator-specific arrays (e.g. algorithmic accelerations)
 
-    def copy(self) -> "State":
+    def copy(self) -> State:
         return replace(self, x=self.x.copy(), q=self.q.copy(), v=self.v.copy(), a=self.a.copy(),
                        W=self.W.copy(), A=self.A.copy(),
                        gauss=[(Q.copy(), K.copy()) for Q, K in self.gauss],
@@ -67,12 +66,20 @@ class System:
                     cols.append(g.conn[:, b])
         adj = coo_matrix((np.ones(sum(r.size for r in rows)), (np.concatenate(rows), np.concatenate(cols))),
                          shape=(n, n)).tocsr()
+
+        def bandwidth(perm):
+            return max(int(np.max(np.abs(perm[g.conn][:, :, None] - perm[g.conn][:, None, :])))
+                       for g in disc.groups)
+
         order = reverse_cuthill_mckee(adj, symmetric_mode=True)
         perm = np.empty(n, dtype=np.int64)
         perm[order] = np.arange(n)
+        natural = np.arange(n, dtype=np.int64)
+        if bandwidth(natural) <= bandwidth(perm):  # beams meshed in sequence are already banded
+            perm = natural
         self.perm = perm  # node -> position in the ordering
         self.dof0 = 6 * perm
-        bw = max(int(np.max(np.abs(perm[g.conn][:, :, None] - perm[g.conn][:, None, :]))) for g in disc.groups)
+        bw = bandwidth(perm)
         self.kl = self.ku = 6 * bw + 5
         self.ab = np.zeros((2 * self.kl + self.ku + 1, self.ndof), order="F")
         self.r = np.zeros(self.ndof)
@@ -125,6 +132,11 @@ class System:
             else:
                 raise TypeError(f"unknown load type {type(ld).__name__}")
         self.f_ext = np.zeros((n, 6))
+        # per load: its DOF positions (k, 6) and 1/0 for free/fixed DOFs
+        self._load_dofs = []
+        for _, _, nodes, _ in self.loads:
+            idx = self.dof0[nodes][:, None] + np.arange(6)
+            self._load_dofs.append((idx, (~self.fixed[idx]).astype(float)))
         self.damping = list(model.damping)
         # Round-off floor of the residual: strains come from differences of nodal coordinates of
         # size |x| over elements of length h, so their round-off is ~eps |x| / h and that of the
@@ -191,19 +203,26 @@ class System:
     def external(self, state: State, t: float, factor: float = 1.0, want_K=True):
         """Subtract external forces from the residual, add the follower-load stiffness (eq. 24);
         return ref_u^2, ref_r^2 of the loads."""
-        f = self.external_forces(state, t, factor)
-        self.r -= np.where(self.fixed, 0.0, self._to_dofs(f))
-        if want_K:
-            for amp, follower, nodes, F in self.loads:
-                s = factor * amp(t)
-                if follower and s != 0.0:
-                    R = so3.quat_to_matrix(state.q[nodes])
-                    Fs = s * np.einsum("kij,kj->ki", R, F[:, :3])
-                    Ms = s * np.einsum("kij,kj->ki", R, F[:, 3:])
-                    # d(-R F0)/d theta = +skew(R F0)
+        su = sr = 0.0
+        for k, (amp, follower, nodes, F) in enumerate(self.loads):
+            s = factor * amp(t)
+            if s == 0.0:
+                continue
+            idx, free = self._load_dofs[k]
+            if follower:
+                R = so3.quat_to_matrix(state.q[nodes])
+                Fs = s * np.einsum("kij,kj->ki", R, F[:, :3])
+                Ms = s * np.einsum("kij,kj->ki", R, F[:, 3:])
+                f = np.concatenate([Fs, Ms], axis=1)
+                if want_K:  # d(-R F0)/d theta = +skew(R F0)
                     kernels.add_blocks(nodes, 0, 3, so3.skew(Fs), self.dof0, self.fixed, self.ab, self.kl, self.ku)
                     kernels.add_blocks(nodes, 3, 3, so3.skew(Ms), self.dof0, self.fixed, self.ab, self.kl, self.ku)
-        return float(np.sum(f[:, :3] ** 2)), float(np.sum(f[:, 3:] ** 2))
+            else:
+                f = s * F
+            self.r[idx] -= f * free
+            su += float(np.einsum("ij,ij->", f[:, :3], f[:, :3]))
+            sr += float(np.einsum("ij,ij->", f[:, 3:], f[:, 3:]))
+        return su, sr
 
     def inertia(self, state: State, D, ca, cv, want_K=True):
         """Add translational and rotational inertia and velocity damping at time ``state.t``; return
@@ -234,6 +253,11 @@ class System:
 
     def residual_by_node(self):
         return self.r.reshape(-1, 6)[self.perm]
+
+    def residual_norms(self):
+        """Squared norms of the translational and rotational parts of the residual."""
+        rb = self.r.reshape(-1, 6)
+        return float(np.einsum("ij,ij->", rb[:, :3], rb[:, :3])), float(np.einsum("ij,ij->", rb[:, 3:], rb[:, 3:]))
 
     def update(self, state: State, dx):
         """Multiplicative configuration update with nodal increments dx (n, 6)."""
