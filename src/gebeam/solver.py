@@ -185,6 +185,7 @@ def _apply_initial(system: System, state: State, model: Model):
 
 
 MAX_STEPS = 10**7  # more user steps than this is taken for a mistake in t_end or dt
+MAX_CUTS = 50  # dt / 2**50 is below the resolution of the time itself
 
 
 def _grid(t0: float, dt: float, t_from: float, t_end: float) -> np.ndarray:
@@ -249,8 +250,8 @@ def solve_dynamic(model: Model, t_end: float, dt: float, integrator=None, newton
         raise ValueError(f"time step dt must be > 0, got {dt}")
     if int(output_every) != output_every or output_every < 1:
         raise ValueError("output_every must be an integer >= 1")
-    if int(max_cuts) != max_cuts or max_cuts < 0:
-        raise ValueError(f"max_cuts must be an integer >= 0, got {max_cuts}")
+    if int(max_cuts) != max_cuts or not 0 <= max_cuts <= MAX_CUTS:
+        raise ValueError(f"max_cuts must be an integer from 0 to {MAX_CUTS}, got {max_cuts}")
     system = System(model.discretize())
     if isinstance(initial_state, Result):
         initial_state = initial_state.final_state
