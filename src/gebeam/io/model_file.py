@@ -220,7 +220,8 @@ class _List(Spec):
         if self.length is not None and len(v) != self.length:
             raise _Invalid(path, f"expected {self.length} values, got {len(v)}")
         if len(v) < self.min_length:
-            raise _Invalid(path, f"expected at least {self.min_length} values, got {len(v)}")
+            n = self.min_length
+            raise _Invalid(path, f"expected at least {n} value{'s' if n > 1 else ''}, got {len(v)}")
         out = [self.item.convert(x, f"{path}[{i}]", ctx) for i, x in enumerate(v)]
         return out if self.as_list else tuple(out)
 
@@ -319,7 +320,7 @@ class TableSpec(Spec):
         for k in self.keys:
             if k.name not in v:
                 if k.default is REQUIRED:
-                    ctx.errors.append((p + k.name, "missing key" + (f" ({k.doc})" if k.doc else "")))
+                    ctx.errors.append((p + k.name, "missing key"))
                     ok = False
                 else:
                     clean[k.name] = copy.copy(k.default)
@@ -467,14 +468,6 @@ def _increasing(v):
     return None if all(b > a for a, b in zip(v[:-1], v[1:])) else "times must be strictly increasing"
 
 
-def _dofs_value(v):
-    if isinstance(v, str):
-        if v == "all":
-            return DOF_NAMES
-        raise _Invalid("", f"{v!r} is not 'all' or an array of DOF names{_suggest(v, ['all'])}")
-    return v
-
-
 class _Dofs(Spec):
     doc = '"all" or array of DOF names (ux uy uz rx ry rz)'
 
@@ -482,7 +475,8 @@ class _Dofs(Spec):
         if isinstance(v, str):
             if v != "all":
                 raise _Invalid(path, f"{v!r} is not \"all\" or an array of DOF names"
-                               + _suggest(v, ["all", *DOF_NAMES]))
+                               + (_suggest(v, ["all", *DOF_NAMES]) or ' (clamped: "all", pinned: '
+                                  '["ux", "uy", "uz"], hinge about z: ["ux", "uy", "uz", "rx", "ry"])'))
             return DOF_NAMES
         out = _List(_Str(list(DOF_NAMES)), min_length=1).convert(v, path, ctx)
         if len(set(out)) != len(out):
@@ -619,7 +613,8 @@ SECTION = TableSpec("section", [
     Key("rhoI", _RhoI(), 0.0, "rotational inertia per unit length in the section frame: a 3x3 matrix, "
         "3 numbers diag(I1, I2, J), or one number I meaning diag(I, I, 2I)", "mass*length",
         _all_nonnegative),
-    Key("C", _List(_List(FLOAT, 6), 6), None, "full symmetric positive definite 6x6 stiffness in the order "
+    Key("C", _List(_List(FLOAT, 6), 6, doc="6x6 array of floats"), None,
+        "full symmetric positive definite 6x6 stiffness in the order "
         "Gamma1, Gamma2, Gamma3, K1, K2, K3 (overrides the six scalars)", "force, force*length, "
         "force*length^2 by block"),
     Key("name", STR, None, "name kept in the Section object", default_doc="the table's name"),
@@ -927,11 +922,13 @@ def _build_analysis(c, path, ctx):
         integrator = cls(**params)
     except (ValueError, TypeError) as e:
         raise _Invalid(f"{p}integrator_parameters", str(e)) from None
+    extra = {"max_cuts": c["max_cuts"]} if "max_cuts" in c else {}
     return Analysis(kind=c["kind"], t_end=c["t_end"], dt=c["dt"], integrator=integrator, newton=c["newton"],
-                    static=c["static"])
+                    static=c["static"], **extra)
 
 
 _NEWTON_DEFAULT = NewtonSettings()
+_ANALYSIS_DEFAULTS = {f.name: f.default for f in dataclasses.fields(Analysis)}
 _STATIC_DEFAULT = Static()
 ANALYSIS = TableSpec("analysis", [
     Key("kind", _Str(["static", "dynamic"]), "dynamic", "static load stepping or dynamic time stepping"),
@@ -942,6 +939,9 @@ ANALYSIS = TableSpec("analysis", [
         default_doc="the integrator's defaults"),
     Key("newton", NEWTON, _NEWTON_DEFAULT, "Newton-Raphson controls", default_doc="see [analysis.newton]"),
     Key("static", STATIC, _STATIC_DEFAULT, "static load stepping", default_doc="see [analysis.static]"),
+    *([Key("max_cuts", INT, _ANALYSIS_DEFAULTS["max_cuts"], "a dynamic step whose Newton iteration fails is "
+           "halved and retried up to this many times (down to dt / 2**max_cuts); 0: no step cutting", "-",
+           at_least(0))] if "max_cuts" in _ANALYSIS_DEFAULTS else []),
 ], "What to solve and how.", build=_build_analysis)
 
 OUTPUT = TableSpec("output", [
@@ -1476,6 +1476,8 @@ def _model_dict(model: Model, analysis: Analysis) -> dict:
         if params:
             a["integrator_parameters"] = params
         a["newton"] = {f.name: getattr(analysis.newton, f.name) for f in dataclasses.fields(analysis.newton)}
+        if hasattr(analysis, "max_cuts"):
+            a["max_cuts"] = int(analysis.max_cuts)
         st = _nondefault(analysis.static)
         if st:
             a["static"] = {k: _tolist(v) for k, v in st.items()}
@@ -1504,11 +1506,13 @@ def save_model(model: Model, analysis: Analysis | None, path) -> None:
 # ==============================================================================================
 # documentation
 # ==============================================================================================
-def _doc_table(title, spec: TableSpec, heading="###"):
+def _doc_table(title, spec: TableSpec, heading="###", tag=None):
     lines = [f"{heading} {title}", ""]
     if spec.table_doc:
         lines += [spec.table_doc, ""]
     lines += ["| key | type | default | units | meaning |", "|---|---|---|---|---|"]
+    if tag is not None:
+        lines.append(f'| `type` | string | required | - | `"{tag}"` |')
     for k in spec.keys:
         t = k.spec.doc
         meaning = k.doc.replace("|", "\\|")
@@ -1617,19 +1621,19 @@ def format_doc() -> str:
     lines += _doc_table("`[sections.NAME]`", SECTION)
     lines += ["### `[[beams]]`", "", BEAM.table_doc, ""]
     for t, spec in BEAM.variants.items():
-        lines += _doc_table(f'`[[beams]]` with `type = "{t}"`', spec, "####")
+        lines += _doc_table(f'`[[beams]]` with `type = "{t}"`', spec, "####", t)
     lines += _doc_table("Section ranges (`section_ranges` entries of a beam)", SECTION_RANGE, "####")
     lines += _doc_table("`[[node_sets]]`", NODE_SET)
     lines += _doc_table("`[[supports]]`", SUPPORT)
     lines += ["### `[[prescribed]]`", "", PRESCRIBED.table_doc, ""]
     for t, spec in PRESCRIBED.variants.items():
-        lines += _doc_table(f'`[[prescribed]]` with `type = "{t}"`', spec, "####")
+        lines += _doc_table(f'`[[prescribed]]` with `type = "{t}"`', spec, "####", t)
     lines += ["### `[[loads]]`", "", LOAD.table_doc, ""]
     for t, spec in LOAD.variants.items():
-        lines += _doc_table(f'`[[loads]]` with `type = "{t}"`', spec, "####")
+        lines += _doc_table(f'`[[loads]]` with `type = "{t}"`', spec, "####", t)
     lines += ["### Amplitudes", "", AMPLITUDE_TABLE.table_doc, ""]
     for t, spec in AMPLITUDE_TABLE.variants.items():
-        lines += _doc_table(f'amplitude `type = "{t}"`', spec, "####")
+        lines += _doc_table(f'amplitude `type = "{t}"`', spec, "####", t)
     lines += _doc_table("`[[damping]]`", DAMPING)
     lines += _doc_table("`[[initial_velocity]]`", INITIAL_VELOCITY)
     lines += _doc_table("`[analysis]`", ANALYSIS)
