@@ -220,3 +220,42 @@ def test_resume_extends_a_finished_run(tmp_path):
     again = resume(path, model=p4_model())  # nothing left to do: the file stays as it is
     assert again.n_steps == reference.n_steps
     again.close()
+
+
+class _Stop(Exception):
+    pass
+
+
+class _StoppingWriter(ResultsWriter):
+    """Stops the run (like a kill after a flush) at the first stored row that was reached with a
+    cut step size still in force, so the restart must restore the step-size control too."""
+
+    def store(self, recorder, k, state):
+        super().store(recorder, k, state)
+        if recorder.march["level"] > 0:
+            self.flush()
+            self.f.close()
+            raise _Stop
+
+
+def test_resume_in_the_middle_of_cut_steps_from_the_embedded_model_text(tmp_path):
+    from gebeam.io.model_file import dumps_model
+
+    sys.path.insert(0, os.path.dirname(__file__))
+    from test_stepping import p4_flexible  # P4 with EI = 250: needs cut steps after t = 11 at h = 0.5
+
+    model, analysis = p4_flexible(), gb.Analysis(t_end=12.0, dt=0.5)
+    path = tmp_path / "cut.h5"
+    writer = _StoppingWriter(path, model_text=dumps_model(model, analysis), meta={})
+    with pytest.raises(_Stop):
+        gb.run(model, analysis, observer=writer)
+    with load_results(path) as stopped:
+        assert stopped.march["level"] > 0 and stopped.t[-1] < 12.0
+    resumed = resume(path)  # the model comes from the embedded text
+    reference = gb.run(p4_flexible(), analysis)
+    try:
+        assert reference.info["step_cuts"] > 0
+        _same_result(resumed, reference)
+        _same_state(resumed.final_state, reference.final_state)
+    finally:
+        resumed.close()
