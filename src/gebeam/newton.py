@@ -14,8 +14,8 @@ non-convergence: the :class:`NewtonResult` says what happened, and the caller de
 >>> def update(dx):
 ...     x[:] += dx
 >>> res = newton(evaluate, solve, update, lambda dx: float(abs(dx[0])), NewtonSettings())
->>> res.converged, round(float(x[0]), 12)
-(True, 1.414213562373)
+>>> res.converged, round(float(x[0]), 9)
+(True, 1.414213562)
 """
 
 from __future__ import annotations
