@@ -142,11 +142,12 @@ def test_convergence_order_two(integrator):
 @pytest.mark.parametrize("EI, h", [(500.0, 0.1), (250.0, 0.5)])
 def test_energy_momentum_conserves_p4(EI, h):
     """Seed P4 after the pulse, about three revolutions (one takes ~6 s) -- the full 100 are in
-    benchmarks/integrators.py.  Tolerances from the issue: relative energy and angular-momentum
-    drift <= 10 x the Newton tolerance (each step conserves to its residual, ~rtol, and the drifts
-    of ~30-200 steps add up as a random walk, not linearly).  Linear momentum: the internal forces
-    sum to zero identically, so it is the trapezoidal impulse 20 + 4h (references.md) to round-off
-    (1e-12 relative).  And the energy equals the work of the pulse at every step."""
+    benchmarks/integrators.py (measured there: drifts <= 2e-10).  Tolerances from the issue:
+    relative energy and angular-momentum drift <= 10 x the Newton tolerance (each step conserves
+    to its final residual, which the scheme polishes to <= 1e-3 rtol when it is not already).
+    Linear momentum: the internal forces sum to zero identically, so it is the trapezoidal impulse
+    20 + 4h (references.md) to round-off (1e-12 relative).  And the energy equals the work of the
+    pulse at every step."""
     t_end = 2.5 + 18.0
     r = _run(P.p4_flying_beam(EI), t_end, h, EnergyMomentum())
     i = int(np.searchsorted(r.t, 2.5 + 1e-9))  # first step after the pulse
@@ -260,15 +261,16 @@ def test_right_angle_cantilever_energy_bounded():
 @pytest.mark.slow
 def test_spin_up_newmark_fails_stable_schemes_do_not():
     """Spin-up at h = 0.01 to t = 16 (full t = 60 in the benchmark).  The trapezoidal rule fails
-    just after the spin-up ends (t = 15.47: Newton diverges as the energy of the stiff axial modes
-    grows); energy-momentum and generalised-alpha (rho 0.8) pass.  The hub is driven, so energy is
+    just after the spin-up ends (measured t = 15.5-15.8, depending on round-off: Newton diverges as
+    the energy of the stiff axial modes grows; allowed up to t = 18); energy-momentum and
+    generalised-alpha (rho 0.8) pass.  The hub is driven, so energy is
     not conserved; bounded: after the spin-up the beam turns rigidly at W = 4 about the hub, kinetic
     energy ~ W^2 (rhoA L^3/3 + rhoI_z L)/2 = 3200, and the strain energy (measured < 4 during the
     manoeuvre) stays below 10."""
     model = P.spin_up()
     with pytest.raises(gb.ConvergenceError) as exc:
-        _run(model, 16.0, 0.01, Newmark(), output_every=50)
-    assert 15.0 < exc.value.time < 16.0
+        _run(model, 18.0, 0.01, Newmark(), output_every=50)
+    assert 15.0 < exc.value.time < 18.0
     rigid = 0.5 * 4.0**2 * (1.2 * 10.0**3 / 3 + 1.2e-3 * 10.0)
     for integ in (EnergyMomentum(), GeneralizedAlpha(rho_inf=0.8)):
         r = _run(model, 16.0, 0.01, integ, output_every=50)

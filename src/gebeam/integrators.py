@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernels, so3
-from .newton import NewtonSettings, newton
+from .newton import NewtonResult, NewtonSettings, newton
 from .system import State, System
 
 __all__ = ["Static", "Newmark", "GeneralizedAlpha", "EnergyMomentum", "INTEGRATORS"]
@@ -333,16 +333,21 @@ class EnergyMomentum:
     def initial_accelerations(self, system: System, state: State):
         initial_accelerations(system, state)
 
-    def predict(self, system: System, s0: State, h):
-        """The last step's increment again, scaled to the step (its mean velocities filter the
-        step-to-step oscillation of the end-point velocities of a non-dissipative midpoint rule);
-        constant velocities at the first step (the initial nodal accelerations of lumped rotational
-        inertia under point moments can be far too large to extrapolate with)."""
-        if "em_last_increment" not in s0.aux:
-            return predict(system, s0, h, accelerations=False)
-        dx = h * s0.aux["em_last_increment"]
-        dx.reshape(-1)[np.nonzero(system.fixed[system.dof0[:, None] + np.arange(6)].reshape(-1))[0]] = 0.0
-        return dx
+    def predictors(self, system: System, s0: State, h):
+        """Starting increments for Newton, tried in turn until one converges (each root is a
+        solution of the scheme, so conservation does not depend on the choice): the last step's
+        increment again, scaled to the step (its mean velocities filter the step-to-step
+        oscillation of the end-point velocities of a non-dissipative midpoint rule); no increment
+        (the start of the step: the robust choice at very coarse steps); constant velocities.  At
+        the first step the initial accelerations are not used (those of lumped rotational inertia
+        under point moments can be far too large to extrapolate with)."""
+        fixed = np.nonzero(system.fixed[system.dof0[:, None] + np.arange(6)].reshape(-1))[0]
+        if "em_last_increment" in s0.aux:
+            dx = h * s0.aux["em_last_increment"]
+            dx.reshape(-1)[fixed] = 0.0
+            yield dx
+        yield np.zeros((system.n_nodes, 6))
+        yield predict(system, s0, h, accelerations=False)
 
     def step(self, system: System, s0: State, t1: float, settings: NewtonSettings):
         """Advance from ``s0`` to time ``t1``; returns (state, NewtonResult, spatial Cayley vectors
@@ -352,9 +357,6 @@ class EnergyMomentum:
         h = t1 - s0.t
         st = s0.copy()
         st.t = t1
-        system.update(st, self.predict(system, s0, h))
-        if system.prescribed:
-            system.update(st, system.prescribed_increment(st, t1))
         n = system.n_nodes
         tau = np.zeros((n, 3))
         G = np.zeros((n, 3, 3))
@@ -392,9 +394,34 @@ class EnergyMomentum:
             iu = float(np.sum((mn[:, None] * vec) ** 2))
             return (system.r, None, *_relative(system, ru + fu + 0.25 * f0u + iu, rr + fr + 0.25 * f0r + ir))
 
-        res = newton(assemble, lambda K, r: system.solve(),
-                     _capped(system, lambda dx: kernels.update_nodes(st.x, st.q, dx), self.max_rotation),
-                     _increment_norm(system), settings)
+        update = _capped(system, lambda dx: kernels.update_nodes(st.x, st.q, dx), self.max_rotation)
+        total = NewtonResult(False, 0)
+        for dx0 in self.predictors(system, s0, h):
+            st.x[:], st.q[:] = s0.x, s0.q
+            kernels.update_nodes(st.x, st.q, np.ascontiguousarray(dx0))
+            if system.prescribed:
+                kernels.update_nodes(st.x, st.q, system.prescribed_increment(st, t1))
+            res = newton(assemble, lambda K, r: system.solve(), update, _increment_norm(system), settings)
+            total.iterations += res.iterations
+            total.residuals += res.residuals
+            total.increments += res.increments
+            total.converged, total.message = res.converged, res.message
+            if res.converged:
+                break
+        res = total
+        if res.converged and res.residuals and res.residuals[-1] > 1e-3 * settings.rtol:
+            # one more correction: conservation holds to the residual, and at quadratic
+            # convergence this costs one solve for a residual far below the tolerance, so the
+            # drift over thousands of steps stays at the tolerance instead of adding up to it
+            x, q = st.x.copy(), st.q.copy()
+            update(system.solve())
+            out = assemble()
+            res.iterations += 1
+            if out[2] < res.residuals[-1]:
+                res.residuals.append(out[2])
+            else:  # round-off floor reached: keep the converged state
+                st.x[:], st.q[:] = x, q
+                assemble()
         st.a[:] = (st.v - s0.v) / h
         st.A[:] = (st.W - s0.W) / h
         dx = np.empty((n, 6))
