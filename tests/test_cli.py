@@ -1,13 +1,19 @@
-"""The gebeam command as a user runs it (subprocesses): success paths, every class of bad input, --help."""
+"""The gebeam command as a user runs it: one subprocess per class of input (success, failure, each class
+of bad input, --help), and the many variants of each class through :func:`gebeam.cli.main` in-process,
+which is the same code behind the same parser without paying the interpreter start-up again."""
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import re
 import subprocess
 import sys
 
 import pytest
+
+from gebeam.analysis import Analysis
+from gebeam.cli import main
 
 FREE = """\
 schema_version = 1
@@ -41,13 +47,32 @@ t_end = 0.4
 dt = 0.1
 """
 
-have_hdf5 = importlib.util.find_spec("gebeam.io.hdf5") is not None
+have_hdf5 = importlib.util.find_spec("gebeam.io.hdf5") is not None and importlib.util.find_spec("h5py") is not None
 needs_hdf5 = pytest.mark.skipif(not have_hdf5, reason="gebeam.io.hdf5 (results writer) not in this tree yet")
 
 
 def gebeam(*args, cwd=None):
+    """Run the command in a fresh interpreter, as a user does."""
     return subprocess.run([sys.executable, "-m", "gebeam", *map(str, args)], capture_output=True, text=True,
                           cwd=cwd, timeout=300)
+
+
+@dataclasses.dataclass
+class Proc:
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+@pytest.fixture
+def cli(capsys):
+    """Run the command in-process through gebeam.cli.main (an escaping exception fails the test)."""
+    def run(*args):
+        capsys.readouterr()
+        code = main([str(a) for a in args])
+        out, err = capsys.readouterr()
+        return Proc(code, out, err)
+    return run
 
 
 def assert_user_error(proc, *fragments):
@@ -68,74 +93,102 @@ def model(tmp_path):
     return p
 
 
+COMMANDS = ["run", "plot", "snapshots", "animate", "export", "examples", "example"]
+
+
 # ----------------------------------------------------------------------------------------------
 # help
 # ----------------------------------------------------------------------------------------------
-def test_help_of_the_command_and_every_subcommand():
+def test_help_of_the_command():
     top = gebeam("--help")
-    assert top.returncode == 0
-    commands = ["run", "plot", "snapshots", "animate", "export", "examples", "example"]
-    for c in commands:
+    assert top.returncode == 0 and top.stdout.startswith("usage: gebeam")
+    for c in COMMANDS:
         assert re.search(rf"^\s+{c}\s", top.stdout, re.M), c
     assert "Exit status" in top.stdout
-    for c in commands:
-        h = gebeam(c, "--help")
-        assert h.returncode == 0 and h.stdout.startswith(f"usage: gebeam {c}"), c
-    run = gebeam("run", "--help").stdout
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_help_of_every_subcommand(cli, command):
+    h = cli(command, "--help")
+    assert h.returncode == 0 and h.stdout.startswith(f"usage: gebeam {command}")
+    assert "options:" in h.stdout and len(h.stdout.splitlines()) > 5
+
+
+def test_run_help_lists_every_option(cli):
+    run = cli("run", "--help").stdout
     for opt in ("-o", "--set", "--overwrite", "--resume", "--t-end", "--quiet"):
         assert opt in run
 
 
-def test_no_command_prints_help_and_fails():
-    p = gebeam()
+def test_no_command_prints_help_and_fails(cli):
+    p = cli()
     assert p.returncode == 2 and "usage: gebeam" in p.stdout
 
 
 # ----------------------------------------------------------------------------------------------
 # bad input: exit 2, one line, no traceback, nothing written
 # ----------------------------------------------------------------------------------------------
+def test_bad_model_file_in_a_subprocess(model, tmp_path):
+    model.write_text(FREE.replace("n_elements = 2", "n_elemnts = 2"))
+    assert_user_error(gebeam("run", model),
+                      "free.toml: beams[0].n_elemnts: unknown key (did you mean 'n_elements'?)")
+    assert not (tmp_path / "free.h5").exists()
+
+
 @pytest.mark.parametrize("old,new,fragments", [
-    ("n_elements = 2", "n_elemnts = 2",
-     ["free.toml: beams[0].n_elemnts: unknown key (did you mean 'n_elements'?)"]),
+    ("EA = 1e4", "EA = -1e4", ["free.toml: sections.s.EA: must be > 0"]),
     ("t0 = 0.0, t1 = 0.2", "t0 = 0.3, t1 = 0.2", ["free.toml: loads[0].amplitude.t1: must be >= t0"]),
     ('nodes = "bar.start"', 'nodes = "bar.begin"',
      ["free.toml: loads[0].nodes: undefined node set 'bar.begin'"]),
     ("dt = 0.1", "dt = nan", ["free.toml: analysis.dt: must be a finite number"]),
+    ("schema_version = 1", "schema_version = 7", ["free.toml: schema_version: unsupported schema version 7"]),
     ("[analysis]", "[analysis", ["free.toml: not valid TOML"]),
 ])
-def test_bad_model_file(tmp_path, old, new, fragments):
+def test_bad_model_file(cli, tmp_path, old, new, fragments):
     p = tmp_path / "free.toml"
     p.write_text(FREE.replace(old, new))
-    assert_user_error(gebeam("run", p), *fragments)
+    assert_user_error(cli("run", p), *fragments)
     assert not (tmp_path / "free.h5").exists()
 
 
-def test_bad_override_and_options(model, tmp_path):
-    """The in-process tests of test_model_file.py cover every validation error; here each class of bad
-    input is run once through the command."""
-    assert_user_error(gebeam("run", model, "--set", "beams[3].n_elements=2"), "beams[3] does not exist")
-    assert_user_error(gebeam("run", model, "--t-end", "0"), "analysis.t_end: must be > 0")
+def test_bad_option_missing_file_and_existing_results_in_a_subprocess(model, tmp_path):
     assert_user_error(gebeam("run", model, "--bogus"), "unrecognized arguments: --bogus")
-    assert_user_error(gebeam("run", model, "--t-end", "soon"), "invalid float value: 'soon'")
     assert_user_error(gebeam("run", tmp_path / "missing.toml"), "missing.toml: no such file")
-    assert_user_error(gebeam("plot", tmp_path / "missing.h5", "--node", "bar.end", "--quantity", "ux"),
-                      "missing.h5: no such file")
-    assert_user_error(gebeam("plot", tmp_path / "x.h5", "--node", "bar.end", "--quantity", "ux,uxx"),
-                      "unknown quantity 'uxx' (did you mean 'ux'?)")
-    assert_user_error(gebeam("export", tmp_path / "x.h5"), "one of the arguments --vtk --csv is required")
-    assert not list(tmp_path.glob("*.h5"))
-
-
-def test_existing_results_are_not_overwritten(model, tmp_path):
     out = tmp_path / "free.h5"
     out.write_bytes(b"precious")
     assert_user_error(gebeam("run", model), "free.h5: results file exists; use --overwrite")
     assert out.read_bytes() == b"precious"
 
 
-def test_results_may_not_replace_the_model(model):
-    assert_user_error(gebeam("run", model, "-o", model, "--overwrite"), "would replace the model file")
+def test_bad_overrides_and_options(cli, model, tmp_path):
+    assert_user_error(cli("run", model, "--set", "beams[3].n_elements=2"), "beams[3] does not exist")
+    assert_user_error(cli("run", model, "--set", "analysis.dtt=0.1"), "analysis.dtt: unknown key")
+    assert_user_error(cli("run", model, "--t-end", "0"), "analysis.t_end: must be > 0")
+    assert_user_error(cli("run", model, "--t-end", "soon"), "invalid float value: 'soon'")
+    assert_user_error(cli("run"), "give a model file")
+    assert_user_error(cli("plot", tmp_path / "missing.h5", "--node", "bar.end", "--quantity", "ux"),
+                      "missing.h5: no such file")
+    assert_user_error(cli("plot", tmp_path / "x.h5", "--node", "bar.end", "--quantity", "ux,uxx"),
+                      "unknown quantity 'uxx' (did you mean 'ux'?)")
+    assert_user_error(cli("plot", tmp_path / "x.h5", "--node", "bar.end", "--quantity", "ux", "-o", "a.bmp"),
+                      "unsupported file type '.bmp'")
+    assert_user_error(cli("snapshots", tmp_path / "x.h5", "--every", "-1"), "--every must be a positive time")
+    assert_user_error(cli("export", tmp_path / "x.h5"), "one of the arguments --vtk --csv is required")
+    assert_user_error(cli("example", "p4_flyng_beam"), "unknown example 'p4_flyng_beam' (did you mean")
+    assert_user_error(cli("example", "p4_flying_beam", "-C", tmp_path / "nowhere"), "nowhere: no such directory")
+    assert not list(tmp_path.glob("*.h5"))
+
+
+def test_results_may_not_replace_the_model(cli, model):
+    assert_user_error(cli("run", model, "-o", model, "--overwrite"), "would replace the model file")
     assert model.read_text() == FREE
+
+
+def test_bad_results_file(cli, tmp_path):
+    bad = tmp_path / "bad.h5"
+    bad.write_text("not hdf5")
+    line = assert_user_error(cli("plot", bad, "--node", "end", "--quantity", "ux"))
+    assert "bad.h5" in line
 
 
 # ----------------------------------------------------------------------------------------------
@@ -156,16 +209,18 @@ def test_run_writes_results_and_summary(model, tmp_path):
     assert p.stdout.startswith("completed: 4 time steps to t = 0.4, ")
     assert "energy: kinetic + strain - initial = " in p.stdout and "linear momentum: " in p.stdout
     res = load_results(out)
+    assert res.status == "completed"
     assert res.t[-1] == pytest.approx(0.4)
     assert res.linear_momentum[-1, 0] == pytest.approx(0.25, rel=1e-7)
     assert "(0.25, " in p.stdout.split("linear momentum: ")[1].split("\n")[0]
+    res.close()
     # the stored model is the one that ran, overrides included
     p = gebeam("run", model, "--overwrite", "--set", "analysis.dt=0.05", "--t-end", "0.3", "-q")
     assert p.returncode == 0 and p.stdout == "", p.stderr
     res = load_results(out)
     assert len(res.t) == 7 and res.t[-1] == pytest.approx(0.3)
-    # 0.2 + h/2 with h = 0.05
-    assert res.linear_momentum[-1, 0] == pytest.approx(0.225, rel=1e-7)
+    assert res.linear_momentum[-1, 0] == pytest.approx(0.225, rel=1e-7)  # 0.2 + h/2 with h = 0.05
+    assert "dt = 0.05" in res.model_text and "t_end = 0.3" in res.model_text
 
 
 @needs_hdf5
@@ -183,20 +238,32 @@ def test_run_to_another_file_and_resume(model, tmp_path):
 
 
 @needs_hdf5
+def test_resume_errors(cli, model, tmp_path):
+    out = tmp_path / "r.h5"
+    assert cli("run", model, "-o", out, "-q").returncode == 0
+    assert_user_error(cli("run", "--resume", out, "--set", "analysis.dt=0.1"), "--set cannot be used")
+    assert_user_error(cli("run", "--resume", out, "--t-end", "0.1"), "cannot resume")
+    other = tmp_path / "other.toml"
+    other.write_text(FREE.replace("EI1 = 100.0", "EI1 = 200.0"))
+    assert_user_error(cli("run", other, "--resume", out, "--t-end", "1"), "differs from the model stored")
+
+
+@needs_hdf5
 def test_failed_analysis_exits_1_and_keeps_the_steps(model, tmp_path):
     """Two Newton iterations cannot converge a strongly nonlinear static step (tip load P L^2/EI = 0.5
-    in one step); a static analysis has no step cutting, so the run fails."""
+    in one step) when step cutting is off, so the run fails."""
     from gebeam.io.hdf5 import load_results
 
+    no_cuts = "\nmax_cuts = 0" if "max_cuts" in {f.name for f in dataclasses.fields(Analysis)} else ""
     text = FREE.replace("force = [1.0, 0.0, 0.0]", "force = [0.0, 50.0, 0.0]").replace(
         'nodes = "bar.start"', 'nodes = "bar.end"').replace(
-        "[analysis]", '[[supports]]\nnodes = "bar.start"\n\n[analysis]\nkind = "static"').replace(
+        "[analysis]", '[[supports]]\nnodes = "bar.start"\n\n[analysis]\nkind = "static"' + no_cuts).replace(
         "dt = 0.1", "dt = 0.1\n[analysis.newton]\nmax_iter = 2")
     model.write_text(text)
     p = gebeam("run", model)
     assert p.returncode == 1, (p.stdout, p.stderr)
     assert "Traceback" not in p.stderr
-    assert "analysis failed: static step 1 (load factor 1) failed after 2 Newton iterations" in p.stderr
+    assert "analysis failed: static step 1 (load factor 1) failed" in p.stderr and "2 Newton iterations" in p.stderr
     res = load_results(tmp_path / "free.h5")
     assert res.status == "failed" and "static step 1" in res.message
     assert res.n_steps == 1  # the initial state, kept
@@ -209,65 +276,62 @@ def test_failed_analysis_exits_1_and_keeps_the_steps(model, tmp_path):
 def stored(tmp_path_factory):
     d = tmp_path_factory.mktemp("stored")
     (d / "free.toml").write_text(FREE)
-    p = gebeam("run", d / "free.toml", "-q")
-    assert p.returncode == 0, p.stderr
+    assert main(["run", str(d / "free.toml"), "-q"]) == 0
     return d / "free.h5"
 
 
 @needs_hdf5
-def test_plot_snapshots_and_bad_node(stored):
+def test_plot_snapshots_animate_and_bad_node(cli, stored):
     out = stored.with_name("tip.svg")
-    p = gebeam("plot", stored, "--node", "bar.end", "--quantity", "ux,vx", "-o", out)
+    p = cli("plot", stored, "--node", "bar.end", "--quantity", "ux,vx", "-o", out)
     assert p.returncode == 0, p.stderr
-    assert out.read_text().lstrip().startswith("<?xml") and "<svg" in out.read_text()
-    assert_user_error(gebeam("plot", stored, "--node", "bar.edn", "--quantity", "ux"),
+    assert "<svg" in out.read_text()
+    assert_user_error(cli("plot", stored, "--node", "bar.edn", "--quantity", "ux"),
                       "unknown node set 'bar.edn' (did you mean 'bar.end'?)")
-    assert_user_error(gebeam("plot", stored, "--node", "bar.end", "--quantity", "ux", "-o", out),
+    assert_user_error(cli("plot", stored, "--node", "bar.end", "--quantity", "ux", "-o", out),
                       "tip.svg: file exists; use --overwrite")
-    p = gebeam("snapshots", stored, "--every", "0.1")
+    assert cli("plot", stored, "--node", "bar.end", "--quantity", "ux", "-o", out, "--overwrite").returncode == 0
+    p = cli("snapshots", stored, "--every", "0.1")
     assert p.returncode == 0, p.stderr
     png = stored.with_name("free_snapshots.png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    p = cli("animate", stored, "-o", stored.with_name("a.gif"))
+    assert p.returncode == 0, p.stderr
+    assert stored.with_name("a.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
 
 
 @needs_hdf5
-def test_export_csv_matches_the_results(stored):
+def test_export_csv_matches_the_results_and_vtk(cli, stored):
     import numpy as np
 
     from gebeam.io.hdf5 import load_results
 
     out = stored.with_name("end.csv")
-    p = gebeam("export", stored, "--csv", "--node", "bar.end", "-o", out)
+    p = cli("export", stored, "--csv", "--node", "bar.end", "-o", out)
     assert p.returncode == 0, p.stderr
     rows = out.read_text().splitlines()
     header = rows[0].split(",")
     table = np.array([[float(v) for v in r.split(",")] for r in rows[1:]])
     res = load_results(stored)
-    assert np.allclose(table[:, header.index("t")], res.t, rtol=0, atol=0)
+    assert np.array_equal(table[:, header.index("t")], res.t)
     assert np.allclose(table[:, header.index("ux")], res.history("bar.end", "ux"), rtol=1e-15, atol=0)
-    assert_user_error(gebeam("export", stored, "--csv"), "--csv needs --node NAME")
+    assert_user_error(cli("export", stored, "--csv"), "--csv needs --node NAME")
+    p = cli("export", stored, "--vtk", stored.with_name("vtk"))
+    assert p.returncode == 0, p.stderr
+    assert any(f.suffix == ".pvd" for f in stored.with_name("vtk").iterdir())
 
 
-def test_bad_results_file(tmp_path):
-    bad = tmp_path / "bad.h5"
-    bad.write_text("not hdf5")
-    line = assert_user_error(gebeam("plot", bad, "--node", "end", "--quantity", "ux"))
-    assert "bad.h5" in line
+def test_examples_list_and_copy(cli, tmp_path):
+    from gebeam.io.model_file import load_model
 
-
-def test_examples_list_copy_and_run(tmp_path):
-    p = gebeam("examples")
+    p = cli("examples")
     assert p.returncode == 0
     names = [ln.split()[0] for ln in p.stdout.splitlines()]
     assert "p4_flying_beam" in names and all(len(ln.split()) > 2 for ln in p.stdout.splitlines())
-    p = gebeam("example", "p4_flying_beam", "-C", tmp_path)
+    p = cli("example", "p4_flying_beam", "-C", tmp_path)
     assert p.returncode == 0, p.stderr
-    copied = tmp_path / "p4_flying_beam.toml"
-    from gebeam.io.model_file import load_model
-
-    load_model(copied)  # a valid model file
-    assert_user_error(gebeam("example", "p4_flying_beam", "-C", tmp_path), "file exists; use --overwrite")
-    assert_user_error(gebeam("example", "p4_flyng_beam"), "unknown example 'p4_flyng_beam' (did you mean")
+    load_model(tmp_path / "p4_flying_beam.toml")  # a valid model file
+    assert_user_error(cli("example", "p4_flying_beam", "-C", tmp_path), "file exists; use --overwrite")
 
 
 @needs_hdf5

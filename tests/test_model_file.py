@@ -142,6 +142,8 @@ def _models():
     plain = gb.Model(beams=[gb.Line("b", (0, 0, 0), (1, 0, 0), section=SEC)])
     # 4, 5: the other registered integrators, by name and parameters
     a4 = gb.Analysis(t_end=2.0, dt=0.02, integrator=gb.integrators.GeneralizedAlpha(rho_inf=0.6))
+    if hasattr(a4, "max_cuts"):
+        a4.max_cuts = 3
     a5 = gb.Analysis(t_end=2.0, dt=0.02, integrator=gb.integrators.EnergyMomentum())
     return [(everything, a1), (static, a2), (plain, gb.Analysis()), (plain, a4), (plain, a5)]
 
