@@ -10,14 +10,29 @@
 (6,)
 """
 
-from .analysis import Analysis, run
 from .amplitudes import Constant, Hat, Ramp, Rectangular, Sine, Table
+from .analysis import Analysis, run
 from .integrators import Newmark, Static
 from .io.hdf5 import load_results  # h5py is imported only when a file is opened
 from .mesh import discretize
-from .model import (Arc, Clamped, Damping, DistributedLoad, Gravity, Hinge, InitialVelocity, Line,
-                    Model, NodeSet, Pinned, PointLoad, Polyline, PrescribedDisplacement,
-                    PrescribedRotation, Support)
+from .model import (
+                    Arc,
+                    Clamped,
+                    Damping,
+                    DistributedLoad,
+                    Gravity,
+                    Hinge,
+                    InitialVelocity,
+                    Line,
+                    Model,
+                    NodeSet,
+                    Pinned,
+                    PointLoad,
+                    Polyline,
+                    PrescribedDisplacement,
+                    PrescribedRotation,
+                    Support,
+)
 from .newton import NewtonSettings
 from .results import Result
 from .section import Section

@@ -14,8 +14,8 @@ Everything here is a plain dataclass that only describes the problem; :mod:`gebe
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 
