@@ -59,7 +59,7 @@ def _save(fig, path) -> Path:
     if path.suffix.lower() not in FIGURE_TYPES:
         raise ValueError(f"{path}: unsupported figure type {path.suffix or '(none)'!r}; use "
                          + ", ".join(FIGURE_TYPES))
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=100)
     return path
 
 

@@ -21,7 +21,7 @@ from pathlib import Path
 from . import figures as _figures
 from .builders import BUILDERS
 
-__all__ = ["Example", "Case", "EXAMPLES", "run_example", "load_case", "MODEL_DIR"]
+__all__ = ["Example", "Case", "EXAMPLES", "run_example", "run_cases", "load_case", "MODEL_DIR"]
 
 MODEL_DIR = Path(__file__).resolve().parent
 
@@ -68,6 +68,13 @@ class Example:
         """Write the figures of the runs ``cases`` (label -> (model, analysis, result)) into
         ``directory``; returns their paths."""
         return self.figure_function(cases, directory)
+
+    def animate(self, cases: dict, path) -> Path:
+        """Write the animation of the example's main case (of the runs ``cases``) to ``path``."""
+        from .. import plot
+
+        result = list(cases.values())[self.animate_case][2]
+        return plot.animate(result, path, every=self.animation_every, title=self.name)
 
 
 def _ex(name, description, cases, figure_function, **kw):
@@ -124,15 +131,29 @@ def load_case(case: Case, overrides=None, source: str = "file"):
     raise ValueError(f"source must be 'file' or 'builder', not {source!r}")
 
 
-def run_example(name: str, directory, overrides=None, *, animation: bool = True, source: str = "file",
-                progress=None) -> list[Path]:
-    """Run the example ``name``: every case's results (``<case>.h5``), the figures and an animation
-    (``<name>.gif``) are written into ``directory``; returns the paths written.
+def run_cases(name: str, overrides=None, *, source: str = "file", progress=None) -> dict:
+    """Run every case of the example ``name`` in memory (no files): returns
+    ``{label: (model, analysis, result)}``, what :meth:`Example.figures` takes."""
+    from .. import analysis as _analysis
+
+    ex = _get(name)
+    out = {}
+    for case in ex.cases:
+        model, analysis = load_case(case, overrides, source)
+        out[case.label] = (model, analysis, _analysis.run(model, analysis, progress=progress))
+    return out
+
+
+def run_example(name: str, directory, overrides=None, *, animation: bool = True, results: bool = True,
+                source: str = "file", progress=None) -> list[Path]:
+    """Run the example ``name``: every case's results (``<case>.h5``, if h5py is installed and
+    ``results``), the figures and an animation (``<name>.gif``) are written into ``directory``;
+    returns the paths written.
 
     ``overrides``: "key=value" strings applied to every case (e.g. ``["analysis.t_end=3"]`` for a
-    short run).  Raises FileExistsError before running anything if a results file or figure is
-    already there (results are never overwritten); a ConvergenceError of a case propagates after
-    its results file has been closed as "failed".
+    short run).  Raises FileExistsError before running anything if a results file or the animation
+    is already there (results are never overwritten); a ConvergenceError of a case propagates
+    after its results file has been closed as "failed", with the converged steps in it.
     """
     from .. import analysis as _analysis
     from ..io.model_file import dumps_model
@@ -142,10 +163,12 @@ def run_example(name: str, directory, overrides=None, *, animation: bool = True,
     if not directory.is_dir():
         raise NotADirectoryError(f"{directory}: no such directory")
     loaded = [(c, *load_case(c, overrides, source)) for c in ex.cases]
-    try:
-        from ..io import hdf5
-    except ImportError:  # pragma: no cover - h5py missing: figures only
-        hdf5 = None
+    hdf5 = None
+    if results:
+        try:
+            from ..io import hdf5
+        except ImportError:  # pragma: no cover - h5py missing: figures only
+            hdf5 = None
     results_paths = [directory / c.results_name for c in ex.cases] if hdf5 is not None else []
     gif = directory / f"{ex.name}.gif"
     for p in results_paths + ([gif] if animation else []):
@@ -173,9 +196,5 @@ def run_example(name: str, directory, overrides=None, *, animation: bool = True,
         cases[case.label] = (model, analysis, result)
     written += ex.figures(cases, directory)
     if animation:
-        from .. import plot
-
-        label = list(cases)[ex.animate_case]
-        result = cases[label][2]
-        written.append(plot.animate(result, gif, every=ex.animation_every, title=f"{ex.name}"))
+        written.append(ex.animate(cases, gif))
     return written

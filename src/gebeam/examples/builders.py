@@ -19,7 +19,7 @@ import numpy as np
 from ..amplitudes import Hat, Rectangular, Sine, Table
 from ..analysis import Analysis
 from ..integrators import GeneralizedAlpha, Newmark
-from ..model import Clamped, Damping, Hinge, Line, Model, PointLoad, PrescribedRotation, Support
+from ..model import Clamped, Damping, Hinge, Line, Model, NodeSet, PointLoad, PrescribedRotation, Support
 from ..section import Section
 
 __all__ = ["BUILDERS", "NOTES", "PLANE_XY", "spin_up_angle", "p1_damped_cantilever", "p2_robot_arm",
@@ -97,7 +97,7 @@ def _p4(EI: float, dt: float, t_end: float) -> tuple[Model, Analysis]:
 
 def p4_flying_beam() -> tuple[Model, Analysis]:
     """P4: free-flying beam, EI = 500, h = 0.1 (references.md, P4)."""
-    return _p4(500.0, 0.1, 15.0)
+    return _p4(500.0, 0.1, 22.5)
 
 
 def p4_flying_beam_flexible() -> tuple[Model, Analysis]:
@@ -139,12 +139,13 @@ def spin_up() -> tuple[Model, Analysis]:
     """Spin-up manoeuvre (Kane, Ryan & Banerjee 1987): hub angle psi(t) prescribed at the root."""
     sec = Section(EA=2.8e7, GA1=1.0e7, GA2=1.0e7, EI1=1.4e4, EI2=1.4e4, GJ=1.4e4, rhoA=1.2,
                   rhoI=(6.0e-4, 6.0e-4, 1.2e-3), name="kane")
-    beam = Line("beam", (0, 0, 0), (10, 0, 0), n_elements=10, order=2, section="kane")
+    beam = Line("beam", (0, 0, 0), (10, 0, 0), n_elements=10, order=2, section="kane")  # nodes 0..20
     # psi tabulated every SPIN_KNOT up to T; beyond T it is linear, so one far point makes it exact
     tk = np.r_[np.linspace(0.0, SPIN_T, int(round(SPIN_T / SPIN_KNOT)) + 1), SPIN_T + 1000.0]
     psi = Table(t=tuple(tk), value=tuple(np.round(spin_up_angle(tk), 12)))
     model = Model(beams=[beam], sections={"kane": sec},
-                  supports=[Support("beam.start", ("ux", "uy", "uz")), _plane()],
+                  node_sets=[NodeSet("beam_but_hub", nodes=list(range(1, 21)))],
+                  supports=[Support("beam.start", ("ux", "uy", "uz")), Support("beam_but_hub", PLANE_XY)],
                   prescribed=[PrescribedRotation("beam.start", axis=(0.0, 0.0, 1.0), amplitude=psi)])
     return model, Analysis(t_end=30.0, dt=0.02, integrator=GeneralizedAlpha(rho_inf=0.8))
 
@@ -193,12 +194,15 @@ Same bar, mesh and step as p3_follower.toml; only the load kind differs.""",
 P4. Free-flying beam ('flying spaghetti', Simo & Vu-Quoc 1986, Part II; seed Problem 4, Fig. 9a).
 L = 10, EA = GA = 1e4, EI = 500, rhoA = 1, rhoI = diag(10, 10, 20); straight from (6, 0) to (0, 8), at rest;
 at (6, 0) a force 8 along +x and a moment 80 about -z, constant on [0, 2.5] (closed), dead; no supports.
-5 quadratic elements, Newmark beta = 1/4, gamma = 1/2, h = 0.1, t to 15 (two revolutions).  Plane motion.
+5 quadratic elements, Newmark beta = 1/4, gamma = 1/2, h = 0.1, t to 22.5 (the chord has turned two
+revolutions at t = 21.9).  Plane motion.
 Check: linear momentum after the pulse = 8 (2.5 + h/2) = 20.4 along +x (trapezoidal rule).""",
     "p4_flying_beam_flexible": """\
 P4 variant (seed Fig. 9b): as p4_flying_beam.toml with EI = 250 and h = 0.5.
-Runs to t = 10: at this step the trapezoidal rule's energy starts to grow without bound a little later
-(about t = 10.5; the instability Simo & Tarnow 1992 show on this problem).""",
+Runs to t = 10 (about 0.8 of a revolution): at this step the trapezoidal rule's energy grows without
+bound a little later (about t = 10.5; the instability Simo & Tarnow 1992 show on this problem), so the
+seed's 'two revolutions' are out of reach at h = 0.5; at h = 0.5 the angular momentum also oscillates
+by up to 15% about its value (Newmark on SO(3) keeps it only to O(h^2)).""",
     "flying_spaghetti_3d": """\
 3D flying spaghetti (Simo & Vu-Quoc 1988; references.md 'Beyond the seed').
 L = 10, EA = GA = 1e4, EI1 = EI2 = GJ = 500, rhoA = 1, rhoI = diag(10, 10, 20); straight from (6, 0, 0) to

@@ -1,0 +1,295 @@
+"""The built-in examples: each runs through :func:`gebeam.examples.run_example` (shortened with
+overrides where the full run is long), its results file, figures and animation are written and valid,
+and its physics is checked against the impulse of its loads, conservation laws or its design data."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import gebeam as gb
+from gebeam.examples import EXAMPLES, load_case, run_cases, run_example
+from gebeam.examples.builders import BUILDERS, SPIN_T, spin_up_angle
+from gebeam.examples.figures import chord_angle, revolution_time, rotating_frame_deflection
+from gebeam.examples.generate import model_text
+from gebeam.io.hdf5 import load_results
+
+PIL = pytest.importorskip("PIL.Image")
+
+# the short runs of the test suite: name -> overrides applied to every case
+SHORT = {
+    "p1_damped_cantilever": ["analysis.t_end=16"],  # undamped, damped [6, 12], undamped again
+    "p2_robot_arm": ["analysis.t_end=3.5"],  # the pulse and one second of free rotation
+    "p3_follower_vs_dead": ["analysis.t_end=3"],  # the first load cycle (period pi)
+    "p4_flying_beam": ["analysis.t_end=6"],
+    "p4_flying_beam_flexible": [],  # full run: 20 steps
+    "flying_spaghetti_3d": ["analysis.t_end=7"],  # the pulse ends at 5
+    "spin_up": ["analysis.t_end=18"],  # spin-up to T = 15 and 3 s at full speed
+}
+
+# examples whose animation is drawn here too (one plane, one spatial; the others' GIFs are the
+# same code); the whole pipeline with its HDF5 results is run by test_run_example_writes_everything
+ANIMATED = {"p4_flying_beam_flexible", "flying_spaghetti_3d"}
+
+_RUNS: dict = {}
+
+
+def _run(name, tmp_path_factory):
+    """Run the example once per session and draw its figures; returns (figure paths,
+    {case label: Result})."""
+    if name not in _RUNS:
+        cases = run_cases(name, SHORT[name])
+        d = tmp_path_factory.mktemp(name)
+        ex = EXAMPLES[name]
+        paths = ex.figures(cases, d)
+        if name in ANIMATED:
+            paths.append(ex.animate(cases, d / f"{name}.gif"))
+        _RUNS[name] = (paths, {label: c[2] for label, c in cases.items()})
+    return _RUNS[name]
+
+
+def _model(name, k=0):
+    return load_case(EXAMPLES[name].cases[k], SHORT[name])
+
+
+def test_registry_and_descriptions():
+    assert set(EXAMPLES) == set(SHORT)
+    for name, ex in EXAMPLES.items():
+        assert ex.name == name
+        assert ex.description and "\n" not in ex.description
+        assert ex.model_file.is_file() and ex.model_file.suffix == ".toml"
+
+
+@pytest.mark.parametrize("stem", sorted(BUILDERS))
+def test_shipped_model_files_are_the_builders(stem):
+    """The shipped file loads to exactly the builder's model and analysis (if this fails after a
+    change of a builder or of the format: python -m gebeam.examples.generate), and carries the
+    example's notes (data, sources, the project's choices) as its header."""
+    from gebeam.io.model_file import load_model
+
+    path = EXAMPLES_DIR() / f"{stem}.toml"
+    assert path.read_text(encoding="utf-8").startswith(model_text(stem).split("#\n# gebeam model file")[0])
+    model, analysis = BUILDERS[stem]()
+    m2, a2 = load_model(path)
+    assert (m2, a2) == (model, analysis)
+
+
+def EXAMPLES_DIR():
+    from gebeam.examples import MODEL_DIR
+
+    return MODEL_DIR
+
+
+def test_file_and_builder_results_identical():
+    """The model file and the Python builder give bit-identical results (a short P1 run)."""
+    model, analysis = BUILDERS["p1_damped_cantilever"]()
+    analysis.t_end = 1.0
+    r1 = gb.run(model, analysis)
+    r2 = gb.run(*load_case(EXAMPLES["p1_damped_cantilever"].cases[0], ["analysis.t_end=1.0"]))
+    for key in ("x", "q", "v", "a", "kinetic_energy", "strain_energy"):
+        assert np.array_equal(getattr(r1, key), getattr(r2, key)), key
+
+
+@pytest.mark.parametrize("name", list(SHORT))
+def test_outputs_are_valid(name, tmp_path_factory):
+    paths, res = _run(name, tmp_path_factory)
+    figures = [p for p in paths if p.suffix in (".png", ".gif")]
+    assert len(figures) == len(paths) and sum(p.suffix == ".png" for p in figures) >= 3
+    assert any(p.suffix == ".gif" for p in figures) == (name in ANIMATED)
+    for p in figures:
+        assert p.stat().st_size > 1000
+        with PIL.open(p) as im:
+            im.verify()
+        with PIL.open(p) as im:
+            assert min(im.size) >= 100
+            if p.suffix == ".gif":
+                assert im.n_frames >= 5
+    assert all(r.t[-1] > 0 for r in res.values())
+
+
+def test_run_example_writes_everything(tmp_path):
+    """The whole pipeline (what ``gebeam example NAME --run`` does): HDF5 results that load back
+    equal to an in-memory run, figures, animation; a second run refuses to overwrite them."""
+    ov = ["analysis.t_end=2.0"]
+    paths = run_example("p4_flying_beam_flexible", tmp_path, ov)
+    names = [p.name for p in paths]
+    assert names[0] == "p4_flying_beam_flexible.h5" and names[-1] == "p4_flying_beam_flexible.gif"
+    stored = load_results(tmp_path / names[0])
+    assert stored.status == "completed"
+    (_, _, mem), = run_cases("p4_flying_beam_flexible", ov).values()
+    assert np.array_equal(stored.x, mem.x) and np.array_equal(stored.linear_momentum, mem.linear_momentum)
+    for p in paths[1:]:
+        with PIL.open(p) as im:
+            im.verify()
+    with pytest.raises(FileExistsError, match="never overwritten"):
+        run_example("p4_flying_beam_flexible", tmp_path, ov, animation=False)
+
+
+def test_unknown_example():
+    with pytest.raises(KeyError, match="did you mean 'p2_robot_arm'"):
+        run_example("p2_robot_ram", ".")
+
+
+# ----------------------------------------------------------------------------------------------
+# physics
+# ----------------------------------------------------------------------------------------------
+def _peaks(t, y):
+    """Times and values of the local extrema of |y| (sampled)."""
+    a = np.abs(y)
+    k = np.nonzero((a[1:-1] > a[:-2]) & (a[1:-1] >= a[2:]))[0] + 1
+    return t[k], a[k]
+
+
+def test_p1_design_and_damping_windows(tmp_path_factory):
+    _, res = _run("p1_damped_cantilever", tmp_path_factory)
+    model, _ = _model("p1_damped_cantilever")
+    L = 10.0
+    for label, r in res.items():
+        uy = r.history("beam.end", "uy")
+        k = int(np.argmax(uy))
+        # the design (references.md): tip deflection >= 30% of L with its maximum near t = 2.25
+        assert uy[k] >= 0.3 * L
+        assert abs(r.t[k] - 2.25) <= 0.25 + 1e-9, label  # within one step of the coarse run
+        tp, ap = _peaks(r.t, uy)
+        free1 = ap[(tp > 2.0) & (tp < 6.0)]
+        free2 = ap[(tp > 12.0)]
+        assert free1.size >= 2 and free2.size >= 1
+        # where damping is off the envelope stays: the sampled peaks differ by the sampling error
+        # A (1 - cos(omega h / 2)) < 2% for h <= 0.25, omega ~ 1.3, plus a little modal exchange
+        assert np.ptp(free1) <= 0.02 * free1.max(), (label, free1)
+        if free2.size >= 2:
+            assert np.ptp(free2) <= 0.02 * free2.max(), (label, free2)
+        # where it is on it decays: over 6 s with mu = 0.25 the amplitude falls by ~exp(-mu 6 / 2) = 0.47
+        assert free2.max() <= 0.6 * free1.min(), (label, free1, free2)
+        # energy: constant (to the scheme's energy error) with damping off, decreasing with it on;
+        # E + dissipated = work of the load throughout
+        E = r.kinetic_energy + r.strain_energy
+        W = r.external_work - r.damping_work
+        assert np.max(np.abs(E - W)) <= 2e-2 * W.max()
+        # (a step ending inside a window is damped: the last undamped state is before t = 6, the
+        # first undamped step after the window ends after t = 12)
+        i2, i6, i12 = r.at(2.5), int(np.searchsorted(r.t, 6.0)) - 1, int(np.searchsorted(r.t, 12.0, "right"))
+        # bound 1%: Newmark on SO(3) is not energy conserving; measured 0.5% at h = 0.25
+        assert abs(E[i6] - E[i2]) <= 1e-2 * E[i2]
+        assert E[i12] < 0.4 * E[i6]
+        assert abs(E[-1] - E[i12]) <= 1e-2 * E[i12]
+    win = model.damping[0].windows
+    assert win == [(6.0, 12.0), (18.0, 24.0)]
+
+
+def test_p2_angular_momentum_is_the_hinge_impulse(tmp_path_factory):
+    _, res = _run("p2_robot_arm", tmp_path_factory)
+    (r,) = res.values()
+    model, analysis = _model("p2_robot_arm")
+    h = analysis.dt
+    after = r.t > 2.5 + 1e-9
+    J = r.angular_momentum[after, 2]  # about the origin = the hinge
+    # the hinge reaction has no moment about the hinge: J = the applied angular impulse, 80 * 2.5 =
+    # 200 for the continuous pulse (the issue asks 1%), 80 (2.5 + h/2) as the trapezoidal rule samples
+    # the closed pulse [0, 2.5]; Newmark on SO(3) keeps J to ~1e-5 here (rotational part O(h^2))
+    assert np.all(np.abs(J - 200.0) <= 0.01 * 200.0)
+    assert np.all(np.abs(J - 80.0 * (2.5 + h / 2)) <= 1e-4 * 200.0)
+    assert np.allclose(r.linear_momentum[:, 2], 0.0) and np.allclose(r.angular_momentum[:, :2], 0.0)
+
+
+def test_p3_follower_moves_the_tip_further(tmp_path_factory):
+    _, res = _run("p3_follower_vs_dead", tmp_path_factory)
+    fol, dead = res["follower load"], res["dead load"]
+    ux_f, ux_d = fol.history("beam.end", "ux"), dead.history("beam.end", "ux")
+    # the seed's Fig. 7 and references.md: the follower load gives the larger horizontal displacement
+    assert np.max(np.abs(ux_f)) > 1.1 * np.max(np.abs(ux_d))
+    # both bend the same way first, by about w/L ~ 0.3-0.5 (quasi-static 0.31/0.33 at F0, plus
+    # dynamic amplification, the load period pi being 2.2 times the first period 1.42)
+    for r in (fol, dead):
+        uy = r.history("beam.end", "uy")
+        assert 0.2 * 10 < np.max(uy) < 0.7 * 10
+        E = r.kinetic_energy + r.strain_energy
+        assert np.max(np.abs(E - r.external_work)) <= 1e-2 * np.max(E)
+
+
+def _com(result, model):
+    m = model.discretize().m_node  # row sums of the consistent mass: exact weights of the centroid
+    return np.einsum("n,tnk->tk", m, result.x) / m.sum(), m.sum()
+
+
+@pytest.mark.parametrize("name", ["p4_flying_beam", "p4_flying_beam_flexible"])
+def test_p4_momentum_is_the_sampled_impulse(name, tmp_path_factory):
+    _, res = _run(name, tmp_path_factory)
+    (r,) = res.values()
+    model, analysis = _model(name)
+    h = analysis.dt
+    after = r.t > 2.5 + 1e-9
+    # the closed pulse [0, 2.5] with a step landing on 2.5: the trapezoidal rule applies 8 (2.5 + h/2)
+    impulse = 8.0 * (2.5 + h / 2)
+    # Newmark conserves linear momentum exactly up to the Newton residual (rtol 1e-9 of the force scale)
+    assert np.allclose(r.linear_momentum[after, 0], impulse, rtol=0, atol=1e-7 * impulse)
+    assert np.allclose(r.linear_momentum[after, 1:], 0.0, atol=1e-7 * impulse)
+    c, mass = _com(r, model)
+    t = r.t[after]
+    v = np.diff(c[after, 0]) / np.diff(t)
+    # centre of mass velocity: p / m = 2.0 + 0.4 h; the centroid moves exactly at p/m with Newmark's
+    # trapezoidal update of the positions (x1 - x0 = h (v0 + v1) / 2)
+    assert np.allclose(v, impulse / mass, rtol=1e-7)
+    assert impulse / mass == pytest.approx(2.0, abs=0.21)
+    # angular momentum constant after the pulse: Newmark on SO(3) keeps it to O(h^2) only; measured
+    # 0.2% at h = 0.1 (bound 1%), and at the seed's coarse h = 0.5 (omega h = 1.8 for the first
+    # bending mode) it oscillates by up to 15% about its mean (bound 20%)
+    J = r.angular_momentum[after, 2]
+    assert np.ptp(J) <= (0.01 if h <= 0.1 else 0.2) * abs(J).max()
+    # energy: equals the work of the pulse, with a bounded drift (Newmark on SO(3) is not energy
+    # conserving): measured 0.3% at h = 0.1 (bound 1%); at the coarse h = 0.5 it swings by up to 17%
+    # before it blows up after t = 10 (bound 20%: this pins the seed's coarse run, not accuracy)
+    E = r.kinetic_energy + r.strain_energy
+    W = r.external_work[after]
+    assert np.allclose(W, W[0])
+    assert np.max(np.abs(E[after] - W[0])) <= (0.01 if h <= 0.1 else 0.2) * W[0]
+
+
+def test_p4_two_revolutions_in_full_run():
+    """Full P4 (EI = 500, h = 0.1, 225 steps): the chord turns two revolutions (clockwise: the
+    moment about -z outweighs the force's moment 32 about the centroid) within the file's t_end."""
+    model, analysis = load_case(EXAMPLES["p4_flying_beam"].cases[0])
+    r = gb.run(model, analysis)
+    ang = chord_angle(r)
+    assert ang[-1] < -4 * np.pi
+    assert revolution_time(r, 2.0) < analysis.t_end
+    E = r.kinetic_energy + r.strain_energy
+    assert np.max(np.abs(E[r.t > 2.6] - r.external_work[-1])) <= 1e-2 * r.external_work[-1]
+
+
+def test_spaghetti_3d_momentum(tmp_path_factory):
+    _, res = _run("flying_spaghetti_3d", tmp_path_factory)
+    (r,) = res.values()
+    after = r.t > 5.0 + 1e-9
+    # hat pulse of force 20 along x: impulse 20 * 2.5 = 50, sampled exactly by the trapezoidal rule
+    # (the hat is piecewise linear with its kinks on step times)
+    assert np.allclose(r.linear_momentum[after], [50.0, 0.0, 0.0], atol=1e-6 * 50)
+    J = r.angular_momentum[after]
+    assert np.max(np.abs(J - J[0])) <= 5e-3 * np.linalg.norm(J[0])
+    assert np.linalg.norm(J[0, :2]) > 0.1 * np.linalg.norm(J[0])  # it is a spatial motion
+    E = r.kinetic_energy + r.strain_energy
+    assert np.max(np.abs(E[after] - r.external_work[after])) <= 5e-3 * E[after].max()
+
+
+def test_spin_up_tip_follows_the_hub(tmp_path_factory):
+    _, res = _run("spin_up", tmp_path_factory)
+    (r,) = res.values()
+    psi = spin_up_angle(r.t)
+    hub = r.history("beam.start", "angle_z")
+    # the hub follows psi(t) (tabulated every 0.05 s: linear interpolation error <= dk^2/8 max psi''
+    # = 0.05^2 / 8 * 2 W / T = 1.7e-4 rad)
+    assert np.max(np.abs(hub - psi)) <= 2e-4
+    d = rotating_frame_deflection(r, psi)
+    L = 10.0
+    # while the hub accelerates harder and harder (psi'' grows up to t = T/2) the tip lags (negative
+    # deflection); quasi-static estimate of the largest lag with the peak angular acceleration 2W/T
+    # (no centrifugal stiffening): 11 q0 L^4 / (120 EI), q0 = rhoA L 2W/T -> 0.42; the computed lag
+    # is within a factor 2 of it
+    lagging = (r.t > 0.5) & (r.t <= SPIN_T / 2)
+    assert np.all(d[lagging] < 0)
+    q0 = 1.2 * L * 2 * 4.0 / SPIN_T
+    est = 11 * q0 * L**4 / (120 * 1.4e4)
+    assert 0.5 * est < -d.min() < 2.0 * est
+    # after the spin-up the tip follows the hub: the deflection stays small and bounded
+    late = r.t >= SPIN_T + 0.5
+    assert np.max(np.abs(d[late])) <= 1e-3 * L
