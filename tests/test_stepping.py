@@ -105,3 +105,29 @@ def test_non_finite_loads_stop_the_run_at_the_step_that_produced_them():
 def test_max_cuts_is_checked():
     with pytest.raises(ValueError, match="max_cuts"):
         gb.solve_dynamic(p4_flexible(), t_end=1.0, dt=H, max_cuts=-1)
+
+
+def elastica(alpha, L=10.0, EI=100.0):
+    """Cantilever under a dead tip load P = alpha EI / L^2; EA, GA = 1e4 EI / L^2 (nearly
+    inextensible and unshearable, as the elastica of references.md)."""
+    sec = gb.Section(EA=1e6, GA1=1e6, GA2=1e6, EI1=EI, EI2=EI, GJ=EI, rhoA=1.0, rhoI=(1, 1, 2))
+    beam = gb.Line("beam", (0, 0, 0), (L, 0, 0), n_elements=10, order=2, section=sec)
+    return gb.Model(beams=[beam], supports=[gb.Clamped("beam.start")],
+                    loads=[gb.PointLoad("beam.end", force=(0, -alpha * EI / L**2, 0))])
+
+
+def test_static_load_step_cutting_reaches_the_elastica():
+    """alpha = 10 in one load step: Newton from the straight beam fails; the cut load steps reach
+    the elastica of references.md (u/L 0.55500, w/L 0.81061, theta 1.43029).  Tolerance 2e-4:
+    the table's 5 digits (5e-6), the extensibility P/EA = 1e-5 and the error of 10 quadratic
+    elements (~1e-5) with margin."""
+    with pytest.raises(gb.ConvergenceError, match="static step 1"):
+        gb.solve_static(elastica(10.0), n_steps=1, max_cuts=0)
+    res = gb.solve_static(elastica(10.0), n_steps=1)
+    assert res.n_steps == 2 and list(res.t) == [0.0, 1.0]  # stored on the user's load factors only
+    assert res.info["step_cuts"] == res.data["step_cuts"][0] > 0 and res.data["substeps"][0] > 1
+    assert res.data["min_step"][0] < 1.0
+    L = 10.0
+    assert abs(-res.history("beam.end", "ux")[-1] / L - 0.55500) < 2e-4
+    assert abs(-res.history("beam.end", "uy")[-1] / L - 0.81061) < 2e-4
+    assert abs(-res.history("beam.end", "rz")[-1] - 1.43029) < 2e-4

@@ -22,8 +22,8 @@ class Analysis:
 
     kind: "static" (load stepping, ``static``) or "dynamic" (time stepping from 0 to ``t_end``
     with step ``dt`` and ``integrator``).  ``output_every``: store every k-th step.
-    ``max_cuts``: a dynamic step whose Newton iteration fails is halved and retried up to this
-    many times (down to ``dt / 2**max_cuts``); 0 disables step cutting.
+    ``max_cuts``: a time step (or static load step) whose Newton iteration fails is halved and
+    retried up to this many times (down to ``dt / 2**max_cuts``); 0 disables step cutting.
     """
 
     kind: str = "dynamic"
@@ -54,7 +54,8 @@ def run(model, analysis: Analysis, *, initial_state=None, progress=None, observe
     from .solver import solve_dynamic, solve_static
 
     if analysis.kind == "static":
-        return solve_static(model, analysis.static, newton=analysis.newton, observer=observer)
+        return solve_static(model, analysis.static, newton=analysis.newton, observer=observer,
+                            max_cuts=analysis.max_cuts)
     return solve_dynamic(model, analysis.t_end, analysis.dt, analysis.integrator, analysis.newton,
                          analysis.output_every, initial_state=initial_state,
                          sections=analysis.sections, progress=progress, observer=observer,

@@ -6,7 +6,8 @@
 ...                  supports=[gb.Clamped("beam.start")],
 ...                  loads=[gb.PointLoad("beam.end", force=(0, -1e-3, 0))])
 >>> res = gb.solve_static(model)
->>> round(float(res.history("beam.end", "uy")[-1]) / (-1e-3 / (3 * 100)), 3)  # P L^3 / 3EI
+>>> exact = -1e-3 / (3 * 100) - 1e-3 / 1e4  # P L^3 / 3EI + P L / GA (Timoshenko)
+>>> round(float(res.history("beam.end", "uy")[-1]) / exact, 6)
 1.0
 """
 
@@ -135,38 +136,68 @@ def _settings(newton):
 
 
 def solve_static(model: Model, analysis: Static | None = None, newton=None, observer=None,
-                 **kwargs) -> Result:
+                 max_cuts: int = 8, **kwargs) -> Result:
     """Static equilibrium under the load-factor schedule of ``analysis`` (or ``Static(**kwargs)``).
 
     Each load step is solved by Newton-Raphson with the consistent tangent; the Newton history of
-    every step is kept in the result.  Raises :class:`ConvergenceError` (with the converged steps in
-    ``.result``) if a step fails.
+    every step is kept in the result (``info["newton_history"]``: of the last sub-step of a cut
+    step).  A load step whose Newton iteration fails is cut like a dynamic time step: its load
+    increment is halved and retried, at most ``max_cuts`` times, and grows back after easy
+    sub-steps; results are stored at the schedule's load factors only (``step_cuts``,
+    ``substeps`` and ``min_step``, the smallest load increment used, per load step).  Raises
+    :class:`ConvergenceError` (with the converged steps in ``.result``) if even the smallest
+    increment fails.
     """
     analysis = analysis or Static(**kwargs)
     settings = _settings(newton)
+    if int(max_cuts) != max_cuts or not 0 <= max_cuts <= MAX_CUTS:
+        raise ValueError(f"max_cuts must be an integer from 0 to {MAX_CUTS}, got {max_cuts}")
     system = System(model.discretize())
     factors = analysis.factors()
     rec = Recorder(system, factors.size + 1, factors.size, observer=observer)
     state = system.initial_state()
     rec.store(state, 0.0, 0.0)
-    info = {"analysis": "static", "newton_history": [], "newton_increments": []}
+    info = {"analysis": "static", "newton_history": [], "newton_increments": [], "max_cuts": int(max_cuts),
+            "step_cuts": 0}
     w_ext = 0.0
     f_prev = np.zeros((system.n_nodes, 6))
+    full = 1 << int(max_cuts)
+    level, easy, lam_prev = 0, 0, 0.0
     for k, lam in enumerate(factors):
-        new, res = analysis.solve_step(system, state, float(lam), settings)
+        lam = float(lam)
+        pos, cuts, subs, iters, d_min = 0, 0, 0, 0, np.inf
+        while pos < full:
+            target = min(pos + (full >> level), full)
+            lt = lam if target == full else lam_prev + (lam - lam_prev) * target / full
+            new, res = analysis.solve_step(system, state, lt, settings)
+            if not res.converged or not _finite(new):
+                if level >= max_cuts:
+                    info["newton_history"].append(res.residuals)
+                    info["newton_increments"].append(res.increments)
+                    rr = res.residuals[-1] if res.residuals else float("nan")
+                    why = res.message or "the new state is not finite"
+                    smallest = f" even with the smallest increment {lt - float(state.t):.3g}" if max_cuts else ""
+                    raise ConvergenceError(
+                        f"static step {k + 1} (load factor {lam:g}) failed at load factor {float(state.t):g}"
+                        f"{smallest} after {res.iterations} Newton iterations, relative residual {rr:.3e}: {why}",
+                        rec.result(info, state), time=lam, step=k + 1, iteration=res.iterations,
+                        residual=res.residuals[-1] if res.residuals else None)
+                level, easy, cuts = level + 1, 0, cuts + 1
+                continue
+            f_new = system.external_forces(new, analysis.time, lt).copy()
+            w_ext += float(np.sum(0.5 * (f_prev[:, :3] + f_new[:, :3]) * (new.x - state.x)))
+            f_prev = f_new
+            d_min = min(d_min, abs(lt - float(state.t)))
+            state, pos, subs, iters = new, target, subs + 1, iters + res.iterations
+            if level > 0:
+                easy = easy + 1 if res.iterations <= EASY_ITER else 0
+                if easy >= GROW_AFTER and pos % (full >> (level - 1)) == 0:
+                    level, easy = level - 1, 0
         info["newton_history"].append(res.residuals)
         info["newton_increments"].append(res.increments)
-        if not res.converged:
-            raise ConvergenceError(
-                f"static step {k + 1} (load factor {lam:g}) failed after {res.iterations} Newton "
-                f"iterations, relative residual {res.residuals[-1]:.3e}: {res.message}",
-                rec.result(info, state), time=float(lam), step=k + 1, iteration=res.iterations,
-                residual=res.residuals[-1])
-        f_new = system.external_forces(new, analysis.time, float(lam)).copy()
-        w_ext += float(np.sum(0.5 * (f_prev[:, :3] + f_new[:, :3]) * (new.x - state.x)))
-        f_prev = f_new
-        rec.step_stats(float(lam), res)
-        state = new
+        info["step_cuts"] += cuts
+        rec.step_stats(lam, res, iterations=iters, cuts=cuts, substeps=subs, min_step=d_min)
+        lam_prev = lam
         rec.store(state, w_ext, 0.0)
     final = state.copy()
     final.t = 0.0  # as an initial state for dynamics, a static solution is at rest at t = 0
