@@ -31,6 +31,61 @@ from .kernels import _add
 from .so3 import hat, qmat, qmul, qnormalize
 
 
+# small dense products in plain loops (numba's ``@`` calls BLAS, whose call overhead dominates at 3x3)
+@njit(cache=True, inline="always")
+def _mm(A, B):
+    n, k = A.shape
+    m = B.shape[1]
+    out = np.zeros((n, m))
+    for i in range(n):
+        for l in range(k):
+            a = A[i, l]
+            for j in range(m):
+                out[i, j] += a * B[l, j]
+    return out
+
+
+@njit(cache=True, inline="always")
+def _mtm(A, B):
+    k, n = A.shape
+    m = B.shape[1]
+    out = np.zeros((n, m))
+    for l in range(k):
+        for i in range(n):
+            a = A[l, i]
+            for j in range(m):
+                out[i, j] += a * B[l, j]
+    return out
+
+
+@njit(cache=True, inline="always")
+def _mv(A, v):
+    n, k = A.shape
+    out = np.zeros(n)
+    for i in range(n):
+        for l in range(k):
+            out[i] += A[i, l] * v[l]
+    return out
+
+
+@njit(cache=True, inline="always")
+def _mtv(A, v):
+    k, n = A.shape
+    out = np.zeros(n)
+    for l in range(k):
+        for i in range(n):
+            out[i] += A[l, i] * v[l]
+    return out
+
+
+@njit(cache=True, inline="always")
+def _dot(a, b):
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += a[i] * b[i]
+    return s
+
+
 @njit(cache=True)
 def _cay_factor(t):
     return 4.0 / (4.0 + t[0] * t[0] + t[1] * t[1] + t[2] * t[2])
@@ -92,36 +147,36 @@ def em_internal(x0, x1, conn, Qg0, Kg0, Qg1, Kg1, tau, G, K0, Gamma0, N, dNds, w
                 tgp += dNds[e, g, a] * tau[node]
             s = _cay_factor(tg)
             Th = hat(tg)
-            Cg = eye + s * (Th + 0.5 * (Th @ Th))
+            Cg = eye + s * (Th + 0.5 * _mm(Th, Th))
             DR = s * (eye - 0.5 * Th)
             DL = s * (eye + 0.5 * Th)
             Lam0 = qmat(Qg0[e, g])
-            Lam1 = Cg @ Lam0
+            Lam1 = _mm(Cg, Lam0)
             qc = np.empty(4)
             qc[0] = 1.0
             qc[1:] = 0.5 * tg
             Qg1[e, g] = qnormalize(qmul(qnormalize(qc), Qg0[e, g]))
-            Kg1[e, g] = Kg0[e, g] + Lam0.T @ (DR @ tgp)
+            Kg1[e, g] = Kg0[e, g] + _mtv(Lam0, _mv(DR, tgp))
             eps0 = np.empty(6)
             eps1 = np.empty(6)
-            eps0[:3] = Lam0.T @ dphi0 - Gamma0[e, g]
-            eps1[:3] = Lam1.T @ dphi1 - Gamma0[e, g]
+            eps0[:3] = _mtv(Lam0, dphi0) - Gamma0[e, g]
+            eps1[:3] = _mtv(Lam1, dphi1) - Gamma0[e, g]
             eps0[2] -= 1.0
             eps1[2] -= 1.0
             eps0[3:] = Kg0[e, g] - K0[e, g]
             eps1[3:] = Kg1[e, g] - K0[e, g]
-            S1 = C[e] @ eps1
-            Sb = 0.5 * (C[e] @ eps0 + S1)
+            S1 = _mv(C[e], eps1)
+            Sb = 0.5 * (_mv(C[e], eps0) + S1)
             Nb = Sb[:3].copy()
             Mb = Sb[3:].copy()
             w = wJ[e, g]
-            energy += 0.5 * w * (eps1 @ S1)
+            energy += 0.5 * w * _dot(eps1, S1)
             Lbar = 0.5 * (Lam0 + Lam1)
-            alpha = Lbar @ Nb
+            alpha = _mv(Lbar, Nb)
             c = 0.5 * (dphi0 + dphi1)
             beta = np.cross(alpha, c)
-            u = Lam0 @ Mb
-            mt = DR.T @ u
+            u = _mv(Lam0, Mb)
+            mt = _mtv(DR, u)
             for a in range(nen):
                 Na = N[g, a]
                 dNa = dNds[e, g, a]
@@ -131,34 +186,34 @@ def em_internal(x0, x1, conn, Qg0, Kg0, Qg1, Kg1, tau, G, K0, Gamma0, N, dNds, w
                 continue
             # derivatives with respect to dp = d phi'_n+1, dt = d tau_g, dtp = d tau_g'
             Gp = Lam1.T
-            Gt = Lam1.T @ hat(dphi1) @ DL
-            Dv = DR @ tgp
+            Gt = _mtm(Lam1, _mm(hat(dphi1), DL))
+            Dv = _mv(DR, tgp)
             Ht = -0.5 * s * np.outer(Dv, tg) + 0.5 * s * hat(tgp)  # d(D_R tau')/d tau
-            Kt = Lam0.T @ Ht
-            Ktp = Lam0.T @ DR
+            Kt = _mtm(Lam0, Ht)
+            Ktp = _mtm(Lam0, DR)
             Cnn = C[e, :3, :3].copy()
             Cnk = C[e, :3, 3:].copy()
             Ckn = C[e, 3:, :3].copy()
             Ckk = C[e, 3:, 3:].copy()
-            Np = 0.5 * (Cnn @ Gp)
-            Nt = 0.5 * (Cnn @ Gt + Cnk @ Kt)
-            Ntp = 0.5 * (Cnk @ Ktp)
-            Mp = 0.5 * (Ckn @ Gp)
-            Mt = 0.5 * (Ckn @ Gt + Ckk @ Kt)
-            Mtp = 0.5 * (Ckk @ Ktp)
-            ap = Lbar @ Np
-            at = Lbar @ Nt - 0.5 * (hat(Lam1 @ Nb) @ DL)
-            atp = Lbar @ Ntp
+            Np = 0.5 * _mm(Cnn, Gp)
+            Nt = 0.5 * (_mm(Cnn, Gt) + _mm(Cnk, Kt))
+            Ntp = 0.5 * _mm(Cnk, Ktp)
+            Mp = 0.5 * _mm(Ckn, Gp)
+            Mt = 0.5 * (_mm(Ckn, Gt) + _mm(Ckk, Kt))
+            Mtp = 0.5 * _mm(Ckk, Ktp)
+            ap = _mm(Lbar, Np)
+            at = _mm(Lbar, Nt) - 0.5 * _mm(hat(_mv(Lam1, Nb)), DL)
+            atp = _mm(Lbar, Ntp)
             hc = hat(c)
-            bp = -(hc @ ap) + 0.5 * hat(alpha)
-            bt = -(hc @ at)
-            btp = -(hc @ atp)
+            bp = 0.5 * hat(alpha) - _mm(hc, ap)
+            bt = -_mm(hc, at)
+            btp = -_mm(hc, atp)
             Du = u + 0.5 * np.cross(tg, u)
             Qm = -0.5 * s * s * np.outer(Du, tg) - 0.5 * s * hat(u)
-            DRtL0 = DR.T @ Lam0
-            mp = DRtL0 @ Mp
-            mtt = Qm + DRtL0 @ Mt
-            mtp = DRtL0 @ Mtp
+            DRtL0 = _mtm(DR, Lam0)
+            mp = _mm(DRtL0, Mp)
+            mtt = Qm + _mm(DRtL0, Mt)
+            mtp = _mm(DRtL0, Mtp)
             for a in range(nen):
                 Na = N[g, a]
                 dNa = dNds[e, g, a]
@@ -212,10 +267,10 @@ def em_rot_inertia(q0, q1, W0, J, tau, G, h, mu0, mu1, dof0, fixed, r, ab, kl, k
     for i in range(q0.shape[0]):
         R0 = qmat(q0[i])
         R1 = qmat(q1[i])
-        T = R0.T @ tau[i]
+        T = _mtv(R0, tau[i])
         W1[i] = 2.0 * T / h - W0[i]
-        pi0 = R0 @ (J[i] @ W0[i])
-        pi1 = R1 @ (J[i] @ W1[i])
+        pi0 = _mv(R0, _mv(J[i], W0[i]))
+        pi1 = _mv(R1, _mv(J[i], W1[i]))
         m = (pi1 - pi0) / h + 0.5 * (mu0 * pi0 + mu1 * pi1)
         d = dof0[i] + 3
         for k in range(3):
@@ -223,7 +278,7 @@ def em_rot_inertia(q0, q1, W0, J, tau, G, h, mu0, mu1, dof0, fixed, r, ab, kl, k
             if not fixed[d + k]:
                 r[d + k] += m[k]
         if want_K:
-            Kt = (1.0 / h + 0.5 * mu1) * (-hat(pi1) + (2.0 / h) * (R1 @ J[i] @ R0.T @ G[i]))
+            Kt = (1.0 / h + 0.5 * mu1) * (-hat(pi1) + (2.0 / h) * _mm(_mm(R1, J[i]), _mtm(R0, G[i])))
             for k in range(3):
                 for l in range(3):
                     _add(ab, kl, ku, fixed, d + k, d + l, Kt[k, l])
