@@ -273,8 +273,6 @@ def test_bad_model_files_are_rejected_cleanly(category, tmp_path_factory):
     check()
 
 
-@pytest.mark.xfail(strict=True, reason="the model file does not yet limit the number of steps or max_cuts "
-                                       "(gebeam.io.model_file); the run then fails with a ValueError")
 @pytest.mark.parametrize("analysis, key", [({"t_end": 1e300}, "analysis"), ({"dt": 1e-300}, "analysis"),
                                            ({"max_cuts": 1000}, "analysis.max_cuts")])
 def test_absurd_step_counts_are_rejected(analysis, key, tmp_path):

@@ -83,6 +83,7 @@ from ..model import (
 )
 from ..newton import NewtonSettings
 from ..section import Section
+from ..solver import MAX_CUTS, MAX_STEPS
 
 __all__ = ["ModelFileError", "SCHEMA_VERSION", "load_model", "loads_model", "save_model", "dumps_model",
            "apply_overrides", "format_doc", "write_doc"]
@@ -444,6 +445,12 @@ def nonnegative(v):
 def at_least(n):
     def check(v):
         return None if v >= n else f"must be >= {n}, got {v}"
+    return check
+
+
+def in_range(lo, hi):
+    def check(v):
+        return None if lo <= v <= hi else f"must be from {lo} to {hi}, got {v}"
     return check
 
 
@@ -922,6 +929,11 @@ def _build_analysis(c, path, ctx):
         integrator = cls(**params)
     except (ValueError, TypeError) as e:
         raise _Invalid(f"{p}integrator_parameters", str(e)) from None
+    if c["kind"] == "dynamic":
+        n_steps = math.ceil(c["t_end"] / c["dt"] - 1e-9)
+        if n_steps > MAX_STEPS:
+            raise _Invalid(path or "analysis", f"t_end = {c['t_end']:g} with dt = {c['dt']:g} would take "
+                           f"{n_steps:.3g} time steps; at most {MAX_STEPS:.0e} (a larger dt or an earlier t_end)")
     extra = {"max_cuts": c["max_cuts"]} if "max_cuts" in c else {}
     return Analysis(kind=c["kind"], t_end=c["t_end"], dt=c["dt"], integrator=integrator, newton=c["newton"],
                     static=c["static"], **extra)
@@ -939,9 +951,9 @@ ANALYSIS = TableSpec("analysis", [
         default_doc="the integrator's defaults"),
     Key("newton", NEWTON, _NEWTON_DEFAULT, "Newton-Raphson controls", default_doc="see [analysis.newton]"),
     Key("static", STATIC, _STATIC_DEFAULT, "static load stepping", default_doc="see [analysis.static]"),
-    *([Key("max_cuts", INT, _ANALYSIS_DEFAULTS["max_cuts"], "a dynamic step whose Newton iteration fails is "
+    *([Key("max_cuts", INT, _ANALYSIS_DEFAULTS["max_cuts"], "a time step (or static load step) whose Newton iteration fails is "
            "halved and retried up to this many times (down to dt / 2**max_cuts); 0: no step cutting", "-",
-           at_least(0))] if "max_cuts" in _ANALYSIS_DEFAULTS else []),
+           in_range(0, MAX_CUTS))] if "max_cuts" in _ANALYSIS_DEFAULTS else []),
 ], "What to solve and how.", build=_build_analysis)
 
 OUTPUT = TableSpec("output", [
