@@ -951,8 +951,9 @@ ANALYSIS = TableSpec("analysis", [
         default_doc="the integrator's defaults"),
     Key("newton", NEWTON, _NEWTON_DEFAULT, "Newton-Raphson controls", default_doc="see [analysis.newton]"),
     Key("static", STATIC, _STATIC_DEFAULT, "static load stepping", default_doc="see [analysis.static]"),
-    *([Key("max_cuts", INT, _ANALYSIS_DEFAULTS["max_cuts"], "a time step (or static load step) whose Newton iteration fails is "
-           "halved and retried up to this many times (down to dt / 2**max_cuts); 0: no step cutting", "-",
+    *([Key("max_cuts", INT, _ANALYSIS_DEFAULTS["max_cuts"], "a time step (or static load step) whose Newton "
+           "iteration fails is halved and retried up to this many times (down to dt / 2**max_cuts); "
+           "0: no step cutting", "-",
            in_range(0, MAX_CUTS))] if "max_cuts" in _ANALYSIS_DEFAULTS else []),
 ], "What to solve and how.", build=_build_analysis)
 
