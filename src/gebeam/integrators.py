@@ -205,11 +205,10 @@ class Newmark:
             D, th = self._kinematics(st, s0, h)
             cache["th"] = th
             system.begin()
-            _, ru, rr = system.internal(st)
-            iu, ir = system.inertia(st, D, ca, cv)
+            ru, rr = system.internal_inertia(st, D, ca, cv)
             fu, fr = system.external(st, t1)
             system.finish()
-            return (system.r, None, *_relative(system, ru + fu + iu, rr + fr + ir))
+            return (system.r, None, *_relative(system, ru + fu, rr + fr))
 
         res = newton(evaluate, lambda K, r: system.solve(), lambda dx: system.update(st, dx),
                      _increment_norm(system), settings)
@@ -289,11 +288,10 @@ class GeneralizedAlpha:
             D, th, a1, A1 = self._kinematics(st, s0, h, R0T)
             cache.update(th=th, a1=a1, A1=A1)
             system.begin()
-            _, ru, rr = system.internal(st)
-            iu, ir = system.inertia(st, D, ca, cv)
+            ru, rr = system.internal_inertia(st, D, ca, cv)
             fu, fr = system.external(st, t1)
             system.finish()
-            return (system.r, None, *_relative(system, ru + fu + iu, rr + fr + ir))
+            return (system.r, None, *_relative(system, ru + fu, rr + fr))
 
         res = newton(evaluate, lambda K, r: system.solve(), lambda dx: system.update(st, dx),
                      _increment_norm(system), settings)

@@ -43,16 +43,22 @@ def _qmat_into(q, R):
 
 @njit(cache=True)
 def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, ab, kl, ku,
-                  want_K, sect):
+                  want_K, sect, Me, vec, cm):
     """Internal forces (+ tangent) of one element group.  Returns (strain energy, sum of squares of
-    element translational forces, same for moments) -- the last two give the residual's scale.
-    If ``sect`` has shape (ne, nq, 18) it receives [Gamma, K-K0, N, M, n, m] per Gauss point."""
+    element translational forces, same for moments, same for inertial forces) -- they give the
+    residual's scale.  If ``sect`` has shape (ne, nq, 18) it receives [Gamma, K-K0, N, M, n, m]
+    per Gauss point.  If ``Me`` has shape (ne, nen, nen) the translational inertia is added in the
+    same pass (one sweep over the band storage): ``r += M vec`` and ``K += cm M`` (M = Me (x) 1_3),
+    as :func:`mass_apply` does."""
     ne, nen = conn.shape
     nq = N.shape[0]
     energy = 0.0
     ref_u = 0.0
     ref_r = 0.0
+    ref_i = 0.0
     want_sect = sect.shape[0] == ne
+    want_mass = Me.shape[0] == ne
+    fi = np.zeros((nen, 3))
     fe = np.zeros((nen, 6))
     Ke = np.zeros((nen * 6, nen * 6))
     dphi = np.zeros(3)
@@ -191,6 +197,18 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, a
                     Ke[ia + 4, ib + 5] -= f_ut * -m0
                     Ke[ia + 5, ib + 3] -= f_ut * -m1
                     Ke[ia + 5, ib + 4] -= f_ut * m0
+        if want_mass:
+            fi[:] = 0.0
+            for a in range(nen):
+                for b in range(nen):
+                    m = Me[e, a, b]
+                    nb = conn[e, b]
+                    fi[a, 0] += m * vec[nb, 0]
+                    fi[a, 1] += m * vec[nb, 1]
+                    fi[a, 2] += m * vec[nb, 2]
+                    if want_K:
+                        for i in range(3):
+                            Ke[6 * a + i, 6 * b + i] += cm * m
         for a in range(nen):
             da = dof0[conn[e, a]]
             for i in range(6):
@@ -200,17 +218,25 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, a
                     ref_r += fe[a, i] * fe[a, i]
                 if not fixed[da + i]:
                     r[da + i] += fe[a, i]
-            if want_K:
-                for b in range(nen):
-                    db = dof0[conn[e, b]]
-                    for i in range(6):
-                        if fixed[da + i]:
-                            continue
-                        row = da + i
-                        for j in range(6):
-                            if not fixed[db + j]:
-                                ab[kl + ku + row - db - j, db + j] += Ke[6 * a + i, 6 * b + j]
-    return energy, ref_u, ref_r
+            if want_mass:
+                for i in range(3):
+                    ref_i += fi[a, i] * fi[a, i]
+                    if not fixed[da + i]:
+                        r[da + i] += fi[a, i]
+        if want_K:  # column by column: the band storage is column-major
+            for b in range(nen):
+                db = dof0[conn[e, b]]
+                for j in range(6):
+                    col = db + j
+                    if fixed[col]:
+                        continue
+                    for a in range(nen):
+                        da = dof0[conn[e, a]]
+                        off = kl + ku + da - col
+                        for i in range(6):
+                            if not fixed[da + i]:
+                                ab[off + i, col] += Ke[6 * a + i, 6 * b + j]
+    return energy, ref_u, ref_r, ref_i
 
 
 @njit(cache=True, inline="always")

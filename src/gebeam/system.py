@@ -84,6 +84,8 @@ class System:
         self.ab = np.zeros((2 * self.kl + self.ku + 1, self.ndof), order="F")
         self.r = np.zeros(self.ndof)
         self._empty_sect = np.zeros((0, 0, 18))
+        self._empty_me = np.zeros((0, 0, 0))
+        self._zero3 = np.zeros((1, 3))
 
         # supports and prescribed motion
         fixed = np.zeros(self.ndof, dtype=np.bool_)
@@ -163,8 +165,8 @@ class System:
 
     def begin(self, want_K=True):
         self.r[:] = 0.0
-        if want_K:
-            self.ab[:] = 0.0
+        if want_K:  # rows 0 .. kl-1 hold the LU's fill-in, which gbtrf sets itself
+            self.ab[self.kl:] = 0.0
 
     def finish(self):
         """Ones on the diagonal of fixed DOFs."""
@@ -176,13 +178,41 @@ class System:
         for k, g in enumerate(self.disc.groups):
             Qg, Kg = state.gauss[k]
             out = self._empty_sect if sections is None else sections[k]
-            de, du, dr = kernels.beam_internal(
+            de, du, dr, _ = kernels.beam_internal(
                 state.x, g.conn, Qg, Kg, g.K0, g.Gamma0, g.N, g.dNds, g.wJ, g.C, self.dof0,
-                self.fixed, self.r, self.ab, self.kl, self.ku, want_K, out)
+                self.fixed, self.r, self.ab, self.kl, self.ku, want_K, out, self._empty_me, self._zero3, 0.0)
             e += de
             ru += du
             rr += dr
         return e, ru, rr
+
+    def internal_inertia(self, state: State, D, ca, cv, want_K=True):
+        """:meth:`internal` and :meth:`inertia` in one sweep over the elements (the same sums);
+        returns (ref_u^2, ref_r^2) of the internal and inertial forces together."""
+        mu_v, mu_w = self._damping_coefficients(state.t)
+        vec = state.a + mu_v * state.v if mu_v else state.a
+        ru = rr = iu = 0.0
+        for k, g in enumerate(self.disc.groups):
+            Qg, Kg = state.gauss[k]
+            _, du, dr, di = kernels.beam_internal(
+                state.x, g.conn, Qg, Kg, g.K0, g.Gamma0, g.N, g.dNds, g.wJ, g.C, self.dof0,
+                self.fixed, self.r, self.ab, self.kl, self.ku, want_K, self._empty_sect, g.Me, vec, ca + mu_v * cv)
+            ru += du
+            rr += dr
+            iu += di
+        ir = kernels.rot_inertia(state.q, state.W, state.A, self.disc.J_node, D, ca, cv, mu_w, self.dof0,
+                                 self.fixed, self.r, self.ab, self.kl, self.ku, want_K)
+        return ru + iu, rr + ir
+
+    def _damping_coefficients(self, t):
+        mu_v = mu_w = 0.0
+        for d in self.damping:
+            if d.active(t):
+                if d.kind == "linear":
+                    mu_v += d.mu
+                elif d.kind == "angular":
+                    mu_w += d.mu
+        return mu_v, mu_w
 
     def external_forces(self, state: State, t: float, factor: float = 1.0):
         """Nodal external forces (n, 6) at time t in the current configuration (spatial)."""
@@ -227,8 +257,7 @@ class System:
     def inertia(self, state: State, D, ca, cv, want_K=True):
         """Add translational and rotational inertia and velocity damping at time ``state.t``; return
         the squared sizes of the inertial forces and moments (the residual's scale)."""
-        mu_v = sum(d.mu for d in self.damping if d.kind == "linear" and d.active(state.t))
-        mu_w = sum(d.mu for d in self.damping if d.kind == "angular" and d.active(state.t))
+        mu_v, mu_w = self._damping_coefficients(state.t)
         vec = state.a + mu_v * state.v if mu_v else state.a
         iu = 0.0
         for g in self.disc.groups:
