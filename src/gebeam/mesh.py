@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from . import so3
@@ -171,50 +173,45 @@ def _curves(beam):
 
 
 def discretize(model: Model) -> Discretization:
-    """Mesh every beam of ``model``, merge coincident nodes and precompute the element data."""
-    raw_x, raw_q, elems = [], [], []  # per element: node coords (nen,3), local data
-    beam_of_elem, beam_elements = [], {}
-    for ib, beam in enumerate(model.beams):
+    """Mesh every beam of ``model``, merge coincident nodes and precompute the element data.
+
+    Vectorised over the elements of each straight segment or arc (a model has few of those)."""
+    raw_x, raw_q, chunks = [], [], []  # per curve: node coords (ne, nen, 3), frames, element data
+    beam_elements = {}
+    n_elem = 0
+    for beam in model.beams:
         p = beam.order
-        ids = []
+        first = n_elem
+        local = 0
         for curve, ne in _curves(beam):
             s_nodes = np.linspace(0.0, curve.length, ne * p + 1)
-            xs = curve.pos(s_nodes)
-            qs = curve.frame(s_nodes)
-            for e in range(ne):
-                sl = slice(e * p, e * p + p + 1)
-                raw_x.append(xs[sl])
-                raw_q.append(qs[sl])
-                elems.append((beam, curve, s_nodes[e * p], s_nodes[e * p + p], len(ids)))
-                ids.append(len(elems) - 1)
-                beam_of_elem.append(ib)
-        beam_elements[beam.name] = np.array(ids, dtype=np.int64)
+            idx = p * np.arange(ne)[:, None] + np.arange(p + 1)[None, :]  # (ne, nen)
+            raw_x.append(curve.pos(s_nodes)[idx].reshape(-1, 3))
+            raw_q.append(curve.frame(s_nodes)[idx].reshape(-1, 4))
+            chunks.append((beam, curve, s_nodes[idx[:, 0]], s_nodes[idx[:, -1]], local + np.arange(ne),
+                           n_elem + np.arange(ne)))
+            n_elem += ne
+            local += ne
+        beam_elements[beam.name] = np.arange(first, n_elem, dtype=np.int64)
+    nen_elem = np.concatenate([np.full(c[5].size, c[0].order + 1) for c in chunks])
+    offs = np.concatenate([[0], np.cumsum(nen_elem)])
 
-    # merge coincident nodes (shared nodes of frames and of consecutive elements)
+    # merge coincident nodes (shared nodes of frames and of consecutive elements): the
+    # representative of each cluster of raw nodes within tol is its lowest raw index
     allx = np.concatenate(raw_x)
     allq = np.concatenate(raw_q)
     span = np.ptp(allx, axis=0).max() if allx.shape[0] > 1 else 1.0
     tol = 1e-9 * max(span, 1e-300)
-    tree = cKDTree(allx)
-    rep = np.arange(allx.shape[0])
-    for i, j in sorted(tree.query_pairs(tol)):
-        ri, rj = rep[i], rep[j]
-        while rep[ri] != ri:
-            ri = rep[ri]
-        while rep[rj] != rj:
-            rj = rep[rj]
-        if ri != rj:
-            rep[max(ri, rj)] = min(ri, rj)
-    for i in range(rep.size):
-        r = i
-        while rep[r] != r:
-            r = rep[r]
-        rep[i] = r
-    uniq, node_of_raw = np.unique(rep, return_inverse=True)
+    pairs = cKDTree(allx).query_pairs(tol, output_type="ndarray")
+    n_raw = allx.shape[0]
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n_raw, n_raw))
+    _, label = connected_components(graph, directed=False)
+    lowest = np.full(label.max() + 1, n_raw)
+    np.minimum.at(lowest, label, np.arange(n_raw))
+    uniq, node_of_raw = np.unique(lowest[label], return_inverse=True)
     X = allx[uniq]
     Q0n = allq[uniq]
-    offs = np.cumsum([0] + [x.shape[0] for x in raw_x])
-    element_nodes = [node_of_raw[offs[e]:offs[e + 1]] for e in range(len(raw_x))]
+    element_nodes = np.split(node_of_raw, offs[1:-1])
     n = X.shape[0]
 
     # element groups by order
@@ -222,10 +219,11 @@ def discretize(model: Model) -> Discretization:
     J_node = np.zeros((n, 3, 3))
     m_node = np.zeros(n)
     w_node_beam = {b.name: np.zeros(n) for b in model.beams}
-    rhoA_elem = np.zeros(len(elems))
+    rhoA_elem = np.zeros(n_elem)
     for p in sorted({b.order for b in model.beams}):
-        ids = np.array([e for e, el in enumerate(elems) if el[0].order == p], dtype=np.int64)
-        conn = np.array([element_nodes[e] for e in ids], dtype=np.int64)
+        mine = [c for c in chunks if c[0].order == p]
+        ids = np.concatenate([c[5] for c in mine])
+        conn = node_of_raw[offs[ids][:, None] + np.arange(p + 1)[None, :]]
         xi_k, w_k = gauss(p)
         xi_m, w_m = gauss(p + 1)
         Nk, dNk = lagrange(p, xi_k)
@@ -239,25 +237,44 @@ def discretize(model: Model) -> Discretization:
         Q0 = np.empty((ne, nq, 4))
         K0 = np.empty((ne, nq, 3))
         C = np.empty((ne, 6, 6))
-        Me = np.empty((ne, p + 1, p + 1))
-        for k, e in enumerate(ids):  # set-up only, once per model
-            beam, curve, s0, s1, local = elems[e]
-            sec = model.section_of(beam.section)
-            for first, last, s in beam.section_ranges:
-                if first <= local <= last:
-                    sec = model.section_of(s)
-            sk = 0.5 * (s0 + s1) + 0.5 * (s1 - s0) * xi_k
-            sm = 0.5 * (s0 + s1) + 0.5 * (s1 - s0) * xi_m
-            Q0[k] = curve.frame(sk)
-            K0[k] = curve.curvature(sk)
-            C[k] = sec.C
-            rhoA_elem[e] = sec.rhoA
-            Me[k] = sec.rhoA * np.einsum("q,qa,qb->ab", w_m * Jm[k], Nm, Nm)
-            Rm = so3.quat_to_matrix(curve.frame(sm))
-            Jsp = np.einsum("qij,jk,qlk->qil", Rm, sec.inertia, Rm)  # Lambda0 rhoI Lambda0^T
-            J_node[conn[k]] += np.einsum("q,qa,qij->aij", w_m * Jm[k], Nm, Jsp)
-            wn = np.einsum("q,qa->a", w_m * Jm[k], Nm)
-            w_node_beam[beam.name][conn[k]] += wn
+        rhoA = np.empty(ne)
+        Jsec = np.empty((ne, 3, 3))
+        Qm = np.empty((ne, p + 1, 4))
+        lengths = np.empty(ne)
+        k0 = 0
+        for beam, curve, s0, s1, local, _ in mine:  # per segment or arc, vectorised over its elements
+            k = slice(k0, k0 + s0.size)
+            k0 += s0.size
+            mid, half = 0.5 * (s0 + s1), 0.5 * (s1 - s0)
+            sk = (mid[:, None] + half[:, None] * xi_k[None, :]).reshape(-1)
+            sm = (mid[:, None] + half[:, None] * xi_m[None, :]).reshape(-1)
+            Q0[k] = curve.frame(sk).reshape(-1, nq, 4)
+            K0[k] = curve.curvature(sk).reshape(-1, nq, 3)
+            Qm[k] = curve.frame(sm).reshape(-1, p + 1, 4)
+            lengths[k] = s1 - s0
+            sec_of = np.full(s0.size, -1)
+            names = [beam.section]
+            for first, last, name in beam.section_ranges:
+                names.append(name)
+                sec_of[(local >= first) & (local <= last)] = len(names) - 1
+            sec_of[sec_of < 0] = 0
+            for i, name in enumerate(names):
+                sec = model.section_of(name)
+                sel = np.arange(k.start, k.stop)[sec_of == i]
+                C[sel] = sec.C
+                rhoA[sel] = sec.rhoA
+                Jsec[sel] = sec.inertia
+        rhoA_elem[ids] = rhoA
+        wm = w_m[None, :] * Jm  # (ne, nq_m) mass quadrature weights
+        Me = rhoA[:, None, None] * np.einsum("eq,qa,qb->eab", wm, Nm, Nm)
+        Rm = so3.quat_to_matrix(Qm.reshape(-1, 4)).reshape(ne, p + 1, 3, 3)
+        Jsp = np.einsum("eqij,ejk,eqlk->eqil", Rm, Jsec, Rm)  # Lambda0 rhoI Lambda0^T
+        np.add.at(J_node, conn, np.einsum("eq,qa,eqij->eaij", wm, Nm, Jsp))
+        wn = np.einsum("eq,qa->ea", wm, Nm)
+        for beam in model.beams:
+            if beam.order == p:
+                sel = np.isin(ids, beam_elements[beam.name])
+                np.add.at(w_node_beam[beam.name], conn[sel], wn[sel])
         if model.lumped_mass:
             Me = np.einsum("ea,ab->eab", Me.sum(axis=2), np.eye(p + 1))
         np.add.at(m_node, conn, Me.sum(axis=2))
@@ -266,8 +283,7 @@ def discretize(model: Model) -> Discretization:
         Gamma0[..., 2] -= 1.0
         groups.append(ElementGroup(
             order=p, conn=conn, elements=ids, N=Nk, dNds=np.ascontiguousarray(dNds),
-            wJ=w_k[None, :] * Jk, Q0=Q0, K0=K0, Gamma0=Gamma0, C=C, Me=Me,
-            length=np.array([elems[e][3] - elems[e][2] for e in ids])))
+            wJ=w_k[None, :] * Jk, Q0=Q0, K0=K0, Gamma0=Gamma0, C=C, Me=Me, length=lengths))
 
     # node sets
     sets = {"all": np.arange(n)}
