@@ -8,9 +8,9 @@ Vu-Quoc 1986, 1988), not from the kernels' loops.  It uses only the discretisati
 nothing of ``gebeam.kernels``.
 
 Compared on random, strongly deformed states (four random multiplicative increments: node rotations
-of 0.3 ... 1.9 rad from the reference, displacements up to ~0.2 L), for orders 1, 2 and 3, straight and curved (arc) beams, with full
-random symmetric positive-definite section stiffness C (two different sections along the beam) and
-a full random rotational inertia:
+of 0.3 ... 1.9 rad from the reference, displacements up to ~0.2 L), for orders 1, 2 and 3, straight
+and curved (arc) beams, with full random symmetric positive-definite section stiffness C (two
+different sections along the beam) and a full random rotational inertia:
 
 * the configuration update (nodes and the Gauss-point history Lambda, K of Simo & Vu-Quoc),
 * internal forces, consistent tangent (material + geometric part), strain energy, section outputs,
