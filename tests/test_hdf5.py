@@ -260,3 +260,23 @@ def test_resume_in_the_middle_of_cut_steps_from_the_embedded_model_text(tmp_path
         _same_state(resumed.final_state, reference.final_state)
     finally:
         resumed.close()
+
+
+def test_streaming_run_keeps_one_step_in_memory_and_the_whole_history_in_the_file(tmp_path):
+    """keep_history=False (what `gebeam run` does): the recorder holds one stored step whatever the
+    run's length, and the file gets exactly the history of an in-memory run (bit for bit: the same
+    arithmetic, only where the rows live differs)."""
+    ref = gb.run(p4_model(), gb.Analysis(t_end=1.0, dt=0.1, output_every=2))
+    path = tmp_path / "stream.h5"
+    writer = ResultsWriter(path, model_text="", meta={})
+    res = gb.run(p4_model(), gb.Analysis(t_end=1.0, dt=0.1, output_every=2), observer=writer, keep_history=False)
+    writer.close("completed")
+    assert res.n_steps == 1 and res.t[-1] == ref.t[-1] and "observer" in res.info["history"]
+    assert np.array_equal(res.x[-1], ref.x[-1])
+    with load_results(path) as r:
+        assert r.n_steps == ref.n_steps == 6
+        for name in ("t", "x", "q", "v", "a", "omega", "strain", "stress", "kinetic_energy", "angular_momentum"):
+            assert np.array_equal(np.asarray(r.data[name]), ref.data[name]), name
+        assert np.array_equal(np.asarray(r.data["newton_iterations"]), ref.data["newton_iterations"])
+    with pytest.raises(ValueError, match="observer"):
+        gb.run(p4_model(), gb.Analysis(t_end=0.2, dt=0.1), keep_history=False)

@@ -49,14 +49,16 @@ class Analysis:
             self.static = Static(**self.static)
 
 
-def run(model, analysis: Analysis, *, initial_state=None, progress=None, observer=None):
-    """Run ``analysis`` on ``model`` and return the :class:`~gebeam.results.Result`."""
+def run(model, analysis: Analysis, *, initial_state=None, progress=None, observer=None, keep_history=True):
+    """Run ``analysis`` on ``model`` and return the :class:`~gebeam.results.Result`
+    (``keep_history=False``: a dynamic run's stored steps go to ``observer`` only, see
+    :func:`~gebeam.solver.solve_dynamic`)."""
     from .solver import solve_dynamic, solve_static
 
     if analysis.kind == "static":
         return solve_static(model, analysis.static, newton=analysis.newton, observer=observer,
-                            max_cuts=analysis.max_cuts)
+                            max_cuts=analysis.max_cuts, keep_history=keep_history)
     return solve_dynamic(model, analysis.t_end, analysis.dt, analysis.integrator, analysis.newton,
                          analysis.output_every, initial_state=initial_state,
                          sections=analysis.sections, progress=progress, observer=observer,
-                         max_cuts=analysis.max_cuts)
+                         max_cuts=analysis.max_cuts, keep_history=keep_history)

@@ -186,13 +186,15 @@ def cmd_run(args) -> int:
     progress = Progress(analysis.t_end, analysis.dt, enabled=not args.quiet)
     t0 = time.perf_counter()
     try:
-        result = gb.run(model, analysis, observer=writer, progress=progress)
+        # the file keeps the history: memory holds one stored step, however long the run
+        gb.run(model, analysis, observer=writer, progress=progress, keep_history=False)
     except ConvergenceError as e:
         progress.clear()
         writer.close("failed", str(e))
         print(f"gebeam: analysis failed: {e}", file=sys.stderr)
         if e.result is not None and not args.quiet:
-            print(summary(e.result, time.perf_counter() - t0, status="failed"))
+            with hdf5.load_results(out) as stored:
+                print(summary(stored, time.perf_counter() - t0, status="failed"))
         print(f"results so far: {out}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
@@ -207,7 +209,8 @@ def cmd_run(args) -> int:
     progress.clear()
     writer.close("completed")
     if not args.quiet:
-        print(summary(result, time.perf_counter() - t0))
+        with hdf5.load_results(out) as stored:
+            print(summary(stored, time.perf_counter() - t0))
         print(f"results: {out}")
     return 0
 

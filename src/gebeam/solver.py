@@ -43,12 +43,16 @@ STEP_FIELDS = ("newton_iterations", "newton_residual", "step_time", "step_cuts",
 class Recorder:
     """Collects stored steps in preallocated arrays (no per-step copies of the history)."""
 
-    def __init__(self, system: System, n_store: int, n_steps: int, sections=True, observer=None):
+    def __init__(self, system: System, n_store: int, n_steps: int, sections=True, observer=None,
+                 keep_history=True):
         d = system.disc
         n = d.n_nodes
         self.system = system
         self.k = 0
         self.sections = sections
+        self.keep_history = bool(keep_history)
+        if not self.keep_history:  # the observer keeps the history; memory holds one stored step
+            n_store = 1
         ne = sum(g.n_elements for g in d.groups)
         nq = max(g.N.shape[0] for g in d.groups)
         z = np.zeros
@@ -87,8 +91,12 @@ class Recorder:
         D["min_step"][i] = min_step
         self.n_step += 1
 
+    def slot(self, k):
+        """Row of ``data`` that holds stored step ``k`` (always 0 without ``keep_history``)."""
+        return k if self.keep_history else 0
+
     def store(self, state: State, w_ext, w_damp):
-        sysm, d, k = self.system, self.system.disc, self.k
+        sysm, d, k = self.system, self.system.disc, self.slot(self.k)
         D = self.data
         D["t"][k] = state.t
         D["x"][k] = state.x
@@ -112,7 +120,7 @@ class Recorder:
                 D["stress_spatial"][k, g.elements, :nq] = s[..., 12:18]
         self.k += 1
         if self.observer is not None:
-            self.observer.store(self, k, state)
+            self.observer.store(self, self.k - 1, state)
 
     def result(self, info, final_state):
         d = self.system.disc
@@ -121,9 +129,11 @@ class Recorder:
             if key in STEP_FIELDS:
                 data[key] = arr[: self.n_step]
             else:
-                data[key] = arr[: self.k]
+                data[key] = arr[: self.k] if self.keep_history else arr[: min(self.k, 1)]
         info = dict(info)
         info.setdefault("group_elements", [g.elements for g in d.groups])
+        if not self.keep_history:
+            info["history"] = "the observer's (only the last stored step is in this result)"
         return Result(d.X, d.Q0, [g.conn for g in d.groups], d.node_sets, data, info, final_state)
 
 
@@ -245,7 +255,8 @@ def _accepts(fn, name):
 
 def solve_dynamic(model: Model, t_end: float, dt: float, integrator=None, newton=None,
                   output_every: int = 1, initial_state: State | Result | None = None,
-                  sections: bool = True, progress=None, observer=None, max_cuts: int = 8) -> Result:
+                  sections: bool = True, progress=None, observer=None, max_cuts: int = 8,
+                  keep_history: bool = True) -> Result:
     """Integrate the motion from ``t0`` (0, or the time of ``initial_state``) to ``t_end`` with
     steps ``dt`` (the last one shortened if needed), storing every ``output_every``-th step.
 
@@ -263,7 +274,9 @@ def solve_dynamic(model: Model, t_end: float, dt: float, integrator=None, newton
     keywords ``dt`` and ``cuts`` (or ``**kwargs``) it also gets the smallest sub-step of that step
     and the number of cuts in it.  ``observer.store(recorder, k, state)`` is called after each
     stored step ``k`` (``recorder.data[name][k]`` holds its fields), e.g. to write results to a
-    file while the run goes.
+    file while the run goes.  With ``keep_history=False`` (only with an observer) the stored steps
+    go to the observer alone and memory holds one of them: a long run's memory does not grow with
+    its length (the result then holds the last stored step; the history is in the file).
     Raises :class:`ConvergenceError` with the converged part of the run in ``.result`` (its last
     stored step is the last converged user step) if even the smallest step fails.
 
@@ -297,14 +310,16 @@ def solve_dynamic(model: Model, t_end: float, dt: float, integrator=None, newton
     if not state.dynamic:
         integrator.initial_accelerations(system, state)
         state.dynamic = True
+    if not keep_history and observer is None:
+        raise ValueError("keep_history=False needs an observer that keeps the stored steps")
     march = dict(t0=t0, dt=float(dt), output_every=int(output_every), max_cuts=int(max_cuts),
                  step0=0, level=0, easy=0, w_ext=0.0, w_damp=0.0)
     return _march(system, state, float(t_end), integrator, settings, march, sections, progress, observer,
-                  store_initial=True)
+                  store_initial=True, keep_history=keep_history)
 
 
 def continue_dynamic(model: Model, state: State, march: dict, t_end: float, integrator, newton=None,
-                     sections: bool = True, progress=None, observer=None) -> Result:
+                     sections: bool = True, progress=None, observer=None, keep_history: bool = True) -> Result:
     """Go on with a run from its stored ``state`` and stepping record ``march`` (the dict kept in
     ``Recorder.march``: t0, dt, output_every, max_cuts, step0, level, easy, w_ext, w_damp), as if
     it had never stopped: the same step times, the same step-size control.  Used by
@@ -312,21 +327,24 @@ def continue_dynamic(model: Model, state: State, march: dict, t_end: float, inte
     system = System(model.discretize())
     if not (np.isfinite(t_end) and t_end > state.t):
         raise ValueError(f"t_end ({t_end}) must be finite and after the stored time ({state.t})")
+    if not keep_history and observer is None:
+        raise ValueError("keep_history=False needs an observer that keeps the stored steps")
     return _march(system, state.copy(), float(t_end), integrator, _settings(newton), dict(march), sections,
-                  progress, observer, store_initial=False)
+                  progress, observer, store_initial=False, keep_history=keep_history)
 
 
 GROW_AFTER = 3  # easy sub-steps in a row before a cut step is doubled again
 EASY_ITER = 6  # a sub-step is easy if Newton needs at most this many iterations
 
 
-def _march(system, state, t_end, integrator, settings, march, sections, progress, observer, store_initial):
+def _march(system, state, t_end, integrator, settings, march, sections, progress, observer, store_initial,
+           keep_history=True):
     t0, dt, oe, max_cuts = march["t0"], march["dt"], march["output_every"], march["max_cuts"]
     step0 = march["step0"]
     times = _grid(t0, dt, float(state.t), t_end)
     n_steps = times.size
     n_stored = sum(1 for k in range(n_steps) if (step0 + k + 1) % oe == 0 or k == n_steps - 1)
-    rec = Recorder(system, n_stored + 2, n_steps, sections, observer=observer)
+    rec = Recorder(system, n_stored + 2, n_steps, sections, observer=observer, keep_history=keep_history)
     rec.march = march
     rec.run_info = {"analysis": "dynamic", "integrator": integrator.name,
                     "integrator_settings": {k: v for k, v in vars(integrator).items()

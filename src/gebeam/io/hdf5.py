@@ -254,7 +254,7 @@ class ResultsWriter:
             ds = fields[name]
             if ds.shape[0] < row + 1:
                 ds.resize(row + 1, axis=0)
-            ds[row] = arr[k]
+            ds[row] = arr[recorder.slot(k)]
         self._rows = max(self._rows, row + 1)
         n = self._step0 + recorder.n_step
         if n > self._steps:
@@ -580,7 +580,8 @@ def resume(path, t_end=None, progress=None, *, model=None) -> StoredResult:
         integrator = INTEGRATORS[info["integrator"]](**info.get("integrator_settings", {}))
         try:
             continue_dynamic(model, state, march, t_end, integrator, NewtonSettings(**info["newton"]),
-                             sections=info.get("sections", True), progress=progress, observer=writer)
+                             sections=info.get("sections", True), progress=progress, observer=writer,
+                             keep_history=False)
         except ConvergenceError as exc:
             writer.close("failed", str(exc))
             raise
