@@ -1,0 +1,1 @@
+"""gebeam benchmarks: ``python -m benchmarks --help``."""

@@ -1,0 +1,259 @@
+"""gebeam's benchmark suite: ``python -m benchmarks [scaling|examples|memory|accuracy|all]``.
+
+Prints markdown tables and writes every number to a JSON file (``--json``, default
+``benchmarks/results.json``).  Peers (Exudyn, PyElastica) run in the same process when the ``bench``
+extra is installed (``pip install -e ".[bench]"``), so the ratios are measured side by side;
+``--no-peers`` skips them.  ``--quick`` runs tiny sizes only (CI's smoke run: it checks that the
+suite runs, not how fast).  Not timed tests: nothing here asserts a time.
+
+  scaling   P3 cantilever (dead load, Newmark h = 0.01) in 3D: time per step and per element and
+            Newton iteration against the number of elements, orders 1 and 2; Exudyn alongside
+  examples  wall time of every built-in example, warm (in-process, second run) and cold (a fresh
+            process with an empty numba cache: imports and JIT compilation included)
+  memory    peak memory of a 100,000-step run of a 1,000-element beam storing every 10th step to
+            an HDF5 file, as ``gebeam run`` does (a child process, its peak resident set size)
+  accuracy  P3 dead load to t = 10, tip deflection within 0.01 of a converged reference: the
+            fastest gebeam run against PyElastica's fastest run of equal accuracy
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))  # run from a checkout: `python -m benchmarks`
+
+from benchmarks import cases  # noqa: E402
+
+
+def _peers(enabled: bool):
+    if not enabled:
+        return None
+    try:
+        from benchmarks import peers
+    except ImportError:
+        return None
+    return peers if peers.available() else None
+
+
+def _fmt(x, unit=""):
+    if x is None or (isinstance(x, float) and not np.isfinite(x)):
+        return "-"
+    if x >= 100:
+        return f"{x:.0f}{unit}"
+    if x >= 10:
+        return f"{x:.1f}{unit}"
+    return f"{x:.3g}{unit}"
+
+
+def _steps_for(n, quick):
+    if quick:
+        return 5
+    return 100 if n <= 1000 else (20 if n <= 10000 else 5)
+
+
+# ------------------------------------------------------------------------------------------ scaling
+def scaling(quick: bool, peers) -> list[dict]:
+    sizes = [10, 40] if quick else [10, 100, 1000, 10000, 100000]
+    cases.gebeam_p3(4, 2, n_steps=2)  # compile (or load) the kernels first
+    rows = []
+    print("\n## P3 cantilever, dead load, 3D, Newmark h = 0.01: time per step\n")
+    print("| elements | steps | gebeam p=1 ms/step | us/(elem iter) | gebeam p=2 ms/step | us/(elem iter) "
+          "| Exudyn ms/step | Exudyn / gebeam p=1 | Exudyn / gebeam p=2 |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for n in sizes:
+        steps = _steps_for(n, quick)
+        row = {"n_elements": n, "n_steps": steps}
+        for order in (1, 2):
+            r = cases.gebeam_p3(n, order, n_steps=steps)
+            row[f"gebeam_p{order}"] = {k: r[k] for k in ("wall", "setup", "per_step", "newton_iterations",
+                                                          "per_element_iteration", "n_steps")}
+        ex = None
+        if peers is not None and hasattr(peers, "exudyn_p3") and n <= (40 if quick else 10000):
+            try:
+                ex = peers.exudyn_p3(n, dt=0.01, n_steps=steps)
+                row["exudyn"] = {k: ex[k] for k in ("wall", "per_step") if k in ex}
+                for k in ("setup", "newton_iterations"):
+                    if k in ex:
+                        row["exudyn"][k] = ex[k]
+            except Exception as exc:  # a peer's failure is reported, not fatal
+                row["exudyn"] = {"error": f"{type(exc).__name__}: {exc}"}
+        g1, g2 = row["gebeam_p1"], row["gebeam_p2"]
+        e_ms = row.get("exudyn", {}).get("per_step")
+        print(f"| {n} | {steps} | {_fmt(g1['per_step'] * 1e3)} | {_fmt(g1['per_element_iteration'] * 1e6)} | "
+              f"{_fmt(g2['per_step'] * 1e3)} | {_fmt(g2['per_element_iteration'] * 1e6)} | "
+              f"{_fmt(e_ms * 1e3) if e_ms else '-'} | "
+              f"{_fmt(e_ms / g1['per_step']) if e_ms else '-'} | {_fmt(e_ms / g2['per_step']) if e_ms else '-'} |",
+              flush=True)
+        rows.append(row)
+    return rows
+
+
+# ------------------------------------------------------------------------------------------ examples
+_COLD = """
+import json, sys, time
+t0 = time.perf_counter()
+from gebeam.examples import EXAMPLES, load_case
+from gebeam import analysis
+out = {}
+for case in EXAMPLES[sys.argv[1]].cases:
+    model, a = load_case(case, sys.argv[2:])
+    analysis.run(model, a)
+out["in_process"] = time.perf_counter() - t0
+print(json.dumps(out))
+"""
+
+
+def examples(quick: bool) -> list[dict]:
+    from gebeam import analysis
+    from gebeam.examples import EXAMPLES, load_case
+
+    names = ["p4_flying_beam"] if quick else list(EXAMPLES)
+    overrides = ["analysis.t_end=0.5"] if quick else []
+    rows = []
+    print("\n## Built-in examples: wall time of the analysis (all cases of the example)\n")
+    print("| example | steps | warm s | cold s | cold - warm s |")
+    print("|---|---|---|---|---|")
+    for name in names:
+        ex = EXAMPLES[name]
+        runs = [load_case(c, overrides) for c in ex.cases]
+        for m, a in runs:  # first run: compiled kernels loaded, caches warmed
+            analysis.run(m, a)
+        t0 = time.perf_counter()
+        steps = 0
+        for m, a in runs:
+            r = analysis.run(m, a)
+            steps += int(r.data["newton_iterations"].size)
+        warm = time.perf_counter() - t0
+        env = dict(os.environ)
+        with tempfile.TemporaryDirectory() as cache:
+            if not quick:  # an empty numba cache: the JIT compiles every kernel the run needs
+                env["NUMBA_CACHE_DIR"] = cache
+            t0 = time.perf_counter()
+            p = subprocess.run([sys.executable, "-c", _COLD, name, *overrides], env=env, capture_output=True,
+                               text=True, check=True)
+            cold = time.perf_counter() - t0
+        rows.append({"example": name, "steps": steps, "warm": warm, "cold": cold,
+                     "cold_in_process": json.loads(p.stdout.strip().splitlines()[-1])["in_process"],
+                     "empty_cache": not quick})
+        print(f"| {name} | {steps} | {warm:.2f} | {cold:.1f} | {cold - warm:.1f} |", flush=True)
+    return rows
+
+
+# ------------------------------------------------------------------------------------------ memory
+_MEMORY = """
+import json, resource, sys, time
+from benchmarks import cases
+from gebeam import analysis
+from gebeam.io.hdf5 import ResultsWriter, load_results
+n, steps, every, path = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+model = cases.p3_model(n, 1)
+a = analysis.Analysis(t_end=0.01 * steps, dt=0.01, output_every=every)
+writer = ResultsWriter(path, model_text="", meta={})
+t0 = time.perf_counter()
+analysis.run(model, a, observer=writer, keep_history=False)
+writer.close("completed")
+wall = time.perf_counter() - t0
+with load_results(path) as r:
+    stored = r.n_steps
+print(json.dumps({"wall": wall, "stored_steps": stored,
+                  "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+"""
+
+
+def memory(quick: bool) -> dict:
+    n, steps, every = (100, 1000, 10) if quick else (1000, 100000, 10)
+    print(f"\n## Peak memory: {steps} steps of a {n}-element beam (order 1), every {every}th step stored\n")
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "memory.h5")
+        p = subprocess.run([sys.executable, "-c", _MEMORY, str(n), str(steps), str(every), path],
+                           cwd=str(HERE.parent), capture_output=True, text=True, check=True)
+        out = json.loads(p.stdout.strip().splitlines()[-1])
+        out["file_mib"] = os.path.getsize(path) / 2**20
+    out.update(n_elements=n, n_steps=steps, output_every=every)
+    print(f"peak resident memory {out['peak_rss_mib']:.0f} MiB; results file {out['file_mib']:.0f} MiB, "
+          f"{out['stored_steps']} stored steps; wall time {out['wall']:.0f} s", flush=True)
+    return out
+
+
+# ------------------------------------------------------------------------------------------ accuracy
+def accuracy(quick: bool, peers) -> dict:
+    t_end = 1.0 if quick else 10.0
+    print(f"\n## P3 dead load to t = {t_end:g}: tip deflection within 0.01 of a converged reference\n")
+    ref_t, ref_uy = cases.p3_reference(t_end)
+    g = cases.gebeam_fastest_equal_accuracy(ref_t, ref_uy, t_end=t_end)
+    out = {"t_end": t_end, "gebeam": {k: g[k] for k in ("n_elements", "order", "dt", "wall", "error", "tried")}}
+    print(f"gebeam: {g['n_elements']} elements of order {g['order']}, h = {g['dt']}: {g['wall']:.3f} s, "
+          f"error {g['error']:.2e}")
+    if peers is not None and hasattr(peers, "pyelastica_fastest_equal_accuracy"):
+        try:
+            pe = peers.pyelastica_fastest_equal_accuracy(ref_t, ref_uy, tol=0.01, t_end=t_end)
+            out["pyelastica"] = {k: pe[k] for k in ("n_elements", "dt", "wall") if k in pe}
+            out["pyelastica"]["error"] = cases.tip_error(pe, ref_t, ref_uy)
+            out["pyelastica"]["tried"] = pe.get("tried", [])
+            out["ratio"] = pe["wall"] / g["wall"]
+            print(f"PyElastica: {pe['n_elements']} elements, h = {pe['dt']:.3g}: {pe['wall']:.1f} s, error "
+                  f"{out['pyelastica']['error']:.2e}; PyElastica / gebeam = {out['ratio']:.0f}")
+        except Exception as exc:
+            out["pyelastica"] = {"error": f"{type(exc).__name__}: {exc}"}
+            print(f"PyElastica failed: {out['pyelastica']['error']}")
+    return out
+
+
+# ------------------------------------------------------------------------------------------ main
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    return x
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.split("\n\n")[0])
+    parser.add_argument("what", nargs="*", default="all",
+                        choices=["scaling", "examples", "memory", "accuracy", "all"])
+    parser.add_argument("--quick", action="store_true", help="tiny sizes only (smoke run)")
+    parser.add_argument("--no-peers", action="store_true", help="do not run Exudyn and PyElastica")
+    parser.add_argument("--json", default=str(HERE / "results.json"), help="where to write the numbers")
+    args = parser.parse_args(argv)
+    what = ["scaling", "examples", "memory", "accuracy"] if "all" in args.what else args.what
+    peers = _peers(not args.no_peers)
+    import gebeam
+
+    report = {"gebeam_version": gebeam.__version__, "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+              "machine": {"platform": platform.platform(), "processor": platform.processor(),
+                          "cpus": os.cpu_count(), "python": platform.python_version(),
+                          "numpy": np.__version__},
+              "quick": args.quick, "peers": [] if peers is None else peers.available()}
+    print(f"gebeam {gebeam.__version__}; peers: {', '.join(report['peers']) or 'none'}")
+    for w in what:
+        if w == "scaling":
+            report["scaling"] = scaling(args.quick, peers)
+        elif w == "examples":
+            report["examples"] = examples(args.quick)
+        elif w == "memory":
+            report["memory"] = memory(args.quick)
+        elif w == "accuracy":
+            report["accuracy"] = accuracy(args.quick, peers)
+    Path(args.json).write_text(json.dumps(_jsonable(report), indent=1))
+    print(f"\nnumbers written to {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,81 @@
+"""The benchmark problems, run in gebeam (the peers' side is in :mod:`benchmarks.peers`).
+
+P3 of the seed (Campos 1995): a cantilever L = 10, clamped at x = 0, EA = GA = 1.57e9,
+EI = GJ = 9.82e5, rhoA = 61.7, rhoI = 3.86e-2 (a solid steel bar of 0.1 m diameter), dead tip load
+1e4 sin(2t) along +y, in 3D (no plane constraints), Newmark beta = 1/4, gamma = 1/2, h = 0.01,
+gebeam's default Newton settings (relative residual 1e-9 of the force scale).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+import gebeam as gb
+
+L = 10.0
+EA = GA = 1.57e9
+EI = GJ = 9.82e5
+RHO_A = 61.7
+RHO_I = 3.86e-2
+F0 = 1e4
+
+
+def p3_model(n_elements: int, order: int = 1) -> gb.Model:
+    """P3, dead load, 3D."""
+    sec = gb.Section(EA=EA, GA1=GA, GA2=GA, EI1=EI, EI2=EI, GJ=GJ, rhoA=RHO_A,
+                     rhoI=(RHO_I, RHO_I, 2 * RHO_I))
+    beam = gb.Line("beam", (0, 0, 0), (L, 0, 0), n_elements=n_elements, order=order, section=sec)
+    return gb.Model(beams=[beam], supports=[gb.Clamped("beam.start")],
+                    loads=[gb.PointLoad("beam.end", force=(0, F0, 0), amplitude=gb.Sine(omega=2.0))])
+
+
+def gebeam_p3(n_elements: int, order: int = 1, dt: float = 0.01, n_steps: int = 100,
+              t_end: float | None = None, sections: bool = False) -> dict:
+    """Run P3 in gebeam; times the time stepping alone (``wall``) and the set-up (mesh, band
+    ordering) apart, like the peers' runs."""
+    t_end = dt * n_steps if t_end is None else t_end
+    t0 = time.perf_counter()
+    res = gb.solve_dynamic(p3_model(n_elements, order), t_end=t_end, dt=dt, sections=sections)
+    total = time.perf_counter() - t0
+    wall = float(res.info["wall_time"])
+    steps = int(res.data["newton_iterations"].size)
+    its = int(res.data["newton_iterations"].sum())
+    return {"peer": "gebeam", "order": order, "n_elements": n_elements, "dt": dt, "n_steps": steps,
+            "wall": wall, "setup": total - wall, "per_step": wall / steps, "newton_iterations": its,
+            "per_element_iteration": wall / its / n_elements,
+            "t": res.t, "tip_uy": res.history("beam.end", "uy"), "tip_ux": res.history("beam.end", "ux")}
+
+
+def tip_error(run: dict, ref_t, ref_uy) -> float:
+    """Largest |tip uy - reference| over the reference's times (linear interpolation of the run)."""
+    return float(np.max(np.abs(np.interp(ref_t, run["t"], run["tip_uy"]) - ref_uy)))
+
+
+def gebeam_fastest_equal_accuracy(ref_t, ref_uy, tol: float = 0.01, t_end: float = 10.0) -> dict:
+    """The fastest gebeam run of P3 to ``t_end`` whose tip deflection stays within ``tol`` of the
+    reference: a few meshes and steps, coarse to fine, each timed once (warm)."""
+    tried = []
+    best = None
+    for n, order, dt in [(2, 2, 0.05), (3, 2, 0.05), (4, 2, 0.05), (4, 2, 0.02), (5, 2, 0.02), (10, 2, 0.02),
+                         (10, 2, 0.01)]:
+        try:
+            run = gebeam_p3(n, order, dt=dt, t_end=t_end)
+        except gb.ConvergenceError:
+            continue
+        err = tip_error(run, ref_t, ref_uy)
+        tried.append({"n_elements": n, "order": order, "dt": dt, "wall": run["wall"], "error": err})
+        if err <= tol and (best is None or run["wall"] < best["wall"]):
+            best = run
+    if best is None:
+        raise RuntimeError("no gebeam run reached the accuracy")
+    return {**best, "error": tip_error(best, ref_t, ref_uy), "tried": tried}
+
+
+def p3_reference(t_end: float = 10.0):
+    """Converged P3 tip deflection: 40 quadratic elements, h = 0.0025 (the error of 20 elements
+    at h = 0.005 against it is below 1e-4, 100 times below the accuracy asked of the runs)."""
+    ref = gebeam_p3(40, 2, dt=0.0025, t_end=t_end)
+    every = 4  # on a 0.01 grid
+    return ref["t"][::every], ref["tip_uy"][::every]

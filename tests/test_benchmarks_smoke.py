@@ -1,0 +1,36 @@
+"""The benchmark suite runs (CI's smoke run at tiny sizes, so that it never rots).
+
+Nothing here asserts a time: speed is measured by ``python -m benchmarks`` (docs/performance.md),
+not by tests.  What is asserted is that every part ran and reported what it measures.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_quick_benchmark_suite_runs_and_reports_every_part(tmp_path):
+    out = tmp_path / "bench.json"
+    p = subprocess.run([sys.executable, "-m", "benchmarks", "--quick", "--no-peers", "--json", str(out)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    assert "| elements |" in p.stdout and "peak resident memory" in p.stdout
+    r = json.loads(out.read_text())
+    assert r["quick"] is True and r["peers"] == []
+    for row in r["scaling"]:
+        for order in (1, 2):
+            g = row[f"gebeam_p{order}"]
+            assert g["n_steps"] == row["n_steps"] and g["newton_iterations"] >= g["n_steps"]
+            assert math.isfinite(g["per_element_iteration"]) and g["per_element_iteration"] > 0
+    assert [e["example"] for e in r["examples"]] == ["p4_flying_beam"] and r["examples"][0]["cold"] > 0
+    m = r["memory"]
+    assert m["stored_steps"] == m["n_steps"] // m["output_every"] + 1  # the initial state and every 10th
+    assert 0 < m["peak_rss_mib"] < 4096
+    acc = r["accuracy"]["gebeam"]
+    assert acc["error"] <= 0.01  # the accuracy the fastest run was chosen for
