@@ -1,4 +1,4 @@
-"""gebeam's benchmark suite: ``python -m benchmarks [scaling|examples|memory|accuracy|all]``.
+"""gebeam's benchmark suite: ``python -m benchmarks [scaling|solvers|examples|memory|accuracy|all]``.
 
 Prints markdown tables and writes every number to a JSON file (``--json``, default
 ``benchmarks/results.json``).  Peers (Exudyn, PyElastica) run in the same process when the ``bench``
@@ -8,10 +8,12 @@ suite runs, not how fast).  Not timed tests: nothing here asserts a time.
 
   scaling   P3 cantilever (dead load, Newmark h = 0.01) in 3D: time per step and per element and
             Newton iteration against the number of elements, orders 1 and 2; Exudyn alongside
+  solvers   the linear solve of the tangent: LAPACK banded LU (gebeam's) against SuperLU
   examples  wall time of every built-in example, warm (in-process, second run) and cold (a fresh
             process with an empty numba cache: imports and JIT compilation included)
-  memory    peak memory of a 100,000-step run of a 1,000-element beam storing every 10th step to
-            an HDF5 file, as ``gebeam run`` does (a child process, its peak resident set size)
+  memory    peak memory of a 100,000-step run of a 1,000-element beam (P3, generalised-alpha)
+            storing every 10th step to an HDF5 file, as ``gebeam run`` does (a child process, its
+            peak resident set size)
   accuracy  P3 dead load to t = 10, tip deflection within 0.01 of a converged reference: the
             fastest gebeam run against PyElastica's fastest run of equal accuracy
 """
@@ -43,7 +45,11 @@ def _peers(enabled: bool):
         from benchmarks import peers
     except ImportError:
         return None
-    return peers if peers.available() else None
+    return peers if any(peers.available().values()) else None
+
+
+def _has(peers, name):
+    return peers is not None and bool(peers.available().get(name))
 
 
 def _fmt(x, unit=""):
@@ -79,7 +85,7 @@ def scaling(quick: bool, peers) -> list[dict]:
             row[f"gebeam_p{order}"] = {k: r[k] for k in ("wall", "setup", "per_step", "newton_iterations",
                                                           "per_element_iteration", "n_steps")}
         ex = None
-        if peers is not None and hasattr(peers, "exudyn_p3") and n <= (40 if quick else 10000):
+        if _has(peers, "exudyn") and n <= (40 if quick else 10000):
             try:
                 ex = peers.exudyn_p3(n, dt=0.01, n_steps=steps)
                 row["exudyn"] = {k: ex[k] for k in ("wall", "per_step") if k in ex}
@@ -96,6 +102,68 @@ def scaling(quick: bool, peers) -> list[dict]:
               f"{_fmt(e_ms / g1['per_step']) if e_ms else '-'} | {_fmt(e_ms / g2['per_step']) if e_ms else '-'} |",
               flush=True)
         rows.append(row)
+    return rows
+
+
+# ------------------------------------------------------------------------------------------ solvers
+def _timed(f, reps: int, n: int) -> float:
+    """Microseconds per element of one call of ``f`` (after a first, untimed call)."""
+    f()
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        f()
+    return (time.perf_counter() - t0) / reps / n * 1e6
+
+
+def _solve_times(n: int, order: int, rng) -> dict:
+    import scipy.sparse as sp
+    from scipy.linalg import lapack
+    from scipy.sparse.linalg import splu
+
+    from gebeam.system import System
+
+    system = System(cases.p3_model(n, order).discretize())
+    state = system.initial_state()
+    dx = np.zeros((system.n_nodes, 6))
+    dx[:, 1] = 0.01 * rng.standard_normal(system.n_nodes)
+    dx[:, 5] = 0.01 * rng.standard_normal(system.n_nodes)
+    system.update(state, dx)
+    D = np.tile(np.eye(3), (system.n_nodes, 1, 1))
+    system.begin()
+    system.internal_inertia(state, D, 1e4, 2e2)
+    system.finish()
+    ab, r, kl, ku, nd = system.ab, system.r, system.kl, system.ku, system.ndof
+    j = np.repeat(np.arange(nd), kl + ku + 1)
+    i = j + np.tile(np.arange(-ku, kl + 1), nd)
+    ok = (i >= 0) & (i < nd)
+    A = sp.csc_matrix((ab[kl + ku + i[ok] - j[ok], j[ok]], (i[ok], j[ok])), shape=(nd, nd))
+    A.eliminate_zeros()
+    reps = max(1, min(20, 20000 // n))
+    t_band = _timed(lambda: lapack.dgbsv(kl, ku, ab.copy(order="F"), -r[:, None], overwrite_ab=True,
+                                         overwrite_b=True), reps, n)
+    t_copy = _timed(lambda: ab.copy(order="F"), reps, n)
+    t_nat = _timed(lambda: splu(A, permc_spec="NATURAL").solve(-r), reps, n)
+    t_col = _timed(lambda: splu(A, permc_spec="COLAMD").solve(-r), reps, n)
+    return {"n_elements": n, "order": order, "banded": t_band - t_copy, "superlu_natural": t_nat,
+            "superlu_colamd": t_col}
+
+
+def solvers(quick: bool) -> list[dict]:
+    """The linear solve of one Newton iteration on the P3 tangent (dynamic, deformed state):
+    LAPACK banded LU (gbsv, what gebeam uses) against SuperLU (scipy.sparse.linalg.splu) with the
+    natural and the COLAMD column orderings, on the same matrix."""
+    sizes = [10, 40] if quick else [10, 100, 1000, 10000, 100000]
+    rows = []
+    print("\n## Linear solve of the tangent: banded LU against sparse LU (us per element)\n")
+    print("| elements | order | banded gbsv | SuperLU natural | SuperLU COLAMD |")
+    print("|---|---|---|---|---|")
+    rng = np.random.default_rng(0)
+    for order in (1, 2):
+        for n in sizes:
+            row = _solve_times(n, order, rng)
+            rows.append(row)
+            print(f"| {n} | {order} | {row['banded']:.2f} | {row['superlu_natural']:.2f} | "
+                  f"{row['superlu_colamd']:.2f} |", flush=True)
     return rows
 
 
@@ -158,7 +226,9 @@ from gebeam import analysis
 from gebeam.io.hdf5 import ResultsWriter, load_results
 n, steps, every, path = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
 model = cases.p3_model(n, 1)
-a = analysis.Analysis(t_end=0.01 * steps, dt=0.01, output_every=every)
+# generalised-alpha: trapezoidal Newmark on this 1000-element stiff bar diverges near t = 22
+# (energy growth of the unresolved axial modes, docs/integrators.md); memory does not depend on it
+a = analysis.Analysis(t_end=0.01 * steps, dt=0.01, output_every=every, integrator="generalized_alpha")
 writer = ResultsWriter(path, model_text="", meta={})
 t0 = time.perf_counter()
 analysis.run(model, a, observer=writer, keep_history=False)
@@ -177,7 +247,9 @@ def memory(quick: bool) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "memory.h5")
         p = subprocess.run([sys.executable, "-c", _MEMORY, str(n), str(steps), str(every), path],
-                           cwd=str(HERE.parent), capture_output=True, text=True, check=True)
+                           cwd=str(HERE.parent), capture_output=True, text=True)
+        if p.returncode != 0:
+            raise RuntimeError(f"the memory run failed:\n{p.stderr[-3000:]}")
         out = json.loads(p.stdout.strip().splitlines()[-1])
         out["file_mib"] = os.path.getsize(path) / 2**20
     out.update(n_elements=n, n_steps=steps, output_every=every)
@@ -195,7 +267,7 @@ def accuracy(quick: bool, peers) -> dict:
     out = {"t_end": t_end, "gebeam": {k: g[k] for k in ("n_elements", "order", "dt", "wall", "error", "tried")}}
     print(f"gebeam: {g['n_elements']} elements of order {g['order']}, h = {g['dt']}: {g['wall']:.3f} s, "
           f"error {g['error']:.2e}")
-    if peers is not None and hasattr(peers, "pyelastica_fastest_equal_accuracy"):
+    if _has(peers, "pyelastica"):
         try:
             pe = peers.pyelastica_fastest_equal_accuracy(ref_t, ref_uy, tol=0.01, t_end=t_end)
             out["pyelastica"] = {k: pe[k] for k in ("n_elements", "dt", "wall") if k in pe}
@@ -226,12 +298,12 @@ def _jsonable(x):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.split("\n\n")[0])
     parser.add_argument("what", nargs="*", default="all",
-                        choices=["scaling", "examples", "memory", "accuracy", "all"])
+                        choices=["scaling", "solvers", "examples", "memory", "accuracy", "all"])
     parser.add_argument("--quick", action="store_true", help="tiny sizes only (smoke run)")
     parser.add_argument("--no-peers", action="store_true", help="do not run Exudyn and PyElastica")
     parser.add_argument("--json", default=str(HERE / "results.json"), help="where to write the numbers")
     args = parser.parse_args(argv)
-    what = ["scaling", "examples", "memory", "accuracy"] if "all" in args.what else args.what
+    what = ["scaling", "solvers", "examples", "memory", "accuracy"] if "all" in args.what else args.what
     peers = _peers(not args.no_peers)
     import gebeam
 
@@ -239,11 +311,14 @@ def main(argv=None) -> int:
               "machine": {"platform": platform.platform(), "processor": platform.processor(),
                           "cpus": os.cpu_count(), "python": platform.python_version(),
                           "numpy": np.__version__},
-              "quick": args.quick, "peers": [] if peers is None else peers.available()}
+              "quick": args.quick,
+              "peers": [] if peers is None else [k for k, v in peers.available().items() if v]}
     print(f"gebeam {gebeam.__version__}; peers: {', '.join(report['peers']) or 'none'}")
     for w in what:
         if w == "scaling":
             report["scaling"] = scaling(args.quick, peers)
+        elif w == "solvers":
+            report["solvers"] = solvers(args.quick)
         elif w == "examples":
             report["examples"] = examples(args.quick)
         elif w == "memory":
