@@ -161,6 +161,8 @@ def test_p1_design_and_damping_windows(tmp_path_factory):
             assert np.ptp(free2) <= 0.02 * free2.max(), (label, free2)
         # where it is on it decays: over 6 s with mu = 0.25 the amplitude falls by ~exp(-mu 6 / 2) = 0.47
         assert free2.max() <= 0.6 * free1.min(), (label, free1, free2)
+        if "generalised-alpha" in label:
+            continue  # numerically dissipative by design: its energy is checked below
         # energy: constant (to the scheme's energy error) with damping off, decreasing with it on;
         # E + dissipated = work of the load throughout
         E = r.kinetic_energy + r.strain_energy
@@ -293,3 +295,30 @@ def test_spin_up_tip_follows_the_hub(tmp_path_factory):
     # after the spin-up the tip follows the hub: the deflection stays small and bounded
     late = r.t >= SPIN_T + 0.5
     assert np.max(np.abs(d[late])) <= 1e-3 * L
+
+
+def test_p1_generalized_alpha_case_smooths_the_acceleration(tmp_path_factory):
+    """The seed's Fig. 4c (Newmark, h = 0.25) has a noisy tip acceleration; generalised-alpha
+    (rho_inf = 0.5) at the same step is smooth, with the same displacement.  Measure: the fraction
+    of the acceleration's spectral energy above half the Nyquist frequency after the pulse
+    (tests/test_integrators.py measured 4.4% for Newmark and 0.4% here on the full run; bound:
+    a factor 3 between them).  Displacement over the first 6 s: within 10% of the peak of the
+    h = 0.05 run (the first mode's phase error of a second-order scheme at h = 0.25, measured 7%)."""
+    _, res = _run("p1_damped_cantilever", tmp_path_factory)
+    r05, r25, rga = res.values()
+
+    def hf(r):
+        t, a = r.t[r.t >= 2.0], r.history("beam.end", "ay")[r.t >= 2.0]
+        spec = np.abs(np.fft.rfft(a - a.mean())) ** 2
+        w = 2 * np.pi * np.fft.rfftfreq(t.size, t[1] - t[0])
+        return spec[w > np.pi / (2 * 0.25)].sum() / spec.sum()
+
+    assert hf(rga) < hf(r25) / 3
+    early = rga.t <= 6.0  # before the phase error of the coarse step accumulates
+    u05 = np.interp(rga.t, r05.t, r05.history("beam.end", "uy"))
+    assert np.max(np.abs(rga.history("beam.end", "uy") - u05)[early]) <= 0.1 * np.max(np.abs(u05))
+    # numerical dissipation removes energy and adds none: E + damping work stays below the work of
+    # the pulse (the physical energy is not the scheme's Lyapunov function: it oscillates by the
+    # truncation error, measured 0.15%; bound 1%)
+    E = rga.kinetic_energy + rga.strain_energy + rga.damping_work
+    assert np.max(E) <= 1.01 * np.max(rga.external_work)

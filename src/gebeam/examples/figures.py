@@ -90,6 +90,16 @@ def p1_figures(cases, directory):
         _history_with_windows([r25], [lab25], "beam.end", "ay", d / "p1_tip_acceleration_h0.25.png",
                               f"P1: tip transverse acceleration, {lab25} (seed Fig. 4c)", win, "a_y at the tip"),
     ]
+    if len(cases) > 2:  # the seed's remark on unstable accelerations: generalised-alpha at h = 0.25
+        (_, _, rga), labga = list(cases.values())[2], list(cases)[2]
+        out.append(_history_with_windows([r25, rga], [f"Newmark, {lab25}", labga], "beam.end", "ay",
+                                         d / "p1_tip_acceleration_h0.25_integrators.png",
+                                         "P1: tip acceleration at h = 0.25, Newmark (seed Fig. 4c) and "
+                                         "generalised-alpha", win, "a_y at the tip"))
+        out.append(_history_with_windows([r05, rga], [f"Newmark, {lab05}", labga], "beam.end", "uy",
+                                         d / "p1_tip_displacement_integrators.png",
+                                         "P1: tip displacement, Newmark h = 0.05 and generalised-alpha "
+                                         "h = 0.25", win, "u_y at the tip"))
     uy = r05.history("beam.end", "uy")
     t_max = float(r05.t[int(np.argmax(np.abs(uy)))])
     out.append(plot.plot_snapshots(r05, 0.25, d / "p1_shapes.png", plane="xy", t_to=t_max,
