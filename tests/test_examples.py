@@ -322,3 +322,16 @@ def test_p1_generalized_alpha_case_smooths_the_acceleration(tmp_path_factory):
     # truncation error, measured 0.15%; bound 1%)
     E = rga.kinetic_energy + rga.strain_energy + rga.damping_work
     assert np.max(E) <= 1.01 * np.max(rga.external_work)
+
+
+@pytest.mark.parametrize("integrator", ["generalized_alpha", "energy_momentum"])
+def test_every_example_runs_with_any_integrator_by_one_override(integrator):
+    """`--set analysis.integrator=X` on any shipped model file (whose [analysis.integrator_parameters]
+    are Newmark's): a few steps of every case run, with X and its defaults."""
+    for name, ex in EXAMPLES.items():
+        for case in ex.cases:
+            model, analysis = load_case(case, [f"analysis.integrator={integrator}"])
+            assert analysis.integrator.name == integrator
+            dt = analysis.dt
+            r = gb.run(model, gb.Analysis(t_end=3 * dt, dt=dt, integrator=analysis.integrator, sections=False))
+            assert r.n_steps == 4 and np.all(np.isfinite(r.x)), (name, case.label)

@@ -1186,21 +1186,20 @@ def apply_overrides(data: dict, overrides: list[str], source: str = "<string>") 
     >>> apply_overrides({"analysis": {"dt": 0.1}}, ["analysis.dt=0.005", "analysis.integrator=newmark"])
     {'analysis': {'dt': 0.005, 'integrator': 'newmark'}}
 
-    Choosing another integrator drops the file's parameters of the old one (the new one starts
-    from its defaults; ``analysis.integrator_parameters.*`` overrides then apply to it):
+    Choosing another integrator drops the parameters of the old one (from the file or from
+    earlier overrides): the new one starts from its defaults, and the
+    ``analysis.integrator_parameters.*`` overrides after it apply to it:
 
     >>> apply_overrides({"analysis": {"integrator": "newmark", "integrator_parameters": {"beta": 0.3}}},
-    ...                 ["analysis.integrator_parameters.rho_inf=0.5", "analysis.integrator=generalized_alpha"])
+    ...                 ["analysis.integrator=generalized_alpha", "analysis.integrator_parameters.rho_inf=0.5"])
     {'analysis': {'integrator': 'generalized_alpha', 'integrator_parameters': {'rho_inf': 0.5}}}
     """
     data = copy.deepcopy(data)
-    switch = [ov for ov in overrides if ov.split("=", 1)[0].strip() == "analysis.integrator"]
-    if switch and isinstance(data.get("analysis"), dict):
-        new = _parse_value(switch[-1].split("=", 1)[1].strip())
-        if new != data["analysis"].get("integrator", "newmark"):
-            data["analysis"].pop("integrator_parameters", None)
-    overrides = switch + [ov for ov in overrides if ov not in switch]
     for ov in overrides:
+        key, _, text = ov.partition("=")
+        if key.strip() == "analysis.integrator" and isinstance(data.get("analysis"), dict):
+            if _parse_value(text.strip()) != data["analysis"].get("integrator", "newmark"):
+                data["analysis"].pop("integrator_parameters", None)
         where = f"--set {ov}"
         if "=" not in ov:
             raise ModelFileError(source, [(where, "expected KEY.PATH=VALUE")])
