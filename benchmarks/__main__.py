@@ -262,9 +262,12 @@ def memory(quick: bool) -> dict:
 def accuracy(quick: bool, peers) -> dict:
     t_end = 1.0 if quick else 10.0
     print(f"\n## P3 dead load to t = {t_end:g}: tip deflection within 0.01 of a converged reference\n")
-    ref_t, ref_uy = cases.p3_reference(t_end)
+    ref_t, ref_uy, ref_err = cases.p3_reference(t_end)
+    print(f"reference: 40 quadratic elements, Richardson of h = 0.0025 and 0.00125 (the h = 0.00125 run "
+          f"differs from it by {ref_err:.1e})")
     g = cases.gebeam_fastest_equal_accuracy(ref_t, ref_uy, t_end=t_end)
-    out = {"t_end": t_end, "gebeam": {k: g[k] for k in ("n_elements", "order", "dt", "wall", "error", "tried")}}
+    out = {"t_end": t_end, "reference_fine_step_difference": ref_err,
+           "gebeam": {k: g[k] for k in ("n_elements", "order", "dt", "wall", "error", "tried")}}
     print(f"gebeam: {g['n_elements']} elements of order {g['order']}, h = {g['dt']}: {g['wall']:.3f} s, "
           f"error {g['error']:.2e}")
     if _has(peers, "pyelastica"):

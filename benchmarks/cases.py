@@ -74,8 +74,14 @@ def gebeam_fastest_equal_accuracy(ref_t, ref_uy, tol: float = 0.01, t_end: float
 
 
 def p3_reference(t_end: float = 10.0):
-    """Converged P3 tip deflection: 40 quadratic elements, h = 0.0025 (the error of 20 elements
-    at h = 0.005 against it is below 1e-4, 100 times below the accuracy asked of the runs)."""
-    ref = gebeam_p3(40, 2, dt=0.0025, t_end=t_end)
-    every = 4  # on a 0.01 grid
-    return ref["t"][::every], ref["tip_uy"][::every]
+    """Converged P3 tip deflection on a 0.01 grid, and the estimated time error of its finer run.
+
+    40 quadratic elements (space error about 1e-5 m: 20 and 40 elements differ by 3.8e-5 m at
+    h = 0.00125), Richardson extrapolation of h = 0.0025 and 0.00125 in time (Newmark is second
+    order: the extrapolated value's error is far below the h = 0.00125 run's, whose own error,
+    |extrapolated - it|, is returned: measured 4.7e-4 m to t = 10, 5% of the 0.01 asked of the
+    runs)."""
+    coarse = gebeam_p3(40, 2, dt=0.0025, t_end=t_end)
+    fine = gebeam_p3(40, 2, dt=0.00125, t_end=t_end)
+    uc, uf = coarse["tip_uy"][::4], fine["tip_uy"][::8]
+    return coarse["t"][::4], (4.0 * uf - uc) / 3.0, float(np.max(np.abs(uf - (4.0 * uf - uc) / 3.0)))
