@@ -87,3 +87,26 @@ def test_many_turns_multiplicative_update():
         q = so3.quat_mul(dq, q)
     # error accumulates as n * eps ~ 1e-12
     assert np.allclose(so3.quat_to_matrix(q), so3.quat_to_matrix(so3.quat_from_rotvec(axis * total)), atol=1e-11)
+
+
+def test_vectorised_helpers_equal_the_scalar_kernels():
+    """The NumPy helpers (set-up, recording) and the compiled scalar kernels (element kernels) are
+    the same formulas: equal to a few ulps on random rotations, near 0 (series branch), near pi and
+    for quaternions with negative scalar part."""
+    rng = np.random.default_rng(7)
+    axes = rng.standard_normal((60, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    angles = np.concatenate([rng.uniform(0, 2 * np.pi, 30), 10.0 ** rng.uniform(-9, -3, 15),
+                             np.pi - 10.0 ** rng.uniform(-9, -3, 15)])
+    th = axes * angles[:, None]
+    q = so3.quat_from_rotvec(th)
+    q2 = so3.quat_mul(q, q[::-1])
+    # 4 ulps of O(1) quantities: the same operations, possibly contracted differently (FMA)
+    tol = 4 * np.finfo(float).eps
+    for i in range(th.shape[0]):
+        assert np.allclose(q[i], so3.qexp(th[i]), rtol=0, atol=tol)
+        assert np.allclose(so3.quat_to_matrix(q[i]), so3.qmat(q[i]), rtol=0, atol=tol)
+        assert np.allclose(q2[i], so3.qmul(q[i], q[::-1][i]), rtol=0, atol=tol)
+        for sign in (1.0, -1.0):  # -q is the same rotation: the same rotation vector
+            assert np.allclose(so3.rotvec_from_quat(sign * q2[i]), so3.qlog(sign * q2[i]), rtol=0,
+                               atol=tol * 2 * np.pi)

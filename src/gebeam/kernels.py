@@ -27,7 +27,7 @@ def _add(ab, kl, ku, fixed, i, j, v):
     ab[kl + ku + i - j, j] += v
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _qmat_into(q, R):
     w, x, y, z = q[0], q[1], q[2], q[3]
     R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
@@ -39,6 +39,19 @@ def _qmat_into(q, R):
     R[2, 0] = 2.0 * (x * z - w * y)
     R[2, 1] = 2.0 * (y * z + w * x)
     R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+
+
+@njit(cache=True)
+def _skew_into(a, S):
+    S[0, 0] = 0.0
+    S[0, 1] = -a[2]
+    S[0, 2] = a[1]
+    S[1, 0] = a[2]
+    S[1, 1] = 0.0
+    S[1, 2] = -a[0]
+    S[2, 0] = -a[1]
+    S[2, 1] = a[0]
+    S[2, 2] = 0.0
 
 
 @njit(cache=True)
@@ -74,6 +87,12 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, a
     Pc = np.zeros((3, 6))  # P [c11 c12]
     PcP = np.zeros((3, 3))  # P c11 P
     G = np.zeros((3, 3))  # n (x) phi' - (n . phi') 1
+    Sn = np.zeros((3, 3))  # skew(n)
+    Sm = np.zeros((3, 3))  # skew(m)
+    Kuu = np.zeros((6, 6))
+    Kut = np.zeros((6, 6))
+    Ktu = np.zeros((6, 6))
+    Ktt = np.zeros((6, 6))
     for e in range(ne):
         fe[:] = 0.0
         if want_K:
@@ -154,10 +173,26 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, a
                 for j in range(3):
                     G[i, j] = nsp[i] * dphi[j]
                 G[i, i] -= nd
+            _skew_into(nsp, Sn)
+            _skew_into(msp, Sm)
             # material part B_a^T c B_b with B_a = [[N_a' 1, N_a P], [0, N_a' 1]] and the geometric
-            # part: -N_a' N_b skew(n) (u-th), N_a N_b' skew(n) (th-u), -N_a' N_b skew(m) + N_a N_b G
-            n0, n1, n2 = nsp[0], nsp[1], nsp[2]
-            m0, m1, m2 = msp[0], msp[1], msp[2]
+            # part (eq. 23), gathered by the shape-function products they multiply:
+            # K_ab = w (N_a' N_b Kuu + N_a' N_b Kut + N_a N_b' Ktu + N_a N_b Ktt) with
+            # Kuu = c, Kut = [[0, cP_1 - skew(n)], [0, cP_2 - skew(m)]],
+            # Ktu = [[0, 0], [skew(n) - Pc_1, -Pc_2]], Ktt = [[0, 0], [0, G - P c11 P]]
+            for I in range(6):
+                for J in range(6):
+                    Kuu[I, J] = c[I, J]
+                    Kut[I, J] = 0.0
+                    Ktu[I, J] = 0.0
+                    Ktt[I, J] = 0.0
+            for i in range(3):
+                for j in range(3):
+                    Kut[i, 3 + j] = cP[i, j] - Sn[i, j]
+                    Kut[3 + i, 3 + j] = cP[3 + i, j] - Sm[i, j]
+                    Ktu[3 + i, j] = Sn[i, j] - Pc[i, j]
+                    Ktu[3 + i, 3 + j] = -Pc[i, 3 + j]
+                    Ktt[3 + i, 3 + j] = G[i, j] - PcP[i, j]
             for a in range(nen):
                 Na = N[g, a]
                 dNa = dNds[e, g, a]
@@ -170,33 +205,10 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, a
                     f_ut = w * dNa * Nb
                     f_tu = w * Na * dNb
                     f_tt = w * Na * Nb
-                    for i in range(3):
-                        for j in range(3):
-                            Ke[ia + i, ib + j] += f_uu * c[i, j]
-                            Ke[ia + i, ib + 3 + j] += f_ut * cP[i, j] + f_uu * c[i, 3 + j]
-                            Ke[ia + 3 + i, ib + j] += -f_tu * Pc[i, j] + f_uu * c[3 + i, j]
-                            Ke[ia + 3 + i, ib + 3 + j] += (-f_tt * PcP[i, j] - f_tu * Pc[i, 3 + j]
-                                                           + f_ut * cP[3 + i, j] + f_uu * c[3 + i, 3 + j]
-                                                           + f_tt * G[i, j])
-                    # geometric skew terms: skew(v)[i, j] entries
-                    Ke[ia + 0, ib + 4] -= f_ut * -n2
-                    Ke[ia + 0, ib + 5] -= f_ut * n1
-                    Ke[ia + 1, ib + 3] -= f_ut * n2
-                    Ke[ia + 1, ib + 5] -= f_ut * -n0
-                    Ke[ia + 2, ib + 3] -= f_ut * -n1
-                    Ke[ia + 2, ib + 4] -= f_ut * n0
-                    Ke[ia + 3, ib + 1] += f_tu * -n2
-                    Ke[ia + 3, ib + 2] += f_tu * n1
-                    Ke[ia + 4, ib + 0] += f_tu * n2
-                    Ke[ia + 4, ib + 2] += f_tu * -n0
-                    Ke[ia + 5, ib + 0] += f_tu * -n1
-                    Ke[ia + 5, ib + 1] += f_tu * n0
-                    Ke[ia + 3, ib + 4] -= f_ut * -m2
-                    Ke[ia + 3, ib + 5] -= f_ut * m1
-                    Ke[ia + 4, ib + 3] -= f_ut * m2
-                    Ke[ia + 4, ib + 5] -= f_ut * -m0
-                    Ke[ia + 5, ib + 3] -= f_ut * -m1
-                    Ke[ia + 5, ib + 4] -= f_ut * m0
+                    for I in range(6):
+                        for J in range(6):
+                            Ke[ia + I, ib + J] += (f_uu * Kuu[I, J] + f_ut * Kut[I, J] + f_tu * Ktu[I, J]
+                                                   + f_tt * Ktt[I, J])
         if want_mass:
             fi[:] = 0.0
             for a in range(nen):
@@ -239,7 +251,7 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, a
     return energy, ref_u, ref_r, ref_i
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _qexp_t(t0, t1, t2):
     """Quaternion (w, x, y, z) of the rotation vector (t0, t1, t2), as a tuple (no allocation)."""
     a2 = t0 * t0 + t1 * t1 + t2 * t2
@@ -253,7 +265,7 @@ def _qexp_t(t0, t1, t2):
     return w, s * t0, s * t1, s * t2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _qmul_into(aw, ax, ay, az, q):
     """q <- normalise((aw, ax, ay, az) * q)."""
     bw, bx, by, bz = q[0], q[1], q[2], q[3]
@@ -430,8 +442,12 @@ def mass_times(conn, Me, vec, out):
     ne, nen = conn.shape
     for e in range(ne):
         for a in range(nen):
+            na = conn[e, a]
             for b in range(nen):
-                out[conn[e, a]] += Me[e, a, b] * vec[conn[e, b]]
+                m = Me[e, a, b]
+                nb = conn[e, b]
+                for k in range(3):  # scalar loops: no array expressions (they compile slowly)
+                    out[na, k] += m * vec[nb, k]
 
 
 @njit(cache=True)

@@ -14,7 +14,8 @@ Conventions
   ``dtheta = T(theta) dth``.  ``dexp(theta)`` is its inverse.
 
 The scalar kernels are compiled with numba (``cache=True``) and shared by the element kernels; the
-vectorised helpers below loop over leading axes in compiled code as well, so there is one source.
+vectorised helpers are the same formulas in NumPy (set-up, recording and post-processing need no
+compilation; the tests check both against each other).
 
 >>> import numpy as np
 >>> q = quat_from_rotvec(np.array([0.0, 0.0, np.pi / 2]))
@@ -170,40 +171,8 @@ def dexpmat(th):
 
 
 # ----------------------------------------------------------------------------------------------
-# vectorised public helpers (leading axes broadcast; loops compiled)
+# vectorised public helpers (leading axes broadcast)
 # ----------------------------------------------------------------------------------------------
-@njit(cache=True)
-def _map_vec_to_quat(th):
-    out = np.empty((th.shape[0], 4))
-    for i in range(th.shape[0]):
-        out[i] = qexp(th[i])
-    return out
-
-
-@njit(cache=True)
-def _map_quat_to_vec(q):
-    out = np.empty((q.shape[0], 3))
-    for i in range(q.shape[0]):
-        out[i] = qlog(q[i])
-    return out
-
-
-@njit(cache=True)
-def _map_quat_to_mat(q):
-    out = np.empty((q.shape[0], 3, 3))
-    for i in range(q.shape[0]):
-        out[i] = qmat(q[i])
-    return out
-
-
-@njit(cache=True)
-def _map_qmul(a, b):
-    out = np.empty((a.shape[0], 4))
-    for i in range(a.shape[0]):
-        out[i] = qmul(a[i], b[i])
-    return out
-
-
 @njit(cache=True)
 def _map_tmat(th, inverse):
     out = np.empty((th.shape[0], 3, 3))
@@ -230,9 +199,12 @@ def skew(a):
 def quat_mul(a, b):
     """Quaternion product ``a * b`` of arrays (..., 4)."""
     a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
-    fa, shape = _flat(a, 4)
-    fb, _ = _flat(b, 4)
-    return _map_qmul(fa, fb).reshape(shape + (4,))
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
+                     aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw], axis=-1)
 
 
 def quat_conj(q):
@@ -243,21 +215,38 @@ def quat_conj(q):
 
 
 def quat_from_rotvec(theta):
-    """Unit quaternions (..., 4) of rotation vectors (..., 3)."""
-    f, shape = _flat(theta, 3)
-    return _map_vec_to_quat(f).reshape(shape + (4,))
+    """Unit quaternions (..., 4) of rotation vectors (..., 3) (as :func:`qexp`)."""
+    th = np.asarray(theta, dtype=float)
+    ang = np.sqrt(np.einsum("...i,...i->...", th, th))
+    small = ang < _SMALL
+    safe = np.where(small, 1.0, ang)
+    s = np.where(small, 0.5 - ang * ang / 48.0, np.sin(0.5 * safe) / safe)  # sin(a/2)/a
+    w = np.where(small, 1.0 - ang * ang / 8.0, np.cos(0.5 * ang))
+    return np.concatenate([w[..., None], s[..., None] * th], axis=-1)
 
 
 def rotvec_from_quat(q):
-    """Rotation vectors (..., 3), angle in [0, pi], of unit quaternions (..., 4)."""
-    f, shape = _flat(q, 4)
-    return _map_quat_to_vec(f).reshape(shape + (3,))
+    """Rotation vectors (..., 3), angle in [0, pi], of unit quaternions (..., 4) (as :func:`qlog`)."""
+    q = np.asarray(q, dtype=float)
+    sign = np.where(q[..., 0] < 0.0, -1.0, 1.0)
+    w = sign * q[..., 0]
+    v = sign[..., None] * q[..., 1:]
+    sn = np.sqrt(np.einsum("...i,...i->...", v, v))
+    small = sn < _SMALL
+    safe_w = np.where(w == 0.0, 1.0, w)
+    fac = np.where(small, 2.0 / safe_w * (1.0 - sn * sn / (3.0 * safe_w * safe_w)),
+                   2.0 * np.arctan2(sn, w) / np.where(small, 1.0, sn))
+    return fac[..., None] * v
 
 
 def quat_to_matrix(q):
-    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4)."""
-    f, shape = _flat(q, 4)
-    return _map_quat_to_mat(f).reshape(shape + (3, 3))
+    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) (as :func:`qmat`)."""
+    w, x, y, z = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
+    return np.stack([
+        np.stack([1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)], axis=-1),
+        np.stack([2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)], axis=-1),
+        np.stack([2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)], axis=-1),
+    ], axis=-2)
 
 
 def quat_from_matrix(R):
