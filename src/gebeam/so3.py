@@ -196,15 +196,32 @@ def skew(a):
     return S
 
 
+# The quaternion product and the rotation matrix are bilinear (quadratic) in the components: one
+# matrix product with these constant tables evaluates them for any number of quaternions at once.
+_MUL = np.zeros((4, 4, 4))  # (a * b)_i = sum_jk _MUL[j, k, i] a_j b_k
+for _i, _j, _k, _s in [(0, 0, 0, 1), (0, 1, 1, -1), (0, 2, 2, -1), (0, 3, 3, -1),
+                       (1, 0, 1, 1), (1, 1, 0, 1), (1, 2, 3, 1), (1, 3, 2, -1),
+                       (2, 0, 2, 1), (2, 1, 3, -1), (2, 2, 0, 1), (2, 3, 1, 1),
+                       (3, 0, 3, 1), (3, 1, 2, 1), (3, 2, 1, -1), (3, 3, 0, 1)]:
+    _MUL[_j, _k, _i] = _s
+_MUL = _MUL.reshape(16, 4)
+_MAT = np.zeros((4, 4, 3, 3))  # R_ij = delta_ij + sum_kl _MAT[k, l, i, j] q_k q_l (as qmat)
+for (_k, _l), _ij in {(2, 2): [(0, 0, -2), (2, 2, -2)], (3, 3): [(0, 0, -2), (1, 1, -2)],
+                      (1, 1): [(1, 1, -2), (2, 2, -2)],
+                      (1, 2): [(0, 1, 2), (1, 0, 2)], (0, 3): [(0, 1, -2), (1, 0, 2)],
+                      (1, 3): [(0, 2, 2), (2, 0, 2)], (0, 2): [(0, 2, 2), (2, 0, -2)],
+                      (2, 3): [(1, 2, 2), (2, 1, 2)], (0, 1): [(1, 2, -2), (2, 1, 2)]}.items():
+    for _i, _j, _s in _ij:
+        _MAT[_k, _l, _i, _j] = _s
+_MAT = _MAT.reshape(16, 9)
+
+
 def quat_mul(a, b):
     """Quaternion product ``a * b`` of arrays (..., 4)."""
     a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
-                     aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw], axis=-1)
+    shape = a.shape[:-1]
+    outer = a.reshape(-1, 4, 1) * b.reshape(-1, 1, 4)
+    return (outer.reshape(-1, 16) @ _MUL).reshape(shape + (4,))
 
 
 def quat_conj(q):
@@ -241,12 +258,11 @@ def rotvec_from_quat(q):
 
 def quat_to_matrix(q):
     """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) (as :func:`qmat`)."""
-    w, x, y, z = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
-    return np.stack([
-        np.stack([1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)], axis=-1),
-        np.stack([2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)], axis=-1),
-        np.stack([2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)], axis=-1),
-    ], axis=-2)
+    q = np.asarray(q, dtype=float)
+    f = q.reshape(-1, 4)
+    R = (f.reshape(-1, 4, 1) * f.reshape(-1, 1, 4)).reshape(-1, 16) @ _MAT
+    R[:, ::4] += 1.0
+    return R.reshape(q.shape[:-1] + (3, 3))
 
 
 def quat_from_matrix(R):
@@ -286,7 +302,9 @@ def quat_from_matrix(R):
 
 def rotate(q, v):
     """Rotate vectors ``v`` (..., 3) by unit quaternions ``q`` (..., 4)."""
-    return np.einsum("...ij,...j->...i", quat_to_matrix(q), np.asarray(v, float))
+    R = quat_to_matrix(q)
+    v = np.asarray(v, float)
+    return (R @ v[..., None])[..., 0]
 
 
 def tangent_T(theta):

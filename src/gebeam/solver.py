@@ -103,15 +103,17 @@ class Recorder:
         D["q"][k] = so3.quat_mul(state.q, d.Q0)
         D["v"][k] = state.v
         D["a"][k] = state.a
-        D["omega"][k] = so3.rotate(state.q, state.W)
-        D["alpha"][k] = so3.rotate(state.q, state.A)
+        R = so3.quat_to_matrix(state.q)
+        np.einsum("nij,nj->ni", R, state.W, out=D["omega"][k])
+        np.einsum("nij,nj->ni", R, state.A, out=D["alpha"][k])
         sysm.begin(want_K=False)
         energy, _, _ = sysm.internal(state, want_K=False, sections=self._sect)
         D["strain_energy"][k] = energy
-        D["kinetic_energy"][k] = sysm.kinetic_energy(state)
+        p = sysm._nodal_momenta(state)
+        D["kinetic_energy"][k] = sysm.kinetic_energy(state, p)
         D["external_work"][k] = w_ext
         D["damping_work"][k] = w_damp
-        D["linear_momentum"][k], D["angular_momentum"][k] = sysm.momentum(state)
+        D["linear_momentum"][k], D["angular_momentum"][k] = sysm.momentum(state, R, p)
         if self.sections:
             for g, s in zip(d.groups, self._sect):
                 nq = g.N.shape[0]
@@ -432,8 +434,7 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
 
 
 def _finite(state: State) -> bool:
-    return state.is_finite() and all(np.all(np.isfinite(Q)) and np.all(np.isfinite(K))
-                                     for Q, K in state.gauss)
+    return state.is_finite() and bool(np.isfinite(sum(Q.sum() + K.sum() for Q, K in state.gauss)))
 
 
 def _damping_force(system: System, state: State):

@@ -45,7 +45,10 @@ class State:
                        aux={k: np.array(v, copy=True) for k, v in self.aux.items()})
 
     def is_finite(self) -> bool:
-        return bool(all(np.all(np.isfinite(z)) for z in (self.x, self.q, self.v, self.a, self.W, self.A)))
+        # a sum is finite only if every term is (a NaN or infinity propagates; finite values of a
+        # state never sum to an overflow)
+        return bool(np.isfinite(self.x.sum() + self.q.sum() + self.v.sum() + self.a.sum() + self.W.sum()
+                                + self.A.sum()))
 
 
 class System:
@@ -312,18 +315,26 @@ class System:
         return dx
 
     # ---------------------------------------------------------------- derived quantities
-    def momentum(self, state: State):
-        """Linear momentum and angular momentum about the origin (spatial)."""
-        p = np.zeros((self.n_nodes, 3))
-        for g in self.disc.groups:
-            kernels.mass_times(g.conn, g.Me, state.v, p)
-        R = so3.quat_to_matrix(state.q)
-        h_rot = np.einsum("nij,njk,nk->i", R, self.disc.J_node, state.W)
-        return p.sum(axis=0), np.cross(state.x, p).sum(axis=0) + h_rot
+    def momentum(self, state: State, R=None, p=None):
+        """Linear momentum and angular momentum about the origin (spatial).  ``R`` (the nodes'
+        rotation matrices) and ``p`` (the nodal linear momenta M v) are computed if not given."""
+        p = self._nodal_momenta(state) if p is None else p
+        R = so3.quat_to_matrix(state.q) if R is None else R
+        x = state.x
+        JW = np.einsum("njk,nk->nj", self.disc.J_node, state.W)
+        h = np.einsum("nij,nj->i", R, JW)
+        h[0] += float(np.dot(x[:, 1], p[:, 2]) - np.dot(x[:, 2], p[:, 1]))  # sum x x p
+        h[1] += float(np.dot(x[:, 2], p[:, 0]) - np.dot(x[:, 0], p[:, 2]))
+        h[2] += float(np.dot(x[:, 0], p[:, 1]) - np.dot(x[:, 1], p[:, 0]))
+        return p.sum(axis=0), h
 
-    def kinetic_energy(self, state: State):
+    def kinetic_energy(self, state: State, p=None):
+        p = self._nodal_momenta(state) if p is None else p
+        return 0.5 * float(np.vdot(p, state.v)) + 0.5 * float(
+            np.einsum("ni,nij,nj->", state.W, self.disc.J_node, state.W))
+
+    def _nodal_momenta(self, state: State):
         p = np.zeros((self.n_nodes, 3))
         for g in self.disc.groups:
             kernels.mass_times(g.conn, g.Me, state.v, p)
-        return 0.5 * float(np.sum(p * state.v)) + 0.5 * float(
-            np.einsum("ni,nij,nj->", state.W, self.disc.J_node, state.W))
+        return p
