@@ -36,7 +36,8 @@ def _increment_norm(system: System):
     L = system.disc.length
 
     def norm(dx):
-        return max(float(np.max(np.abs(dx[:, :3]))) / L, float(np.max(np.abs(dx[:, 3:]))))
+        m = np.abs(dx).max(axis=0)
+        return max(float(m[:3].max()) / L, float(m[3:].max()))
 
     return norm
 
@@ -77,7 +78,7 @@ def predict(system: System, s0: State, h, accelerations: bool = True):
     dx = np.zeros((system.n_nodes, 6))
     dx[:, :3] = h * s0.v + c * s0.a
     dx[:, 3:] = so3.rotate(s0.q, h * s0.W + c * s0.A)
-    dx.reshape(-1)[np.nonzero(system.fixed[system.dof0[:, None] + np.arange(6)].reshape(-1))[0]] = 0.0
+    dx[system.fixed_by_node] = 0.0
     return dx
 
 
@@ -339,10 +340,9 @@ class EnergyMomentum:
         (the start of the step: the robust choice at very coarse steps); constant velocities.  At
         the first step the initial accelerations are not used (those of lumped rotational inertia
         under point moments can be far too large to extrapolate with)."""
-        fixed = np.nonzero(system.fixed[system.dof0[:, None] + np.arange(6)].reshape(-1))[0]
         if "em_last_increment" in s0.aux:
             dx = h * s0.aux["em_last_increment"]
-            dx.reshape(-1)[fixed] = 0.0
+            dx[system.fixed_by_node] = 0.0
             yield dx
         yield np.zeros((system.n_nodes, 6))
         yield predict(system, s0, h, accelerations=False)

@@ -111,6 +111,7 @@ class System:
             self.prescribed.append((p, nodes))
         self.fixed = fixed
         self._fixed_pos = np.nonzero(fixed)[0]
+        self.fixed_by_node = fixed[self.dof0[:, None] + np.arange(6)]  # (n, 6), node order
 
         # loads, grouped into arrays once
         self.loads = []
@@ -139,9 +140,11 @@ class System:
         self.f_ext = np.zeros((n, 6))
         # per load: its DOF positions (k, 6) and 1/0 for free/fixed DOFs
         self._load_dofs = []
-        for _, _, nodes, _ in self.loads:
+        for _, _, nodes, F in self.loads:
             idx = self.dof0[nodes][:, None] + np.arange(6)
-            self._load_dofs.append((idx, (~self.fixed[idx]).astype(float)))
+            free = (~self.fixed[idx]).astype(float)
+            # dead loads: the free part and the squared sizes of forces and moments, once
+            self._load_dofs.append((idx, free, F * free, float(np.sum(F[:, :3] ** 2)), float(np.sum(F[:, 3:] ** 2))))
         self.damping = list(model.damping)
         # Round-off floor of the residual: strains come from differences of nodal coordinates of
         # size |x| over elements of length h, so their round-off is ~eps |x| / h and that of the
@@ -241,17 +244,19 @@ class System:
             s = factor * amp(t)
             if s == 0.0:
                 continue
-            idx, free = self._load_dofs[k]
-            if follower:
-                R = so3.quat_to_matrix(state.q[nodes])
-                Fs = s * np.einsum("kij,kj->ki", R, F[:, :3])
-                Ms = s * np.einsum("kij,kj->ki", R, F[:, 3:])
-                f = np.concatenate([Fs, Ms], axis=1)
-                if want_K:  # d(-R F0)/d theta = +skew(R F0)
-                    kernels.add_blocks(nodes, 0, 3, so3.skew(Fs), self.dof0, self.fixed, self.ab, self.kl, self.ku)
-                    kernels.add_blocks(nodes, 3, 3, so3.skew(Ms), self.dof0, self.fixed, self.ab, self.kl, self.ku)
-            else:
-                f = s * F
+            idx, free, F_free, F2u, F2r = self._load_dofs[k]
+            if not follower:
+                self.r[idx] -= s * F_free
+                su += s * s * F2u
+                sr += s * s * F2r
+                continue
+            R = so3.quat_to_matrix(state.q[nodes])  # follower: turns with the section
+            Fs = s * np.einsum("kij,kj->ki", R, F[:, :3])
+            Ms = s * np.einsum("kij,kj->ki", R, F[:, 3:])
+            f = np.concatenate([Fs, Ms], axis=1)
+            if want_K:  # d(-R F0)/d theta = +skew(R F0)
+                kernels.add_blocks(nodes, 0, 3, so3.skew(Fs), self.dof0, self.fixed, self.ab, self.kl, self.ku)
+                kernels.add_blocks(nodes, 3, 3, so3.skew(Ms), self.dof0, self.fixed, self.ab, self.kl, self.ku)
             self.r[idx] -= f * free
             su += float(np.einsum("ij,ij->", f[:, :3], f[:, :3]))
             sr += float(np.einsum("ij,ij->", f[:, 3:], f[:, 3:]))
@@ -289,7 +294,8 @@ class System:
     def residual_norms(self):
         """Squared norms of the translational and rotational parts of the residual."""
         rb = self.r.reshape(-1, 6)
-        return float(np.einsum("ij,ij->", rb[:, :3], rb[:, :3])), float(np.einsum("ij,ij->", rb[:, 3:], rb[:, 3:]))
+        c = np.einsum("ij,ij->j", rb, rb)
+        return float(c[0] + c[1] + c[2]), float(c[3] + c[4] + c[5])
 
     def update(self, state: State, dx):
         """Multiplicative configuration update with nodal increments dx (n, 6)."""
