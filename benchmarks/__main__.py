@@ -328,7 +328,7 @@ def main(argv=None) -> int:
             report["memory"] = memory(args.quick)
         elif w == "accuracy":
             report["accuracy"] = accuracy(args.quick, peers)
-    Path(args.json).write_text(json.dumps(_jsonable(report), indent=1))
+        Path(args.json).write_text(json.dumps(_jsonable(report), indent=1))  # after each part
     print(f"\nnumbers written to {args.json}")
     return 0
 

@@ -55,21 +55,31 @@ def tip_error(run: dict, ref_t, ref_uy) -> float:
 
 def gebeam_fastest_equal_accuracy(ref_t, ref_uy, tol: float = 0.01, t_end: float = 10.0) -> dict:
     """The fastest gebeam run of P3 to ``t_end`` whose tip deflection stays within ``tol`` of the
-    reference: a few meshes and steps, coarse to fine, each timed once (warm)."""
+    reference: meshes of 2 to 10 quadratic elements, steps from 0.01 down.  A run counts only if
+    the next smaller step on the same mesh is within ``tol`` too, so that a chance cancellation of
+    the space and time errors (seen at coarse meshes and steps) is not taken for accuracy.  Each
+    run is timed once (warm)."""
+    steps = (0.01, 0.007, 0.005, 0.0035, 0.0025, 0.0018)
     tried = []
     best = None
-    for n, order, dt in [(2, 2, 0.05), (3, 2, 0.05), (4, 2, 0.05), (4, 2, 0.02), (5, 2, 0.02), (10, 2, 0.02),
-                         (10, 2, 0.01)]:
-        try:
-            run = gebeam_p3(n, order, dt=dt, t_end=t_end)
-        except gb.ConvergenceError:
-            continue
-        err = tip_error(run, ref_t, ref_uy)
-        tried.append({"n_elements": n, "order": order, "dt": dt, "wall": run["wall"], "error": err})
-        if err <= tol and (best is None or run["wall"] < best["wall"]):
-            best = run
+    for n in (2, 3, 4, 5, 10):
+        runs = []
+        for dt in steps:
+            try:
+                run = gebeam_p3(n, 2, dt=dt, t_end=t_end)
+            except gb.ConvergenceError:
+                run = None
+            err = tip_error(run, ref_t, ref_uy) if run is not None else np.inf
+            tried.append({"n_elements": n, "order": 2, "dt": dt, "wall": run["wall"] if run else None,
+                          "error": err})
+            runs.append((run, err))
+            if len(runs) >= 2 and runs[-1][1] <= tol and runs[-2][1] <= tol:
+                cand = runs[-2][0]
+                if best is None or cand["wall"] < best["wall"]:
+                    best = cand
+                break
     if best is None:
-        raise RuntimeError("no gebeam run reached the accuracy")
+        raise RuntimeError(f"no gebeam run reached the accuracy {tol}: {tried}")
     return {**best, "error": tip_error(best, ref_t, ref_uy), "tried": tried}
 
 
