@@ -205,10 +205,13 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, a
                     f_ut = w * dNa * Nb
                     f_tu = w * Na * dNb
                     f_tt = w * Na * Nb
-                    for I in range(6):
-                        for J in range(6):
-                            Ke[ia + I, ib + J] += (f_uu * Kuu[I, J] + f_ut * Kut[I, J] + f_tu * Ktu[I, J]
-                                                   + f_tt * Ktt[I, J])
+                    for i in range(3):  # by quadrant, skipping the zero blocks of Kut, Ktu, Ktt
+                        for j in range(3):
+                            Ke[ia + i, ib + j] += f_uu * Kuu[i, j]
+                            Ke[ia + i, ib + 3 + j] += f_uu * Kuu[i, 3 + j] + f_ut * Kut[i, 3 + j]
+                            Ke[ia + 3 + i, ib + j] += f_uu * Kuu[3 + i, j] + f_tu * Ktu[3 + i, j]
+                            Ke[ia + 3 + i, ib + 3 + j] += (f_uu * Kuu[3 + i, 3 + j] + f_ut * Kut[3 + i, 3 + j]
+                                                           + f_tu * Ktu[3 + i, 3 + j] + f_tt * Ktt[3 + i, 3 + j])
         if want_mass:
             fi[:] = 0.0
             for a in range(nen):
