@@ -333,17 +333,23 @@ def test_internal_forces_tangent_energy_sections(order, curved):
             assert _rel(s[..., j:j + 3], s_ref[..., j:j + 3]) < TOL, j
 
 
-@pytest.mark.parametrize("order,curved", CASES, ids=IDS)
-def test_inertia_and_damping(order, curved):
-    model, system, st, ref = _deformed(order, curved)
-    n = system.n_nodes
-    rng = np.random.default_rng([order, int(curved), 11])
+def _random_motion(st, seed):
+    """Random velocities and accelerations on ``st``; returns a random D (n, 3, 3) and the
+    integrator coefficients (ca, cv)."""
+    n = st.x.shape[0]
+    rng = np.random.default_rng(seed)
     st.v[:] = rng.normal(size=(n, 3))
     st.a[:] = rng.normal(size=(n, 3))
     st.W[:] = rng.normal(size=(n, 3)) * 2.0
     st.A[:] = rng.normal(size=(n, 3))
-    D = np.eye(3) + 0.4 * rng.normal(size=(n, 3, 3))
-    ca, cv = 37.0, 5.3
+    return np.eye(3) + 0.4 * rng.normal(size=(n, 3, 3)), 37.0, 5.3
+
+
+@pytest.mark.parametrize("order,curved", CASES, ids=IDS)
+def test_inertia_and_damping(order, curved):
+    model, system, st, ref = _deformed(order, curved)
+    n = system.n_nodes
+    D, ca, cv = _random_motion(st, [order, int(curved), 11])
     system.begin()
     system.inertia(st, D, ca, cv)
     system.finish()
@@ -371,19 +377,11 @@ def test_external_loads(order, curved):
     assert np.max(np.abs(K_ref)) > 0.1
 
 
-@pytest.mark.skipif(not hasattr(System, "internal_inertia"), reason="no fused internal + inertia sweep")
 @pytest.mark.parametrize("order,curved", [(1, False), (2, True), (3, True)])
 def test_fused_internal_inertia(order, curved):
     """The one-sweep internal + inertia assembly against the reference sum of both."""
     _, system, st, _ = _deformed(order, curved)
-    n = system.n_nodes
-    rng = np.random.default_rng([order, int(curved), 13])
-    st.v[:] = rng.normal(size=(n, 3))
-    st.a[:] = rng.normal(size=(n, 3))
-    st.W[:] = rng.normal(size=(n, 3)) * 2.0
-    st.A[:] = rng.normal(size=(n, 3))
-    D = np.eye(3) + 0.4 * rng.normal(size=(n, 3, 3))
-    ca, cv = 37.0, 5.3
+    D, ca, cv = _random_motion(st, [order, int(curved), 13])
     system.begin()
     system.internal_inertia(st, D, ca, cv)
     system.finish()
