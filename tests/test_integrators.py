@@ -175,13 +175,15 @@ def test_newmark_drifts_where_energy_momentum_does_not():
 @pytest.mark.parametrize("integrator", [EnergyMomentum(), GeneralizedAlpha(rho_inf=0.8), Newmark()],
                          ids=lambda i: i.name)
 def test_energy_balance_with_damping_and_follower_load(integrator):
-    """P1 cantilever with its tip load made a follower and damping on [6, 12]: kinetic + strain
-    energy = work of the loads - damping work (both as the results report them).  The
-    energy-momentum scheme balances exactly (10 rtol of the peak energy); the others to their
-    O(h^2) truncation error (1% of the peak energy at h = 0.05)."""
+    """P1 cantilever with its tip load made a follower, linear damping on [6, 12] and angular
+    damping (mu_w = 2) on [3, 9]: kinetic + strain energy = work of the loads - damping work
+    (linear and angular, both as the results report them).  The energy-momentum scheme balances
+    exactly (10 rtol of the peak energy); the others to their O(h^2) truncation error (1% of the
+    peak energy at h = 0.05)."""
     model = P.p1_damped_cantilever()
     model.loads = [gb.PointLoad("beam.end", force=(0, 20, 0), amplitude=gb.Hat(t_peak=1.0, t1=2.0),
                                 follower=True)]
+    model.damping = list(model.damping) + [gb.Damping(mu=2.0, kind="angular", windows=[(3.0, 9.0)])]
     r = _run(model, 9.0, 0.05, integrator)
     E = r.total_energy
     gap = np.abs(E - (r.external_work - r.damping_work))

@@ -16,7 +16,7 @@ name                   shape               meaning
 ``kinetic_energy``     (nt,)
 ``strain_energy``      (nt,)
 ``external_work``      (nt,)               work of the applied loads since t0 (trapezoidal)
-``damping_work``       (nt,)               energy dissipated by velocity damping since t0
+``damping_work``       (nt,)               energy dissipated by velocity damping (linear and angular) since t0
 ``linear_momentum``    (nt, 3)
 ``angular_momentum``   (nt, 3)             about the origin
 ``newton_iterations``  (nsteps,)           per computed step (stored or not)

@@ -403,7 +403,7 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
             dx = new.x - state.x
             w_ext += float(np.sum(0.5 * (f0[:, :3] + f1[:, :3]) * dx)
                            + np.sum(0.5 * (f0[:, 3:] + f1[:, 3:]) * th))
-            w_damp += float(np.sum(0.5 * (fd0 + fd1) * dx))
+            w_damp += float(np.sum(0.5 * (fd0[:, :3] + fd1[:, :3]) * dx) + np.sum(0.5 * (fd0[:, 3:] + fd1[:, 3:]) * th))
             f0, fd0 = f1, fd1
             h_min = min(h_min, ts - float(state.t))
             state = new
@@ -438,11 +438,14 @@ def _finite(state: State) -> bool:
 
 
 def _damping_force(system: System, state: State):
-    mu = sum(d.mu for d in system.damping if d.kind == "linear" and d.active(state.t))
-    p = np.zeros((system.n_nodes, 3))
-    if mu:
-        from . import kernels
-
-        for g in system.disc.groups:
-            kernels.mass_times(g.conn, g.Me, state.v, p)
-    return mu * p
+    """Nodal damping forces and moments (n, 6) at ``state`` (spatial): ``mu_v M v`` (seed eq. 25)
+    and ``mu_w R J W``, the moment of angular damping; their work on the step's displacements and
+    rotation increments is the dissipated work the results report."""
+    mu_v, mu_w = system._damping_coefficients(state.t)
+    f = np.zeros((system.n_nodes, 6))
+    if mu_v:
+        f[:, :3] = mu_v * system._nodal_momenta(state)
+    if mu_w:
+        R = so3.quat_to_matrix(state.q)
+        f[:, 3:] = mu_w * np.einsum("nij,njk,nk->ni", R, system.disc.J_node, state.W)
+    return f
