@@ -280,3 +280,23 @@ def test_streaming_run_keeps_one_step_in_memory_and_the_whole_history_in_the_fil
         assert np.array_equal(np.asarray(r.data["newton_iterations"]), ref.data["newton_iterations"])
     with pytest.raises(ValueError, match="observer"):
         gb.run(p4_model(), gb.Analysis(t_end=0.2, dt=0.1), keep_history=False)
+
+
+@pytest.mark.parametrize("integrator", ["generalized_alpha", "energy_momentum"])
+def test_every_integrator_writes_and_resumes_bit_for_bit(integrator, tmp_path):
+    """The other integrators through the results file: their state (with its integrator arrays,
+    e.g. the algorithmic accelerations or the last increment) is checkpointed from the first row,
+    and a run stopped at t = 0.5 and resumed to t = 1 equals an uninterrupted one bit for bit."""
+    path = tmp_path / f"{integrator}.h5"
+    writer = ResultsWriter(path, model_text="", meta={})
+    gb.run(p4_model(), gb.Analysis(t_end=0.5, dt=0.125, integrator=integrator), observer=writer,
+           keep_history=False)
+    writer.close("completed")
+    reference = gb.run(p4_model(), gb.Analysis(t_end=1.0, dt=0.125, integrator=integrator))
+    resumed = resume(path, t_end=1.0, model=p4_model())
+    try:
+        assert resumed.status == "completed" and resumed.run_info["integrator"] == integrator
+        _same_result(resumed, reference)
+        _same_state(resumed.final_state, reference.final_state)
+    finally:
+        resumed.close()

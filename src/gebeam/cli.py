@@ -204,7 +204,10 @@ def cmd_run(args) -> int:
         return 130
     except BaseException as e:
         progress.clear()
-        writer.close("failed", f"{type(e).__name__}: {e}")
+        try:
+            writer.close("failed", f"{type(e).__name__}: {e}")
+        except Exception:  # noqa: BLE001 - the original error is the one to report
+            pass
         raise
     progress.clear()
     writer.close("completed")

@@ -331,6 +331,9 @@ class EnergyMomentum:
 
     def initial_accelerations(self, system: System, state: State):
         initial_accelerations(system, state)
+        # the last step's increment rate, zero before the first step (no increment to repeat); it
+        # exists from the start so that a results file's checkpoint has it from its first row
+        state.aux["em_last_increment"] = np.zeros((system.n_nodes, 6))
 
     def predictors(self, system: System, s0: State, h):
         """Starting increments for Newton, tried in turn until one converges (each root is a
@@ -340,7 +343,7 @@ class EnergyMomentum:
         (the start of the step: the robust choice at very coarse steps); constant velocities.  At
         the first step the initial accelerations are not used (those of lumped rotational inertia
         under point moments can be far too large to extrapolate with)."""
-        if "em_last_increment" in s0.aux:
+        if "em_last_increment" in s0.aux and np.any(s0.aux["em_last_increment"]):
             dx = h * s0.aux["em_last_increment"]
             dx[system.fixed_by_node] = 0.0
             yield dx
