@@ -119,7 +119,7 @@ def test_never_overwrites_without_permission(tmp_path):
 def test_failed_run_keeps_converged_steps_and_why(tmp_path):
     path = tmp_path / "fail.h5"
     writer = ResultsWriter(path, model_text="", meta={})
-    analysis = gb.Analysis(t_end=6.0, dt=1.0, max_cuts=0)  # P4 at h = 1 fails after a few steps
+    analysis = gb.Analysis(t_end=30.0, dt=1.0, max_cuts=0)  # P4 at h = 1 fails after some steps (t = 13)
     with pytest.raises(gb.ConvergenceError) as err:
         gb.run(p4_model(), analysis, observer=writer)
     writer.close("failed", str(err.value))
@@ -243,15 +243,15 @@ def test_resume_in_the_middle_of_cut_steps_from_the_embedded_model_text(tmp_path
     from gebeam.io.model_file import dumps_model
 
     sys.path.insert(0, os.path.dirname(__file__))
-    from test_stepping import p4_flexible  # P4 with EI = 250: needs cut steps after t = 11 at h = 0.5
+    from test_stepping import p4_flexible  # P4 with EI = 250: needs cut steps near t = 17.5 at h = 0.5
 
-    model, analysis = p4_flexible(), gb.Analysis(t_end=12.0, dt=0.5)
+    model, analysis = p4_flexible(), gb.Analysis(t_end=20.0, dt=0.5)
     path = tmp_path / "cut.h5"
     writer = _StoppingWriter(path, model_text=dumps_model(model, analysis), meta={})
     with pytest.raises(_Stop):
         gb.run(model, analysis, observer=writer)
     with load_results(path) as stopped:
-        assert stopped.march["level"] > 0 and stopped.t[-1] < 12.0
+        assert stopped.march["level"] > 0 and stopped.t[-1] < 20.0
     resumed = resume(path)  # the model comes from the embedded text
     reference = gb.run(p4_flexible(), analysis)
     try:

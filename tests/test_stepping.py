@@ -1,7 +1,7 @@
 """Robust time stepping: step cutting on Newton failure, growth back, outputs on the user grid.
 
 The cases are the seed's flexible free-flying beam (P4 with EI = 250, h = 0.5; references.md): it
-runs to t = 10 at the user's step, and past t = 11 it needs cut steps.  The check of the cut
+runs to t = 17 at the user's step, and past it needs cut steps.  The check of the cut
 steps is a conservation law that holds for any sequence of Newmark steps: the beam is free and the
 loads are off after t = 2.5, so the total linear momentum stays at the impulse the trapezoidal
 rule applied, 8 * (2.5 + h/2) = 22 for h = 0.5 (rectangular pulse on at t = 2.5, off after it), to
@@ -47,16 +47,16 @@ def test_flexible_p4_at_the_seed_step():
 
 
 def test_a_run_that_needs_cut_steps():
-    with pytest.raises(gb.ConvergenceError) as err:  # at the user's step it stops past t = 11
-        gb.solve_dynamic(p4_flexible(), t_end=12.0, dt=H, max_cuts=0)
+    with pytest.raises(gb.ConvergenceError) as err:  # at the user's step it stops near t = 17.5
+        gb.solve_dynamic(p4_flexible(), t_end=20.0, dt=H, max_cuts=0)
     assert err.value.time > 10.0
     reports = []
-    res = gb.solve_dynamic(p4_flexible(), t_end=12.0, dt=H,
+    res = gb.solve_dynamic(p4_flexible(), t_end=20.0, dt=H,
                            progress=lambda t, step, its, dt=None, cuts=0: reports.append((t, step, dt, cuts)))
     cuts = res.data["step_cuts"]
     assert res.info["step_cuts"] == cuts.sum() > 0
-    assert _on_grid(res) and res.n_steps == 25 and _all_finite(res)
-    assert np.array_equal(res.data["step_time"], H * np.arange(1, 25))
+    assert _on_grid(res) and res.n_steps == 41 and _all_finite(res)
+    assert np.array_equal(res.data["step_time"], H * np.arange(1, 41))
     # a cut step used sub-steps dt / 2**k, a clean one the user's step
     cut = cuts > 0
     assert np.all(res.data["min_step"][cut] < H) and np.all(res.data["substeps"][cut] >= 2)

@@ -187,8 +187,12 @@ class Newmark:
         return D, th
 
     def predict(self, system: System, s0: State, h):
-        """Increment that assumes constant accelerations over the step (zero on fixed DOFs)."""
-        return predict(system, s0, h)
+        """Increment that assumes constant velocities over the step (zero on fixed DOFs).  Not the
+        accelerations: the trapezoidal rule does not damp the modes a step cannot resolve, so
+        their accelerations ring (on a finely meshed stiff bar they grow to a thousand times the
+        resolved ones) and ``h^2 a / 2`` would start Newton far from the root; measured on the
+        seed's examples, the constant-velocity start needs as many iterations."""
+        return predict(system, s0, h, accelerations=False)
 
     def step(self, system: System, s0: State, t1: float, settings: NewtonSettings):
         """Advance from ``s0`` to time ``t1``; returns (state, NewtonResult, work increments)."""
