@@ -190,8 +190,12 @@ class Newmark:
         """Increment that assumes constant velocities over the step (zero on fixed DOFs).  Not the
         accelerations: the trapezoidal rule does not damp the modes a step cannot resolve, so
         their accelerations ring (on a finely meshed stiff bar they grow to a thousand times the
-        resolved ones) and ``h^2 a / 2`` would start Newton far from the root; measured on the
-        seed's examples, the constant-velocity start needs as many iterations."""
+        resolved ones) and ``h^2 a / 2`` would start Newton far from the root.  Measured
+        (docs/integrators.md): about as many iterations on the seed's examples (fewer on P1 at
+        h = 0.25 and P3, up to 45% more on the right-angle cantilever and the spin-up), and robust
+        where the other start failed (the 1000-element P3 bar, P4 with EI = 250 at h = 0.5); the
+        mean of the last two steps' accelerations, which cancels the ringing, was tried too and
+        failed on the latter."""
         return predict(system, s0, h, accelerations=False)
 
     def step(self, system: System, s0: State, t1: float, settings: NewtonSettings):
