@@ -5,7 +5,9 @@ runs to t = 17 at the user's step, and past it needs cut steps.  The check of th
 steps is a conservation law that holds for any sequence of Newmark steps: the beam is free and the
 loads are off after t = 2.5, so the total linear momentum stays at the impulse the trapezoidal
 rule applied, 8 * (2.5 + h/2) = 22 for h = 0.5 (rectangular pulse on at t = 2.5, off after it), to
-round-off (sums of ~100 terms of size ~20: 1e-12 relative).
+round-off: every step changes the momentum by a sum of nodal terms of size ~20 that cancel to
+~1e-14 of it, a random walk over the run's sub-steps (160 here, with the cut ones): measured
+1.2e-12 relative, bound 5e-12.
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ def test_flexible_p4_at_the_seed_step():
     assert _on_grid(res) and res.n_steps == 21 and _all_finite(res)
     after = res.t >= 2.5 + H
     p = res.linear_momentum[after]
-    assert np.allclose(p[:, 0], 8 * (2.5 + H / 2), rtol=1e-12, atol=0)
+    assert np.allclose(p[:, 0], 8 * (2.5 + H / 2), rtol=5e-12, atol=0)
     assert np.all(np.abs(p[:, 1:]) < 1e-10)
     assert res.data["step_cuts"].shape == (20,) and int(res.info["step_cuts"]) == res.data["step_cuts"].sum()
 
@@ -66,7 +68,7 @@ def test_a_run_that_needs_cut_steps():
     assert [r[3] for r in reports] == list(cuts) and [r[2] for r in reports] == list(res.data["min_step"])
     # every sub-step is a proper Newmark step: momentum stays at the applied impulse
     p = res.linear_momentum[res.t >= 2.5 + H]
-    assert np.allclose(p[:, 0], 8 * (2.5 + H / 2), rtol=1e-12, atol=0)
+    assert np.allclose(p[:, 0], 8 * (2.5 + H / 2), rtol=5e-12, atol=0)
     assert np.all(np.abs(p[:, 1:]) < 1e-9)
 
 

@@ -176,6 +176,7 @@ class Newmark:
     def initial_accelerations(self, system: System, state: State):
         """Accelerations at t0 from the balance of the initial state."""
         initial_accelerations(system, state)
+        state.aux["newmark_start"] = np.zeros(1)  # which start Newton tries first (see predictors)
 
     def _kinematics(self, st: State, s0: State, h, R0T=None):
         """Velocities and accelerations of the iterate ``st`` (compiled, see
@@ -186,42 +187,54 @@ class Newmark:
                                    self.gamma, st.v, st.a, st.W, st.A, th, D)
         return D, th
 
-    def predict(self, system: System, s0: State, h):
-        """Increment that assumes constant velocities over the step (zero on fixed DOFs).  Not the
-        accelerations: the trapezoidal rule does not damp the modes a step cannot resolve, so
-        their accelerations ring (on a finely meshed stiff bar they grow to a thousand times the
-        resolved ones) and ``h^2 a / 2`` would start Newton far from the root.  Measured
-        (docs/integrators.md): about as many iterations on the seed's examples (fewer on P1 at
-        h = 0.25 and P3, up to 45% more on the right-angle cantilever and the spin-up), and robust
-        where the other start failed (the 1000-element P3 bar, P4 with EI = 250 at h = 0.5); the
-        mean of the last two steps' accelerations, which cancels the ringing, was tried too and
-        failed on the latter."""
-        return predict(system, s0, h, accelerations=False)
+    SLOW = 8  # Newton iterations above which the other start is tried first at the next step
+
+    def predictors(self, system: System, s0: State, h):
+        """Newton's two starts, (index, increment), tried in turn until one converges: constant
+        accelerations over the step (the better start for resolved motion: fewer iterations) and
+        constant velocities.  The trapezoidal rule does not damp the modes a step cannot resolve,
+        and their accelerations ring with alternating sign (on a finely meshed stiff bar they grow
+        to a thousand times the resolved ones), so ``h^2 a / 2`` can put Newton's start far from
+        the root.  The start that converged last is tried first, unless it needed more than
+        ``SLOW`` iterations (``aux["newmark_start"]``, part of the state, so restarts are exact);
+        docs/integrators.md has the measurements."""
+        first = int(s0.aux["newmark_start"][0]) if "newmark_start" in s0.aux else 0
+        for k in (first, 1 - first):
+            yield k, predict(system, s0, h, accelerations=(k == 0))
 
     def step(self, system: System, s0: State, t1: float, settings: NewtonSettings):
         """Advance from ``s0`` to time ``t1``; returns (state, NewtonResult, work increments)."""
         h = t1 - s0.t
-        st = s0.copy()
-        st.t = t1
-        system.update(st, self.predict(system, s0, h))
-        if system.prescribed:
-            system.update(st, system.prescribed_increment(st, t1))
         ca = 1.0 / (self.beta * h * h)
         cv = self.gamma / (self.beta * h)
         cache = {}
+        total = NewtonResult(False, 0)
+        for k, dx0 in self.predictors(system, s0, h):
+            st = s0.copy()
+            st.t = t1
+            system.update(st, dx0)
+            if system.prescribed:
+                system.update(st, system.prescribed_increment(st, t1))
 
-        def evaluate():
-            D, th = self._kinematics(st, s0, h)
-            cache["th"] = th
-            system.begin()
-            ru, rr = system.internal_inertia(st, D, ca, cv)
-            fu, fr = system.external(st, t1)
-            system.finish()
-            return (system.r, None, *_relative(system, ru + fu, rr + fr))
+            def evaluate(st=st):
+                D, th = self._kinematics(st, s0, h)
+                cache["th"] = th
+                system.begin()
+                ru, rr = system.internal_inertia(st, D, ca, cv)
+                fu, fr = system.external(st, t1)
+                system.finish()
+                return (system.r, None, *_relative(system, ru + fu, rr + fr))
 
-        res = newton(evaluate, lambda K, r: system.solve(), lambda dx: system.update(st, dx),
-                     _increment_norm(system), settings)
-        return st, res, cache.get("th")
+            res = newton(evaluate, lambda K, r: system.solve(), lambda dx, st=st: system.update(st, dx),
+                         _increment_norm(system), settings)
+            total.iterations += res.iterations
+            total.residuals += res.residuals
+            total.increments += res.increments
+            total.converged, total.message = res.converged, res.message
+            if res.converged:
+                st.aux["newmark_start"] = np.array([float(k if res.iterations <= self.SLOW else 1 - k)])
+                break
+        return st, total, cache.get("th")
 
 
 @dataclass
