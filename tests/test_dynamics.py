@@ -181,3 +181,29 @@ def test_p3_slowly_applied_load_approaches_static(follower, expected):
     res = gb.solve_dynamic(model, t_end=30.0, dt=0.05, output_every=20, sections=False)
     got = (-res.history("end", "ux")[-1] / 10, res.history("end", "uy")[-1] / 10)
     assert np.allclose(got, expected, rtol=3e-3), got
+
+
+def test_newmark_second_start_when_ringing_accelerations_spoil_the_first():
+    """The trapezoidal rule leaves the accelerations of unresolved modes ringing; a constant-
+    acceleration start then lies far from the root.  Here the previous angular accelerations carry
+    such ringing (alternating in sign from node to node, 300 rad/s^2 about x and y, out of the
+    plane of the motion): the first start diverges (25 iterations), the constant-velocity start
+    converges (5), and the next step tries it first (``aux["newmark_start"]``)."""
+    from gebeam.integrators import Newmark
+    from gebeam.newton import NewtonSettings
+
+    model = p4_model()
+    nm = Newmark()
+    clean = gb.solve_dynamic(model, t_end=0.5, dt=0.1, sections=False).final_state
+    assert clean.aux["newmark_start"][0] == 0.0  # smooth motion: the acceleration start all along
+    system = System(model.discretize())
+    noisy = clean.copy()
+    sign = (-1.0) ** np.arange(system.n_nodes)[:, None]
+    noisy.A += 300.0 * sign * np.array([1.0, 1.0, 0.0])
+    one = NewtonSettings(max_iter=25)
+    first = next(nm.predictors(system, noisy, 0.1))
+    assert first[0] == 0
+    st, res, _ = nm.step(system, noisy, noisy.t + 0.1, one)
+    assert res.converged and res.iterations > one.max_iter  # the first start used up its iterations
+    assert st.aux["newmark_start"][0] == 1.0
+    assert next(nm.predictors(system, st, 0.1))[0] == 1
