@@ -226,8 +226,8 @@ from gebeam import analysis
 from gebeam.io.hdf5 import ResultsWriter, load_results
 n, steps, every, path = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
 model = cases.p3_model(n, 1)
-# generalised-alpha: trapezoidal Newmark on this 1000-element stiff bar diverges near t = 22
-# (energy growth of the unresolved axial modes, docs/integrators.md); memory does not depend on it
+# generalised-alpha: on this 1000-element stiff bar the trapezoidal rule's unresolved modes ring and
+# Newmark's Newton iterations grow (docs/integrators.md); memory does not depend on the integrator
 a = analysis.Analysis(t_end=0.01 * steps, dt=0.01, output_every=every, integrator="generalized_alpha")
 writer = ResultsWriter(path, model_text="", meta={})
 t0 = time.perf_counter()
