@@ -57,7 +57,7 @@ def run(model, analysis: Analysis, *, initial_state=None, progress=None, observe
 
     if analysis.kind == "static":
         return solve_static(model, analysis.static, newton=analysis.newton, observer=observer,
-                            max_cuts=analysis.max_cuts, keep_history=keep_history)
+                            max_cuts=analysis.max_cuts)
     return solve_dynamic(model, analysis.t_end, analysis.dt, analysis.integrator, analysis.newton,
                          analysis.output_every, initial_state=initial_state,
                          sections=analysis.sections, progress=progress, observer=observer,

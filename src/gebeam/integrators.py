@@ -145,10 +145,6 @@ def _capped(system: System, apply, max_rotation: float):
     return update
 
 
-def _mu(system: System, kind: str, t: float) -> float:
-    return sum(d.mu for d in system.damping if d.kind == kind and d.active(t))
-
-
 @dataclass
 class Newmark:
     """Newmark's method on SO(3) after Simo & Vu-Quoc (1988); beta = 1/4, gamma = 1/2 is the
@@ -382,8 +378,7 @@ class EnergyMomentum:
         n = system.n_nodes
         tau = np.zeros((n, 3))
         G = np.zeros((n, 3, 3))
-        mu_v0, mu_v1 = _mu(system, "linear", s0.t), _mu(system, "linear", t1)
-        mu_w0, mu_w1 = _mu(system, "angular", s0.t), _mu(system, "angular", t1)
+        (mu_v0, mu_w0), (mu_v1, mu_w1) = system.damping_coefficients(s0.t), system.damping_coefficients(t1)
         f0 = system.external_forces(s0, s0.t).copy()
         f0_dofs = np.where(system.fixed, 0.0, system._to_dofs(f0))
         f0u, f0r = float(np.sum(f0[:, :3] ** 2)), float(np.sum(f0[:, 3:] ** 2))

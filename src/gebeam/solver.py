@@ -147,6 +147,50 @@ def _settings(newton):
     return newton
 
 
+GROW_AFTER = 3  # easy sub-steps in a row before a cut step is doubled again
+EASY_ITER = 6  # a sub-step is easy if Newton needs at most this many iterations
+
+
+class _SubSteps:
+    """Robust stepping, shared by time steps and static load steps: a user step from ``a`` to
+    ``b`` is walked in sub-steps whose ends lie at ``k / 2**max_cuts`` of it (so they land exactly on
+    ``b``); a failed sub-step is halved (one more ``level``), and after ``GROW_AFTER`` easy ones in
+    a row (at most ``EASY_ITER`` Newton iterations) it is doubled again where the larger sub-step
+    lines up.  ``level`` and ``easy`` carry over from one user step to the next (and through
+    restarts: the dynamic march stores them)."""
+
+    def __init__(self, max_cuts: int, level: int = 0, easy: int = 0):
+        self.max_cuts, self.full, self.level, self.easy = int(max_cuts), 1 << int(max_cuts), level, easy
+
+    def begin(self, a: float, b: float):
+        self.a, self.b, self.pos, self.cuts, self.substeps = a, b, 0, 0, 0
+
+    @property
+    def done(self) -> bool:
+        return self.pos >= self.full
+
+    def end(self) -> float:
+        """The end of the next sub-step (``b`` itself for the last one)."""
+        self._target = min(self.pos + (self.full >> self.level), self.full)
+        if self._target == self.full:
+            return self.b
+        return self.a + (self.b - self.a) * self._target / self.full
+
+    def failed(self) -> bool:
+        """Halve the sub-step; False if it is already the smallest."""
+        if self.level >= self.max_cuts:
+            return False
+        self.level, self.easy, self.cuts = self.level + 1, 0, self.cuts + 1
+        return True
+
+    def converged(self, iterations: int):
+        self.pos, self.substeps = self._target, self.substeps + 1
+        if self.level > 0:
+            self.easy = self.easy + 1 if iterations <= EASY_ITER else 0
+            if self.easy >= GROW_AFTER and self.pos % (self.full >> (self.level - 1)) == 0:
+                self.level, self.easy = self.level - 1, 0
+
+
 def solve_static(model: Model, analysis: Static | None = None, newton=None, observer=None,
                  max_cuts: int = 8, **kwargs) -> Result:
     """Static equilibrium under the load-factor schedule of ``analysis`` (or ``Static(**kwargs)``).
@@ -173,17 +217,17 @@ def solve_static(model: Model, analysis: Static | None = None, newton=None, obse
             "step_cuts": 0}
     w_ext = 0.0
     f_prev = np.zeros((system.n_nodes, 6))
-    full = 1 << int(max_cuts)
-    level, easy, lam_prev = 0, 0, 0.0
+    sub = _SubSteps(max_cuts)
+    lam_prev = 0.0
     for k, lam in enumerate(factors):
         lam = float(lam)
-        pos, cuts, subs, iters, d_min = 0, 0, 0, 0, np.inf
-        while pos < full:
-            target = min(pos + (full >> level), full)
-            lt = lam if target == full else lam_prev + (lam - lam_prev) * target / full
+        sub.begin(lam_prev, lam)
+        iters, d_min = 0, np.inf
+        while not sub.done:
+            lt = sub.end()
             new, res = analysis.solve_step(system, state, lt, settings)
             if not res.converged or not _finite(new):
-                if level >= max_cuts:
+                if not sub.failed():
                     info["newton_history"].append(res.residuals)
                     info["newton_increments"].append(res.increments)
                     rr = res.residuals[-1] if res.residuals else float("nan")
@@ -194,21 +238,17 @@ def solve_static(model: Model, analysis: Static | None = None, newton=None, obse
                         f"{smallest} after {res.iterations} Newton iterations, relative residual {rr:.3e}: {why}",
                         rec.result(info, state), time=lam, step=k + 1, iteration=res.iterations,
                         residual=res.residuals[-1] if res.residuals else None)
-                level, easy, cuts = level + 1, 0, cuts + 1
                 continue
             f_new = system.external_forces(new, analysis.time, lt).copy()
             w_ext += float(np.sum(0.5 * (f_prev[:, :3] + f_new[:, :3]) * (new.x - state.x)))
             f_prev = f_new
             d_min = min(d_min, abs(lt - float(state.t)))
-            state, pos, subs, iters = new, target, subs + 1, iters + res.iterations
-            if level > 0:
-                easy = easy + 1 if res.iterations <= EASY_ITER else 0
-                if easy >= GROW_AFTER and pos % (full >> (level - 1)) == 0:
-                    level, easy = level - 1, 0
+            state, iters = new, iters + res.iterations
+            sub.converged(res.iterations)
         info["newton_history"].append(res.residuals)
         info["newton_increments"].append(res.increments)
-        info["step_cuts"] += cuts
-        rec.step_stats(lam, res, iterations=iters, cuts=cuts, substeps=subs, min_step=d_min)
+        info["step_cuts"] += sub.cuts
+        rec.step_stats(lam, res, iterations=iters, cuts=sub.cuts, substeps=sub.substeps, min_step=d_min)
         lam_prev = lam
         rec.store(state, w_ext, 0.0)
     final = state.copy()
@@ -335,8 +375,6 @@ def continue_dynamic(model: Model, state: State, march: dict, t_end: float, inte
                   progress, observer, store_initial=False, keep_history=keep_history)
 
 
-GROW_AFTER = 3  # easy sub-steps in a row before a cut step is doubled again
-EASY_ITER = 6  # a sub-step is easy if Newton needs at most this many iterations
 
 
 def _march(system, state, t_end, integrator, settings, march, sections, progress, observer, store_initial,
@@ -364,18 +402,15 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
     fd0 = _damping_force(system, state)
     tell = progress is not None and _accepts(progress, "cuts") and _accepts(progress, "dt")
     wall = _time.perf_counter()
-    full = 1 << max_cuts  # sub-step positions inside a user step, in units of its length / 2**max_cuts
-    level, easy = march["level"], march["easy"]
+    sub = _SubSteps(max_cuts, march["level"], march["easy"])
     for k, t1 in enumerate(times):
-        t_start = float(state.t)
-        span = float(t1) - t_start
-        pos, cuts, subs, iters, h_min, res = 0, 0, 0, 0, np.inf, None
-        while pos < full:
-            target = min(pos + (full >> level), full)
-            ts = float(t1) if target == full else t_start + span * target / full
+        sub.begin(float(state.t), float(t1))
+        iters, h_min, res = 0, np.inf, None
+        while not sub.done:
+            ts = sub.end()
             new, res, th = integrator.step(system, state, ts, settings)
             if not res.converged or not _finite(new):
-                if level >= max_cuts:
+                if not sub.failed():
                     rr = res.residuals[-1] if res.residuals else float("nan")
                     if res.converged:
                         why = "the new state is not finite"
@@ -394,9 +429,6 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
                     raise ConvergenceError(msg, rec.result(info, rec.last_state), time=ts,
                                            step=step0 + k + 1, iteration=res.iterations,
                                            residual=res.residuals[-1] if res.residuals else None)
-                level += 1
-                easy = 0
-                cuts += 1
                 continue
             f1 = system.external_forces(new, new.t).copy()
             fd1 = _damping_force(system, new)
@@ -407,17 +439,11 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
             f0, fd0 = f1, fd1
             h_min = min(h_min, ts - float(state.t))
             state = new
-            pos = target
-            subs += 1
             iters += res.iterations
-            if level > 0:
-                easy = easy + 1 if res.iterations <= EASY_ITER else 0
-                if easy >= GROW_AFTER and pos % (full >> (level - 1)) == 0:
-                    level -= 1
-                    easy = 0
-        info["step_cuts"] += cuts
-        rec.step_stats(float(t1), res, iterations=iters, cuts=cuts, substeps=subs, min_step=h_min)
-        march.update(step0=step0 + k + 1, level=level, easy=easy, w_ext=w_ext, w_damp=w_damp)
+            sub.converged(res.iterations)
+        info["step_cuts"] += sub.cuts
+        rec.step_stats(float(t1), res, iterations=iters, cuts=sub.cuts, substeps=sub.substeps, min_step=h_min)
+        march.update(step0=step0 + k + 1, level=sub.level, easy=sub.easy, w_ext=w_ext, w_damp=w_damp)
         if (step0 + k + 1) % oe == 0 or k == n_steps - 1:
             rec.pending = None
             rec.store(state, w_ext, w_damp)
@@ -426,7 +452,7 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
         rec.last_state = state
         if progress is not None:
             if tell:
-                progress(float(t1), step0 + k + 1, iters, dt=h_min, cuts=cuts)
+                progress(float(t1), step0 + k + 1, iters, dt=h_min, cuts=sub.cuts)
             else:
                 progress(float(t1), step0 + k + 1, iters)
     info["wall_time"] = _time.perf_counter() - wall
@@ -441,7 +467,7 @@ def _damping_force(system: System, state: State):
     """Nodal damping forces and moments (n, 6) at ``state`` (spatial): ``mu_v M v`` (seed eq. 25)
     and ``mu_w R J W``, the moment of angular damping; their work on the step's displacements and
     rotation increments is the dissipated work the results report."""
-    mu_v, mu_w = system._damping_coefficients(state.t)
+    mu_v, mu_w = system.damping_coefficients(state.t)
     f = np.zeros((system.n_nodes, 6))
     if mu_v:
         f[:, :3] = mu_v * system._nodal_momenta(state)

@@ -195,7 +195,7 @@ class System:
     def internal_inertia(self, state: State, D, ca, cv, want_K=True):
         """:meth:`internal` and :meth:`inertia` in one sweep over the elements (the same sums);
         returns (ref_u^2, ref_r^2) of the internal and inertial forces together."""
-        mu_v, mu_w = self._damping_coefficients(state.t)
+        mu_v, mu_w = self.damping_coefficients(state.t)
         vec = state.a + mu_v * state.v if mu_v else state.a
         ru = rr = iu = 0.0
         for k, g in enumerate(self.disc.groups):
@@ -210,7 +210,8 @@ class System:
                                  self.fixed, self.r, self.ab, self.kl, self.ku, want_K)
         return ru + iu, rr + ir
 
-    def _damping_coefficients(self, t):
+    def damping_coefficients(self, t):
+        """(mu_v, mu_w): the linear and angular velocity-damping coefficients active at time t."""
         mu_v = mu_w = 0.0
         for d in self.damping:
             if d.active(t):
@@ -265,7 +266,7 @@ class System:
     def inertia(self, state: State, D, ca, cv, want_K=True):
         """Add translational and rotational inertia and velocity damping at time ``state.t``; return
         the squared sizes of the inertial forces and moments (the residual's scale)."""
-        mu_v, mu_w = self._damping_coefficients(state.t)
+        mu_v, mu_w = self.damping_coefficients(state.t)
         vec = state.a + mu_v * state.v if mu_v else state.a
         iu = 0.0
         for g in self.disc.groups:
