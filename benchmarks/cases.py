@@ -19,7 +19,8 @@ EA = GA = 1.57e9
 EI = GJ = 9.82e5
 RHO_A = 61.7
 RHO_I = 3.86e-2
-F0 = 1e4
+F0 = 1e4  # tip force amplitude, along +y: F0 sin(OMEGA t)
+OMEGA = 2.0
 
 
 def p3_model(n_elements: int, order: int = 1) -> gb.Model:
@@ -28,7 +29,7 @@ def p3_model(n_elements: int, order: int = 1) -> gb.Model:
                      rhoI=(RHO_I, RHO_I, 2 * RHO_I))
     beam = gb.Line("beam", (0, 0, 0), (L, 0, 0), n_elements=n_elements, order=order, section=sec)
     return gb.Model(beams=[beam], supports=[gb.Clamped("beam.start")],
-                    loads=[gb.PointLoad("beam.end", force=(0, F0, 0), amplitude=gb.Sine(omega=2.0))])
+                    loads=[gb.PointLoad("beam.end", force=(0, F0, 0), amplitude=gb.Sine(omega=OMEGA))])
 
 
 def gebeam_p3(n_elements: int, order: int = 1, dt: float = 0.01, n_steps: int = 100,
@@ -48,9 +49,18 @@ def gebeam_p3(n_elements: int, order: int = 1, dt: float = 0.01, n_steps: int = 
             "t": res.t, "tip_uy": res.history("beam.end", "uy"), "tip_ux": res.history("beam.end", "ux")}
 
 
-def tip_error(run: dict, ref_t, ref_uy) -> float:
-    """Largest |tip uy - reference| over the reference's times (linear interpolation of the run)."""
-    return float(np.max(np.abs(np.interp(ref_t, run["t"], run["tip_uy"]) - ref_uy)))
+def tip_error(run: dict, ref_t, ref_uy, t_end: float | None = None) -> float:
+    """Largest |tip uy - reference| over the reference's times (in [0, t_end] if given, and up to
+    the run's end), the run interpolated linearly onto them; inf for an unstable run (a peer's
+    explicit run marks itself ``stable = False``) or a non-finite history."""
+    ref_t, ref_uy = np.asarray(ref_t, dtype=float), np.asarray(ref_uy, dtype=float)
+    if t_end is not None:
+        keep = ref_t <= t_end + 1e-12
+        ref_t, ref_uy = ref_t[keep], ref_uy[keep]
+    if not run.get("stable", True) or not np.all(np.isfinite(run["tip_uy"])):
+        return float("inf")
+    keep = ref_t <= run["t"][-1] + 1e-12
+    return float(np.max(np.abs(np.interp(ref_t[keep], run["t"], run["tip_uy"]) - ref_uy[keep])))
 
 
 def gebeam_fastest_equal_accuracy(ref_t, ref_uy, tol: float = 0.01, t_end: float = 10.0) -> dict:

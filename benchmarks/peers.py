@@ -34,20 +34,15 @@ import time
 
 import numpy as np
 
+# the problem's data are gebeam's (benchmarks/cases.py), so both sides run the same problem
+from .cases import EA, EI, F0, GA, GJ, OMEGA, RHO_A, RHO_I, tip_error
+from .cases import L as LENGTH
+
 # ---------------------------------------------------------------------------------------------------------
 # Problem data (seed P3, dead-load case)
 # ---------------------------------------------------------------------------------------------------------
-LENGTH = 10.0
-EA = 1.57e9
-GA = 1.57e9
-EI = 9.82e5
-GJ = 9.82e5
-RHO_A = 61.7
-RHO_I = 3.86e-2            # per bending axis
 RHO_I_POLAR = 2 * RHO_I
 AREA = 7.85e-3             # solid bar of 0.1 m diameter (pi * 0.05**2, rounded as in the seed)
-F0 = 1.0e4                 # tip force amplitude, along +y
-OMEGA = 2.0                # rad/s, F(t) = F0 sin(OMEGA t)
 RECORD_INTERVAL = 0.01     # s, sampling of the PyElastica tip history
 
 # Estimated with the seed values: first bending frequency and static large-deflection tip value
@@ -376,21 +371,6 @@ def pyelastica_p3(n_elements: int, t_end: float = 10.0, dt: float | None = None,
     }
 
 
-def max_tip_error(run: dict, reference_t, reference_uy, t_end: float | None = None) -> float:
-    """max |tip_uy - reference| over the reference times in [0, t_end], ``run`` interpolated linearly onto
-    them; inf for an unstable run."""
-    reference_t = np.asarray(reference_t, dtype=float)
-    reference_uy = np.asarray(reference_uy, dtype=float)
-    if t_end is not None:
-        keep = reference_t <= t_end + 1e-12
-        reference_t, reference_uy = reference_t[keep], reference_uy[keep]
-    if not run.get("stable", True) or not np.all(np.isfinite(run["tip_uy"])):
-        return math.inf
-    keep = reference_t <= run["t"][-1] + 1e-12
-    uy = np.interp(reference_t[keep], run["t"], run["tip_uy"])
-    return float(np.max(np.abs(uy - reference_uy[keep])))
-
-
 def pyelastica_fastest_equal_accuracy(reference_t, reference_uy, tol: float = 0.01, t_end: float = 10.0,
                                       element_counts=(10, 20, 40, 80, 160, 320), budget: float = 120.0,
                                       safety: float = PYELASTICA_SAFETY, clamp: str = "centre") -> dict:
@@ -420,7 +400,7 @@ def pyelastica_fastest_equal_accuracy(reference_t, reference_uy, tol: float = 0.
                 tried.append({"n": n, "dt": dt, "wall": estimate, "error": None, "skipped": True})
                 break
             run = pyelastica_p3(n, t_end=t_end, dt=dt, clamp=clamp)
-            run["error"] = max_tip_error(run, reference_t, reference_uy, t_end)
+            run["error"] = tip_error(run, reference_t, reference_uy, t_end)
             tried.append({"n": n, "dt": dt, "wall": run["wall"], "error": run["error"], "skipped": False})
             if run["stable"]:
                 break
@@ -441,34 +421,19 @@ def pyelastica_fastest_equal_accuracy(reference_t, reference_uy, tol: float = 0.
 # ---------------------------------------------------------------------------------------------------------
 # Own check (not used by the benchmark runner)
 # ---------------------------------------------------------------------------------------------------------
-def _gebeam_p3(n_elements: int, t_end: float, dt: float) -> dict:
-    """gebeam's own P3 (dead load), quadratic elements, for the comparison in the demo below."""
-    import gebeam as gb
-
-    section = gb.Section(EA=EA, GA1=GA, GA2=GA, EI1=EI, EI2=EI, GJ=GJ, rhoA=RHO_A,
-                         rhoI=(RHO_I, RHO_I, RHO_I_POLAR))
-    beam = gb.Line("beam", (0, 0, 0), (LENGTH, 0, 0), n_elements=n_elements, order=2, section=section)
-    model = gb.Model(beams=[beam], supports=[gb.Clamped("beam.start")],
-                     loads=[gb.PointLoad("beam.end", force=(0, F0, 0), amplitude=gb.Sine(omega=OMEGA))])
-    start = time.perf_counter()
-    result = gb.solve_dynamic(model, t_end=t_end, dt=dt)
-    wall = time.perf_counter() - start
-    return {"peer": "gebeam", "n_elements": n_elements, "dt": dt, "wall": wall, "t": np.asarray(result.t),
-            "tip_uy": np.asarray(result.history("beam.end", "uy")),
-            "tip_ux": np.asarray(result.history("beam.end", "ux"))}
-
-
 if __name__ == "__main__":
     print("available:", available())
-    _gebeam_p3(10, 0.05, 0.01)  # numba warm-up
-    gebeam_run = _gebeam_p3(10, 1.0, 0.01)
+    from .cases import gebeam_p3
+
+    gebeam_p3(10, 2, n_steps=5)  # numba warm-up
+    gebeam_run = gebeam_p3(10, 2, t_end=1.0)
     print(f"gebeam     10 quadratic el.: uy(1) = {gebeam_run['tip_uy'][-1]:.5f}  "
-          f"per_step = {gebeam_run['wall'] / 100 * 1e3:.3f} ms")
+          f"per_step = {gebeam_run['per_step'] * 1e3:.3f} ms")
     exudyn_run = exudyn_p3(10, dt=0.01, n_steps=100)
     print(f"exudyn     10 linear el.:    uy(1) = {exudyn_run['tip_uy'][-1]:.5f}  "
           f"per_step = {exudyn_run['per_step'] * 1e3:.3f} ms  Newton iterations = {exudyn_run['newton_iterations']}"
-          f"  max |uy - gebeam| = {max_tip_error(exudyn_run, gebeam_run['t'], gebeam_run['tip_uy']):.4f}")
+          f"  max |uy - gebeam| = {tip_error(exudyn_run, gebeam_run['t'], gebeam_run['tip_uy']):.4f}")
     elastica_run = pyelastica_p3(10, t_end=1.0)
     print(f"pyelastica 10 el., dt = {elastica_run['dt']:.3g}: uy(1) = {elastica_run['tip_uy'][-1]:.5f}  "
           f"per_step = {elastica_run['per_step'] * 1e6:.2f} us  "
-          f"max |uy - gebeam| = {max_tip_error(elastica_run, gebeam_run['t'], gebeam_run['tip_uy']):.4f}")
+          f"max |uy - gebeam| = {tip_error(elastica_run, gebeam_run['t'], gebeam_run['tip_uy']):.4f}")
