@@ -116,8 +116,6 @@ def _timed(f, reps: int, n: int) -> float:
 
 
 def _solve_times(n: int, order: int, rng) -> dict:
-    import scipy.sparse as sp
-    from scipy.linalg import lapack
     from scipy.sparse.linalg import splu
 
     from gebeam.system import System
@@ -132,16 +130,19 @@ def _solve_times(n: int, order: int, rng) -> dict:
     system.begin()
     system.internal_inertia(state, D, 1e4, 2e2)
     system.finish()
-    ab, r, kl, ku, nd = system.ab, system.r, system.kl, system.ku, system.ndof
-    j = np.repeat(np.arange(nd), kl + ku + 1)
-    i = j + np.tile(np.arange(-ku, kl + 1), nd)
-    ok = (i >= 0) & (i < nd)
-    A = sp.csc_matrix((ab[kl + ku + i[ok] - j[ok], j[ok]], (i[ok], j[ok])), shape=(nd, nd))
+    A = system.tangent_matrix().tocsc()  # the whole tangent, node order
     A.eliminate_zeros()
+    r = system.residual_by_node().reshape(-1)
+    saved = [system.ab.copy(order="F")] + [b.copy() for c in system.couplings for b in c]
+
+    def restore():  # the solve consumes the assembled tangent
+        system.ab[:] = saved[0]
+        for dst, src in zip([b for c in system.couplings for b in c], saved[1:]):
+            dst[:] = src
+
     reps = max(1, min(20, 20000 // n))
-    t_band = _timed(lambda: lapack.dgbsv(kl, ku, ab.copy(order="F"), -r[:, None], overwrite_ab=True,
-                                         overwrite_b=True), reps, n)
-    t_copy = _timed(lambda: ab.copy(order="F"), reps, n)
+    t_band = _timed(lambda: (restore(), system.solve()), reps, n)
+    t_copy = _timed(restore, reps, n)
     t_nat = _timed(lambda: splu(A, permc_spec="NATURAL").solve(-r), reps, n)
     t_col = _timed(lambda: splu(A, permc_spec="COLAMD").solve(-r), reps, n)
     return {"n_elements": n, "order": order, "banded": t_band - t_copy, "superlu_natural": t_nat,
@@ -150,12 +151,13 @@ def _solve_times(n: int, order: int, rng) -> dict:
 
 def solvers(quick: bool) -> list[dict]:
     """The linear solve of one Newton iteration on the P3 tangent (dynamic, deformed state):
-    LAPACK banded LU (gbsv, what gebeam uses) against SuperLU (scipy.sparse.linalg.splu) with the
-    natural and the COLAMD column orderings, on the same matrix."""
+    gebeam's (the interior nodes of quadratic elements condensed element by element, then LAPACK's
+    banded LU gbsv) against SuperLU (scipy.sparse.linalg.splu) with the natural and the COLAMD
+    column orderings on the whole tangent."""
     sizes = [10, 40] if quick else [10, 100, 1000, 10000, 100000]
     rows = []
     print("\n## Linear solve of the tangent: banded LU against sparse LU (us per element)\n")
-    print("| elements | order | banded gbsv | SuperLU natural | SuperLU COLAMD |")
+    print("| elements | order | gebeam (condensed + banded gbsv) | SuperLU natural | SuperLU COLAMD |")
     print("|---|---|---|---|---|")
     rng = np.random.default_rng(0)
     for order in (1, 2):

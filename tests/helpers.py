@@ -1,4 +1,4 @@
-"""Shared helpers of the test suite: dense views of the banded tangent, finite differences."""
+"""Shared helpers of the test suite: dense views of the tangent, finite differences."""
 
 from __future__ import annotations
 
@@ -9,13 +9,7 @@ from gebeam.system import System
 
 def dense_tangent(system: System) -> np.ndarray:
     """The assembled tangent as a dense matrix in node order (rows/cols 6*node + k)."""
-    kl, ku, n = system.kl, system.ku, system.ndof
-    K = np.zeros((n, n))
-    for j in range(n):
-        for i in range(max(0, j - ku), min(n, j + kl + 1)):
-            K[i, j] = system.ab[kl + ku + i - j, j]
-    p = (system.dof0[:, None] + np.arange(6)).reshape(-1)  # node-order dof -> band position
-    return K[np.ix_(p, p)]
+    return system.tangent_matrix().toarray()
 
 
 def residual_nodes(system: System) -> np.ndarray:

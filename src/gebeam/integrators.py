@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import diags
+from scipy.sparse.linalg import splu
 
 from . import kernels, so3
 from .newton import NewtonResult, NewtonSettings, newton
@@ -43,32 +45,38 @@ def _increment_norm(system: System):
 
 
 def initial_accelerations(system: System, state: State):
-    """Set ``state.a``, ``state.A`` to the accelerations that balance the initial state
-    (the mass matrix M and R J R^T solved against the initial forces); kept if it is singular."""
+    """Set ``state.a``, ``state.A`` to the accelerations that balance the initial state: the
+    translational mass M (one sparse LU per direction) and the spatial rotational mass R J R^T
+    (3x3 per node) solved against the initial forces, zero on fixed DOFs; kept if a mass is
+    singular."""
     R = so3.quat_to_matrix(state.q)
     a0, A0 = state.a.copy(), state.A.copy()
     state.a[:] = 0.0
     state.A[:] = 0.0
-    system.begin()
+    system.begin(want_K=False)
     system.internal(state, want_K=False)
     system.external(state, state.t, want_K=False)
-    system.inertia(state, np.ascontiguousarray(np.transpose(R, (0, 2, 1))), 0.0, 0.0, want_K=False)
-    # mass matrix: translational M and spatial rotational R J R^T
-    W = state.W.copy()
-    state.W[:] = 0.0
-    r_keep = system.r.copy()
-    system.ab[:] = 0.0
-    system.inertia(state, np.ascontiguousarray(np.transpose(R, (0, 2, 1))), 1.0, 0.0, want_K=True)
-    system.r[:] = r_keep
-    state.W[:] = W
-    system.finish()
+    mu_v, mu_w = system.damping_coefficients(state.t)
+    system.rot_inertia(state, np.ascontiguousarray(np.transpose(R, (0, 2, 1))), 0.0, 0.0, mu_w, want_K=False)
+    M = system.mass_matrix
+    f = -system.residual_by_node()  # unbalanced forces
+    if mu_v:
+        f[:, :3] -= mu_v * (M @ state.v)  # linear damping
+    free = ~system.fixed_by_node
+    f[~free] = 0.0
     try:
-        d = system.solve()
-    except np.linalg.LinAlgError:
+        for k in range(3):
+            keep = diags(free[:, k].astype(float))
+            Mk = (keep @ M @ keep + diags((~free[:, k]).astype(float))).tocsc()
+            state.a[:, k] = splu(Mk).solve(f[:, k])
+        JR = np.einsum("nij,njk,nlk->nil", R, system.disc.J_node, R)  # R J R^T
+        JR *= free[:, None, 3:] * free[:, 3:, None]
+        JR[:, [0, 1, 2], [0, 1, 2]] += ~free[:, 3:]
+        omega_dot = np.linalg.solve(JR, f[:, 3:, None])[:, :, 0]
+    except (RuntimeError, np.linalg.LinAlgError):  # singular mass: SuperLU raises RuntimeError
         state.a[:], state.A[:] = a0, A0
         return
-    state.a[:] = d[:, :3]
-    state.A[:] = np.einsum("nji,nj->ni", R, d[:, 3:])
+    state.A[:] = np.einsum("nji,nj->ni", R, omega_dot)
 
 
 def predict(system: System, s0: State, h, accelerations: bool = True):
@@ -110,10 +118,10 @@ class Static:
         if system.prescribed:  # prescribed values scale with the load factor
             system.update(st, system.prescribed_increment(st, self.time, factor))
 
-        def evaluate():
-            system.begin()
-            _, ru, rr = system.internal(st)
-            fu, fr = system.external(st, self.time, factor)
+        def evaluate(want_K=True):
+            system.begin(want_K)
+            _, ru, rr = system.internal(st, want_K)
+            fu, fr = system.external(st, self.time, factor, want_K)
             system.finish()
             return (system.r, None, *_relative(system, ru + fu, rr + fr))
 
@@ -212,12 +220,12 @@ class Newmark:
             if system.prescribed:
                 system.update(st, system.prescribed_increment(st, t1))
 
-            def evaluate(st=st):
+            def evaluate(want_K=True, st=st):
                 D, th = self._kinematics(st, s0, h)
                 cache["th"] = th
-                system.begin()
-                ru, rr = system.internal_inertia(st, D, ca, cv)
-                fu, fr = system.external(st, t1)
+                system.begin(want_K)
+                ru, rr = system.internal_inertia(st, D, ca, cv, want_K)
+                fu, fr = system.external(st, t1, want_K=want_K)
                 system.finish()
                 return (system.r, None, *_relative(system, ru + fu, rr + fr))
 
@@ -302,12 +310,12 @@ class GeneralizedAlpha:
         cv = g / (b * h)  # d v1 / d x1
         cache = {}
 
-        def evaluate():
+        def evaluate(want_K=True):
             D, th, a1, A1 = self._kinematics(st, s0, h, R0T)
             cache.update(th=th, a1=a1, A1=A1)
-            system.begin()
-            ru, rr = system.internal_inertia(st, D, ca, cv)
-            fu, fr = system.external(st, t1)
+            system.begin(want_K)
+            ru, rr = system.internal_inertia(st, D, ca, cv, want_K)
+            fu, fr = system.external(st, t1, want_K=want_K)
             system.finish()
             return (system.r, None, *_relative(system, ru + fu, rr + fr))
 
@@ -385,7 +393,7 @@ class EnergyMomentum:
         disc = system.disc
         mn = disc.m_node
 
-        def assemble():
+        def assemble(want_K=True):  # the tangent always: the last correction below needs it
             kernels_em.cayley_increments(s0.q, st.q, tau, G)
             st.v[:] = 2.0 * (st.x - s0.x) / h - s0.v
             system.begin()
@@ -395,13 +403,14 @@ class EnergyMomentum:
                 Qg1, Kg1 = st.gauss[k]
                 _, du, dr = kernels_em.em_internal(
                     s0.x, st.x, g.conn, Qg0, Kg0, Qg1, Kg1, tau, G, g.K0, g.Gamma0, g.N, g.dNds, g.wJ,
-                    g.C, system.dof0, system.fixed, system.r, system.ab, system.kl, system.ku, True)
+                    g.C, system.dof0, system.fixed, system.r, system.ab, system.kl, system.ku, True,
+                    *system.couplings[k])
                 ru += du
                 rr += dr
             vec = (st.v - s0.v) / h + 0.5 * (mu_v0 * s0.v + mu_v1 * st.v)
-            for g in disc.groups:
+            for g, (Kbi, Kib) in zip(disc.groups, system.couplings):
                 kernels.mass_apply(g.conn, g.Me, vec, 2.0 / (h * h) + mu_v1 / h, system.dof0, system.fixed,
-                                   system.r, system.ab, system.kl, system.ku, True)
+                                   system.r, system.ab, system.kl, system.ku, True, Kbi, Kib)
             ir = kernels_em.em_rot_inertia(s0.q, st.q, s0.W, disc.J_node, tau, G, h, mu_w0, mu_w1,
                                            system.dof0, system.fixed, system.r, system.ab, system.kl,
                                            system.ku, True, st.W)

@@ -28,6 +28,22 @@ def _add(ab, kl, ku, fixed, i, j, v):
 
 
 @njit(cache=True)
+def _coupling(a, b, nen):
+    """Whether local nodes a, b of an element with condensed interior nodes couple an end node
+    (local 0 or nen - 1) with an interior one: those blocks are kept per element, not in the band."""
+    return (0 < a < nen - 1) != (0 < b < nen - 1)
+
+
+@njit(cache=True)
+def _add_coupling(Kbi, Kib, e, nen, a, b, i, j, v):
+    """Add v at DOF i of local node a, DOF j of local node b (one end node, one interior node)."""
+    if 0 < b < nen - 1:  # row of an end node, column of an interior one
+        Kbi[e, 6 * (a // (nen - 1)) + i, 6 * (b - 1) + j] += v
+    else:
+        Kib[e, 6 * (a - 1) + i, 6 * (b // (nen - 1)) + j] += v
+
+
+@njit(cache=True)
 def _qmat_into(q, R):
     w, x, y, z = q[0], q[1], q[2], q[3]
     R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
@@ -56,15 +72,18 @@ def _skew_into(a, S):
 
 @njit(cache=True)
 def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, ab, kl, ku,
-                  want_K, sect, Me, vec, cm):
+                  want_K, sect, Me, vec, cm, Kbi, Kib):
     """Internal forces (+ tangent) of one element group.  Returns (strain energy, sum of squares of
     element translational forces, same for moments, same for inertial forces) -- they give the
     residual's scale.  If ``sect`` has shape (ne, nq, 18) it receives [Gamma, K-K0, N, M, n, m]
     per Gauss point.  If ``Me`` has shape (ne, nen, nen) the translational inertia is added in the
     same pass (one sweep over the band storage): ``r += M vec`` and ``K += cm M`` (M = Me (x) 1_3),
-    as :func:`mass_apply` does."""
+    as :func:`mass_apply` does.  If ``Kbi`` has shape (ne, 12, 6 m) the element's m interior nodes are
+    condensed (:func:`condense`): their couplings with the two end nodes go to ``Kbi`` (end rows)
+    and ``Kib`` (interior rows), the rest to the band storage."""
     ne, nen = conn.shape
     nq = N.shape[0]
+    cond = Kbi.shape[0] == ne
     energy = 0.0
     ref_u = 0.0
     ref_r = 0.0
@@ -241,12 +260,28 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, a
         if want_K:  # column by column: the band storage is column-major
             for b in range(nen):
                 db = dof0[conn[e, b]]
+                b_in = cond and 0 < b < nen - 1
                 for j in range(6):
                     col = db + j
                     if fixed[col]:
                         continue
                     for a in range(nen):
                         da = dof0[conn[e, a]]
+                        a_in = cond and 0 < a < nen - 1
+                        if a_in != b_in:  # end-interior couplings of a condensed element
+                            if b_in:
+                                ra = 0 if a == 0 else 6
+                                cb = 6 * (b - 1) + j
+                                for i in range(6):
+                                    if not fixed[da + i]:
+                                        Kbi[e, ra + i, cb] += Ke[6 * a + i, 6 * b + j]
+                            else:
+                                ra = 6 * (a - 1)
+                                cb = j if b == 0 else 6 + j
+                                for i in range(6):
+                                    if not fixed[da + i]:
+                                        Kib[e, ra + i, cb] += Ke[6 * a + i, 6 * b + j]
+                            continue
                         off = kl + ku + da - col
                         for i in range(6):
                             if not fixed[da + i]:
@@ -408,10 +443,12 @@ def rotation_step(q1, q0, th, Th, D):
 
 
 @njit(cache=True)
-def mass_apply(conn, Me, vec, coef, dof0, fixed, r, ab, kl, ku, want_K):
-    """Translational consistent mass: ``r += M vec`` and ``K += coef M`` (M = Me (x) 1_3).
-    Returns the sum of squares of the element inertial forces (their scale)."""
+def mass_apply(conn, Me, vec, coef, dof0, fixed, r, ab, kl, ku, want_K, Kbi, Kib):
+    """Translational consistent mass: ``r += M vec`` and ``K += coef M`` (M = Me (x) 1_3); ``Kbi``,
+    ``Kib`` as in :func:`beam_internal`.  Returns the sum of squares of the element inertial forces
+    (their scale)."""
     ne, nen = conn.shape
+    cond = Kbi.shape[0] == ne
     ref = 0.0
     for e in range(ne):
         for a in range(nen):
@@ -428,7 +465,11 @@ def mass_apply(conn, Me, vec, coef, dof0, fixed, r, ab, kl, ku, want_K):
                 f2 += m * vec[nb, 2]
                 if want_K:
                     for i in range(3):
-                        _add(ab, kl, ku, fixed, da + i, db + i, coef * m)
+                        if cond and _coupling(a, b, nen):
+                            if not (fixed[da + i] or fixed[db + i]):
+                                _add_coupling(Kbi, Kib, e, nen, a, b, i, i, coef * m)
+                        else:
+                            _add(ab, kl, ku, fixed, da + i, db + i, coef * m)
             ref += f0 * f0 + f1 * f1 + f2 * f2
             if not fixed[da]:
                 r[da] += f0
@@ -437,20 +478,6 @@ def mass_apply(conn, Me, vec, coef, dof0, fixed, r, ab, kl, ku, want_K):
             if not fixed[da + 2]:
                 r[da + 2] += f2
     return ref
-
-
-@njit(cache=True)
-def mass_times(conn, Me, vec, out):
-    """``out += M vec`` for the translational mass (momentum, kinetic energy)."""
-    ne, nen = conn.shape
-    for e in range(ne):
-        for a in range(nen):
-            na = conn[e, a]
-            for b in range(nen):
-                m = Me[e, a, b]
-                nb = conn[e, b]
-                for k in range(3):  # scalar loops: no array expressions (they compile slowly)
-                    out[na, k] += m * vec[nb, k]
 
 
 @njit(cache=True)
@@ -533,3 +560,99 @@ def add_blocks(nodes, rows_off, cols_off, blocks, dof0, fixed, ab, kl, ku):
         for i in range(3):
             for j in range(3):
                 _add(ab, kl, ku, fixed, d + rows_off + i, d + cols_off + j, blocks[k, i, j])
+
+
+@njit(cache=True)
+def condense(conn, dof0, ab, kl, ku, Kbi, Kib, r, X, z, rhs):
+    """Static condensation of the interior nodes of one element group, before the band solve of the
+    end nodes' DOFs.  Per element, with b its two end nodes and i its m interior nodes (which belong
+    to no other element, and whose DOFs are numbered consecutively after all end nodes', so that
+    ``Kii`` lies in the band storage): ``Kii [X | z] = [Kib | -r_i]`` is solved by LU with partial
+    pivoting, then ``Kbb -= Kbi X`` in the band storage and ``rhs_b -= Kbi z`` (``rhs`` is -r of
+    the end nodes' DOFs).  :func:`expand` recovers the interior increments ``z - X dx_b``.
+    Returns 0, or e + 1 if ``Kii`` of element e is singular."""
+    ne, nen = conn.shape
+    m6 = 6 * (nen - 2)
+    A = np.zeros((m6, m6))
+    B = np.zeros((m6, 13))
+    S = np.zeros((12, 13))
+    for e in range(ne):
+        d0 = dof0[conn[e, 1]]
+        for jj in range(m6):
+            for ii in range(m6):
+                A[ii, jj] = ab[kl + ku + ii - jj, d0 + jj]
+        for ii in range(m6):
+            for c in range(12):
+                B[ii, c] = Kib[e, ii, c]
+            B[ii, 12] = -r[d0 + ii]
+        for k in range(m6):  # LU with partial pivoting, applied to B as it goes
+            p = k
+            big = abs(A[k, k])
+            for ii in range(k + 1, m6):
+                if abs(A[ii, k]) > big:
+                    big = abs(A[ii, k])
+                    p = ii
+            if big == 0.0:
+                return e + 1
+            if p != k:
+                for jj in range(m6):
+                    t = A[k, jj]
+                    A[k, jj] = A[p, jj]
+                    A[p, jj] = t
+                for c in range(13):
+                    t = B[k, c]
+                    B[k, c] = B[p, c]
+                    B[p, c] = t
+            inv = 1.0 / A[k, k]
+            for ii in range(k + 1, m6):
+                f = A[ii, k] * inv
+                if f != 0.0:
+                    for jj in range(k + 1, m6):
+                        A[ii, jj] -= f * A[k, jj]
+                    for c in range(13):
+                        B[ii, c] -= f * B[k, c]
+        for k in range(m6 - 1, -1, -1):  # back substitution
+            inv = 1.0 / A[k, k]
+            for c in range(13):
+                acc = B[k, c]
+                for jj in range(k + 1, m6):
+                    acc -= A[k, jj] * B[jj, c]
+                B[k, c] = acc * inv
+        for ii in range(m6):
+            for c in range(12):
+                X[e, ii, c] = B[ii, c]
+            z[e, ii] = B[ii, 12]
+        S[:] = 0.0  # [Kbi X | Kbi z], row by row (contiguous inner loops)
+        for row in range(12):
+            for k in range(m6):
+                f = Kbi[e, row, k]
+                for c in range(13):
+                    S[row, c] += f * B[k, c]
+        for bb in range(2):  # Kbb -= Kbi X (rows of fixed DOFs: Kbi is zero there), rhs_b -= Kbi z
+            db = dof0[conn[e, bb * (nen - 1)]]
+            for j in range(6):
+                col = db + j
+                for aa in range(2):
+                    da = dof0[conn[e, aa * (nen - 1)]]
+                    off = kl + ku + da - col
+                    for i in range(6):
+                        ab[off + i, col] -= S[6 * aa + i, 6 * bb + j]
+            for i in range(6):
+                rhs[db + i] -= S[6 * bb + i, 12]
+    return 0
+
+
+@njit(cache=True)
+def expand(conn, dof0, X, z, dx):
+    """Increments of the condensed interior DOFs from the end nodes': ``dx_i = z - X dx_b``."""
+    ne, nen = conn.shape
+    m6 = 6 * (nen - 2)
+    for e in range(ne):
+        d0 = dof0[conn[e, 1]]
+        for k in range(m6):
+            acc = z[e, k]
+            for bb in range(2):
+                db = dof0[conn[e, bb * (nen - 1)]]
+                for j in range(6):
+                    acc -= X[e, k, 6 * bb + j] * dx[db + j]
+            dx[d0 + k] = acc

@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .kernels import _add
+from .kernels import _add, _add_coupling, _coupling
 from .so3 import hat, qmat, qmul, qnormalize
 
 
@@ -117,12 +117,14 @@ def cayley_increments(q0, q1, tau, G):
 
 @njit(cache=True)
 def em_internal(x0, x1, conn, Qg0, Kg0, Qg1, Kg1, tau, G, K0, Gamma0, N, dNds, wJ, C, dof0, fixed,
-                r, ab, kl, ku, want_K):
+                r, ab, kl, ku, want_K, Kbi, Kib):
     """Midpoint internal forces of one element group (see the module docstring) and their exact
     tangent with respect to ``(dx, dtheta)`` at ``t_n+1``; writes the Gauss-point rotations and
-    curvatures of ``t_n+1`` into ``Qg1``, ``Kg1``.  Returns (strain energy at ``t_n+1``, sum of
-    squares of element forces, same for moments)."""
+    curvatures of ``t_n+1`` into ``Qg1``, ``Kg1``; ``Kbi``, ``Kib`` as in
+    :func:`gebeam.kernels.beam_internal`.  Returns (strain energy at ``t_n+1``, sum of squares of
+    element forces, same for moments)."""
     ne, nen = conn.shape
+    cond = Kbi.shape[0] == ne
     nq = N.shape[0]
     energy = 0.0
     ref_u = 0.0
@@ -251,9 +253,13 @@ def em_internal(x0, x1, conn, Qg0, Kg0, Qg1, Kg1, tau, G, K0, Gamma0, N, dNds, w
                 da = dof0[conn[e, a]]
                 for b in range(nen):
                     db = dof0[conn[e, b]]
+                    split = cond and _coupling(a, b, nen)
                     for i in range(6):
                         for j in range(6):
-                            _add(ab, kl, ku, fixed, da + i, db + j, Ke[6 * a + i, 6 * b + j])
+                            if not split:
+                                _add(ab, kl, ku, fixed, da + i, db + j, Ke[6 * a + i, 6 * b + j])
+                            elif not (fixed[da + i] or fixed[db + j]):
+                                _add_coupling(Kbi, Kib, e, nen, a, b, i, j, Ke[6 * a + i, 6 * b + j])
     return energy, ref_u, ref_r
 
 

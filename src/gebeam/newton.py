@@ -6,7 +6,7 @@ non-convergence: the :class:`NewtonResult` says what happened, and the caller de
 
 >>> import numpy as np
 >>> x = np.array([2.0])
->>> def evaluate():
+>>> def evaluate(want_K=True):
 ...     r = x**2 - 2.0
 ...     return r, np.array([[2.0 * x[0]]]), float(abs(r[0])) / 2.0
 >>> def solve(K, r):
@@ -64,15 +64,23 @@ class NewtonResult:
 def newton(evaluate, solve, update, increment_norm, settings: NewtonSettings) -> NewtonResult:
     """Solve ``r(x) = 0``.
 
-    evaluate() -> (r, K, rel) or (r, K, rel, rel_noise) at the current state: rel is the residual
-    norm relative to the scale of the forces in balance, rel_noise relative to its round-off floor;
+    evaluate(want_K) -> (r, K, rel) or (r, K, rel, rel_noise) at the current state: rel is the
+    residual norm relative to the scale of the forces in balance, rel_noise relative to its
+    round-off floor; the tangent K is needed only if ``want_K``;
     solve(K, r) -> dx with K dx = -r;
     update(dx) applies dx to the state; increment_norm(dx) -> relative size of dx.
+
+    The tangent is not asked for where convergence is predicted: once Newton converges
+    quadratically (``rel_k+1 ~ c rel_k^2``, with c from the last two residuals), a next residual
+    predicted below a hundredth of the tolerance is evaluated alone, and the tangent is assembled
+    only if that prediction fails.  This saves the assembly of a tangent that is never used at the
+    end of every converged solve.
     """
     res = NewtonResult(False, 0)
     rel = np.inf
+    want_K = True
     for it in range(settings.max_iter + 1):
-        r, K, rel, *noise = evaluate()
+        r, K, rel, *noise = evaluate(want_K)
         rel_noise = noise[0] if noise else np.inf
         if not np.isfinite(rel):
             res.message = "residual is not finite"
@@ -85,6 +93,8 @@ def newton(evaluate, solve, update, increment_norm, settings: NewtonSettings) ->
             return res
         if it == settings.max_iter:
             break
+        if not want_K:  # convergence was predicted and missed: the same state, with its tangent
+            r, K, *_ = evaluate(True)
         try:
             dx = solve(K, r)
         except np.linalg.LinAlgError as exc:
@@ -98,6 +108,18 @@ def newton(evaluate, solve, update, increment_norm, settings: NewtonSettings) ->
             return res
         res.increments.append(inc)
         update(dx)
+        want_K = not _converges_next(res.residuals, settings.rtol)
     res.iterations = settings.max_iter
     res.message = f"no convergence in {settings.max_iter} iterations (relative residual {rel:.3e})"
     return res
+
+
+def _converges_next(residuals, rtol) -> bool:
+    """Whether quadratic convergence, seen in the last two residuals, puts the next one below a
+    hundredth of the tolerance."""
+    if len(residuals) < 2:
+        return False
+    r0, r1 = residuals[-2], residuals[-1]
+    if not (0.0 < r1 < 0.1 * r0):  # not (yet) converging fast
+        return False
+    return r1 * (r1 / r0) ** 2 <= 1e-2 * rtol

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.linalg import lapack
-from scipy.sparse import coo_matrix
+from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from . import kernels, so3
@@ -60,32 +60,61 @@ class System:
         n = disc.n_nodes
         self.n_nodes = n
         self.ndof = 6 * n
-        # node ordering that keeps the band narrow (frames, closed rings)
-        rows, cols = [], []
-        for g in disc.groups:
-            for a in range(g.conn.shape[1]):
-                for b in range(g.conn.shape[1]):
-                    rows.append(g.conn[:, a])
-                    cols.append(g.conn[:, b])
-        adj = coo_matrix((np.ones(sum(r.size for r in rows)), (np.concatenate(rows), np.concatenate(cols))),
-                         shape=(n, n)).tocsr()
+        # Static condensation (Wilson 1974): the interior nodes of elements of order >= 2 belong to
+        # their element alone, so their DOFs are eliminated element by element before the band
+        # solve (kernels.condense) and the band holds the end nodes' DOFs only -- for quadratic
+        # elements half as many DOFs and half-bandwidth 11 instead of 17.  A group whose interior
+        # nodes are shared (merged with another beam's node) stays in the band whole.
+        uses = np.bincount(np.concatenate([g.conn.reshape(-1) for g in disc.groups]), minlength=n)
+        self.condensed = [g.conn.shape[1] > 2 and bool(np.all(uses[g.conn[:, 1:-1]] == 1)) for g in disc.groups]
+        interior = np.zeros(n, dtype=bool)
+        for g, c in zip(disc.groups, self.condensed):
+            if c:
+                interior[g.conn[:, 1:-1]] = True
+        band_nodes = np.nonzero(~interior)[0]
+        nb = band_nodes.size
+        self.n_band = 6 * nb  # DOFs solved in the band; the condensed ones follow them
+        rank = np.full(n, -1, dtype=np.int64)
+        rank[band_nodes] = np.arange(nb)
+        # the end nodes' graph; an ordering of it that keeps the band narrow (frames, closed rings)
+        links = [rank[g.conn[:, [0, -1]] if c else g.conn] for g, c in zip(disc.groups, self.condensed)]
+        rows = np.concatenate([np.repeat(lk, lk.shape[1], axis=1).reshape(-1) for lk in links])
+        cols = np.concatenate([np.tile(lk, (1, lk.shape[1])).reshape(-1) for lk in links])
+        adj = coo_matrix((np.ones(rows.size), (rows, cols)), shape=(nb, nb)).tocsr()
 
-        def bandwidth(perm):
-            return max(int(np.max(np.abs(perm[g.conn][:, :, None] - perm[g.conn][:, None, :])))
-                       for g in disc.groups)
+        def bandwidth(pos):
+            return max(int(np.max(np.abs(pos[lk][:, :, None] - pos[lk][:, None, :]))) for lk in links)
 
         order = reverse_cuthill_mckee(adj, symmetric_mode=True)
+        pos = np.empty(nb, dtype=np.int64)
+        pos[order] = np.arange(nb)
+        natural = np.arange(nb, dtype=np.int64)
+        if bandwidth(natural) <= bandwidth(pos):  # beams meshed in sequence are already banded
+            pos = natural
         perm = np.empty(n, dtype=np.int64)
-        perm[order] = np.arange(n)
-        natural = np.arange(n, dtype=np.int64)
-        if bandwidth(natural) <= bandwidth(perm):  # beams meshed in sequence are already banded
-            perm = natural
+        perm[band_nodes] = pos
+        k = nb  # interior nodes after the end nodes, element by element
+        for g, c in zip(disc.groups, self.condensed):
+            if c:
+                inner = g.conn[:, 1:-1].reshape(-1)
+                perm[inner] = k + np.arange(inner.size)
+                k += inner.size
         self.perm = perm  # node -> position in the ordering
         self.dof0 = 6 * perm
-        bw = bandwidth(perm)
-        self.kl = self.ku = 6 * bw + 5
+        bw = bandwidth(pos)
+        self.kl = self.ku = 6 * bw + 5  # >= 11: also holds Kii of a cubic element's two interior nodes
         self.ab = np.zeros((2 * self.kl + self.ku + 1, self.ndof), order="F")
+        # per group: the end-interior couplings Kbi (ne, 12, 6m) and Kib (ne, 6m, 12) that the
+        # kernels fill (empty arrays: not condensed), and the condensation's X = Kii^-1 Kib and
+        # z = -Kii^-1 r_i (None: not condensed)
+        empty = np.zeros((0, 0, 0))
+        self.couplings, self._schur = [], []
+        for g, c in zip(disc.groups, self.condensed):
+            ne, m6 = g.conn.shape[0], 6 * (g.conn.shape[1] - 2)
+            self.couplings.append((np.zeros((ne, 12, m6)), np.zeros((ne, m6, 12))) if c else (empty, empty))
+            self._schur.append((np.zeros((ne, m6, 12)), np.zeros((ne, m6))) if c else None)
         self.r = np.zeros(self.ndof)
+        self._mass = None
         self._empty_sect = np.zeros((0, 0, 18))
         self._empty_me = np.zeros((0, 0, 0))
         self._zero3 = np.zeros((1, 3))
@@ -171,8 +200,14 @@ class System:
 
     def begin(self, want_K=True):
         self.r[:] = 0.0
-        if want_K:  # rows 0 .. kl-1 hold the LU's fill-in, which gbtrf sets itself
-            self.ab[self.kl:] = 0.0
+        if want_K:
+            self.zero_tangent()
+
+    def zero_tangent(self):
+        self.ab[self.kl:] = 0.0  # rows 0 .. kl-1 hold the LU's fill-in, which gbtrf sets itself
+        for Kbi, Kib in self.couplings:
+            Kbi[:] = 0.0
+            Kib[:] = 0.0
 
     def finish(self):
         """Ones on the diagonal of fixed DOFs."""
@@ -186,7 +221,8 @@ class System:
             out = self._empty_sect if sections is None else sections[k]
             de, du, dr, _ = kernels.beam_internal(
                 state.x, g.conn, Qg, Kg, g.K0, g.Gamma0, g.N, g.dNds, g.wJ, g.C, self.dof0,
-                self.fixed, self.r, self.ab, self.kl, self.ku, want_K, out, self._empty_me, self._zero3, 0.0)
+                self.fixed, self.r, self.ab, self.kl, self.ku, want_K, out, self._empty_me, self._zero3, 0.0,
+                *self.couplings[k])
             e += de
             ru += du
             rr += dr
@@ -202,13 +238,19 @@ class System:
             Qg, Kg = state.gauss[k]
             _, du, dr, di = kernels.beam_internal(
                 state.x, g.conn, Qg, Kg, g.K0, g.Gamma0, g.N, g.dNds, g.wJ, g.C, self.dof0,
-                self.fixed, self.r, self.ab, self.kl, self.ku, want_K, self._empty_sect, g.Me, vec, ca + mu_v * cv)
+                self.fixed, self.r, self.ab, self.kl, self.ku, want_K, self._empty_sect, g.Me, vec, ca + mu_v * cv,
+                *self.couplings[k])
             ru += du
             rr += dr
             iu += di
-        ir = kernels.rot_inertia(state.q, state.W, state.A, self.disc.J_node, D, ca, cv, mu_w, self.dof0,
-                                 self.fixed, self.r, self.ab, self.kl, self.ku, want_K)
+        ir = self.rot_inertia(state, D, ca, cv, mu_w, want_K)
         return ru + iu, rr + ir
+
+    def rot_inertia(self, state: State, D, ca, cv, mu_w, want_K=True):
+        """Add the nodal rotational inertia and angular damping (:func:`gebeam.kernels.rot_inertia`);
+        returns the squared size of the inertial moments."""
+        return kernels.rot_inertia(state.q, state.W, state.A, self.disc.J_node, D, ca, cv, mu_w, self.dof0,
+                                   self.fixed, self.r, self.ab, self.kl, self.ku, want_K)
 
     def damping_coefficients(self, t):
         """(mu_v, mu_w): the linear and angular velocity-damping coefficients active at time t."""
@@ -269,20 +311,56 @@ class System:
         mu_v, mu_w = self.damping_coefficients(state.t)
         vec = state.a + mu_v * state.v if mu_v else state.a
         iu = 0.0
-        for g in self.disc.groups:
+        for g, (Kbi, Kib) in zip(self.disc.groups, self.couplings):
             iu += kernels.mass_apply(g.conn, g.Me, vec, ca + mu_v * cv, self.dof0, self.fixed, self.r,
-                                     self.ab, self.kl, self.ku, want_K)
-        ir = kernels.rot_inertia(state.q, state.W, state.A, self.disc.J_node, D, ca, cv, mu_w, self.dof0,
-                                 self.fixed, self.r, self.ab, self.kl, self.ku, want_K)
+                                     self.ab, self.kl, self.ku, want_K, Kbi, Kib)
+        ir = self.rot_inertia(state, D, ca, cv, mu_w, want_K)
         return iu, ir
 
     def solve(self):
-        """Solve ``K dx = -r``; returns dx per node (n, 6)."""
-        lub, piv, x, info = lapack.dgbsv(self.kl, self.ku, self.ab, -self.r[:, None],
-                                         overwrite_ab=True, overwrite_b=True)
+        """Solve ``K dx = -r`` (the tangent is consumed); returns dx per node (n, 6)."""
+        nb = self.n_band
+        dx = np.empty(self.ndof)
+        rhs = dx[:nb, None]
+        np.negative(self.r[:nb, None], out=rhs)
+        for g, (Kbi, Kib), schur in zip(self.disc.groups, self.couplings, self._schur):
+            if schur is not None:
+                X, z = schur
+                e = kernels.condense(g.conn, self.dof0, self.ab, self.kl, self.ku, Kbi, Kib, self.r, X, z, dx)
+                if e:
+                    raise np.linalg.LinAlgError(f"singular tangent (interior nodes of element {e - 1})")
+        lub, piv, x, info = lapack.dgbsv(self.kl, self.ku, self.ab[:, :nb], rhs, overwrite_ab=True, overwrite_b=True)
         if info != 0:
             raise np.linalg.LinAlgError(f"singular tangent (LAPACK gbsv info={info})")
-        return x[:, 0].reshape(-1, 6)[self.perm]
+        if not np.shares_memory(x, dx):
+            dx[:nb] = x[:, 0]
+        for g, schur in zip(self.disc.groups, self._schur):
+            if schur is not None:
+                kernels.expand(g.conn, self.dof0, *schur, dx)
+        return dx.reshape(-1, 6)[self.perm]
+
+    def tangent_matrix(self):
+        """The assembled tangent (after :meth:`finish`, before :meth:`solve`) as a sparse matrix in
+        node order (rows and columns ``6 node + k``), the condensed couplings included."""
+        kl, ku, n = self.kl, self.ku, self.ndof
+        j = np.repeat(np.arange(n), kl + ku + 1)
+        i = j + np.tile(np.arange(-ku, kl + 1), n)
+        ok = (i >= 0) & (i < n)
+        i, j = i[ok], j[ok]
+        vals = [self.ab[kl + ku + i - j, j]]
+        rows, cols = [i], [j]
+        for g, (Kbi, Kib), c in zip(self.disc.groups, self.couplings, self.condensed):
+            if not c:
+                continue
+            ends = self.dof0[g.conn[:, [0, -1]]][:, :, None] + np.arange(6)  # (ne, 2, 6)
+            inner = self.dof0[g.conn[:, 1:-1]][:, :, None] + np.arange(6)  # (ne, m, 6)
+            ends, inner = ends.reshape(len(g.conn), -1), inner.reshape(len(g.conn), -1)
+            rows += [np.repeat(ends, inner.shape[1], axis=1).ravel(), np.repeat(inner, 12, axis=1).ravel()]
+            cols += [np.tile(inner, (1, 12)).ravel(), np.tile(ends, (1, inner.shape[1])).ravel()]
+            vals += [Kbi.ravel(), Kib.ravel()]
+        K = csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+        p = (self.dof0[:, None] + np.arange(6)).reshape(-1)  # node-order dof -> position
+        return K[p][:, p]
 
     def _to_dofs(self, f):
         out = np.empty(self.ndof)
@@ -341,7 +419,16 @@ class System:
             np.einsum("ni,nij,nj->", state.W, self.disc.J_node, state.W))
 
     def _nodal_momenta(self, state: State):
-        p = np.zeros((self.n_nodes, 3))
-        for g in self.disc.groups:
-            kernels.mass_times(g.conn, g.Me, state.v, p)
-        return p
+        return self.mass_matrix @ state.v
+
+    @property
+    def mass_matrix(self):
+        """The consistent translational mass between nodes (n, n) as a sparse matrix: the mass
+        matrix of each direction (M (x) 1_3 over the translational DOFs)."""
+        if self._mass is None:
+            rows = [np.repeat(g.conn, g.conn.shape[1], axis=1).ravel() for g in self.disc.groups]
+            cols = [np.tile(g.conn, (1, g.conn.shape[1])).ravel() for g in self.disc.groups]
+            vals = [g.Me.ravel() for g in self.disc.groups]
+            self._mass = csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                                    shape=(self.n_nodes, self.n_nodes))
+        return self._mass

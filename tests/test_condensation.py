@@ -1,0 +1,85 @@
+"""Static condensation of the interior nodes of quadratic and cubic elements (System.solve).
+
+The condensed solve (interior DOFs eliminated element by element, the end nodes' DOFs in the band)
+is exact algebra: it must give the increments of the whole tangent solved densely, to round-off.
+The bound 1e-10 relative is that of two LU solves of a matrix whose condition number is near
+1e5 here (EA / EI scale of the section below), times a safety factor.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import dense_tangent
+
+import gebeam as gb
+from gebeam.system import System
+
+SEC = gb.Section(EA=1e4, GA1=5e3, GA2=5e3, EI1=10.0, EI2=12.0, GJ=8.0, rhoA=1.0, rhoI=(0.01, 0.012, 0.02))
+
+
+def _assembled(model, seed=0):
+    """System, and the residual and tangent of a deformed, moving state (dynamics: inertia and
+    damping terms included), assembled and not yet solved."""
+    system = System(model.discretize())
+    st = system.initial_state()
+    rng = np.random.default_rng(seed)
+    dx = 0.05 * rng.standard_normal((system.n_nodes, 6))
+    dx[system.fixed_by_node] = 0.0
+    system.update(st, dx)
+    st.W[:] = rng.standard_normal((system.n_nodes, 3))
+    st.A[:] = rng.standard_normal((system.n_nodes, 3))
+    st.a[:] = rng.standard_normal((system.n_nodes, 3))
+    D = np.tile(np.eye(3), (system.n_nodes, 1, 1)) + 0.1 * rng.standard_normal((system.n_nodes, 3, 3))
+    system.begin()
+    system.internal_inertia(st, D, 40.0, 3.0)
+    system.external(st, 0.3)
+    system.finish()
+    return system
+
+
+def _check_solve(system):
+    K = dense_tangent(system)
+    r = system.residual_by_node().reshape(-1).copy()
+    dense = np.linalg.solve(K, -r)
+    dx = system.solve().reshape(-1)
+    assert np.max(np.abs(dx - dense)) <= 1e-10 * np.max(np.abs(dense))
+
+
+@pytest.mark.parametrize("order", [2, 3])
+def test_condensed_solve_equals_dense_solve(order):
+    beam = gb.Line("b", (0, 0, 0), (2.0, 0.3, 0.1), n_elements=5, order=order, section=SEC)
+    model = gb.Model(beams=[beam], supports=[gb.Clamped("b.start")],
+                     loads=[gb.PointLoad("b.end", force=(0, 3, 1), moment=(0.5, 0, 0), follower=True)])
+    system = _assembled(model)
+    assert system.condensed == [True]
+    # the band holds the end nodes only, with the half-bandwidth of linear elements
+    assert system.n_band == 6 * 6 and system.kl == 11
+    _check_solve(system)
+
+
+def test_fixed_interior_node_and_follower_load_there():
+    """A support and a follower load on an interior node (its rows are identity in Kii)."""
+    beam = gb.Line("b", (0, 0, 0), (2.0, 0.0, 0.0), n_elements=4, order=2, section=SEC)
+    model = gb.Model(beams=[beam], node_sets=[gb.NodeSet("mid", near=[(0.25, 0.0, 0.0)]),
+                                              gb.NodeSet("mid2", near=[(1.25, 0.0, 0.0)])],
+                     supports=[gb.Clamped("b.start"), gb.Support("mid", dofs=("uy", "rz"))],
+                     loads=[gb.PointLoad("mid2", force=(0, 1, 2), moment=(0.3, 0.2, 0.1), follower=True)])
+    system = _assembled(model, seed=1)
+    mid = system.disc.nodes("mid")
+    assert system.perm[mid][0] >= system.n_band // 6  # it is condensed
+    _check_solve(system)
+
+
+def test_shared_interior_node_stays_in_the_band():
+    """A beam ending on the interior node of another beam's quadratic element: that node belongs
+    to two elements, so the quadratic group is not condensed (and the solve is still exact)."""
+    a = gb.Line("a", (0, 0, 0), (2.0, 0.0, 0.0), n_elements=1, order=2, section=SEC)
+    b = gb.Line("b", (1.0, 0.0, 0.0), (1.0, 1.0, 0.0), n_elements=2, order=1, section=SEC)
+    model = gb.Model(beams=[a, b], supports=[gb.Clamped("a.start"), gb.Clamped("a.end")],
+                     loads=[gb.PointLoad("b.end", force=(1, 0, 1))])
+    system = _assembled(model, seed=2)
+    assert system.n_nodes == 5  # merged at (1, 0, 0)
+    order2 = [g.order for g in system.disc.groups].index(2)
+    assert not system.condensed[order2] and system.n_band == system.ndof
+    _check_solve(system)

@@ -1,0 +1,58 @@
+"""Newton's skipped tangent: where quadratic convergence predicts the next residual converges,
+that residual is evaluated without its tangent.  The iterates are the same as with a tangent
+at every evaluation (bit for bit: the residual does not depend on whether the tangent is built),
+and a failed prediction costs one more evaluation, never a wrong step."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import gebeam as gb
+import gebeam.newton as newton_mod
+
+
+def _run(monkeypatch, predict: bool):
+    calls = []
+    real = newton_mod.newton
+
+    def counting(evaluate, *args, **kw):  # calls: the want_K of each evaluation, per Newton solve
+        calls.append([])
+
+        def ev(want_K=True):
+            calls[-1].append(want_K)
+            return evaluate(want_K)
+        return real(ev, *args, **kw)
+
+    monkeypatch.setattr(gb.integrators, "newton", counting)
+    if not predict:
+        monkeypatch.setattr(newton_mod, "_converges_next", lambda residuals, rtol: False)
+    sec = gb.Section(EA=1e6, GA1=5e5, GA2=5e5, EI1=50.0, EI2=50.0, GJ=40.0, rhoA=1.0, rhoI=(0.01, 0.01, 0.02))
+    model = gb.Model(beams=[gb.Line("b", (0, 0, 0), (1.0, 0, 0), n_elements=6, order=2, section=sec)],
+                     supports=[gb.Clamped("b.start")],
+                     loads=[gb.PointLoad("b.end", force=(0, 30.0, 10.0), follower=True, amplitude=gb.Sine(omega=5.0))])
+    res = gb.solve_dynamic(model, t_end=0.2, dt=0.01)
+    monkeypatch.undo()
+    return res, calls
+
+
+def test_skipped_tangent_gives_the_same_iterates(monkeypatch):
+    with_skip, calls = _run(monkeypatch, predict=True)
+    every, calls_every = _run(monkeypatch, predict=False)
+    np.testing.assert_array_equal(with_skip.data["x"], every.data["x"])
+    np.testing.assert_array_equal(with_skip.data["q"], every.data["q"])
+    np.testing.assert_array_equal(with_skip.data["newton_iterations"], every.data["newton_iterations"])
+    assert all(all(c) for c in calls_every)
+    # the skip happens: at the last evaluation of at least half of the 20 steps
+    assert sum(not c[-1] for c in calls) >= 10, calls
+    # a missed prediction is re-evaluated with its tangent: evaluations are those without the
+    # skip plus one per miss
+    misses = sum(a is False and b is True for c in calls for a, b in zip(c, c[1:]))
+    assert sum(map(len, calls)) == sum(map(len, calls_every)) + misses
+
+
+def test_prediction_needs_fast_convergence():
+    conv = newton_mod._converges_next
+    assert not conv([1.0], 1e-9)  # one residual: no rate yet
+    assert not conv([1.0, 0.5], 1e-9)  # linear convergence
+    assert conv([1e-3, 1e-7], 1e-9)  # next ~ 1e-7 * (1e-4)^2 = 1e-15
+    assert not conv([1e-2, 1e-4], 1e-9)  # next ~ 1e-8: not a hundredth of 1e-9
