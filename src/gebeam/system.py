@@ -108,6 +108,8 @@ class System:
         # kernels fill (empty arrays: not condensed), and the condensation's X = Kii^-1 Kib and
         # z = -Kii^-1 r_i (None: not condensed)
         empty = np.zeros((0, 0, 0))
+        self._interior_half_band = max([6 * (g.conn.shape[1] - 2) - 1 for g, c in zip(disc.groups, self.condensed)
+                                        if c], default=0)
         self.couplings, self._schur = [], []
         for g, c in zip(disc.groups, self.condensed):
             ne, m6 = g.conn.shape[0], 6 * (g.conn.shape[1] - 2)
@@ -204,7 +206,9 @@ class System:
             self.zero_tangent()
 
     def zero_tangent(self):
-        self.ab[self.kl:] = 0.0  # rows 0 .. kl-1 hold the LU's fill-in, which gbtrf sets itself
+        nb, d, h = self.n_band, self.kl + self.ku, self._interior_half_band
+        self.ab[self.kl:, :nb] = 0.0  # rows 0 .. kl-1 hold the LU's fill-in, which gbtrf sets itself
+        self.ab[d - h:d + h + 1, nb:] = 0.0  # condensed DOFs: their elements' Kii only
         for Kbi, Kib in self.couplings:
             Kbi[:] = 0.0
             Kib[:] = 0.0
