@@ -20,21 +20,21 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _add(ab, kl, ku, fixed, i, j, v):
     if fixed[i] or fixed[j]:
         return
     ab[kl + ku + i - j, j] += v
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _coupling(a, b, nen):
     """Whether local nodes a, b of an element with condensed interior nodes couple an end node
     (local 0 or nen - 1) with an interior one: those blocks are kept per element, not in the band."""
     return (0 < a < nen - 1) != (0 < b < nen - 1)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _add_coupling(Kbi, Kib, e, nen, a, b, i, j, v):
     """Add v at DOF i of local node a, DOF j of local node b (one end node, one interior node)."""
     if 0 < b < nen - 1:  # row of an end node, column of an interior one
@@ -43,7 +43,7 @@ def _add_coupling(Kbi, Kib, e, nen, a, b, i, j, v):
         Kib[e, 6 * (a - 1) + i, 6 * (b // (nen - 1)) + j] += v
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _qmat_into(q, R):
     w, x, y, z = q[0], q[1], q[2], q[3]
     R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
@@ -57,7 +57,7 @@ def _qmat_into(q, R):
     R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _skew_into(a, S):
     S[0, 0] = 0.0
     S[0, 1] = -a[2]
@@ -289,7 +289,7 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, a
     return energy, ref_u, ref_r, ref_i
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _qexp_t(t0, t1, t2):
     """Quaternion (w, x, y, z) of the rotation vector (t0, t1, t2), as a tuple (no allocation)."""
     a2 = t0 * t0 + t1 * t1 + t2 * t2
@@ -303,7 +303,7 @@ def _qexp_t(t0, t1, t2):
     return w, s * t0, s * t1, s * t2
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _qmul_into(aw, ax, ay, az, q):
     """q <- normalise((aw, ax, ay, az) * q)."""
     bw, bx, by, bz = q[0], q[1], q[2], q[3]
