@@ -8,8 +8,8 @@ suite runs, not how fast).  Not timed tests: nothing here asserts a time.
 
   scaling   P3 cantilever (dead load, Newmark h = 0.01) in 3D: time per step and per element and
             Newton iteration against the number of elements, orders 1 and 2; Exudyn alongside
-  solvers   the linear solve of the tangent: LAPACK banded LU (gebeam's) against SuperLU
-  examples  wall time of every built-in example, warm (in-process, second run) and cold (a fresh
+  solvers   the linear solve of the tangent: gebeam's (condensation, LAPACK banded LU) against SuperLU
+  examples  wall time of every built-in example, warm (in-process, best of 3 after a first run) and cold (a fresh
             process with an empty numba cache: imports and JIT compilation included)
   memory    peak memory of a 100,000-step run of a 1,000-element beam (P3, generalised-alpha)
             storing every 10th step to an HDF5 file, as ``gebeam run`` does (a child process, its
@@ -206,12 +206,14 @@ def examples(quick: bool) -> list[dict]:
         runs = [load_case(c, overrides) for c in ex.cases]
         for m, a in runs:  # first run: compiled kernels loaded, caches warmed
             analysis.run(m, a)
-        t0 = time.perf_counter()
-        steps = 0
-        for m, a in runs:
-            r = analysis.run(m, a)
-            steps += int(r.data["newton_iterations"].size)
-        warm = time.perf_counter() - t0
+        warm = np.inf
+        for _ in range(1 if quick else 3):  # the best of 3, as in the scaling table
+            t0 = time.perf_counter()
+            steps = 0
+            for m, a in runs:
+                r = analysis.run(m, a)
+                steps += int(r.data["newton_iterations"].size)
+            warm = min(warm, time.perf_counter() - t0)
         env = dict(os.environ)
         with tempfile.TemporaryDirectory() as cache:
             if not quick:  # an empty numba cache: the JIT compiles every kernel the run needs
