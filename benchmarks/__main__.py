@@ -69,10 +69,10 @@ def _steps_for(n, quick):
 
 
 # ------------------------------------------------------------------------------------------ scaling
-def _best(run, reps: int) -> dict:
-    """The fastest of ``reps`` runs (by wall time of the time stepping): the machine's noise only
-    ever adds time."""
-    return min((run() for _ in range(reps)), key=lambda r: r["wall"])
+def _best(reps: int, run, *args, **kwargs) -> dict:
+    """The fastest of ``reps`` runs of ``run(*args, **kwargs)`` (by wall time of the time stepping):
+    the machine's noise only ever adds time."""
+    return min((run(*args, **kwargs) for _ in range(reps)), key=lambda r: r["wall"])
 
 
 def scaling(quick: bool, peers) -> list[dict]:
@@ -88,13 +88,13 @@ def scaling(quick: bool, peers) -> list[dict]:
         row = {"n_elements": n, "n_steps": steps}
         reps = 1 if quick or n > 10000 else 3  # the best of 3 (timeit's rule), peers the same
         for order in (1, 2):
-            r = _best(lambda: cases.gebeam_p3(n, order, n_steps=steps), reps)
+            r = _best(reps, cases.gebeam_p3, n, order, n_steps=steps)
             row[f"gebeam_p{order}"] = {k: r[k] for k in ("wall", "setup", "per_step", "newton_iterations",
                                                           "per_element_iteration", "n_steps")}
         ex = None
         if _has(peers, "exudyn") and n <= (40 if quick else 10000):
             try:
-                ex = _best(lambda: peers.exudyn_p3(n, dt=0.01, n_steps=steps), reps)
+                ex = _best(reps, peers.exudyn_p3, n, dt=0.01, n_steps=steps)
                 row["exudyn"] = {k: ex[k] for k in ("wall", "per_step") if k in ex}
                 for k in ("setup", "newton_iterations"):
                     if k in ex:

@@ -4,6 +4,9 @@ Each kernel loops over all elements (or nodes) in compiled code and scatters str
 global residual ``r`` and the band storage ``ab`` of the tangent (LAPACK ``gbsv`` layout,
 ``ab[kl + ku + i - j, j] = K[i, j]``).  Rows and columns of fixed DOFs are skipped; the caller puts
 ones on their diagonal.  ``dof0[node]`` is the first global DOF of a node (ux uy uz rx ry rz).
+The interior nodes of 3- and 4-node elements are condensed (:func:`condense`, :func:`expand`):
+their DOFs are numbered after all end nodes', element by element, so that an element's ``Kii``
+lies in the band storage; its couplings with the end nodes are kept per element (``Kbi``, ``Kib``).
 
 Formulation (Simo 1985; Simo & Vu-Quoc 1986): at every Gauss point the section rotation Lambda and
 the material curvature K are kept and updated with the interpolated spatial increments, seed eq.

@@ -105,16 +105,19 @@ class System:
         self.kl = self.ku = 6 * bw + 5  # >= 11: also holds Kii of a cubic element's two interior nodes
         self.ab = np.zeros((2 * self.kl + self.ku + 1, self.ndof), order="F")
         # per group: the end-interior couplings Kbi (ne, 12, 6m) and Kib (ne, 6m, 12) that the
-        # kernels fill (empty arrays: not condensed), and the condensation's X = Kii^-1 Kib and
-        # z = -Kii^-1 r_i (None: not condensed)
+        # kernels fill (empty arrays: not condensed); per condensed group also the condensation's
+        # X = Kii^-1 Kib and z = -Kii^-1 r_i
         empty = np.zeros((0, 0, 0))
         self._interior_half_band = max([6 * (g.conn.shape[1] - 2) - 1 for g, c in zip(disc.groups, self.condensed)
                                         if c], default=0)
-        self.couplings, self._schur = [], []
+        self.couplings = []
+        self._condensing = []  # (conn, Kbi, Kib, X, z) of the condensed groups
         for g, c in zip(disc.groups, self.condensed):
             ne, m6 = g.conn.shape[0], 6 * (g.conn.shape[1] - 2)
-            self.couplings.append((np.zeros((ne, 12, m6)), np.zeros((ne, m6, 12))) if c else (empty, empty))
-            self._schur.append((np.zeros((ne, m6, 12)), np.zeros((ne, m6))) if c else None)
+            Kbi, Kib = (np.zeros((ne, 12, m6)), np.zeros((ne, m6, 12))) if c else (empty, empty)
+            self.couplings.append((Kbi, Kib))
+            if c:
+                self._condensing.append((g.conn, Kbi, Kib, np.zeros((ne, m6, 12)), np.zeros((ne, m6))))
         self.r = np.zeros(self.ndof)
         self._mass = None
         self._empty_sect = np.zeros((0, 0, 18))
@@ -206,10 +209,13 @@ class System:
             self.zero_tangent()
 
     def zero_tangent(self):
+        if not self._condensing:  # rows 0 .. kl-1 hold the LU's fill-in, which gbtrf sets itself
+            self.ab[self.kl:] = 0.0
+            return
         nb, d, h = self.n_band, self.kl + self.ku, self._interior_half_band
-        self.ab[self.kl:, :nb] = 0.0  # rows 0 .. kl-1 hold the LU's fill-in, which gbtrf sets itself
+        self.ab[self.kl:, :nb] = 0.0
         self.ab[d - h:d + h + 1, nb:] = 0.0  # condensed DOFs: their elements' Kii only
-        for Kbi, Kib in self.couplings:
+        for _, Kbi, Kib, _, _ in self._condensing:
             Kbi[:] = 0.0
             Kib[:] = 0.0
 
@@ -323,24 +329,27 @@ class System:
 
     def solve(self):
         """Solve ``K dx = -r`` (the tangent is consumed); returns dx per node (n, 6)."""
+        if not self._condensing:
+            lub, piv, x, info = lapack.dgbsv(self.kl, self.ku, self.ab, -self.r[:, None],
+                                             overwrite_ab=True, overwrite_b=True)
+            if info != 0:
+                raise np.linalg.LinAlgError(f"singular tangent (LAPACK gbsv info={info})")
+            return x[:, 0].reshape(-1, 6)[self.perm]
         nb = self.n_band
         dx = np.empty(self.ndof)
         rhs = dx[:nb, None]
         np.negative(self.r[:nb, None], out=rhs)
-        for g, (Kbi, Kib), schur in zip(self.disc.groups, self.couplings, self._schur):
-            if schur is not None:
-                X, z = schur
-                e = kernels.condense(g.conn, self.dof0, self.ab, self.kl, self.ku, Kbi, Kib, self.r, X, z, dx)
-                if e:
-                    raise np.linalg.LinAlgError(f"singular tangent (interior nodes of element {e - 1})")
+        for conn, Kbi, Kib, X, z in self._condensing:
+            e = kernels.condense(conn, self.dof0, self.ab, self.kl, self.ku, Kbi, Kib, self.r, X, z, dx)
+            if e:
+                raise np.linalg.LinAlgError(f"singular tangent (interior nodes of element {e - 1})")
         lub, piv, x, info = lapack.dgbsv(self.kl, self.ku, self.ab[:, :nb], rhs, overwrite_ab=True, overwrite_b=True)
         if info != 0:
             raise np.linalg.LinAlgError(f"singular tangent (LAPACK gbsv info={info})")
         if not np.shares_memory(x, dx):
             dx[:nb] = x[:, 0]
-        for g, schur in zip(self.disc.groups, self._schur):
-            if schur is not None:
-                kernels.expand(g.conn, self.dof0, *schur, dx)
+        for conn, _, _, X, z in self._condensing:
+            kernels.expand(conn, self.dof0, X, z, dx)
         return dx.reshape(-1, 6)[self.perm]
 
     def tangent_matrix(self):
