@@ -13,6 +13,7 @@ import pytest
 from helpers import dense_tangent
 
 import gebeam as gb
+from gebeam.integrators import INTEGRATORS
 from gebeam.system import System
 
 SEC = gb.Section(EA=1e4, GA1=5e3, GA2=5e3, EI1=10.0, EI2=12.0, GJ=8.0, rhoA=1.0, rhoI=(0.01, 0.012, 0.02))
@@ -21,7 +22,7 @@ SEC = gb.Section(EA=1e4, GA1=5e3, GA2=5e3, EI1=10.0, EI2=12.0, GJ=8.0, rhoA=1.0,
 def _assembled(model, seed=0):
     """System, and the residual and tangent of a deformed, moving state (dynamics: inertia and
     damping terms included), assembled and not yet solved."""
-    system = System(model.discretize())
+    system = System(model.discretize(), condense=True)
     st = system.initial_state()
     rng = np.random.default_rng(seed)
     dx = 0.05 * rng.standard_normal((system.n_nodes, 6))
@@ -83,3 +84,24 @@ def test_shared_interior_node_stays_in_the_band():
     order2 = [g.order for g in system.disc.groups].index(2)
     assert not system.condensed[order2] and system.n_band == system.ndof
     _check_solve(system)
+
+
+@pytest.mark.parametrize("integrator", ["newmark", "generalized_alpha", "energy_momentum"])
+def test_runs_with_and_without_condensation_agree(integrator, monkeypatch):
+    """A dynamic run with follower load and damping, condensed and not: the same trajectory to
+    round-off (the two solves differ only in the order of their floating-point operations; Newton
+    stops at rtol 1e-9, so 1e-8 of the motion bounds what the orderings can make differ)."""
+    beam = gb.Line("b", (0, 0, 0), (1.0, 0, 0), n_elements=4, order=2, section=SEC)
+    model = gb.Model(beams=[beam], supports=[gb.Clamped("b.start")],
+                     loads=[gb.PointLoad("b.end", force=(0, 3.0, 1.0), moment=(0.2, 0, 0), follower=True,
+                                         amplitude=gb.Sine(omega=4.0))],
+                     damping=[gb.Damping(mu=0.2), gb.Damping(mu=0.1, kind="angular")])
+    runs = []
+    for threshold in (1, 10**9):  # condense every group, or none
+        monkeypatch.setattr(System, "CONDENSE_MIN_ELEMENTS", threshold)
+        runs.append(gb.solve_dynamic(model, t_end=0.5, dt=0.02, integrator=INTEGRATORS[integrator]()))
+    a, b = runs
+    scale = np.max(np.abs(a.data["x"] - a.data["x"][0]))
+    assert scale > 1e-2  # it moves
+    assert np.max(np.abs(a.data["x"] - b.data["x"])) <= 1e-8 * scale
+    assert np.max(np.abs(a.data["q"] - b.data["q"])) <= 1e-8

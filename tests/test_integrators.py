@@ -37,9 +37,10 @@ C_FULL[0, 4] = C_FULL[4, 0] = 4.0
 C_FULL[2, 5] = C_FULL[5, 2] = -2.0
 
 
+@pytest.mark.parametrize("condense", [False, True], ids=["band", "condensed"])
 @pytest.mark.parametrize("integrator", [GeneralizedAlpha(rho_inf=0.6), EnergyMomentum()],
                          ids=lambda i: i.name)
-def test_tangent_matches_finite_differences(integrator, monkeypatch):
+def test_tangent_matches_finite_differences(integrator, condense, monkeypatch):
     """The step's residual (inertia, midpoint or end-point internal forces, linear and angular
     damping, follower loads) differentiated by central differences at a random, strongly deformed
     iterate with random velocities.  Tolerance 1e-6 as in test_tangent.py: the truncation error of
@@ -52,7 +53,7 @@ def test_tangent_matches_finite_differences(integrator, monkeypatch):
     tip = gb.PointLoad("b.end", force=(0.3, -1.0, 0.5), moment=(0.1, 0.2, 0.3), follower=True)
     model = gb.Model(beams=[beam], loads=[tip],
                      damping=[gb.Damping(mu=0.3), gb.Damping(mu=0.2, kind="angular")])
-    system = System(model.discretize())
+    system = System(model.discretize(), condense=condense)
     n = system.n_nodes
     s0 = system.initial_state()
     for _ in range(3):

@@ -25,7 +25,7 @@ def _run(monkeypatch, predict: bool):
 
     monkeypatch.setattr(gb.integrators, "newton", counting)
     if not predict:
-        monkeypatch.setattr(newton_mod, "_converges_next", lambda residuals, rtol: False)
+        monkeypatch.setattr(newton_mod, "_converges_next", lambda *args: False)
     sec = gb.Section(EA=1e6, GA1=5e5, GA2=5e5, EI1=50.0, EI2=50.0, GJ=40.0, rhoA=1.0, rhoI=(0.01, 0.01, 0.02))
     model = gb.Model(beams=[gb.Line("b", (0, 0, 0), (1.0, 0, 0), n_elements=6, order=2, section=sec)],
                      supports=[gb.Clamped("b.start")],
@@ -52,7 +52,15 @@ def test_skipped_tangent_gives_the_same_iterates(monkeypatch):
 
 def test_prediction_needs_fast_convergence():
     conv = newton_mod._converges_next
-    assert not conv([1.0], 1e-9)  # one residual: no rate yet
-    assert not conv([1.0, 0.5], 1e-9)  # linear convergence
-    assert conv([1e-3, 1e-7], 1e-9)  # next ~ 1e-7 * (1e-4)^2 = 1e-15
-    assert not conv([1e-2, 1e-4], 1e-9)  # next ~ 1e-8: not a hundredth of 1e-9
+    st = gb.NewtonSettings()  # rtol 1e-9, xtol 1e-11
+    big = 1.0  # an increment above xtol
+    assert not conv([1.0], np.inf, big, st)  # one residual: no rate yet
+    assert not conv([1.0, 0.5], np.inf, big, st)  # linear convergence
+    assert conv([1e-3, 1e-8], np.inf, big, st)  # bound 1e-8 * 1e-5 = 1e-13
+    assert not conv([1e-2, 1e-4], np.inf, big, st)  # bound 1e-6
+    assert not conv([0.75, 1.3e-4], np.inf, big, st)  # measured next: 1.3e-9, not converged
+    assert conv([0.1, 2.4e-9], np.inf, big, st)  # measured next: 4e-12
+    # the increment test: a correction below xtol at a residual below sqrt(rtol) or its floor
+    assert conv([1e-3, 1e-5], np.inf, 1e-12, st)
+    assert conv([1e-3, 1e-3], 0.5, 1e-12, st)
+    assert not conv([1e-3, 1e-3], 2.0, 1e-12, st)

@@ -44,11 +44,13 @@ def _check(K, Kfd):
     assert err < TOL, err
 
 
-@pytest.mark.parametrize("order", [1, 2, 3])
+@pytest.mark.parametrize("order,condense", [(1, False), (2, False), (2, True), (3, False), (3, True)])
 @pytest.mark.parametrize("follower", [False, True])
 @pytest.mark.parametrize("curved", [False, True])
-def test_static_tangent(order, follower, curved):
-    system = System(_model(order, follower, curved).discretize())
+def test_static_tangent(order, condense, follower, curved):
+    """Both assemblies of orders 2 and 3: the whole tangent in the band, and the interior nodes'
+    couplings kept per element for condensation (tangent_matrix puts them back)."""
+    system = System(_model(order, follower, curved).discretize(), condense=condense)
     st = _deformed(system)
 
     def evaluate(s, want_K=False):
@@ -64,11 +66,11 @@ def test_static_tangent(order, follower, curved):
         assert np.max(np.abs(K - K.T)) > 1e-3 * np.max(np.abs(K))
 
 
-@pytest.mark.parametrize("order", [1, 2])
-def test_dynamic_tangent_at_nonzero_velocities(order):
+@pytest.mark.parametrize("order,condense", [(1, False), (2, False), (2, True)])
+def test_dynamic_tangent_at_nonzero_velocities(order, condense):
     model = _model(order, True)
     model.damping = [gb.Damping(mu=0.3, kind="linear"), gb.Damping(mu=0.2, kind="angular")]
-    system = System(model.discretize())
+    system = System(model.discretize(), condense=condense)
     s0 = _deformed(system)
     n = system.n_nodes
     s0.v[:] = rng.normal(size=(n, 3))

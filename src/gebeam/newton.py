@@ -70,10 +70,9 @@ def newton(evaluate, solve, update, increment_norm, settings: NewtonSettings) ->
     solve(K, r) -> dx with K dx = -r;
     update(dx) applies dx to the state; increment_norm(dx) -> relative size of dx.
 
-    The tangent is not asked for where convergence is predicted: once Newton converges
-    quadratically (``rel_k+1 ~ c rel_k^2``, with c from the last two residuals), a next residual
-    predicted below a hundredth of the tolerance is evaluated alone, and the tangent is assembled
-    only if that prediction fails.  This saves the assembly of a tangent that is never used at the
+    The tangent is not asked for where the next evaluation is predicted to converge (see
+    :func:`_converges_next`): that residual is evaluated alone, and the tangent is assembled
+    only if the prediction fails.  This saves the assembly of a tangent that is never used at the
     end of every converged solve.
     """
     res = NewtonResult(False, 0)
@@ -108,18 +107,23 @@ def newton(evaluate, solve, update, increment_norm, settings: NewtonSettings) ->
             return res
         res.increments.append(inc)
         update(dx)
-        want_K = not _converges_next(res.residuals, settings.rtol)
+        want_K = not _converges_next(res.residuals, rel_noise, inc, settings)
     res.iterations = settings.max_iter
     res.message = f"no convergence in {settings.max_iter} iterations (relative residual {rel:.3e})"
     return res
 
 
-def _converges_next(residuals, rtol) -> bool:
-    """Whether quadratic convergence, seen in the last two residuals, puts the next one below a
-    hundredth of the tolerance."""
+def _converges_next(residuals, rel_noise, increment, settings: NewtonSettings) -> bool:
+    """Whether the next evaluation will pass the convergence test: either the increment test (the
+    correction just applied is below ``xtol`` and the residual already below ``sqrt(rtol)`` or its
+    round-off floor), or a residual below a hundredth of ``rtol`` on the bound ``r_k (r_k /
+    r_k-1)`` -- quadratic convergence reduces it by more than the last factor; the quadratic
+    estimate itself, ``r_k (r_k / r_k-1)^2``, is too hopeful from a start far from the root (P3,
+    measured: 0.75, 1.3e-4, then 1.3e-9 where it predicts 4e-12)."""
+    r1 = residuals[-1]
+    if increment <= settings.xtol and (r1 <= np.sqrt(settings.rtol) or rel_noise <= 1.0):
+        return True
     if len(residuals) < 2:
         return False
-    r0, r1 = residuals[-2], residuals[-1]
-    if not (0.0 < r1 < 0.1 * r0):  # not (yet) converging fast
-        return False
-    return r1 * (r1 / r0) ** 2 <= 1e-2 * rtol
+    r0 = residuals[-2]
+    return 0.0 < r1 < 0.1 * r0 and r1 * (r1 / r0) <= 1e-2 * settings.rtol

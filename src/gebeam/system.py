@@ -54,7 +54,14 @@ class State:
 class System:
     """Assembly of one discretised model into a banded non-symmetric system."""
 
-    def __init__(self, disc: Discretization):
+    # Groups of at least this many elements are condensed when ``condense`` is None: below it the
+    # two extra compiled calls per solve cost more than the narrower band saves (measured on P3:
+    # 10 quadratic elements 10% slower per step with condensation, 100 elements 8% faster).
+    CONDENSE_MIN_ELEMENTS = 32
+
+    def __init__(self, disc: Discretization, condense: bool | None = None):
+        """``condense``: eliminate the interior nodes of elements of order >= 2 before the band
+        solve -- True, False, or None: for element groups of at least ``CONDENSE_MIN_ELEMENTS``."""
         self.disc = disc
         model = disc.model
         n = disc.n_nodes
@@ -64,9 +71,12 @@ class System:
         # their element alone, so their DOFs are eliminated element by element before the band
         # solve (kernels.condense) and the band holds the end nodes' DOFs only -- for quadratic
         # elements half as many DOFs and half-bandwidth 11 instead of 17.  A group whose interior
-        # nodes are shared (merged with another beam's node) stays in the band whole.
+        # nodes are shared (merged with another beam's node) stays in the band whole, and so does
+        # a small group (see CONDENSE_MIN_ELEMENTS).
         uses = np.bincount(np.concatenate([g.conn.reshape(-1) for g in disc.groups]), minlength=n)
-        self.condensed = [g.conn.shape[1] > 2 and bool(np.all(uses[g.conn[:, 1:-1]] == 1)) for g in disc.groups]
+        self.condensed = [g.conn.shape[1] > 2 and bool(np.all(uses[g.conn[:, 1:-1]] == 1))
+                          and (condense or (condense is None and g.n_elements >= self.CONDENSE_MIN_ELEMENTS))
+                          for g in disc.groups]
         interior = np.zeros(n, dtype=bool)
         for g, c in zip(disc.groups, self.condensed):
             if c:
