@@ -277,6 +277,9 @@ def accuracy(quick: bool, peers) -> dict:
     print(f"reference: 40 quadratic elements, Richardson of h = 0.0025 and 0.00125 (the h = 0.00125 run "
           f"differs from it by {ref_err:.1e})")
     g = cases.gebeam_fastest_equal_accuracy(ref_t, ref_uy, t_end=t_end)
+    reps = 1 if quick else 3  # each code's chosen run, timed as the best of 3 (as table 1)
+    g["wall"] = min([g["wall"]] + [cases.gebeam_p3(g["n_elements"], g["order"], dt=g["dt"], t_end=t_end)["wall"]
+                                   for _ in range(reps - 1)])
     out = {"t_end": t_end, "reference_fine_step_difference": ref_err,
            "gebeam": {k: g[k] for k in ("n_elements", "order", "dt", "wall", "error", "tried")}}
     print(f"gebeam: {g['n_elements']} elements of order {g['order']}, h = {g['dt']}: {g['wall']:.3f} s, "
@@ -284,6 +287,9 @@ def accuracy(quick: bool, peers) -> dict:
     if _has(peers, "pyelastica"):
         try:
             pe = peers.pyelastica_fastest_equal_accuracy(ref_t, ref_uy, tol=0.01, t_end=t_end)
+            if pe.get("met_tol", True) and "n_elements" in pe:
+                pe["wall"] = min([pe["wall"]] + [peers.pyelastica_p3(pe["n_elements"], t_end=t_end, dt=pe["dt"])["wall"]
+                                                 for _ in range(reps - 1)])
             out["pyelastica"] = {k: pe[k] for k in ("n_elements", "dt", "wall") if k in pe}
             out["pyelastica"]["error"] = cases.tip_error(pe, ref_t, ref_uy)
             out["pyelastica"]["tried"] = pe.get("tried", [])

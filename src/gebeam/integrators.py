@@ -8,6 +8,7 @@ iterative increments, and hands the generic :func:`~gebeam.newton.newton` its ca
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,12 +26,12 @@ def _relative(system: System, ru2, rr2):
     """Residual norm relative to the force and moment scales of the current balance, and relative
     to the residual's round-off floor."""
     L = system.disc.length
-    su = np.sqrt(ru2)
-    sr = np.sqrt(rr2)
+    su = math.sqrt(ru2)
+    sr = math.sqrt(rr2)
     su, sr = max(su, sr / L, 1e-150), max(sr, su * L, 1e-150)
     nu, nr = system.residual_norms()
-    rel = float(np.sqrt(nu / su**2 + nr / sr**2))
-    rel_noise = float(np.sqrt(nu / system.noise_u**2 + nr / system.noise_r**2))
+    rel = math.sqrt(nu / su**2 + nr / sr**2)
+    rel_noise = math.sqrt(nu / system.noise_u**2 + nr / system.noise_r**2)
     return rel, rel_noise
 
 

@@ -110,10 +110,11 @@ class Recorder:
         energy, _, _ = sysm.internal(state, want_K=False, sections=self._sect)
         D["strain_energy"][k] = energy
         p = sysm._nodal_momenta(state)
-        D["kinetic_energy"][k] = sysm.kinetic_energy(state, p)
+        JW = np.einsum("njk,nk->nj", d.J_node, state.W)
+        D["kinetic_energy"][k] = sysm.kinetic_energy(state, p, JW)
         D["external_work"][k] = w_ext
         D["damping_work"][k] = w_damp
-        D["linear_momentum"][k], D["angular_momentum"][k] = sysm.momentum(state, R, p)
+        D["linear_momentum"][k], D["angular_momentum"][k] = sysm.momentum(state, R, p, JW)
         if self.sections:
             for g, s in zip(d.groups, self._sect):
                 nq = g.N.shape[0]
