@@ -105,3 +105,14 @@ def test_runs_with_and_without_condensation_agree(integrator, monkeypatch):
     assert scale > 1e-2  # it moves
     assert np.max(np.abs(a.data["x"] - b.data["x"])) <= 1e-8 * scale
     assert np.max(np.abs(a.data["q"] - b.data["q"])) <= 1e-8
+
+
+def test_singular_interior_block_is_reported():
+    """A zero Kii (nothing assembled) is a LinAlgError naming the element, which Newton reports as
+    a failed iteration (and the time stepping cuts the step), not a NaN passed on."""
+    beam = gb.Line("b", (0, 0, 0), (1.0, 0, 0), n_elements=3, order=2, section=SEC)
+    system = System(gb.Model(beams=[beam], supports=[gb.Clamped("b.start")]).discretize(), condense=True)
+    system.begin()
+    system.finish()
+    with pytest.raises(np.linalg.LinAlgError, match="interior nodes of element 0"):
+        system.solve()
