@@ -19,10 +19,10 @@ from gebeam.system import System
 SEC = gb.Section(EA=1e4, GA1=5e3, GA2=5e3, EI1=10.0, EI2=12.0, GJ=8.0, rhoA=1.0, rhoI=(0.01, 0.012, 0.02))
 
 
-def _assembled(model, seed=0):
+def _assembled(model, seed=0, condense=True):
     """System, and the residual and tangent of a deformed, moving state (dynamics: inertia and
     damping terms included), assembled and not yet solved."""
-    system = System(model.discretize(), condense=True)
+    system = System(model.discretize(), condense=condense)
     st = system.initial_state()
     rng = np.random.default_rng(seed)
     dx = 0.05 * rng.standard_normal((system.n_nodes, 6))
@@ -116,3 +116,35 @@ def test_singular_interior_block_is_reported():
     system.finish()
     with pytest.raises(np.linalg.LinAlgError, match="interior nodes of element 0"):
         system.solve()
+
+
+def _closed_frame():
+    """A closed square ring of quadratic elements (its end nodes form a cycle: reverse
+    Cuthill-McKee numbers them) with a linear mast on one corner: two element groups, the
+    quadratic one large enough to be condensed by default."""
+    ring = gb.Polyline("ring", [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (0, 0, 0)], n_elements=10,
+                       order=2, section=SEC)
+    mast = gb.Line("mast", (1, 1, 0), (1, 1, 1), n_elements=4, order=1, section=SEC)
+    return gb.Model(beams=[ring, mast], node_sets=[gb.NodeSet("base", near=[(0.0, 0.0, 0.0)])],
+                    supports=[gb.Clamped("base")],
+                    loads=[gb.PointLoad("mast.end", force=(2.0, -1.0, 0.5), moment=(0, 0, 0.3), follower=True)])
+
+
+def test_closed_ring_with_a_mast():
+    system = _assembled(_closed_frame(), seed=3, condense=None)  # the default: by size
+    order2 = [g.order for g in system.disc.groups].index(2)
+    assert system.condensed[order2] and not system.condensed[1 - order2]
+    assert system.n_band == 6 * (40 + 4)  # the ring's 40 end nodes (closed) and the mast's 4 more
+    _check_solve(system)
+
+
+def test_static_solution_with_and_without_condensation(monkeypatch):
+    """The closed frame under a large follower load: the same static solution to round-off."""
+    out = []
+    for threshold in (1, 10**9):
+        monkeypatch.setattr(System, "CONDENSE_MIN_ELEMENTS", threshold)
+        out.append(gb.solve_static(_closed_frame(), n_steps=2))
+    a, b = out
+    moved = np.max(np.abs(a.data["x"][-1] - a.data["x"][0]))
+    assert moved > 1e-2
+    assert np.max(np.abs(a.data["x"][-1] - b.data["x"][-1])) <= 1e-8 * moved
