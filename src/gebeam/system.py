@@ -54,9 +54,10 @@ class State:
 class System:
     """Assembly of one discretised model into a banded non-symmetric system."""
 
-    # Groups of at least this many elements are condensed when ``condense`` is None: below it the
-    # two extra compiled calls per solve cost more than the narrower band saves (measured on P3:
-    # 10 quadratic elements 10% slower per step with condensation, 100 elements 8% faster).
+    # Groups of at least this many elements are condensed when ``condense`` is None: on small
+    # meshes the two extra compiled calls per solve cost more than the narrower band saves
+    # (measured: the 5-element P2 example 10% slower per step with condensation, the P3 bar at 100
+    # quadratic elements 8% faster; the crossover lies between, 32 is not tuned finer).
     CONDENSE_MIN_ELEMENTS = 32
 
     def __init__(self, disc: Discretization, condense: bool | None = None):
