@@ -260,14 +260,21 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, a
                     ref_i += fi[a, i] * fi[a, i]
                     if not fixed[da + i]:
                         r[da + i] += fi[a, i]
-        if want_K:  # column by column: the band storage is column-major
-            for b in range(nen):
+        if want_K:
+            # rows and columns of fixed DOFs stay out of the matrix: zero them in Ke (elements at
+            # supports only), so that the scatter below needs no test per entry
+            for a in range(nen):
+                da = dof0[conn[e, a]]
+                for i in range(6):
+                    if fixed[da + i]:
+                        for k in range(6 * nen):
+                            Ke[6 * a + i, k] = 0.0
+                            Ke[k, 6 * a + i] = 0.0
+            for b in range(nen):  # column by column: the band storage is column-major
                 db = dof0[conn[e, b]]
                 b_in = cond and 0 < b < nen - 1
                 for j in range(6):
                     col = db + j
-                    if fixed[col]:
-                        continue
                     for a in range(nen):
                         da = dof0[conn[e, a]]
                         a_in = cond and 0 < a < nen - 1
@@ -276,19 +283,16 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, a
                                 ra = 0 if a == 0 else 6
                                 cb = 6 * (b - 1) + j
                                 for i in range(6):
-                                    if not fixed[da + i]:
-                                        Kbi[e, ra + i, cb] += Ke[6 * a + i, 6 * b + j]
+                                    Kbi[e, ra + i, cb] += Ke[6 * a + i, 6 * b + j]
                             else:
                                 ra = 6 * (a - 1)
                                 cb = j if b == 0 else 6 + j
                                 for i in range(6):
-                                    if not fixed[da + i]:
-                                        Kib[e, ra + i, cb] += Ke[6 * a + i, 6 * b + j]
+                                    Kib[e, ra + i, cb] += Ke[6 * a + i, 6 * b + j]
                             continue
                         off = kl + ku + da - col
                         for i in range(6):
-                            if not fixed[da + i]:
-                                ab[off + i, col] += Ke[6 * a + i, 6 * b + j]
+                            ab[off + i, col] += Ke[6 * a + i, 6 * b + j]
     return energy, ref_u, ref_r, ref_i
 
 
