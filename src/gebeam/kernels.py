@@ -47,6 +47,45 @@ def _add_coupling(Kbi, Kib, e, nen, a, b, i, j, v):
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def scatter_tangent(Ke, e, conn, dof0, fixed, ab, kl, ku, cond, Kbi, Kib):
+    """Add the tangent ``Ke`` (6 nen x 6 nen) of element e to the band storage; if ``cond``, its
+    end-interior couplings to ``Kbi`` (end rows) and ``Kib`` (interior rows) instead.  Rows and
+    columns of fixed DOFs stay out of the matrix: they are zeroed in ``Ke`` first (elements at
+    supports only), so that the scatter needs no test per entry."""
+    nen = conn.shape[1]
+    for a in range(nen):
+        da = dof0[conn[e, a]]
+        for i in range(6):
+            if fixed[da + i]:
+                for k in range(6 * nen):
+                    Ke[6 * a + i, k] = 0.0
+                    Ke[k, 6 * a + i] = 0.0
+    for b in range(nen):  # column by column: the band storage is column-major
+        db = dof0[conn[e, b]]
+        b_in = cond and 0 < b < nen - 1
+        for j in range(6):
+            col = db + j
+            for a in range(nen):
+                da = dof0[conn[e, a]]
+                a_in = cond and 0 < a < nen - 1
+                if a_in != b_in:  # end-interior couplings of a condensed element
+                    if b_in:
+                        ra = 0 if a == 0 else 6
+                        cb = 6 * (b - 1) + j
+                        for i in range(6):
+                            Kbi[e, ra + i, cb] += Ke[6 * a + i, 6 * b + j]
+                    else:
+                        ra = 6 * (a - 1)
+                        cb = j if b == 0 else 6 + j
+                        for i in range(6):
+                            Kib[e, ra + i, cb] += Ke[6 * a + i, 6 * b + j]
+                    continue
+                off = kl + ku + da - col
+                for i in range(6):
+                    ab[off + i, col] += Ke[6 * a + i, 6 * b + j]
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _qmat_into(q, R):
     w, x, y, z = q[0], q[1], q[2], q[3]
     R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
@@ -261,38 +300,7 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, a
                     if not fixed[da + i]:
                         r[da + i] += fi[a, i]
         if want_K:
-            # rows and columns of fixed DOFs stay out of the matrix: zero them in Ke (elements at
-            # supports only), so that the scatter below needs no test per entry
-            for a in range(nen):
-                da = dof0[conn[e, a]]
-                for i in range(6):
-                    if fixed[da + i]:
-                        for k in range(6 * nen):
-                            Ke[6 * a + i, k] = 0.0
-                            Ke[k, 6 * a + i] = 0.0
-            for b in range(nen):  # column by column: the band storage is column-major
-                db = dof0[conn[e, b]]
-                b_in = cond and 0 < b < nen - 1
-                for j in range(6):
-                    col = db + j
-                    for a in range(nen):
-                        da = dof0[conn[e, a]]
-                        a_in = cond and 0 < a < nen - 1
-                        if a_in != b_in:  # end-interior couplings of a condensed element
-                            if b_in:
-                                ra = 0 if a == 0 else 6
-                                cb = 6 * (b - 1) + j
-                                for i in range(6):
-                                    Kbi[e, ra + i, cb] += Ke[6 * a + i, 6 * b + j]
-                            else:
-                                ra = 6 * (a - 1)
-                                cb = j if b == 0 else 6 + j
-                                for i in range(6):
-                                    Kib[e, ra + i, cb] += Ke[6 * a + i, 6 * b + j]
-                            continue
-                        off = kl + ku + da - col
-                        for i in range(6):
-                            ab[off + i, col] += Ke[6 * a + i, 6 * b + j]
+            scatter_tangent(Ke, e, conn, dof0, fixed, ab, kl, ku, cond, Kbi, Kib)
     return energy, ref_u, ref_r, ref_i
 
 

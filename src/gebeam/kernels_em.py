@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .kernels import _add, _add_coupling, _coupling
+from .kernels import _add, scatter_tangent
 from .so3 import hat, qmat, qmul, qnormalize
 
 
@@ -249,17 +249,7 @@ def em_internal(x0, x1, conn, Qg0, Kg0, Qg1, Kg1, tau, G, K0, Gamma0, N, dNds, w
                     v2 = Ke[i, 6 * b + 5]
                     for j in range(3):
                         Ke[i, 6 * b + 3 + j] = v0 * Gb[0, j] + v1 * Gb[1, j] + v2 * Gb[2, j]
-            for a in range(nen):
-                da = dof0[conn[e, a]]
-                for b in range(nen):
-                    db = dof0[conn[e, b]]
-                    split = cond and _coupling(a, b, nen)
-                    for i in range(6):
-                        for j in range(6):
-                            if not split:
-                                _add(ab, kl, ku, fixed, da + i, db + j, Ke[6 * a + i, 6 * b + j])
-                            elif not (fixed[da + i] or fixed[db + j]):
-                                _add_coupling(Kbi, Kib, e, nen, a, b, i, j, Ke[6 * a + i, 6 * b + j])
+            scatter_tangent(Ke, e, conn, dof0, fixed, ab, kl, ku, cond, Kbi, Kib)
     return energy, ref_u, ref_r
 
 
