@@ -8,7 +8,7 @@ suite runs, not how fast).  Not timed tests: nothing here asserts a time.
 
   scaling   P3 cantilever (dead load, Newmark h = 0.01) in 3D: time per step and per element and
             Newton iteration against the number of elements, orders 1 and 2; Exudyn alongside
-  solvers   the linear solve of the tangent: gebeam's (condensation, LAPACK banded LU) against SuperLU
+  solvers   the linear solve of the tangent: gebeam's (condensation, block band LU) against LAPACK's gbsv and SuperLU
   examples  wall time of every built-in example, warm (in-process, best of 3 after a first run) and cold (a fresh
             process with an empty numba cache: imports and JIT compilation included)
   memory    peak memory of a 100,000-step run of a 1,000-element beam (P3, generalised-alpha)
@@ -149,29 +149,34 @@ def _solve_times(n: int, order: int, rng) -> dict:
 
     reps = max(1, min(20, 20000 // n))
     t_band = _timed(lambda: (restore(), system.solve()), reps, n)
+    system.block_lu = False
+    t_gbsv = _timed(lambda: (restore(), system.solve()), reps, n)
+    system.block_lu = True
     t_copy = _timed(restore, reps, n)
     t_nat = _timed(lambda: splu(A, permc_spec="NATURAL").solve(-r), reps, n)
     t_col = _timed(lambda: splu(A, permc_spec="COLAMD").solve(-r), reps, n)
-    return {"n_elements": n, "order": order, "banded": t_band - t_copy, "superlu_natural": t_nat,
-            "superlu_colamd": t_col}
+    return {"n_elements": n, "order": order, "banded": t_band - t_copy, "banded_gbsv": t_gbsv - t_copy,
+            "pivoted_solves": system.pivoted_solves, "superlu_natural": t_nat, "superlu_colamd": t_col}
 
 
 def solvers(quick: bool) -> list[dict]:
     """The linear solve of one Newton iteration on the P3 tangent (dynamic, deformed state):
-    gebeam's (the interior nodes of quadratic elements condensed element by element, then LAPACK's
-    banded LU gbsv) against SuperLU (scipy.sparse.linalg.splu) with the natural and the COLAMD
-    column orderings on the whole tangent."""
+    gebeam's (the interior nodes of quadratic elements condensed element by element, then the
+    block band LU of :mod:`gebeam.blockband`), the same with LAPACK's pivoted band LU gbsv in place
+    of the block LU, and SuperLU (scipy.sparse.linalg.splu) with the natural and the COLAMD column
+    orderings on the whole tangent."""
     sizes = [10, 40] if quick else [10, 100, 1000, 10000, 100000]
     rows = []
     print("\n## Linear solve of the tangent: banded LU against sparse LU (us per element)\n")
-    print("| elements | order | gebeam (condensed + banded gbsv) | SuperLU natural | SuperLU COLAMD |")
-    print("|---|---|---|---|---|")
+    print("| elements | order | gebeam (condensed + block band LU) | condensed + LAPACK gbsv | SuperLU natural "
+          "| SuperLU COLAMD |")
+    print("|---|---|---|---|---|---|")
     rng = np.random.default_rng(0)
     for order in (1, 2):
         for n in sizes:
             row = _solve_times(n, order, rng)
             rows.append(row)
-            print(f"| {n} | {order} | {row['banded']:.2f} | {row['superlu_natural']:.2f} | "
+            print(f"| {n} | {order} | {row['banded']:.2f} | {row['banded_gbsv']:.2f} | {row['superlu_natural']:.2f} | "
                   f"{row['superlu_colamd']:.2f} |", flush=True)
     return rows
 

@@ -13,7 +13,7 @@ from scipy.linalg import lapack
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-from . import kernels, so3
+from . import blockband, kernels, so3
 from .mesh import Discretization
 from .model import DOF_NAMES, DistributedLoad, Gravity, PointLoad, PrescribedDisplacement, PrescribedRotation
 
@@ -115,6 +115,14 @@ class System:
         bw = bandwidth(pos)
         self.kl = self.ku = 6 * bw + 5  # >= 11: also holds Kii of a cubic element's two interior nodes
         self.ab = np.zeros((2 * self.kl + self.ku + 1, self.ndof), order="F")
+        # the band solve: block LU over node blocks (bandwidth bw), checked, pivoted gbsv if it fails
+        self.block_bandwidth = bw
+        self._W = np.zeros((nb, 2 * bw + 1, 6, 6))
+        self._piv = np.zeros((nb, 6), dtype=np.int64)
+        self._band_x = np.zeros(6 * nb)
+        self._band_work = np.zeros((2, 6 * nb))
+        self.block_lu = True  # False: LAPACK's gbsv alone (for comparisons)
+        self.pivoted_solves = 0  # solves the block LU handed to gbsv (counted for diagnostics)
         # per group: the end-interior couplings Kbi (ne, 12, 6m) and Kib (ne, 6m, 12) that the
         # kernels fill (empty arrays: not condensed); per condensed group also the condensation's
         # X = Kii^-1 Kib and z = -Kii^-1 r_i
@@ -340,28 +348,36 @@ class System:
 
     def solve(self):
         """Solve ``K dx = -r`` (the tangent is consumed); returns dx per node (n, 6)."""
-        if not self._condensing:
-            lub, piv, x, info = lapack.dgbsv(self.kl, self.ku, self.ab, -self.r[:, None],
-                                             overwrite_ab=True, overwrite_b=True)
-            if info != 0:
-                raise np.linalg.LinAlgError(f"singular tangent (LAPACK gbsv info={info})")
-            return x[:, 0].reshape(-1, 6)[self.perm]
         nb = self.n_band
         dx = np.empty(self.ndof)
-        rhs = dx[:nb, None]
-        np.negative(self.r[:nb, None], out=rhs)
+        rhs = dx[:nb]
+        np.negative(self.r[:nb], out=rhs)
         for conn, Kbi, Kib, X, z in self._condensing:
-            e = kernels.condense(conn, self.dof0, self.ab, self.kl, self.ku, Kbi, Kib, self.r, X, z, dx)
+            e = kernels.condense(conn, self.dof0, self.ab, self.kl, self.ku, Kbi, Kib, self.r, X, z, rhs)
             if e:
                 raise np.linalg.LinAlgError(f"singular tangent (interior nodes of element {e - 1})")
-        lub, piv, x, info = lapack.dgbsv(self.kl, self.ku, self.ab[:, :nb], rhs, overwrite_ab=True, overwrite_b=True)
-        if info != 0:
-            raise np.linalg.LinAlgError(f"singular tangent (LAPACK gbsv info={info})")
-        if not np.shares_memory(x, dx):
-            dx[:nb] = x[:, 0]
+        dx[:nb] = self._band_solve(rhs)
         for conn, _, _, X, z in self._condensing:
             kernels.expand(conn, self.dof0, X, z, dx)
         return dx.reshape(-1, 6)[self.perm]
+
+    def _band_solve(self, b):
+        """Solve the band system of the end nodes' DOFs (the first ``n_band`` columns of ``ab``)
+        for the right-hand side b: block LU (:mod:`gebeam.blockband`); if its backward error is
+        too large, LAPACK's gbsv with partial pivoting on the same band (which the block LU leaves
+        as it is; gbsv consumes it).  ``block_lu = False`` solves with gbsv alone."""
+        if self.block_lu:
+            x = self._band_x
+            eta = blockband.solve(self.ab, self.kl, self.ku, self.block_bandwidth, b, self._W, self._piv, x,
+                                  self._band_work)
+            if eta <= blockband.BACKWARD_ERROR:
+                return x
+            self.pivoted_solves += 1
+        nb = self.n_band
+        lub, piv, x, info = lapack.dgbsv(self.kl, self.ku, self.ab[:, :nb], b[:, None], overwrite_ab=True)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"singular tangent (LAPACK gbsv info={info})")
+        return x[:, 0]
 
     def tangent_matrix(self):
         """The assembled tangent (after :meth:`finish`, before :meth:`solve`) as a sparse matrix in

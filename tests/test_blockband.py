@@ -1,0 +1,152 @@
+"""The block band LU of the tangent (gebeam.blockband) and its fallback to LAPACK's pivoted gbsv.
+
+Block elimination is exact algebra: on a well-conditioned matrix it must give the dense solution
+to round-off (1e-12 relative: matrices below have condition numbers under 1e3, times the ~1e-15
+of a backward-stable solve, with a factor 10 for safety) and report a backward error near eps
+(below 1e-14: about eps times the terms summed per row). Where elimination without pivoting
+between blocks breaks down, the System must notice it and solve with pivoting instead.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import dense_tangent
+
+import gebeam as gb
+from gebeam import blockband
+from gebeam.system import System
+
+SEC = gb.Section(EA=1e4, GA1=5e3, GA2=5e3, EI1=10.0, EI2=12.0, GJ=8.0, rhoA=1.0, rhoI=(0.01, 0.012, 0.02))
+
+
+def _band(A, kl, ku):
+    """LAPACK gbsv storage of a dense matrix (with kl rows of room for gbtrf's fill-in)."""
+    n = A.shape[0]
+    ab = np.zeros((2 * kl + ku + 1, n), order="F")
+    for j in range(n):
+        for i in range(max(0, j - ku), min(n, j + kl + 1)):
+            ab[kl + ku + i - j, j] = A[i, j]
+    return ab
+
+
+def _random_block_band(nn, m, rng, dominance=3.0):
+    """A non-symmetric matrix of nn x nn blocks of 6x6, m blocks either side of the diagonal,
+    block diagonally dominant by the given factor."""
+    n = 6 * nn
+    A = np.zeros((n, n))
+    for k in range(nn):
+        for d in range(-m, m + 1):
+            if 0 <= k + d < nn:
+                A[6 * k:6 * k + 6, 6 * (k + d):6 * (k + d) + 6] = rng.standard_normal((6, 6))
+        A[6 * k:6 * k + 6, 6 * k:6 * k + 6] += dominance * 6 * (2 * m + 1) * np.eye(6)
+    return A
+
+
+def _solve(A, b, m):
+    nn = A.shape[0] // 6
+    kl = ku = 6 * m + 5
+    ab = _band(A, kl, ku)
+    ab0 = ab.copy()
+    x = np.zeros_like(b)
+    eta = blockband.solve(ab, kl, ku, m, b, np.zeros((nn, 2 * m + 1, 6, 6)), np.zeros((nn, 6), np.int64), x,
+                          np.zeros((2, b.size)))
+    assert np.array_equal(ab, ab0, equal_nan=True)  # the band is left for the fallback
+    return x, eta
+
+
+@pytest.mark.parametrize("m", [1, 2, 3])
+@pytest.mark.parametrize("nn", [1, 2, 7])
+def test_block_lu_equals_dense_solve(m, nn):
+    rng = np.random.default_rng(10 * m + nn)
+    A = _random_block_band(nn, m, rng)
+    b = rng.standard_normal(A.shape[0])
+    x, eta = _solve(A, b, m)
+    ref = np.linalg.solve(A, b)
+    assert np.max(np.abs(x - ref)) <= 1e-12 * np.max(np.abs(ref))
+    assert eta <= 1e-14
+
+
+def test_block_lu_pivots_inside_the_diagonal_blocks():
+    # a zero on the diagonal of every block (a permutation inside each block) needs the pivoting
+    # within the 6x6 blocks, which the block LU has
+    rng = np.random.default_rng(3)
+    A = _random_block_band(5, 1, rng, dominance=0.0)
+    P = np.eye(6)[[1, 0, 3, 2, 5, 4]]
+    for k in range(5):
+        blk = A[6 * k:6 * k + 6, 6 * k:6 * k + 6]
+        blk[:] = P * 40.0 + 0.1 * blk
+        np.fill_diagonal(blk, 0.0)
+    b = rng.standard_normal(30)
+    x, eta = _solve(A, b, 1)
+    assert np.max(np.abs(x - np.linalg.solve(A, b))) <= 1e-12 * np.max(np.abs(x))
+    assert eta <= 1e-14
+
+
+def test_breakdown_is_reported():
+    # [[0, I], [I, 0]] in 6x6 blocks: nonsingular, but its first pivot block is zero, so block
+    # elimination without pivoting between blocks cannot proceed
+    A = np.zeros((12, 12))
+    A[:6, 6:] = A[6:, :6] = np.eye(6)
+    _, eta = _solve(A, np.ones(12), 1)
+    assert eta == np.inf
+    # a nearly singular pivot block: the elimination goes through with a huge growth, and the
+    # backward error it reports is far above what is accepted
+    # (measured: 1.6e-2 for a pivot block of size 1e-14, 1e-6 for 1e-10 -- the error of the
+    # solution is of the same size)
+    rng = np.random.default_rng(0)
+    A[:6, :6] = 1e-10 * (np.eye(6) + 0.3 * rng.standard_normal((6, 6)))
+    b = rng.standard_normal(12)
+    x, eta = _solve(A, b, 1)
+    assert eta > 1e3 * blockband.BACKWARD_ERROR
+    assert np.max(np.abs(x - np.linalg.solve(A, b))) > 1e-7  # the reported error is real
+
+
+def test_nan_in_the_tangent_is_reported():
+    A = _random_block_band(3, 1, np.random.default_rng(0))
+    A[7, 8] = np.nan
+    _, eta = _solve(A, np.ones(18), 1)
+    assert eta == np.inf
+
+
+def _system(n_elements=4, order=1):
+    beam = gb.Line("b", (0, 0, 0), (2.0, 0.3, 0.1), n_elements=n_elements, order=order, section=SEC)
+    model = gb.Model(beams=[beam], supports=[gb.Clamped("b.start")],
+                     loads=[gb.PointLoad("b.end", force=(0, 3, 1), follower=True)])
+    system = System(model.discretize())
+    st = system.initial_state()
+    system.update(st, 0.05 * np.random.default_rng(1).standard_normal((system.n_nodes, 6)) * ~system.fixed_by_node)
+    system.begin()
+    system.internal(st)
+    system.external(st, 0.0)
+    system.finish()
+    return system
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_system_solve_uses_the_block_lu(order):
+    system = _system(order=order)
+    assert system.block_bandwidth == order  # uncondensed quadratic elements: two node blocks
+    K = dense_tangent(system)
+    r = system.residual_by_node().reshape(-1).copy()
+    dx = system.solve().reshape(-1)
+    assert system.pivoted_solves == 0
+    ref = np.linalg.solve(K, -r)
+    # the static tangent's condition number here is ~1e6 (EA / EI of the section over the element
+    # length squared): 1e-9 relative is round-off of that times 1e3 for safety
+    assert np.max(np.abs(dx - ref)) <= 1e-9 * np.max(np.abs(ref))
+
+
+def test_system_falls_back_to_pivoting_where_the_block_lu_breaks_down():
+    system = _system()
+    nb = system.n_band
+    # replace the band by a nonsingular matrix with a zero first pivot block: [[0, I], [I, 0]] on
+    # the first two nodes, identity elsewhere
+    A = np.eye(nb)
+    A[:12, :12] = 0.0
+    A[:6, 6:12] = A[6:12, :6] = np.eye(6)
+    system.ab[:] = _band(A, system.kl, system.ku)
+    b = np.arange(1.0, nb + 1.0)
+    x = system._band_solve(b)
+    assert system.pivoted_solves == 1
+    np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-14)
