@@ -65,11 +65,11 @@ def tip_error(run: dict, ref_t, ref_uy, t_end: float | None = None) -> float:
 
 def gebeam_fastest_equal_accuracy(ref_t, ref_uy, tol: float = 0.01, t_end: float = 10.0) -> dict:
     """The fastest gebeam run of P3 to ``t_end`` whose tip deflection stays within ``tol`` of the
-    reference: meshes of 2 to 10 quadratic elements, steps from 0.01 down.  A run counts only if
+    reference: meshes of 2 to 10 quadratic elements, steps from 0.02 down.  A run counts only if
     the next smaller step on the same mesh is within ``tol`` too, so that a chance cancellation of
     the space and time errors (seen at coarse meshes and steps) is not taken for accuracy.  Each
     run is timed once (warm)."""
-    steps = (0.01, 0.007, 0.005, 0.0035, 0.0025, 0.0018)
+    steps = (0.02, 0.014, 0.01, 0.007, 0.005, 0.0035, 0.0025, 0.0018)
     tried = []
     best = None
     for n in (2, 3, 4, 5, 10):

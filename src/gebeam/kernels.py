@@ -568,13 +568,14 @@ def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, ab, kl, ku, want_K):
 
 
 @njit(cache=True)
-def add_blocks(nodes, rows_off, cols_off, blocks, dof0, fixed, ab, kl, ku):
-    """Add 3x3 ``blocks[k]`` at (node DOF + rows_off, node DOF + cols_off) of each node."""
+def add_blocks(nodes, blocks, dof0, fixed, ab, kl, ku):
+    """Add the 6x3 ``blocks[k]`` at the rows ux..rz and the columns rx..rz of each node (the load
+    stiffness of follower loads)."""
     for k in range(nodes.shape[0]):
         d = dof0[nodes[k]]
-        for i in range(3):
+        for i in range(6):
             for j in range(3):
-                _add(ab, kl, ku, fixed, d + rows_off + i, d + cols_off + j, blocks[k, i, j])
+                _add(ab, kl, ku, fixed, d + i, d + 3 + j, blocks[k, i, j])
 
 
 @njit(cache=True)

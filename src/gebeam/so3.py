@@ -218,7 +218,9 @@ _MAT = _MAT.reshape(16, 9)
 
 def quat_mul(a, b):
     """Quaternion product ``a * b`` of arrays (..., 4)."""
-    a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if a.shape != b.shape:
+        a, b = np.broadcast_arrays(a, b)
     shape = a.shape[:-1]
     outer = a.reshape(-1, 4, 1) * b.reshape(-1, 1, 4)
     return (outer.reshape(-1, 16) @ _MUL).reshape(shape + (4,))

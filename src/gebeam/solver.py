@@ -433,10 +433,10 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
                 continue
             f1 = system.external_forces(new, new.t).copy()
             fd1 = _damping_force(system, new)
-            dx = new.x - state.x
-            w_ext += float(np.sum(0.5 * (f0[:, :3] + f1[:, :3]) * dx)
-                           + np.sum(0.5 * (f0[:, 3:] + f1[:, 3:]) * th))
-            w_damp += float(np.sum(0.5 * (fd0[:, :3] + fd1[:, :3]) * dx) + np.sum(0.5 * (fd0[:, 3:] + fd1[:, 3:]) * th))
+            inc = np.concatenate([new.x - state.x, th], axis=1)  # the step's displacements, rotations
+            w_ext += 0.5 * float(np.vdot(f0 + f1, inc))  # trapezoidal work of the loads
+            if fd0 is not None or fd1 is not None:
+                w_damp += 0.5 * float(np.vdot(sum(f for f in (fd0, fd1) if f is not None), inc))
             f0, fd0 = f1, fd1
             h_min = min(h_min, ts - float(state.t))
             state = new
@@ -467,8 +467,10 @@ def _finite(state: State) -> bool:
 def _damping_force(system: System, state: State):
     """Nodal damping forces and moments (n, 6) at ``state`` (spatial): ``mu_v M v`` (seed eq. 25)
     and ``mu_w R J W``, the moment of angular damping; their work on the step's displacements and
-    rotation increments is the dissipated work the results report."""
+    rotation increments is the dissipated work the results report.  None where no damping acts."""
     mu_v, mu_w = system.damping_coefficients(state.t)
+    if not (mu_v or mu_w):
+        return None
     f = np.zeros((system.n_nodes, 6))
     if mu_v:
         f[:, :3] = mu_v * system._nodal_momenta(state)

@@ -55,10 +55,10 @@ class System:
     """Assembly of one discretised model into a banded non-symmetric system."""
 
     # Groups of at least this many elements are condensed when ``condense`` is None: on small
-    # meshes the two extra compiled calls per solve cost more than the narrower band saves
-    # (measured: the 5-element P2 example 10% slower per step with condensation, the P3 bar at 100
-    # quadratic elements 8% faster; the crossover lies between, 32 is not tuned finer).
-    CONDENSE_MIN_ELEMENTS = 32
+    # meshes the two extra compiled calls per solve cost what the narrower band saves (measured
+    # with the block band LU, the P3 bar to t = 3 in quadratic elements, whole / condensed time,
+    # best of 5: 1.01, 0.98, 0.99 at 4, 6, 8 elements; 1.11, 1.03, 1.07 at 10, 12, 16).
+    CONDENSE_MIN_ELEMENTS = 10
 
     def __init__(self, disc: Discretization, condense: bool | None = None):
         """``condense``: eliminate the interior nodes of elements of order >= 2 before the band
@@ -296,17 +296,21 @@ class System:
         """Nodal external forces (n, 6) at time t in the current configuration (spatial)."""
         f = self.f_ext
         f[:] = 0.0
-        for amp, follower, nodes, F in self.loads:
+        for amp, follower, nodes, F in self.loads:  # a load's nodes are distinct (node sets are)
             s = factor * amp(t)
             if s == 0.0:
                 continue
             if follower:
-                R = so3.quat_to_matrix(state.q[nodes])
-                np.add.at(f, (nodes, slice(0, 3)), s * np.einsum("kij,kj->ki", R, F[:, :3]))
-                np.add.at(f, (nodes, slice(3, 6)), s * np.einsum("kij,kj->ki", R, F[:, 3:]))
+                f[nodes] += self._follower(state, nodes, F, s)
             else:
-                np.add.at(f, nodes, s * F)
+                f[nodes] += s * F
         return f
+
+    @staticmethod
+    def _follower(state: State, nodes, F, s):
+        """Follower force and moment (k, 6) at the nodes: s R F0, turning with the section."""
+        R = so3.quat_to_matrix(state.q[nodes])
+        return s * np.einsum("kij,kaj->kai", R, F.reshape(-1, 2, 3)).reshape(-1, 6)
 
     def external(self, state: State, t: float, factor: float = 1.0, want_K=True):
         """Subtract external forces from the residual, add the follower-load stiffness (eq. 24);
@@ -322,16 +326,14 @@ class System:
                 su += s * s * F2u
                 sr += s * s * F2r
                 continue
-            R = so3.quat_to_matrix(state.q[nodes])  # follower: turns with the section
-            Fs = s * np.einsum("kij,kj->ki", R, F[:, :3])
-            Ms = s * np.einsum("kij,kj->ki", R, F[:, 3:])
-            f = np.concatenate([Fs, Ms], axis=1)
-            if want_K:  # d(-R F0)/d theta = +skew(R F0)
-                kernels.add_blocks(nodes, 0, 3, so3.skew(Fs), self.dof0, self.fixed, self.ab, self.kl, self.ku)
-                kernels.add_blocks(nodes, 3, 3, so3.skew(Ms), self.dof0, self.fixed, self.ab, self.kl, self.ku)
+            f = self._follower(state, nodes, F, s)
+            if want_K:  # d(-R F0)/d theta = +skew(R F0), rows of forces and moments, columns rx..rz
+                kernels.add_blocks(nodes, so3.skew(f.reshape(-1, 3)).reshape(-1, 6, 3), self.dof0, self.fixed,
+                                   self.ab, self.kl, self.ku)
             self.r[idx] -= f * free
-            su += float(np.einsum("ij,ij->", f[:, :3], f[:, :3]))
-            sr += float(np.einsum("ij,ij->", f[:, 3:], f[:, 3:]))
+            c = np.einsum("ka,ka->a", f, f)
+            su += float(c[0] + c[1] + c[2])
+            sr += float(c[3] + c[4] + c[5])
         return su, sr
 
     def inertia(self, state: State, D, ca, cv, want_K=True):
