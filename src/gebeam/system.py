@@ -54,11 +54,14 @@ class State:
 class System:
     """Assembly of one discretised model into a banded non-symmetric system."""
 
-    # Groups of at least this many elements are condensed when ``condense`` is None: on small
-    # meshes the two extra compiled calls per solve cost what the narrower band saves (measured
-    # with the block band LU, the P3 bar to t = 3 in quadratic elements, whole / condensed time,
-    # best of 5: 1.01, 0.98, 0.99 at 4, 6, 8 elements; 1.11, 1.03, 1.07 at 10, 12, 16).
-    CONDENSE_MIN_ELEMENTS = 10
+    # Groups of at least this many elements are condensed when ``condense`` is None.  With the
+    # block band LU, condensing breaks even at 4 to 8 quadratic elements and gains 3 to 11% from 10
+    # to 16 (the P3 bar to t = 3, whole / condensed time, best of 5: 1.01, 0.98, 0.99 at 4, 6, 8;
+    # 1.11, 1.03, 1.07 at 10, 12, 16; the P3 example's 10 elements: 1.03), but its two kernels
+    # cost a first run about 2 s of compilation (P3 example cold: 11.0 s condensed, 8.8 s whole).
+    # Small meshes make short runs, where that dominates; from 32 elements on the gain is 8% and
+    # more (100 elements) and the runs are long.
+    CONDENSE_MIN_ELEMENTS = 32
 
     def __init__(self, disc: Discretization, condense: bool | None = None):
         """``condense``: eliminate the interior nodes of elements of order >= 2 before the band
