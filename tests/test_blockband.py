@@ -49,8 +49,7 @@ def _solve(A, b, m):
     ab = _band(A, kl, ku)
     ab0 = ab.copy()
     x = np.zeros_like(b)
-    eta = blockband.solve(ab, kl, ku, m, b, np.zeros((nn, 2 * m + 1, 6, 6)), np.zeros((nn, 6), np.int64), x,
-                          np.zeros((2, b.size)))
+    eta = blockband.solve(ab, kl, ku, m, b, np.zeros((nn, 2 * m + 1, 6, 6)), np.zeros((nn, 6), np.int64), x)
     assert np.array_equal(ab, ab0, equal_nan=True)  # the band is left for the fallback
     return x, eta
 

@@ -84,10 +84,10 @@ def _lu6_solve(D, p, B, nc):
 
 
 @njit(cache=True)
-def solve(ab, kl, ku, m, b, W, piv, x, work):
+def solve(ab, kl, ku, m, b, W, piv, x):
     """Solve ``A x = b`` for the band matrix ``A`` of the first ``6 nn`` columns of ``ab``
     (``nn = x.size // 6`` nodes, node bandwidth ``m``, ``kl = ku = 6 m + 5``) by block LU.
-    ``W`` (nn, 2m + 1, 6, 6), ``piv`` (nn, 6) and ``work`` (2, 6 nn) are work arrays, ``ab`` and ``b`` are left as
+    ``W`` (nn, 2m + 1, 6, 6) and ``piv`` (nn, 6) are work arrays, ``ab`` and ``b`` are left as
     they are.  Returns the normwise backward error of ``x`` (infinite after a breakdown): the
     caller accepts ``x`` only if it is at most :data:`BACKWARD_ERROR`."""
     nn = x.size // 6
@@ -151,28 +151,31 @@ def solve(ab, kl, ku, m, b, W, piv, x, work):
                 for s in range(6):
                     acc -= G[r, s] * x[6 * (k + j) + s]
             x[6 * k + r] = acc
-    # a-posteriori check on the untouched band, column by column (contiguous in ab):
-    # max|b - A x| / max(|A| |x| + |b|)
-    n = x.size
-    res = work[0]
-    mag = work[1]
-    for i in range(n):
-        res[i] = b[i]
-        mag[i] = abs(b[i])
-    for j in range(n):
-        xj = x[j]
-        for i in range(max(0, j - ku), min(n, j + kl + 1)):
-            t = ab[d0 + i - j, j] * xj
-            res[i] -= t
-            mag[i] += abs(t)
+    # a-posteriori check on the untouched band, block row by block row (the 6 rows' sums in
+    # registers): max|b - A x| / max(|A| |x| + |b|)
     num = 0.0
     den = 0.0
-    for i in range(n):
-        a = abs(res[i])
-        if not a <= num:
-            if a != a:  # NaN
-                return np.inf
-            num = a
-        if mag[i] > den:
-            den = mag[i]
+    res = np.empty(6)
+    mag = np.empty(6)
+    for k in range(nn):
+        for r in range(6):
+            res[r] = b[6 * k + r]
+            mag[r] = abs(b[6 * k + r])
+        for d in range(max(-m, -k), min(m, nn - 1 - k) + 1):
+            for j in range(6):
+                col = 6 * (k + d) + j
+                off = d0 + 6 * k - col
+                xj = x[col]
+                for r in range(6):
+                    t = ab[off + r, col] * xj
+                    res[r] -= t
+                    mag[r] += abs(t)
+        for r in range(6):
+            a = abs(res[r])
+            if not a <= num:
+                if a != a:  # NaN
+                    return np.inf
+                num = a
+            if mag[r] > den:
+                den = mag[r]
     return num / den if den > 0.0 else 0.0

@@ -123,7 +123,6 @@ class System:
         self._W = np.zeros((nb, 2 * bw + 1, 6, 6))
         self._piv = np.zeros((nb, 6), dtype=np.int64)
         self._band_x = np.zeros(6 * nb)
-        self._band_work = np.zeros((2, 6 * nb))
         self.block_lu = True  # False: LAPACK's gbsv alone (for comparisons)
         self.pivoted_solves = 0  # solves the block LU handed to gbsv (counted for diagnostics)
         # per group: the end-interior couplings Kbi (ne, 12, 6m) and Kib (ne, 6m, 12) that the
@@ -373,8 +372,7 @@ class System:
         as it is; gbsv consumes it).  ``block_lu = False`` solves with gbsv alone."""
         if self.block_lu:
             x = self._band_x
-            eta = blockband.solve(self.ab, self.kl, self.ku, self.block_bandwidth, b, self._W, self._piv, x,
-                                  self._band_work)
+            eta = blockband.solve(self.ab, self.kl, self.ku, self.block_bandwidth, b, self._W, self._piv, x)
             if eta <= blockband.BACKWARD_ERROR:
                 return x
             self.pivoted_solves += 1
