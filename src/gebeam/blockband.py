@@ -92,13 +92,10 @@ def solve(ab, kl, ku, m, b, W, piv, x):
     caller accepts ``x`` only if it is at most :data:`BACKWARD_ERROR`."""
     nn = x.size // 6
     d0 = kl + ku
-    # the blocks: W[k, m + d] = A[node k, node k + d]
+    # the blocks: W[k, m + d] = A[node k, node k + d] (those outside the matrix are never read)
     for k in range(nn):
-        for d in range(-m, m + 1):
+        for d in range(max(-m, -k), min(m, nn - 1 - k) + 1):
             blk = W[k, m + d]
-            if k + d < 0 or k + d >= nn:
-                blk[:, :] = 0.0
-                continue
             for j in range(6):
                 col = 6 * (k + d) + j
                 off = d0 + 6 * k - col
