@@ -140,10 +140,10 @@ def _solve_times(n: int, order: int, rng) -> dict:
     A = system.tangent_matrix().tocsc()  # the whole tangent, node order
     A.eliminate_zeros()
     r = system.residual_by_node().reshape(-1)
-    saved = [system.ab.copy(order="F")] + [b.copy() for c in system.couplings for b in c]
+    saved = [system.K.copy()] + [b.copy() for c in system.couplings for b in c]
 
     def restore():  # the solve consumes the assembled tangent
-        system.ab[:] = saved[0]
+        system.K[:] = saved[0]
         for dst, src in zip([b for c in system.couplings for b in c], saved[1:]):
             dst[:] = src
 

@@ -20,14 +20,15 @@ from gebeam.system import System
 SEC = gb.Section(EA=1e4, GA1=5e3, GA2=5e3, EI1=10.0, EI2=12.0, GJ=8.0, rhoA=1.0, rhoI=(0.01, 0.012, 0.02))
 
 
-def _band(A, kl, ku):
-    """LAPACK gbsv storage of a dense matrix (with kl rows of room for gbtrf's fill-in)."""
-    n = A.shape[0]
-    ab = np.zeros((2 * kl + ku + 1, n), order="F")
-    for j in range(n):
-        for i in range(max(0, j - ku), min(n, j + kl + 1)):
-            ab[kl + ku + i - j, j] = A[i, j]
-    return ab
+def _blocks(A, m):
+    """Block band storage of a dense matrix: K[k, m + d] = block (k, k + d) of 6x6."""
+    nn = A.shape[0] // 6
+    K = np.zeros((nn, 2 * m + 1, 6, 6))
+    for k in range(nn):
+        for d in range(-m, m + 1):
+            if 0 <= k + d < nn:
+                K[k, m + d] = A[6 * k:6 * k + 6, 6 * (k + d):6 * (k + d) + 6]
+    return K
 
 
 def _random_block_band(nn, m, rng, dominance=3.0):
@@ -45,12 +46,11 @@ def _random_block_band(nn, m, rng, dominance=3.0):
 
 def _solve(A, b, m):
     nn = A.shape[0] // 6
-    kl = ku = 6 * m + 5
-    ab = _band(A, kl, ku)
-    ab0 = ab.copy()
+    K = _blocks(A, m)
+    K0 = K.copy()
     x = np.zeros_like(b)
-    eta = blockband.solve(ab, kl, ku, m, b, np.zeros((nn, 2 * m + 1, 6, 6)), np.zeros((nn, 6), np.int64), x)
-    assert np.array_equal(ab, ab0, equal_nan=True)  # the band is left for the fallback
+    eta = blockband.solve(K, m, b, np.zeros((nn, 2 * m + 1, 6, 6)), np.zeros((nn, 6), np.int64), x)
+    assert np.array_equal(K, K0, equal_nan=True)  # the matrix is left for the fallback
     return x, eta
 
 
@@ -144,7 +144,7 @@ def test_system_falls_back_to_pivoting_where_the_block_lu_breaks_down():
     A = np.eye(nb)
     A[:12, :12] = 0.0
     A[:6, 6:12] = A[6:12, :6] = np.eye(6)
-    system.ab[:] = _band(A, system.kl, system.ku)
+    system.K[:nb // 6] = _blocks(A, system.block_bandwidth)
     b = np.arange(1.0, nb + 1.0)
     x = system._band_solve(b)
     assert system.pivoted_solves == 1

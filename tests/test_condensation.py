@@ -55,7 +55,7 @@ def test_condensed_solve_equals_dense_solve(order):
     system = _assembled(model)
     assert system.condensed == [True]
     # the band holds the end nodes only, with the half-bandwidth of linear elements
-    assert system.n_band == 6 * 6 and system.kl == 11
+    assert system.n_band == 6 * 6 and system.block_bandwidth == 1
     _check_solve(system)
 
 

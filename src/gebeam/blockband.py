@@ -1,22 +1,25 @@
 """Block band LU of the tangent: 6x6 node blocks, pivoting inside the diagonal blocks only.
 
-The tangent's band (LAPACK ``gbsv`` storage, ``ab[kl + ku + i - j, j] = K[i, j]``) couples the
-6 DOFs of a node with those of nodes at most ``m`` positions away in the node ordering, and
-``kl = ku = 6 m + 5``.  As a matrix of 6x6 blocks it is block banded with ``m`` blocks either side
-of the diagonal: for a beam meshed in sequence (and quadratic elements once their interior nodes
-are condensed) block tridiagonal.  Block Gaussian elimination on that structure (Golub & Van Loan,
-Matrix Computations, sec. 4.5: block tridiagonal and block banded LU) costs per node one 6x6 LU,
+The tangent couples the 6 DOFs of a node with those of nodes at most ``m`` positions away in the
+node ordering: as a matrix of 6x6 blocks it is block banded with ``m`` blocks either side of the
+diagonal, stored by block rows, ``K[k, m + d]`` the block of node rows k and node columns k + d
+(array (nodes, 2m + 1, 6, 6), every block contiguous).  A beam meshed in sequence (and quadratic
+elements once their interior nodes are condensed) is block tridiagonal.  Block Gaussian
+elimination on that structure (Golub & Van Loan, Matrix Computations, sec. 4.5: block tridiagonal
+and block banded LU) costs per node one 6x6 LU,
 ``m`` solves with 6 right-hand sides and ``m^2`` 6x6 products, about 430 (m^2 + m) flops, where
-LAPACK's ``gbtrf`` with partial pivoting over the whole band does 2 kl (kl + ku) per column,
-about 860 m^2 + 1440 m per node, and fills rows it then has to read back.
+LAPACK's ``gbtrf`` with partial pivoting over the whole band (half-widths ``kl = ku = 6 m + 5``)
+does 2 kl (kl + ku) per column, about 860 m^2 + 1440 m per node, and fills rows it then has to
+read back.
 
 Elimination without pivoting between blocks is backward stable when the pivot blocks stay well
 conditioned (block diagonally dominant matrices, symmetric positive definite ones: the dynamic
 tangent ``M / (beta h^2) + K`` near equilibrium); it can break down where partial pivoting would
 not (an indefinite static tangent whose leading blocks are nearly singular).  So every solution is
-checked a posteriori: the residual ``|b - A x|`` is computed from the untouched band, and its
+checked a posteriori: the residual ``|b - A x|`` is computed from the untouched blocks, and its
 normwise backward error ``max|b - A x| / max(|A| |x| + |b|)`` (Oettli & Prager 1964) must not
-exceed ``BACKWARD_ERROR``, else the caller solves again with LAPACK's pivoted ``gbsv``.
+exceed ``BACKWARD_ERROR``, else the caller solves again with LAPACK's pivoted ``gbsv``
+(:func:`to_lapack` gives its band storage).
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ import numpy as np
 from numba import njit
 
 # Accepted normwise backward error of a block-LU solution.  A backward-stable solve in double
-# precision gives about eps times the number of terms summed per row (at most 2 kl + 1 = 12 m + 11
+# precision gives about eps times the number of terms summed per row (6 (2 m + 1) = 12 m + 6
 # here): ~1e-14 for the bandwidths met in practice.  1e-11 leaves three orders of magnitude for
 # moderate growth in the pivot blocks and still catches a breakdown, whose error is O(1).
 BACKWARD_ERROR = 1e-11
@@ -83,29 +86,51 @@ def _lu6_solve(D, p, B, nc):
             B[k, c] = acc * inv
 
 
-@njit(cache=True)
-def solve(ab, kl, ku, m, b, W, piv, x):
-    """Solve ``A x = b`` for the band matrix ``A`` of the first ``6 nn`` columns of ``ab``
-    (``nn = x.size // 6`` nodes, node bandwidth ``m``, ``kl = ku = 6 m + 5``) by block LU.
-    ``W`` (nn, 2m + 1, 6, 6) and ``piv`` (nn, 6) are work arrays, ``ab`` and ``b`` are left as
-    they are.  Returns the normwise backward error of ``x`` (infinite after a breakdown): the
-    caller accepts ``x`` only if it is at most :data:`BACKWARD_ERROR`."""
-    nn = x.size // 6
-    d0 = kl + ku
-    # the blocks: W[k, m + d] = A[node k, node k + d] (those outside the matrix are never read)
-    for k in range(nn):
-        for d in range(max(-m, -k), min(m, nn - 1 - k) + 1):
-            blk = W[k, m + d]
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _copy_row(K, W, k):
+    """W[k] <- K[k]: one block row (2m + 1 blocks of 6x6, contiguous)."""
+    src = K[k]
+    dst = W[k]
+    for d in range(src.shape[0]):
+        for i in range(6):
             for j in range(6):
-                col = 6 * (k + d) + j
-                off = d0 + 6 * k - col
-                for i in range(6):
-                    blk[i, j] = ab[off + i, col]
-    # right-looking block elimination: D_k = P L U; G_kj = D_k^-1 A_kj; A_ij -= A_ik G_kj
+                dst[d, i, j] = src[d, i, j]
+
+
+@njit(cache=True)
+def solve(K, m, b, W, piv, x):
+    """Solve ``A x = b`` by block LU, ``A`` the first ``nn = x.size // 6`` block rows of the block
+    band ``K`` (``K[k, m + d]`` the 6x6 block of node rows k, node columns k + d).  ``W`` (nn,
+    2m + 1, 6, 6) and ``piv`` (nn, 6) are work arrays, ``K`` and ``b`` are left as they are.
+    Returns the normwise backward error of ``x`` (infinite after a breakdown): the caller accepts
+    ``x`` only if it is at most :data:`BACKWARD_ERROR`.
+
+    One forward sweep copies a block row into ``W`` just before the elimination first touches it,
+    factors it and does its forward substitution while the rows are in cache; the back substitution
+    and the check are one sweep each."""
+    nn = x.size // 6
+    for k in range(min(m, nn)):
+        _copy_row(K, W, k)
+    # right-looking block elimination: D_k = P L U; G_kj = D_k^-1 A_kj; A_ij -= A_ik G_kj; with
+    # the forward substitution y_k = D_k^-1 (b_k - sum_i A_k,k-i y_k-i), y kept in x (the blocks
+    # A_k,k-i of row k are final once the steps before k are done)
+    y = np.empty((6, 1))
     for k in range(nn):
+        if k + m < nn:
+            _copy_row(K, W, k + m)
         Dk = W[k, m]
         if not _lu6(Dk, piv[k]):
             return np.inf
+        for r in range(6):
+            acc = b[6 * k + r]
+            for i in range(1, min(m, k) + 1):
+                L = W[k, m - i]
+                for s in range(6):
+                    acc -= L[r, s] * x[6 * (k - i) + s]
+            y[r, 0] = acc
+        _lu6_solve(Dk, piv[k], y, 1)
+        for r in range(6):
+            x[6 * k + r] = y[r, 0]
         for j in range(1, m + 1):
             if k + j < nn:
                 _lu6_solve(Dk, piv[k], W[k, m + j], 6)
@@ -123,21 +148,7 @@ def solve(ab, kl, ku, m, b, W, piv, x):
                         f = L[r, s]
                         for c in range(6):
                             T[r, c] -= f * G[s, c]
-    # forward: y_k = D_k^-1 (b_k - sum_i A_k,k-i y_k-i); back: x_k = y_k - sum_j G_k,k+j x_k+j
-    y = np.empty((6, 1))
-    for k in range(nn):
-        for r in range(6):
-            acc = b[6 * k + r]
-            for i in range(1, m + 1):
-                if k - i < 0:
-                    break
-                L = W[k, m - i]
-                for s in range(6):
-                    acc -= L[r, s] * x[6 * (k - i) + s]
-            y[r, 0] = acc
-        _lu6_solve(W[k, m], piv[k], y, 1)
-        for r in range(6):
-            x[6 * k + r] = y[r, 0]
+    # back: x_k = y_k - sum_j G_k,k+j x_k+j
     for k in range(nn - 1, -1, -1):
         for r in range(6):
             acc = x[6 * k + r]
@@ -148,7 +159,7 @@ def solve(ab, kl, ku, m, b, W, piv, x):
                 for s in range(6):
                     acc -= G[r, s] * x[6 * (k + j) + s]
             x[6 * k + r] = acc
-    # a-posteriori check on the untouched band, block row by block row (the 6 rows' sums in
+    # a-posteriori check on the untouched blocks, block row by block row (the 6 rows' sums in
     # registers): max|b - A x| / max(|A| |x| + |b|)
     num = 0.0
     den = 0.0
@@ -159,12 +170,11 @@ def solve(ab, kl, ku, m, b, W, piv, x):
             res[r] = b[6 * k + r]
             mag[r] = abs(b[6 * k + r])
         for d in range(max(-m, -k), min(m, nn - 1 - k) + 1):
+            blk = K[k, m + d]
             for j in range(6):
-                col = 6 * (k + d) + j
-                off = d0 + 6 * k - col
-                xj = x[col]
+                xj = x[6 * (k + d) + j]
                 for r in range(6):
-                    t = ab[off + r, col] * xj
+                    t = blk[r, j] * xj
                     res[r] -= t
                     mag[r] += abs(t)
         for r in range(6):
@@ -176,3 +186,18 @@ def solve(ab, kl, ku, m, b, W, piv, x):
             if mag[r] > den:
                 den = mag[r]
     return num / den if den > 0.0 else 0.0
+
+
+def to_lapack(K, m, nn):
+    """The first ``nn`` block rows and columns of the block band ``K`` in LAPACK ``gbsv`` storage:
+    ``(ab, kl, ku)`` with ``kl = ku = 6 m + 5`` and ``ab[kl + ku + i - j, j] = A[i, j]`` (kl rows
+    of room for ``gbtrf``'s fill-in)."""
+    kl = ku = 6 * m + 5
+    ab = np.zeros((2 * kl + ku + 1, 6 * nn), order="F")
+    i, j = np.meshgrid(np.arange(6), np.arange(6), indexing="ij")
+    for d in range(-m, m + 1):
+        k = np.arange(max(0, -d), min(nn, nn - d))  # block rows with a block column k + d
+        rows = 6 * k[:, None, None] + i
+        cols = 6 * (k[:, None, None] + d) + j
+        ab[kl + ku + rows - cols, cols] = K[k, m + d]
+    return ab, kl, ku

@@ -404,17 +404,17 @@ class EnergyMomentum:
                 Qg1, Kg1 = st.gauss[k]
                 _, du, dr = kernels_em.em_internal(
                     s0.x, st.x, g.conn, Qg0, Kg0, Qg1, Kg1, tau, G, g.K0, g.Gamma0, g.N, g.dNds, g.wJ,
-                    g.C, system.dof0, system.fixed, system.r, system.ab, system.kl, system.ku, True,
+                    g.C, system.dof0, system.fixed, system.r, system.K, system.block_bandwidth, True,
                     *system.couplings[k])
                 ru += du
                 rr += dr
             vec = (st.v - s0.v) / h + 0.5 * (mu_v0 * s0.v + mu_v1 * st.v)
             for g, (Kbi, Kib) in zip(disc.groups, system.couplings):
                 kernels.mass_apply(g.conn, g.Me, vec, 2.0 / (h * h) + mu_v1 / h, system.dof0, system.fixed,
-                                   system.r, system.ab, system.kl, system.ku, True, Kbi, Kib)
+                                   system.r, system.K, system.block_bandwidth, True, Kbi, Kib)
             ir = kernels_em.em_rot_inertia(s0.q, st.q, s0.W, disc.J_node, tau, G, h, mu_w0, mu_w1,
-                                           system.dof0, system.fixed, system.r, system.ab, system.kl,
-                                           system.ku, True, st.W)
+                                           system.dof0, system.fixed, system.r, system.K,
+                                           system.block_bandwidth, True, st.W)
             fu, fr = system.external(st, t1, 0.5)
             system.r -= 0.5 * f0_dofs
             system.finish()

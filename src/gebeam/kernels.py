@@ -1,12 +1,13 @@
 """Compiled element and nodal kernels: internal forces, consistent tangents, inertia, updates.
 
 Each kernel loops over all elements (or nodes) in compiled code and scatters straight into the
-global residual ``r`` and the band storage ``ab`` of the tangent (LAPACK ``gbsv`` layout,
-``ab[kl + ku + i - j, j] = K[i, j]``).  Rows and columns of fixed DOFs are skipped; the caller puts
-ones on their diagonal.  ``dof0[node]`` is the first global DOF of a node (ux uy uz rx ry rz).
-The interior nodes of 3- and 4-node elements are condensed (:func:`condense`, :func:`expand`):
-their DOFs are numbered after all end nodes', element by element, so that an element's ``Kii``
-lies in the band storage; its couplings with the end nodes are kept per element (``Kbi``, ``Kib``).
+global residual ``r`` and the tangent ``K`` in block band storage (:mod:`gebeam.blockband`:
+``K[I, bw + J - I]`` is the 6x6 block of the node positions I, J, bw the node bandwidth).  Rows and
+columns of fixed DOFs are skipped; the caller puts ones on their diagonal.  ``dof0[node] = 6 I`` is
+the first global DOF of a node at position I (DOFs ux uy uz rx ry rz).  The interior nodes of 3-
+and 4-node elements are condensed (:func:`condense`, :func:`expand`): they are numbered after all
+end nodes, element by element, so that an element's ``Kii`` lies in ``K``; its couplings with the
+end nodes are kept per element (``Kbi``, ``Kib``).
 
 Formulation (Simo 1985; Simo & Vu-Quoc 1986): at every Gauss point the section rotation Lambda and
 the material curvature K are kept and updated with the interpolated spatial increments, seed eq.
@@ -24,10 +25,12 @@ from numba import njit
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-def _add(ab, kl, ku, fixed, i, j, v):
+def _add(K, bw, fixed, i, j, v):
+    """K[i, j] += v for the global DOFs i, j (unless one is fixed)."""
     if fixed[i] or fixed[j]:
         return
-    ab[kl + ku + i - j, j] += v
+    I = i // 6
+    K[I, bw + j // 6 - I, i % 6, j % 6] += v
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
@@ -47,8 +50,8 @@ def _add_coupling(Kbi, Kib, e, nen, a, b, i, j, v):
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-def scatter_tangent(Ke, e, conn, dof0, fixed, ab, kl, ku, cond, Kbi, Kib):
-    """Add the tangent ``Ke`` (6 nen x 6 nen) of element e to the band storage; if ``cond``, its
+def scatter_tangent(Ke, e, conn, dof0, fixed, K, bw, cond, Kbi, Kib):
+    """Add the tangent ``Ke`` (6 nen x 6 nen) of element e to the block band ``K``; if ``cond``, its
     end-interior couplings to ``Kbi`` (end rows) and ``Kib`` (interior rows) instead.  Rows and
     columns of fixed DOFs stay out of the matrix: they are zeroed in ``Ke`` first (elements at
     supports only), so that the scatter needs no test per entry."""
@@ -60,29 +63,29 @@ def scatter_tangent(Ke, e, conn, dof0, fixed, ab, kl, ku, cond, Kbi, Kib):
                 for k in range(6 * nen):
                     Ke[6 * a + i, k] = 0.0
                     Ke[k, 6 * a + i] = 0.0
-    for b in range(nen):  # column by column: the band storage is column-major
-        db = dof0[conn[e, b]]
-        b_in = cond and 0 < b < nen - 1
-        for j in range(6):
-            col = db + j
-            for a in range(nen):
-                da = dof0[conn[e, a]]
-                a_in = cond and 0 < a < nen - 1
-                if a_in != b_in:  # end-interior couplings of a condensed element
-                    if b_in:
-                        ra = 0 if a == 0 else 6
-                        cb = 6 * (b - 1) + j
-                        for i in range(6):
-                            Kbi[e, ra + i, cb] += Ke[6 * a + i, 6 * b + j]
-                    else:
-                        ra = 6 * (a - 1)
-                        cb = j if b == 0 else 6 + j
-                        for i in range(6):
-                            Kib[e, ra + i, cb] += Ke[6 * a + i, 6 * b + j]
-                    continue
-                off = kl + ku + da - col
-                for i in range(6):
-                    ab[off + i, col] += Ke[6 * a + i, 6 * b + j]
+    for a in range(nen):
+        Ia = dof0[conn[e, a]] // 6
+        a_in = cond and 0 < a < nen - 1
+        for b in range(nen):
+            b_in = cond and 0 < b < nen - 1
+            if a_in != b_in:  # end-interior couplings of a condensed element
+                if b_in:
+                    ra = 0 if a == 0 else 6
+                    cb = 6 * (b - 1)
+                    for i in range(6):
+                        for j in range(6):
+                            Kbi[e, ra + i, cb + j] += Ke[6 * a + i, 6 * b + j]
+                else:
+                    ra = 6 * (a - 1)
+                    cb = 0 if b == 0 else 6
+                    for i in range(6):
+                        for j in range(6):
+                            Kib[e, ra + i, cb + j] += Ke[6 * a + i, 6 * b + j]
+                continue
+            blk = K[Ia, bw + dof0[conn[e, b]] // 6 - Ia]
+            for i in range(6):
+                for j in range(6):
+                    blk[i, j] += Ke[6 * a + i, 6 * b + j]
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
@@ -113,13 +116,13 @@ def _skew_into(a, S):
 
 
 @njit(cache=True)
-def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, ab, kl, ku,
+def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K, bw,
                   want_K, sect, Me, vec, cm, Kbi, Kib):
     """Internal forces (+ tangent) of one element group.  Returns (strain energy, sum of squares of
     element translational forces, same for moments, same for inertial forces) -- they give the
     residual's scale.  If ``sect`` has shape (ne, nq, 18) it receives [Gamma, K-K0, N, M, n, m]
     per Gauss point.  If ``Me`` has shape (ne, nen, nen) the translational inertia is added in the
-    same pass (one sweep over the band storage): ``r += M vec`` and ``K += cm M`` (M = Me (x) 1_3),
+    same pass (one sweep over the tangent): ``r += M vec`` and ``K += cm M`` (M = Me (x) 1_3),
     as :func:`mass_apply` does.  If ``Kbi`` has shape (ne, 12, 6 m) the element's m interior nodes are
     condensed (:func:`condense`): their couplings with the two end nodes go to ``Kbi`` (end rows)
     and ``Kib`` (interior rows), the rest to the band storage."""
@@ -300,7 +303,7 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, a
                     if not fixed[da + i]:
                         r[da + i] += fi[a, i]
         if want_K:
-            scatter_tangent(Ke, e, conn, dof0, fixed, ab, kl, ku, cond, Kbi, Kib)
+            scatter_tangent(Ke, e, conn, dof0, fixed, K, bw, cond, Kbi, Kib)
     return energy, ref_u, ref_r, ref_i
 
 
@@ -458,7 +461,7 @@ def rotation_step(q1, q0, th, Th, D):
 
 
 @njit(cache=True)
-def mass_apply(conn, Me, vec, coef, dof0, fixed, r, ab, kl, ku, want_K, Kbi, Kib):
+def mass_apply(conn, Me, vec, coef, dof0, fixed, r, K, bw, want_K, Kbi, Kib):
     """Translational consistent mass: ``r += M vec`` and ``K += coef M`` (M = Me (x) 1_3); ``Kbi``,
     ``Kib`` as in :func:`beam_internal`.  Returns the sum of squares of the element inertial forces
     (their scale)."""
@@ -472,19 +475,19 @@ def mass_apply(conn, Me, vec, coef, dof0, fixed, r, ab, kl, ku, want_K, Kbi, Kib
             f1 = 0.0
             f2 = 0.0
             for b in range(nen):
-                m = Me[e, a, b]
+                mab = Me[e, a, b]
                 db = dof0[conn[e, b]]
                 nb = conn[e, b]
-                f0 += m * vec[nb, 0]
-                f1 += m * vec[nb, 1]
-                f2 += m * vec[nb, 2]
+                f0 += mab * vec[nb, 0]
+                f1 += mab * vec[nb, 1]
+                f2 += mab * vec[nb, 2]
                 if want_K:
                     for i in range(3):
                         if cond and _coupling(a, b, nen):
                             if not (fixed[da + i] or fixed[db + i]):
-                                _add_coupling(Kbi, Kib, e, nen, a, b, i, i, coef * m)
+                                _add_coupling(Kbi, Kib, e, nen, a, b, i, i, coef * mab)
                         else:
-                            _add(ab, kl, ku, fixed, da + i, db + i, coef * m)
+                            _add(K, bw, fixed, da + i, db + i, coef * mab)
             ref += f0 * f0 + f1 * f1 + f2 * f2
             if not fixed[da]:
                 r[da] += f0
@@ -496,7 +499,7 @@ def mass_apply(conn, Me, vec, coef, dof0, fixed, r, ab, kl, ku, want_K, Kbi, Kib
 
 
 @njit(cache=True)
-def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, ab, kl, ku, want_K):
+def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K):
     """Nodal rotational inertia (seed eqs. 10, 14, 18) plus angular damping ``mu``.
 
     Moment ``m = R (J A + W x J W) + mu R J W`` with R the node's rotation from the reference, W, A
@@ -561,30 +564,33 @@ def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, ab, kl, ku, want_K):
             Mt[1, 2] -= -msp[0]
             Mt[2, 0] -= -msp[1]
             Mt[2, 1] -= msp[0]
+            blk = K[dof0[i] // 6, bw]
             for k in range(3):
-                for l in range(3):
-                    _add(ab, kl, ku, fixed, d + k, d + l, Mt[k, l])
+                if not fixed[d + k]:
+                    for l in range(3):
+                        if not fixed[d + l]:
+                            blk[3 + k, 3 + l] += Mt[k, l]
     return ref
 
 
 @njit(cache=True)
-def add_blocks(nodes, blocks, dof0, fixed, ab, kl, ku):
+def add_blocks(nodes, blocks, dof0, fixed, K, bw):
     """Add the 6x3 ``blocks[k]`` at the rows ux..rz and the columns rx..rz of each node (the load
     stiffness of follower loads)."""
     for k in range(nodes.shape[0]):
         d = dof0[nodes[k]]
         for i in range(6):
             for j in range(3):
-                _add(ab, kl, ku, fixed, d + i, d + 3 + j, blocks[k, i, j])
+                _add(K, bw, fixed, d + i, d + 3 + j, blocks[k, i, j])
 
 
 @njit(cache=True)
-def condense(conn, dof0, ab, kl, ku, Kbi, Kib, r, X, z, rhs):
+def condense(conn, dof0, K, bw, Kbi, Kib, r, X, z, rhs):
     """Static condensation of the interior nodes of one element group, before the band solve of the
     end nodes' DOFs.  Per element, with b its two end nodes and i its m interior nodes (which belong
-    to no other element, and whose DOFs are numbered consecutively after all end nodes', so that
-    ``Kii`` lies in the band storage): ``Kii [X | z] = [Kib | -r_i]`` is solved by LU with partial
-    pivoting, then ``Kbb -= Kbi X`` in the band storage and ``rhs_b -= Kbi z`` (``rhs`` is -r of
+    to no other element, and which are numbered consecutively after all end nodes, so that ``Kii``
+    lies in ``K``): ``Kii [X | z] = [Kib | -r_i]`` is solved by LU with partial pivoting, then
+    ``Kbb -= Kbi X`` in ``K`` and ``rhs_b -= Kbi z`` (``rhs`` is -r of
     the end nodes' DOFs).  :func:`expand` recovers the interior increments ``z - X dx_b``.
     Returns 0, or e + 1 if ``Kii`` of element e is singular."""
     ne, nen = conn.shape
@@ -594,9 +600,13 @@ def condense(conn, dof0, ab, kl, ku, Kbi, Kib, r, X, z, rhs):
     S = np.zeros((12, 13))
     for e in range(ne):
         d0 = dof0[conn[e, 1]]
-        for jj in range(m6):
-            for ii in range(m6):
-                A[ii, jj] = ab[kl + ku + ii - jj, d0 + jj]
+        I0 = d0 // 6
+        for ia in range(nen - 2):  # the interior nodes' blocks
+            for ja in range(nen - 2):
+                blk = K[I0 + ia, bw + ja - ia]
+                for i in range(6):
+                    for j in range(6):
+                        A[6 * ia + i, 6 * ja + j] = blk[i, j]
         for ii in range(m6):
             for c in range(12):
                 B[ii, c] = Kib[e, ii, c]
@@ -644,17 +654,16 @@ def condense(conn, dof0, ab, kl, ku, Kbi, Kib, r, X, z, rhs):
                 f = Kbi[e, row, k]
                 for c in range(13):
                     S[row, c] += f * B[k, c]
-        for bb in range(2):  # Kbb -= Kbi X (rows of fixed DOFs: Kbi is zero there), rhs_b -= Kbi z
-            db = dof0[conn[e, bb * (nen - 1)]]
-            for j in range(6):
-                col = db + j
-                for aa in range(2):
-                    da = dof0[conn[e, aa * (nen - 1)]]
-                    off = kl + ku + da - col
-                    for i in range(6):
-                        ab[off + i, col] -= S[6 * aa + i, 6 * bb + j]
+        for aa in range(2):  # Kbb -= Kbi X (rows of fixed DOFs: Kbi is zero there), rhs_b -= Kbi z
+            da = dof0[conn[e, aa * (nen - 1)]]
+            Ia = da // 6
+            for bb in range(2):
+                blk = K[Ia, bw + dof0[conn[e, bb * (nen - 1)]] // 6 - Ia]
+                for i in range(6):
+                    for j in range(6):
+                        blk[i, j] -= S[6 * aa + i, 6 * bb + j]
             for i in range(6):
-                rhs[db + i] -= S[6 * bb + i, 12]
+                rhs[da + i] -= S[6 * aa + i, 12]
     return 0
 
 

@@ -117,7 +117,7 @@ def cayley_increments(q0, q1, tau, G):
 
 @njit(cache=True)
 def em_internal(x0, x1, conn, Qg0, Kg0, Qg1, Kg1, tau, G, K0, Gamma0, N, dNds, wJ, C, dof0, fixed,
-                r, ab, kl, ku, want_K, Kbi, Kib):
+                r, K, bw, want_K, Kbi, Kib):
     """Midpoint internal forces of one element group (see the module docstring) and their exact
     tangent with respect to ``(dx, dtheta)`` at ``t_n+1``; writes the Gauss-point rotations and
     curvatures of ``t_n+1`` into ``Qg1``, ``Kg1``; ``Kbi``, ``Kib`` as in
@@ -249,12 +249,12 @@ def em_internal(x0, x1, conn, Qg0, Kg0, Qg1, Kg1, tau, G, K0, Gamma0, N, dNds, w
                     v2 = Ke[i, 6 * b + 5]
                     for j in range(3):
                         Ke[i, 6 * b + 3 + j] = v0 * Gb[0, j] + v1 * Gb[1, j] + v2 * Gb[2, j]
-            scatter_tangent(Ke, e, conn, dof0, fixed, ab, kl, ku, cond, Kbi, Kib)
+            scatter_tangent(Ke, e, conn, dof0, fixed, K, bw, cond, Kbi, Kib)
     return energy, ref_u, ref_r
 
 
 @njit(cache=True)
-def em_rot_inertia(q0, q1, W0, J, tau, G, h, mu0, mu1, dof0, fixed, r, ab, kl, ku, want_K, W1):
+def em_rot_inertia(q0, q1, W0, J, tau, G, h, mu0, mu1, dof0, fixed, r, K, bw, want_K, W1):
     """Nodal rotational inertia of the conserving rigid-body update (Cayley form of Simo & Wong
     1991) plus angular damping ``(mu0 pi_n + mu1 pi_n+1)/2``: moment ``(pi_n+1 - pi_n)/h`` with
     ``pi = R J W`` and ``W_n+1 = 2 R_n^T tau / h - W_n`` (written into ``W1``).  Returns the sum of
@@ -277,5 +277,5 @@ def em_rot_inertia(q0, q1, W0, J, tau, G, h, mu0, mu1, dof0, fixed, r, ab, kl, k
             Kt = (1.0 / h + 0.5 * mu1) * (-hat(pi1) + (2.0 / h) * _mm(_mm(R1, J[i]), _mtm(R0, G[i])))
             for k in range(3):
                 for l in range(3):
-                    _add(ab, kl, ku, fixed, d + k, d + l, Kt[k, l])
+                    _add(K, bw, fixed, d + k, d + l, Kt[k, l])
     return ref

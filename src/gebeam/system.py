@@ -74,7 +74,7 @@ class System:
         # Static condensation (Wilson 1974): the interior nodes of elements of order >= 2 belong to
         # their element alone, so their DOFs are eliminated element by element before the band
         # solve (kernels.condense) and the band holds the end nodes' DOFs only -- for quadratic
-        # elements half as many DOFs and half-bandwidth 11 instead of 17.  A group whose interior
+        # elements half as many DOFs, and block tridiagonal instead of pentadiagonal.  A group whose interior
         # nodes are shared (merged with another beam's node) stays in the band whole, and so does
         # a small group (see CONDENSE_MIN_ELEMENTS).
         uses = np.bincount(np.concatenate([g.conn.reshape(-1) for g in disc.groups]), minlength=n)
@@ -115,11 +115,14 @@ class System:
                 k += inner.size
         self.perm = perm  # node -> position in the ordering
         self.dof0 = 6 * perm
-        bw = bandwidth(pos)
-        self.kl = self.ku = 6 * bw + 5  # >= 11: also holds Kii of a cubic element's two interior nodes
-        self.ab = np.zeros((2 * self.kl + self.ku + 1, self.ndof), order="F")
-        # the band solve: block LU over node blocks (bandwidth bw), checked, pivoted gbsv if it fails
+        bw = max(bandwidth(pos), 1)  # >= 1: also holds Kii of a cubic element's two interior nodes
+        # The tangent in block band storage (gebeam.blockband): K[I, bw + J - I] is the 6x6 block
+        # of the node positions I, J; the end nodes' rows first, then the condensed nodes' rows,
+        # which hold their element's Kii only.
         self.block_bandwidth = bw
+        self.K = np.zeros((n, 2 * bw + 1, 6, 6))
+        self._n_band_nodes = nb
+        # the band solve: block LU over node blocks (bandwidth bw), checked, pivoted gbsv if it fails
         self._W = np.zeros((nb, 2 * bw + 1, 6, 6))
         self._piv = np.zeros((nb, 6), dtype=np.int64)
         self._band_x = np.zeros(6 * nb)
@@ -129,8 +132,8 @@ class System:
         # kernels fill (empty arrays: not condensed); per condensed group also the condensation's
         # X = Kii^-1 Kib and z = -Kii^-1 r_i
         empty = np.zeros((0, 0, 0))
-        self._interior_half_band = max([6 * (g.conn.shape[1] - 2) - 1 for g, c in zip(disc.groups, self.condensed)
-                                        if c], default=0)
+        self._interior_half_band = max([g.conn.shape[1] - 3 for g, c in zip(disc.groups, self.condensed) if c],
+                                       default=0)  # in blocks: 0 for quadratic elements, 1 for cubic
         self.couplings = []
         self._condensing = []  # (conn, Kbi, Kib, X, z) of the condensed groups
         for g, c in zip(disc.groups, self.condensed):
@@ -165,7 +168,8 @@ class System:
                     fixed[self.dof0[node] + k] = True
             self.prescribed.append((p, nodes))
         self.fixed = fixed
-        self._fixed_pos = np.nonzero(fixed)[0]
+        fixed_pos = np.nonzero(fixed)[0]
+        self._fixed_blocks = (fixed_pos // 6, fixed_pos % 6)  # node position, component
         self.fixed_by_node = fixed[self.dof0[:, None] + np.arange(6)]  # (n, 6), node order
 
         # loads, grouped into arrays once
@@ -230,19 +234,20 @@ class System:
             self.zero_tangent()
 
     def zero_tangent(self):
-        if not self._condensing:  # rows 0 .. kl-1 hold the LU's fill-in, which gbtrf sets itself
-            self.ab[self.kl:] = 0.0
+        if not self._condensing:
+            self.K[:] = 0.0
             return
-        nb, d, h = self.n_band, self.kl + self.ku, self._interior_half_band
-        self.ab[self.kl:, :nb] = 0.0
-        self.ab[d - h:d + h + 1, nb:] = 0.0  # condensed DOFs: their elements' Kii only
+        nb, bw, h = self._n_band_nodes, self.block_bandwidth, self._interior_half_band
+        self.K[:nb] = 0.0
+        self.K[nb:, bw - h:bw + h + 1] = 0.0  # condensed nodes: their elements' Kii only
         for _, Kbi, Kib, _, _ in self._condensing:
             Kbi[:] = 0.0
             Kib[:] = 0.0
 
     def finish(self):
         """Ones on the diagonal of fixed DOFs."""
-        self.ab[self.kl + self.ku, self._fixed_pos] = 1.0
+        node, k = self._fixed_blocks
+        self.K[node, self.block_bandwidth, k, k] = 1.0
 
     def internal(self, state: State, want_K=True, sections=None):
         """Add internal forces (and tangent); return (strain energy, ref_u^2, ref_r^2)."""
@@ -252,7 +257,7 @@ class System:
             out = self._empty_sect if sections is None else sections[k]
             de, du, dr, _ = kernels.beam_internal(
                 state.x, g.conn, Qg, Kg, g.K0, g.Gamma0, g.N, g.dNds, g.wJ, g.C, self.dof0,
-                self.fixed, self.r, self.ab, self.kl, self.ku, want_K, out, self._empty_me, self._zero3, 0.0,
+                self.fixed, self.r, self.K, self.block_bandwidth, want_K, out, self._empty_me, self._zero3, 0.0,
                 *self.couplings[k])
             e += de
             ru += du
@@ -269,7 +274,7 @@ class System:
             Qg, Kg = state.gauss[k]
             _, du, dr, di = kernels.beam_internal(
                 state.x, g.conn, Qg, Kg, g.K0, g.Gamma0, g.N, g.dNds, g.wJ, g.C, self.dof0,
-                self.fixed, self.r, self.ab, self.kl, self.ku, want_K, self._empty_sect, g.Me, vec, ca + mu_v * cv,
+                self.fixed, self.r, self.K, self.block_bandwidth, want_K, self._empty_sect, g.Me, vec, ca + mu_v * cv,
                 *self.couplings[k])
             ru += du
             rr += dr
@@ -281,7 +286,7 @@ class System:
         """Add the nodal rotational inertia and angular damping (:func:`gebeam.kernels.rot_inertia`);
         returns the squared size of the inertial moments."""
         return kernels.rot_inertia(state.q, state.W, state.A, self.disc.J_node, D, ca, cv, mu_w, self.dof0,
-                                   self.fixed, self.r, self.ab, self.kl, self.ku, want_K)
+                                   self.fixed, self.r, self.K, self.block_bandwidth, want_K)
 
     def damping_coefficients(self, t):
         """(mu_v, mu_w): the linear and angular velocity-damping coefficients active at time t."""
@@ -331,7 +336,7 @@ class System:
             f = self._follower(state, nodes, F, s)
             if want_K:  # d(-R F0)/d theta = +skew(R F0), rows of forces and moments, columns rx..rz
                 kernels.add_blocks(nodes, so3.skew(f.reshape(-1, 3)).reshape(-1, 6, 3), self.dof0, self.fixed,
-                                   self.ab, self.kl, self.ku)
+                                   self.K, self.block_bandwidth)
             self.r[idx] -= f * free
             c = np.einsum("ka,ka->a", f, f)
             su += float(c[0] + c[1] + c[2])
@@ -346,7 +351,7 @@ class System:
         iu = 0.0
         for g, (Kbi, Kib) in zip(self.disc.groups, self.couplings):
             iu += kernels.mass_apply(g.conn, g.Me, vec, ca + mu_v * cv, self.dof0, self.fixed, self.r,
-                                     self.ab, self.kl, self.ku, want_K, Kbi, Kib)
+                                     self.K, self.block_bandwidth, want_K, Kbi, Kib)
         ir = self.rot_inertia(state, D, ca, cv, mu_w, want_K)
         return iu, ir
 
@@ -357,7 +362,7 @@ class System:
         rhs = dx[:nb]
         np.negative(self.r[:nb], out=rhs)
         for conn, Kbi, Kib, X, z in self._condensing:
-            e = kernels.condense(conn, self.dof0, self.ab, self.kl, self.ku, Kbi, Kib, self.r, X, z, rhs)
+            e = kernels.condense(conn, self.dof0, self.K, self.block_bandwidth, Kbi, Kib, self.r, X, z, rhs)
             if e:
                 raise np.linalg.LinAlgError(f"singular tangent (interior nodes of element {e - 1})")
         dx[:nb] = self._band_solve(rhs)
@@ -366,18 +371,19 @@ class System:
         return dx.reshape(-1, 6)[self.perm]
 
     def _band_solve(self, b):
-        """Solve the band system of the end nodes' DOFs (the first ``n_band`` columns of ``ab``)
-        for the right-hand side b: block LU (:mod:`gebeam.blockband`); if its backward error is
-        too large, LAPACK's gbsv with partial pivoting on the same band (which the block LU leaves
-        as it is; gbsv consumes it).  ``block_lu = False`` solves with gbsv alone."""
+        """Solve the band system of the end nodes' DOFs (the first ``n_band / 6`` block rows of
+        ``K``) for the right-hand side b: block LU (:mod:`gebeam.blockband`); if its backward error
+        is too large, LAPACK's gbsv with partial pivoting on the same matrix (which the block LU
+        leaves as it is).  ``block_lu = False`` solves with gbsv alone."""
+        bw = self.block_bandwidth
         if self.block_lu:
             x = self._band_x
-            eta = blockband.solve(self.ab, self.kl, self.ku, self.block_bandwidth, b, self._W, self._piv, x)
+            eta = blockband.solve(self.K, bw, b, self._W, self._piv, x)
             if eta <= blockband.BACKWARD_ERROR:
                 return x
             self.pivoted_solves += 1
-        nb = self.n_band
-        lub, piv, x, info = lapack.dgbsv(self.kl, self.ku, self.ab[:, :nb], b[:, None], overwrite_ab=True)
+        ab, kl, ku = blockband.to_lapack(self.K, bw, self._n_band_nodes)
+        lub, piv, x, info = lapack.dgbsv(kl, ku, ab, b[:, None], overwrite_ab=True)
         if info != 0:
             raise np.linalg.LinAlgError(f"singular tangent (LAPACK gbsv info={info})")
         return x[:, 0]
@@ -385,13 +391,15 @@ class System:
     def tangent_matrix(self):
         """The assembled tangent (after :meth:`finish`, before :meth:`solve`) as a sparse matrix in
         node order (rows and columns ``6 node + k``), the condensed couplings included."""
-        kl, ku, n = self.kl, self.ku, self.ndof
-        j = np.repeat(np.arange(n), kl + ku + 1)
-        i = j + np.tile(np.arange(-ku, kl + 1), n)
-        ok = (i >= 0) & (i < n)
-        i, j = i[ok], j[ok]
-        vals = [self.ab[kl + ku + i - j, j]]
-        rows, cols = [i], [j]
+        n, bw = self.ndof, self.block_bandwidth
+        I = np.arange(self.n_nodes)[:, None, None, None]  # (node row, block, i, j)
+        d = np.arange(-bw, bw + 1)[None, :, None, None]
+        i = 6 * I + np.arange(6)[None, None, :, None]
+        j = 6 * (I + d) + np.arange(6)[None, None, None, :]
+        i, j = np.broadcast_arrays(i, j)
+        ok = (j >= 0) & (j < n)
+        vals = [self.K[ok]]
+        rows, cols = [i[ok]], [j[ok]]
         for g, (Kbi, Kib), c in zip(self.disc.groups, self.couplings, self.condensed):
             if not c:
                 continue
