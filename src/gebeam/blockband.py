@@ -6,11 +6,10 @@ diagonal, stored by block rows, ``K[k, m + d]`` the block of node rows k and nod
 (array (nodes, 2m + 1, 6, 6), every block contiguous).  A beam meshed in sequence (and quadratic
 elements once their interior nodes are condensed) is block tridiagonal.  Block Gaussian
 elimination on that structure (Golub & Van Loan, Matrix Computations, sec. 4.5: block tridiagonal
-and block banded LU) costs per node one 6x6 LU,
-``m`` solves with 6 right-hand sides and ``m^2`` 6x6 products, about 430 (m^2 + m) flops, where
-LAPACK's ``gbtrf`` with partial pivoting over the whole band (half-widths ``kl = ku = 6 m + 5``)
-does 2 kl (kl + ku) per column, about 860 m^2 + 1440 m per node, and fills rows it then has to
-read back.
+and block banded LU) costs per node one 6x6 LU, ``m`` solves with 6 right-hand sides and ``m^2``
+6x6 products, about 430 (m^2 + m) flops, where LAPACK's ``gbtrf`` with partial pivoting over the
+whole band (half-widths ``kl = ku = 6 m + 5``) does 2 kl (kl + ku) per column, about
+860 m^2 + 1440 m per node, and fills rows it then has to read back.
 
 Elimination without pivoting between blocks is backward stable when the pivot blocks stay well
 conditioned (block diagonally dominant matrices, symmetric positive definite ones: the dynamic
