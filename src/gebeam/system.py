@@ -51,6 +51,14 @@ class State:
                                 + self.A.sum()))
 
 
+def _touched(shape):
+    """A zero array whose pages are already mapped.  ``np.zeros`` maps them lazily, so the first
+    writes fault them in one by one: for the work arrays of a large mesh (170 MB for 100,000
+    quadratic elements) that took 0.6 s here and fell on the first time step instead of the
+    set-up."""
+    return np.full(shape, 0.0)
+
+
 class System:
     """Assembly of one discretised model into a banded non-symmetric system."""
 
@@ -120,10 +128,10 @@ class System:
         # of the node positions I, J; the end nodes' rows first, then the condensed nodes' rows,
         # which hold their element's Kii only.
         self.block_bandwidth = bw
-        self.K = np.zeros((n, 2 * bw + 1, 6, 6))
+        self.K = _touched((n, 2 * bw + 1, 6, 6))
         self._n_band_nodes = nb
         # the band solve: block LU over node blocks (bandwidth bw), checked, pivoted gbsv if it fails
-        self._W = np.zeros((nb, 2 * bw + 1, 6, 6))
+        self._W = _touched((nb, 2 * bw + 1, 6, 6))
         self._piv = np.zeros((nb, 6), dtype=np.int64)
         self._band_x = np.zeros(6 * nb)
         self.block_lu = True  # False: LAPACK's gbsv alone (for comparisons)
@@ -138,10 +146,10 @@ class System:
         self._condensing = []  # (conn, Kbi, Kib, X, z) of the condensed groups
         for g, c in zip(disc.groups, self.condensed):
             ne, m6 = g.conn.shape[0], 6 * (g.conn.shape[1] - 2)
-            Kbi, Kib = (np.zeros((ne, 12, m6)), np.zeros((ne, m6, 12))) if c else (empty, empty)
+            Kbi, Kib = (_touched((ne, 12, m6)), _touched((ne, m6, 12))) if c else (empty, empty)
             self.couplings.append((Kbi, Kib))
             if c:
-                self._condensing.append((g.conn, Kbi, Kib, np.zeros((ne, m6, 12)), np.zeros((ne, m6))))
+                self._condensing.append((g.conn, Kbi, Kib, _touched((ne, m6, 12)), _touched((ne, m6))))
         self.r = np.zeros(self.ndof)
         self._mass = None
         self._empty_sect = np.zeros((0, 0, 18))
