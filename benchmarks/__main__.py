@@ -123,8 +123,10 @@ def _timed(f, reps: int, n: int) -> float:
 
 
 def _solve_times(n: int, order: int, rng) -> dict:
+    from scipy.linalg import lapack
     from scipy.sparse.linalg import splu
 
+    from gebeam import blockband
     from gebeam.system import System
 
     system = System(cases.p3_model(n, order).discretize())
@@ -149,34 +151,43 @@ def _solve_times(n: int, order: int, rng) -> dict:
 
     reps = max(1, min(20, 20000 // n))
     t_band = _timed(lambda: (restore(), system.solve()), reps, n)
-    system.block_lu = False
-    t_gbsv = _timed(lambda: (restore(), system.solve()), reps, n)
-    system.block_lu = True
     t_copy = _timed(restore, reps, n)
+    # the two band factorisations alone, on the same matrix: the end nodes' system as the block LU
+    # gets it (after the condensation; the block LU leaves it as it is) and in LAPACK's storage
+    restore()
+    system.solve()
+    bw, nn = system.block_bandwidth, system.n_band // 6
+    b = rng.standard_normal(system.n_band)
+    t_blu = _timed(lambda: blockband.solve(system.K, bw, b, system._W, system._piv, system._band_x), reps, n)
+    ab, kl, ku = blockband.to_lapack(system.K, bw, nn)
+    t_abcopy = _timed(lambda: ab.copy(order="F"), reps, n)
+    t_gbsv = _timed(lambda: lapack.dgbsv(kl, ku, ab.copy(order="F"), b[:, None], overwrite_ab=True), reps, n)
     t_nat = _timed(lambda: splu(A, permc_spec="NATURAL").solve(-r), reps, n)
     t_col = _timed(lambda: splu(A, permc_spec="COLAMD").solve(-r), reps, n)
-    return {"n_elements": n, "order": order, "banded": t_band - t_copy, "banded_gbsv": t_gbsv - t_copy,
-            "pivoted_solves": system.pivoted_solves, "superlu_natural": t_nat, "superlu_colamd": t_col}
+    return {"n_elements": n, "order": order, "banded": t_band - t_copy, "block_lu": t_blu,
+            "gbsv": t_gbsv - t_abcopy, "pivoted_solves": system.pivoted_solves, "superlu_natural": t_nat,
+            "superlu_colamd": t_col}
 
 
 def solvers(quick: bool) -> list[dict]:
     """The linear solve of one Newton iteration on the P3 tangent (dynamic, deformed state):
     gebeam's (the interior nodes of quadratic elements condensed element by element, then the
-    block band LU of :mod:`gebeam.blockband`), the same with LAPACK's pivoted band LU gbsv in place
-    of the block LU, and SuperLU (scipy.sparse.linalg.splu) with the natural and the COLAMD column
+    block band LU of :mod:`gebeam.blockband`); the block band LU and LAPACK's pivoted band LU gbsv
+    alone on the same end-node system; and SuperLU (scipy.sparse.linalg.splu) with the natural and the COLAMD column
     orderings on the whole tangent."""
     sizes = [10, 40] if quick else [10, 100, 1000, 10000, 100000]
     rows = []
     print("\n## Linear solve of the tangent: banded LU against sparse LU (us per element)\n")
-    print("| elements | order | gebeam (condensed + block band LU) | condensed + LAPACK gbsv | SuperLU natural "
-          "| SuperLU COLAMD |")
-    print("|---|---|---|---|---|---|")
+    print("| elements | order | gebeam solve (condensed + block band LU) | block band LU alone "
+          "| LAPACK gbsv alone | SuperLU natural | SuperLU COLAMD |")
+    print("|---|---|---|---|---|---|---|")
     rng = np.random.default_rng(0)
     for order in (1, 2):
         for n in sizes:
             row = _solve_times(n, order, rng)
             rows.append(row)
-            print(f"| {n} | {order} | {row['banded']:.2f} | {row['banded_gbsv']:.2f} | {row['superlu_natural']:.2f} | "
+            print(f"| {n} | {order} | {row['banded']:.2f} | {row['block_lu']:.2f} | {row['gbsv']:.2f} | "
+                  f"{row['superlu_natural']:.2f} | "
                   f"{row['superlu_colamd']:.2f} |", flush=True)
     return rows
 

@@ -66,6 +66,27 @@ def test_block_lu_equals_dense_solve(m, nn):
     assert eta <= 1e-14
 
 
+
+@pytest.mark.parametrize("m", [1, 2])
+def test_lapack_band_of_the_blocks_is_the_same_matrix(m):
+    # the fallback's input: the band storage built from the blocks must hold exactly A (every
+    # entry copied, nothing else), so gbsv solves it like a dense solve, to round-off
+    from scipy.linalg import lapack
+    rng = np.random.default_rng(m)
+    nn = 5
+    A = _random_block_band(nn, m, rng)
+    ab, kl, ku = blockband.to_lapack(_blocks(A, m), m, nn)
+    n = A.shape[0]
+    back = np.zeros_like(A)
+    for j in range(n):
+        for i in range(max(0, j - ku), min(n, j + kl + 1)):
+            back[i, j] = ab[kl + ku + i - j, j]
+    assert np.array_equal(back, A)
+    b = rng.standard_normal(n)
+    _, _, x, info = lapack.dgbsv(kl, ku, ab, b[:, None])
+    assert info == 0
+    np.testing.assert_allclose(x[:, 0], np.linalg.solve(A, b), rtol=1e-12)
+
 def test_block_lu_pivots_inside_the_diagonal_blocks():
     # a zero on the diagonal of every block (a permutation inside each block) needs the pivoting
     # within the 6x6 blocks, which the block LU has

@@ -62,10 +62,10 @@ def _lu6(D, p):
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-def _lu6_solve(D, p, B):
-    """B <- D^-1 B (B: 6 rows) with D, p from :func:`_lu6`.  The column count is B's shape, not an
-    argument: numba would compile one copy per literal count passed."""
-    nc = B.shape[1]
+def _lu6_solve(D, p, B, nc):
+    """B[:, :nc] <- D^-1 B[:, :nc] with D, p from :func:`_lu6`.  Called with literal counts (1 and
+    6): numba compiles one copy for each, with constant loop bounds -- less compile time in all
+    than one copy with a run-time count, which LLVM versions for vectorisation."""
     for k in range(6):
         q = p[k]
         if q != k:
@@ -129,12 +129,12 @@ def solve(K, m, b, W, piv, x):
                 for s in range(6):
                     acc -= L[r, s] * x[6 * (k - i) + s]
             y[r, 0] = acc
-        _lu6_solve(Dk, piv[k], y)
+        _lu6_solve(Dk, piv[k], y, 1)
         for r in range(6):
             x[6 * k + r] = y[r, 0]
         for j in range(1, m + 1):
             if k + j < nn:
-                _lu6_solve(Dk, piv[k], W[k, m + j])
+                _lu6_solve(Dk, piv[k], W[k, m + j], 6)
         for i in range(1, m + 1):
             if k + i >= nn:
                 break

@@ -125,7 +125,7 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
     same pass (one sweep over the tangent): ``r += M vec`` and ``K += cm M`` (M = Me (x) 1_3),
     as :func:`mass_apply` does.  If ``Kbi`` has shape (ne, 12, 6 m) the element's m interior nodes are
     condensed (:func:`condense`): their couplings with the two end nodes go to ``Kbi`` (end rows)
-    and ``Kib`` (interior rows), the rest to the band storage."""
+    and ``Kib`` (interior rows), the rest to ``K``."""
     ne, nen = conn.shape
     nq = N.shape[0]
     cond = Kbi.shape[0] == ne
