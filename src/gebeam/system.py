@@ -82,9 +82,9 @@ class System:
         # Static condensation (Wilson 1974): the interior nodes of elements of order >= 2 belong to
         # their element alone, so their DOFs are eliminated element by element before the band
         # solve (kernels.condense) and the band holds the end nodes' DOFs only -- for quadratic
-        # elements half as many DOFs, and block tridiagonal instead of pentadiagonal.  A group whose interior
-        # nodes are shared (merged with another beam's node) stays in the band whole, and so does
-        # a small group (see CONDENSE_MIN_ELEMENTS).
+        # elements half as many DOFs, and block tridiagonal instead of pentadiagonal.  A group
+        # whose interior nodes are shared (merged with another beam's node) stays in the band
+        # whole, and so does a small group (see CONDENSE_MIN_ELEMENTS).
         uses = np.bincount(np.concatenate([g.conn.reshape(-1) for g in disc.groups]), minlength=n)
         self.condensed = [g.conn.shape[1] > 2 and bool(np.all(uses[g.conn[:, 1:-1]] == 1))
                           and (condense or (condense is None and g.n_elements >= self.CONDENSE_MIN_ELEMENTS))
