@@ -148,3 +148,76 @@ def test_static_solution_with_and_without_condensation(monkeypatch):
     moved = np.max(np.abs(a.data["x"][-1] - a.data["x"][0]))
     assert moved > 1e-2
     assert np.max(np.abs(a.data["x"][-1] - b.data["x"][-1])) <= 1e-8 * moved
+
+
+def _one_solve(model, seed, fuse):
+    """The increments of one evaluation (dynamic terms, loads at t = 0.3) assembled the
+    integrators' way (System.assemble): with ``fuse`` the element sweep condenses, else solve()
+    does, from the couplings kept per element."""
+    system = System(model.discretize(), condense=True)
+    system.fuse_condensation = fuse
+    st = system.initial_state()
+    rng = np.random.default_rng(seed)
+    dx = 0.05 * rng.standard_normal((system.n_nodes, 6))
+    dx[system.fixed_by_node] = 0.0
+    system.update(st, dx)
+    for k in ("v", "a", "W", "A"):
+        getattr(st, k)[:] = rng.standard_normal((system.n_nodes, 3))
+    D = np.tile(np.eye(3), (system.n_nodes, 1, 1)) + 0.1 * rng.standard_normal((system.n_nodes, 3, 3))
+    system.assemble(True, lambda: system.internal_inertia(st, D, 40.0, 3.0), lambda: system.external(st, 0.3))
+    assert system._fused == fuse
+    return system.solve()
+
+
+@pytest.mark.parametrize("case", ["tip", "interior", "ring"])
+@pytest.mark.parametrize("order", [2, 3])
+def test_condensation_in_the_element_sweep_equals_the_condensed_solve(case, order):
+    """The same algebra in another order: the element kernel condenses with the interior nodes'
+    nodal terms (rotational inertia and damping, follower and dead loads, a support) already in
+    Kii and r_i.  Same bound as the dense comparisons above."""
+    beam = gb.Line("b", (0, 0, 0), (2.0, 0.3, 0.1), n_elements=4, order=order, section=SEC)
+    gravity = gb.Gravity(g=(0, 0, -9.81))  # dead loads on every node, interior ones included
+    damping = [gb.Damping(mu=0.3), gb.Damping(mu=0.2, kind="angular")]
+    if case == "tip":
+        model = gb.Model(beams=[beam], supports=[gb.Clamped("b.start")], damping=damping,
+                         loads=[gravity, gb.PointLoad("b.end", force=(0, 3, 1), moment=(0.5, 0, 0), follower=True)])
+    elif case == "interior":  # interior nodes of the first and the third element
+        at = [tuple(t * np.array([2.0, 0.3, 0.1])) for t in (1 / (4 * order), (2 * order + 1) / (4 * order))]
+        model = gb.Model(beams=[beam], node_sets=[gb.NodeSet("mid", near=[at[0]]), gb.NodeSet("mid2", near=[at[1]])],
+                         supports=[gb.Clamped("b.start"), gb.Support("mid", dofs=("uy", "rz"))], damping=damping,
+                         loads=[gravity, gb.PointLoad("mid2", force=(0, 1, 2), moment=(0.3, 0.2, 0.1), follower=True)])
+    else:
+        model = _closed_frame()
+        model.loads.append(gravity)
+    if case == "interior":
+        system = System(model.discretize(), condense=True)
+        inner = system.n_band // 6
+        assert system.perm[system.disc.nodes("mid")][0] >= inner and system.perm[system.disc.nodes("mid2")][0] >= inner
+    fused, condensed = _one_solve(model, order, True), _one_solve(model, order, False)
+    assert np.max(np.abs(fused - condensed)) <= 1e-10 * np.max(np.abs(condensed))
+
+
+def test_a_fused_assembly_refuses_terms_after_its_element_sweep():
+    """What the element sweep has condensed cannot take more terms: loads, inertia after it, or
+    a request for the whole tangent, are errors, not silently wrong solutions."""
+    beam = gb.Line("b", (0, 0, 0), (1.0, 0, 0), n_elements=3, order=2, section=SEC)
+    model = gb.Model(beams=[beam], supports=[gb.Clamped("b.start")], loads=[gb.PointLoad("b.end", force=(0, 1, 0))])
+    system = System(model.discretize(), condense=True)
+    st = system.initial_state()
+    D = np.tile(np.eye(3), (system.n_nodes, 1, 1))
+    system.begin(True, fused=True)
+    system.internal_inertia(st, D, 40.0, 3.0)
+    with pytest.raises(RuntimeError, match="after the element sweep"):
+        system.external(st, 0.0)
+    with pytest.raises(RuntimeError, match="after the element sweep"):
+        system.rot_inertia(st, D, 40.0, 3.0, 0.0)
+    with pytest.raises(RuntimeError, match="fused"):
+        system.tangent_matrix()
+    system.begin(True, fused=True)
+    with pytest.raises(RuntimeError, match="fused"):
+        system.inertia(st, D, 40.0, 3.0)
+    system.begin(True)  # not fused: any order, and the whole tangent
+    system.internal(st)
+    system.external(st, 0.0)
+    system.finish()
+    assert system.tangent_matrix().shape == (system.ndof, system.ndof)

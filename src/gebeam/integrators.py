@@ -120,10 +120,8 @@ class Static:
             system.update(st, system.prescribed_increment(st, self.time, factor))
 
         def evaluate(want_K=True):
-            system.begin(want_K)
-            _, ru, rr = system.internal(st, want_K)
-            fu, fr = system.external(st, self.time, factor, want_K)
-            system.finish()
+            (_, ru, rr), (fu, fr) = system.assemble(want_K, lambda: system.internal(st, want_K),
+                                                    lambda: system.external(st, self.time, factor, want_K))
             return (system.r, None, *_relative(system, ru + fu, rr + fr))
 
         res = newton(evaluate, lambda K, r: system.solve(), lambda dx: system.update(st, dx),
@@ -224,10 +222,8 @@ class Newmark:
             def evaluate(want_K=True, st=st):
                 D, th = self._kinematics(st, s0, h)
                 cache["th"] = th
-                system.begin(want_K)
-                ru, rr = system.internal_inertia(st, D, ca, cv, want_K)
-                fu, fr = system.external(st, t1, want_K=want_K)
-                system.finish()
+                (ru, rr), (fu, fr) = system.assemble(want_K, lambda: system.internal_inertia(st, D, ca, cv, want_K),
+                                                     lambda: system.external(st, t1, want_K=want_K))
                 return (system.r, None, *_relative(system, ru + fu, rr + fr))
 
             res = newton(evaluate, lambda K, r: system.solve(), lambda dx, st=st: system.update(st, dx),
@@ -314,10 +310,8 @@ class GeneralizedAlpha:
         def evaluate(want_K=True):
             D, th, a1, A1 = self._kinematics(st, s0, h, R0T)
             cache.update(th=th, a1=a1, A1=A1)
-            system.begin(want_K)
-            ru, rr = system.internal_inertia(st, D, ca, cv, want_K)
-            fu, fr = system.external(st, t1, want_K=want_K)
-            system.finish()
+            (ru, rr), (fu, fr) = system.assemble(want_K, lambda: system.internal_inertia(st, D, ca, cv, want_K),
+                                                 lambda: system.external(st, t1, want_K=want_K))
             return (system.r, None, *_relative(system, ru + fu, rr + fr))
 
         res = newton(evaluate, lambda K, r: system.solve(), lambda dx: system.update(st, dx),
