@@ -172,15 +172,13 @@ def _solve_times(n: int, order: int, rng) -> dict:
 def solvers(quick: bool) -> list[dict]:
     """The linear solve of one Newton iteration on the P3 tangent (dynamic, deformed state):
     gebeam's (the interior nodes of quadratic elements condensed element by element, then the
-    block band LU of :mod:`gebeam.blockband`; in a run the condensation happens in the element
-    sweep instead, here in solve() so that the whole tangent is there for SuperLU); the block band
-    LU and LAPACK's pivoted band LU gbsv alone on the same end-node system; and SuperLU
-    (scipy.sparse.linalg.splu) with the natural and the COLAMD column orderings on the whole
-    tangent."""
+    block band LU of :mod:`gebeam.blockband`); the block band LU and LAPACK's pivoted band LU gbsv
+    alone on the same end-node system; and SuperLU (scipy.sparse.linalg.splu) with the natural and the COLAMD column
+    orderings on the whole tangent."""
     sizes = [10, 40] if quick else [10, 100, 1000, 10000, 100000]
     rows = []
     print("\n## Linear solve of the tangent: banded LU against sparse LU (us per element)\n")
-    print("| elements | order | gebeam: condensation + block band LU | block band LU alone "
+    print("| elements | order | gebeam solve (condensed + block band LU) | block band LU alone "
           "| LAPACK gbsv alone | SuperLU natural | SuperLU COLAMD |")
     print("|---|---|---|---|---|---|---|")
     rng = np.random.default_rng(0)

@@ -54,9 +54,6 @@ def test_tangent_matches_finite_differences(integrator, condense, monkeypatch):
     model = gb.Model(beams=[beam], loads=[tip],
                      damping=[gb.Damping(mu=0.3), gb.Damping(mu=0.2, kind="angular")])
     system = System(model.discretize(), condense=condense)
-    # the whole tangent is compared, so solve() is left to condense; the condensation in the
-    # element sweep (the integrators' default) solves to the same increments (test_condensation)
-    system.fuse_condensation = False
     n = system.n_nodes
     s0 = system.initial_state()
     for _ in range(3):

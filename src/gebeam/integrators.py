@@ -120,8 +120,10 @@ class Static:
             system.update(st, system.prescribed_increment(st, self.time, factor))
 
         def evaluate(want_K=True):
-            (_, ru, rr), (fu, fr) = system.assemble(want_K, lambda: system.internal(st, want_K),
-                                                    lambda: system.external(st, self.time, factor, want_K))
+            system.begin(want_K)
+            _, ru, rr = system.internal(st, want_K)
+            fu, fr = system.external(st, self.time, factor, want_K)
+            system.finish()
             return (system.r, None, *_relative(system, ru + fu, rr + fr))
 
         res = newton(evaluate, lambda K, r: system.solve(), lambda dx: system.update(st, dx),
@@ -222,8 +224,10 @@ class Newmark:
             def evaluate(want_K=True, st=st):
                 D, th = self._kinematics(st, s0, h)
                 cache["th"] = th
-                (ru, rr), (fu, fr) = system.assemble(want_K, lambda: system.internal_inertia(st, D, ca, cv, want_K),
-                                                     lambda: system.external(st, t1, want_K=want_K))
+                system.begin(want_K)
+                ru, rr = system.internal_inertia(st, D, ca, cv, want_K)
+                fu, fr = system.external(st, t1, want_K=want_K)
+                system.finish()
                 return (system.r, None, *_relative(system, ru + fu, rr + fr))
 
             res = newton(evaluate, lambda K, r: system.solve(), lambda dx, st=st: system.update(st, dx),
@@ -310,8 +314,10 @@ class GeneralizedAlpha:
         def evaluate(want_K=True):
             D, th, a1, A1 = self._kinematics(st, s0, h, R0T)
             cache.update(th=th, a1=a1, A1=A1)
-            (ru, rr), (fu, fr) = system.assemble(want_K, lambda: system.internal_inertia(st, D, ca, cv, want_K),
-                                                 lambda: system.external(st, t1, want_K=want_K))
+            system.begin(want_K)
+            ru, rr = system.internal_inertia(st, D, ca, cv, want_K)
+            fu, fr = system.external(st, t1, want_K=want_K)
+            system.finish()
             return (system.r, None, *_relative(system, ru + fu, rr + fr))
 
         res = newton(evaluate, lambda K, r: system.solve(), lambda dx: system.update(st, dx),

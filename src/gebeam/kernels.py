@@ -50,9 +50,11 @@ def _add_coupling(Kbi, Kib, e, nen, a, b, i, j, v):
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-def _zero_fixed(Ke, e, conn, dof0, fixed):
-    """Zero the rows and columns of fixed DOFs in the tangent ``Ke`` of element e (elements at
-    supports only), so that scattering it needs no test per entry."""
+def scatter_tangent(Ke, e, conn, dof0, fixed, K, bw, cond, Kbi, Kib):
+    """Add the tangent ``Ke`` (6 nen x 6 nen) of element e to the block band ``K``; if ``cond``, its
+    end-interior couplings to ``Kbi`` (end rows) and ``Kib`` (interior rows) instead.  Rows and
+    columns of fixed DOFs stay out of the matrix: they are zeroed in ``Ke`` first (elements at
+    supports only), so that the scatter needs no test per entry."""
     nen = conn.shape[1]
     for a in range(nen):
         da = dof0[conn[e, a]]
@@ -61,15 +63,6 @@ def _zero_fixed(Ke, e, conn, dof0, fixed):
                 for k in range(6 * nen):
                     Ke[6 * a + i, k] = 0.0
                     Ke[k, 6 * a + i] = 0.0
-
-
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-def scatter_tangent(Ke, e, conn, dof0, fixed, K, bw, cond, Kbi, Kib):
-    """Add the tangent ``Ke`` (6 nen x 6 nen) of element e to the block band ``K``; if ``cond``, its
-    end-interior couplings to ``Kbi`` (end rows) and ``Kib`` (interior rows) instead.  Rows and
-    columns of fixed DOFs stay out of the matrix."""
-    nen = conn.shape[1]
-    _zero_fixed(Ke, e, conn, dof0, fixed)
     for a in range(nen):
         Ia = dof0[conn[e, a]] // 6
         a_in = cond and 0 < a < nen - 1
@@ -93,105 +86,6 @@ def scatter_tangent(Ke, e, conn, dof0, fixed, K, bw, cond, Kbi, Kib):
             for i in range(6):
                 for j in range(6):
                     blk[i, j] += Ke[6 * a + i, 6 * b + j]
-
-
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-def _dense_solve(A, B, n):
-    """B <- A^-1 B for the leading n x n block of A (destroyed) by LU with partial pivoting; False
-    if a pivot is exactly zero."""
-    nc = B.shape[1]
-    for k in range(n):
-        p = k
-        big = abs(A[k, k])
-        for ii in range(k + 1, n):
-            if abs(A[ii, k]) > big:
-                big = abs(A[ii, k])
-                p = ii
-        if big == 0.0:
-            return False
-        if p != k:
-            for jj in range(n):
-                t = A[k, jj]
-                A[k, jj] = A[p, jj]
-                A[p, jj] = t
-            for c in range(nc):
-                t = B[k, c]
-                B[k, c] = B[p, c]
-                B[p, c] = t
-        inv = 1.0 / A[k, k]
-        for ii in range(k + 1, n):
-            f = A[ii, k] * inv
-            if f != 0.0:
-                for jj in range(k + 1, n):
-                    A[ii, jj] -= f * A[k, jj]
-                for c in range(nc):
-                    B[ii, c] -= f * B[k, c]
-    for k in range(n - 1, -1, -1):  # back substitution
-        inv = 1.0 / A[k, k]
-        for c in range(nc):
-            acc = B[k, c]
-            for jj in range(k + 1, n):
-                acc -= A[k, jj] * B[jj, c]
-            B[k, c] = acc * inv
-    return True
-
-
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-def _condense_element(Ke, e, conn, dof0, fixed, K, bw, r, X, z, rc, A, B, S):
-    """In place of :func:`scatter_tangent`: condense element e's interior nodes with its whole
-    tangent at hand (:func:`condense` does the same from the couplings stored per element).  Their
-    ``Kii`` is the element's block plus what the nodal terms (rotational inertia, loads) put into
-    ``K`` before; ``r_i`` is complete (the element is the interior nodes' only one).  Solves
-    ``Kii [X | z] = [Kib | -r_i]``, adds ``Kbb - Kbi X`` to the end nodes' blocks of ``K`` and
-    ``Kbi z`` to ``rc`` (the solve's right-hand side is ``-r_b - rc_b``).  False if ``Kii`` is
-    singular."""
-    nen = conn.shape[1]
-    m6 = 6 * (nen - 2)
-    e1 = 6 * (nen - 1)  # the second end node's rows and columns in Ke
-    _zero_fixed(Ke, e, conn, dof0, fixed)
-    d0 = dof0[conn[e, 1]]
-    I0 = d0 // 6
-    for ia in range(nen - 2):
-        for ja in range(nen - 2):
-            blk = K[I0 + ia, bw + ja - ia]
-            for i in range(6):
-                for j in range(6):
-                    A[6 * ia + i, 6 * ja + j] = blk[i, j] + Ke[6 + 6 * ia + i, 6 + 6 * ja + j]
-    for k in range(m6):
-        if fixed[d0 + k]:  # its row and column are zero
-            A[k, k] = 1.0
-    for ii in range(m6):
-        for c in range(6):
-            B[ii, c] = Ke[6 + ii, c]
-            B[ii, 6 + c] = Ke[6 + ii, e1 + c]
-        B[ii, 12] = -r[d0 + ii]
-    if not _dense_solve(A, B, m6):
-        return False
-    for ii in range(m6):
-        for c in range(12):
-            X[e, ii, c] = B[ii, c]
-        z[e, ii] = B[ii, 12]
-    for row in range(12):  # S = Kbi [X | z]
-        kr = row if row < 6 else e1 + row - 6
-        for c in range(13):
-            S[row, c] = 0.0
-        for k in range(m6):
-            f = Ke[kr, 6 + k]
-            for c in range(13):
-                S[row, c] += f * B[k, c]
-    for aa in range(2):
-        da = dof0[conn[e, aa * (nen - 1)]]
-        Ia = da // 6
-        ra = aa * e1
-        for bb in range(2):
-            cb = bb * e1
-            blk = K[Ia, bw + dof0[conn[e, bb * (nen - 1)]] // 6 - Ia]
-            for i in range(6):
-                for j in range(6):
-                    blk[i, j] += Ke[ra + i, cb + j] - S[6 * aa + i, 6 * bb + j]
-        for i in range(6):
-            rc[da + i] += S[6 * aa + i, 12]
-    return True
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
@@ -223,7 +117,7 @@ def _skew_into(a, S):
 
 @njit(cache=True)
 def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K, bw,
-                  want_K, sect, Me, vec, cm, Kbi, Kib, X, z, rc, stat):
+                  want_K, sect, Me, vec, cm, Kbi, Kib):
     """Internal forces (+ tangent) of one element group.  Returns (strain energy, sum of squares of
     element translational forces, same for moments, same for inertial forces) -- they give the
     residual's scale.  If ``sect`` has shape (ne, nq, 18) it receives [Gamma, K-K0, N, M, n, m]
@@ -231,19 +125,10 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
     same pass (one sweep over the tangent): ``r += M vec`` and ``K += cm M`` (M = Me (x) 1_3),
     as :func:`mass_apply` does.  If ``Kbi`` has shape (ne, 12, 6 m) the element's m interior nodes are
     condensed (:func:`condense`): their couplings with the two end nodes go to ``Kbi`` (end rows)
-    and ``Kib`` (interior rows), the rest to ``K``.  If instead ``X`` has shape (ne, 6 m, 12),
-    they are condensed here, element by element (:func:`_condense_element`: ``X``, ``z`` and the
-    right-hand side's ``rc`` receive what :func:`condense` would give), which needs every other
-    contribution to the interior nodes' rows in ``K`` and ``r`` already there; ``stat[0]``
-    receives e + 1 if ``Kii`` of element e is singular."""
+    and ``Kib`` (interior rows), the rest to ``K``."""
     ne, nen = conn.shape
     nq = N.shape[0]
     cond = Kbi.shape[0] == ne
-    fused = X.shape[0] == ne
-    m6 = 6 * max(nen - 2, 1)
-    A = np.zeros((m6, m6))  # the in-kernel condensation's work arrays
-    B = np.zeros((m6, 13))
-    SB = np.zeros((12, 13))
     energy = 0.0
     ref_u = 0.0
     ref_r = 0.0
@@ -418,11 +303,7 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
                     if not fixed[da + i]:
                         r[da + i] += fi[a, i]
         if want_K:
-            if fused:
-                if not _condense_element(Ke, e, conn, dof0, fixed, K, bw, r, X, z, rc, A, B, SB) and stat[0] == 0:
-                    stat[0] = e + 1
-            else:
-                scatter_tangent(Ke, e, conn, dof0, fixed, K, bw, cond, Kbi, Kib)
+            scatter_tangent(Ke, e, conn, dof0, fixed, K, bw, cond, Kbi, Kib)
     return energy, ref_u, ref_r, ref_i
 
 
@@ -730,8 +611,39 @@ def condense(conn, dof0, K, bw, Kbi, Kib, r, X, z, rhs):
             for c in range(12):
                 B[ii, c] = Kib[e, ii, c]
             B[ii, 12] = -r[d0 + ii]
-        if not _dense_solve(A, B, m6):
-            return e + 1
+        for k in range(m6):  # LU with partial pivoting, applied to B as it goes
+            p = k
+            big = abs(A[k, k])
+            for ii in range(k + 1, m6):
+                if abs(A[ii, k]) > big:
+                    big = abs(A[ii, k])
+                    p = ii
+            if big == 0.0:
+                return e + 1
+            if p != k:
+                for jj in range(m6):
+                    t = A[k, jj]
+                    A[k, jj] = A[p, jj]
+                    A[p, jj] = t
+                for c in range(13):
+                    t = B[k, c]
+                    B[k, c] = B[p, c]
+                    B[p, c] = t
+            inv = 1.0 / A[k, k]
+            for ii in range(k + 1, m6):
+                f = A[ii, k] * inv
+                if f != 0.0:
+                    for jj in range(k + 1, m6):
+                        A[ii, jj] -= f * A[k, jj]
+                    for c in range(13):
+                        B[ii, c] -= f * B[k, c]
+        for k in range(m6 - 1, -1, -1):  # back substitution
+            inv = 1.0 / A[k, k]
+            for c in range(13):
+                acc = B[k, c]
+                for jj in range(k + 1, m6):
+                    acc -= A[k, jj] * B[jj, c]
+                B[k, c] = acc * inv
         for ii in range(m6):
             for c in range(12):
                 X[e, ii, c] = B[ii, c]

@@ -136,36 +136,24 @@ class System:
         self._band_x = np.zeros(6 * nb)
         self.block_lu = True  # False: LAPACK's gbsv alone (for comparisons)
         self.pivoted_solves = 0  # solves the block LU handed to gbsv (counted for diagnostics)
-        # Two ways to condense (begin(fused=...)): in the element kernel, with the element's whole
-        # tangent at hand (fused: the integrators' assemblies, which add every nodal term first),
-        # or in solve() from the end-interior couplings Kbi (ne, 12, 6m) and Kib (ne, 6m, 12) that
-        # the kernels keep per element (any order of assembly; allocated at the first use).  Both
-        # give the condensation's X = Kii^-1 Kib and z = -Kii^-1 r_i per condensed group, and the
-        # fused one the right-hand side's correction rc = Kbi z.
-        self._empty3 = np.zeros((0, 0, 0))
-        self._empty2 = np.zeros((0, 0))
+        # per group: the end-interior couplings Kbi (ne, 12, 6m) and Kib (ne, 6m, 12) that the
+        # kernels fill (empty arrays: not condensed); per condensed group also the condensation's
+        # X = Kii^-1 Kib and z = -Kii^-1 r_i
+        empty = np.zeros((0, 0, 0))
         self._interior_half_band = max([g.conn.shape[1] - 3 for g, c in zip(disc.groups, self.condensed) if c],
                                        default=0)  # in blocks: 0 for quadratic elements, 1 for cubic
-        self._couplings = None
-        self._condensing = []  # (group index, conn, X, z) of the condensed groups
-        self._fused_arrays = []  # per group: (X, z) of a fused condensation (empty: none)
-        for k, (g, c) in enumerate(zip(disc.groups, self.condensed)):
+        self.couplings = []
+        self._condensing = []  # (conn, Kbi, Kib, X, z) of the condensed groups
+        for g, c in zip(disc.groups, self.condensed):
             ne, m6 = g.conn.shape[0], 6 * (g.conn.shape[1] - 2)
+            Kbi, Kib = (_touched((ne, 12, m6)), _touched((ne, m6, 12))) if c else (empty, empty)
+            self.couplings.append((Kbi, Kib))
             if c:
-                X, z = _touched((ne, m6, 12)), _touched((ne, m6))
-                self._condensing.append((k, g.conn, X, z))
-                self._fused_arrays.append((X, z))
-            else:
-                self._fused_arrays.append((self._empty3, self._empty2))
-        self._rc = _touched(6 * nb)
-        self._cond_stat = np.zeros(1, dtype=np.int64)
-        self.fuse_condensation = True  # False: solve() condenses (the whole tangent stays available)
-        self._fused = False  # this assembly condenses in the element kernel
-        self._swept = False  # ... and its element sweep is done
+                self._condensing.append((g.conn, Kbi, Kib, _touched((ne, m6, 12)), _touched((ne, m6))))
         self.r = np.zeros(self.ndof)
         self._mass = None
         self._empty_sect = np.zeros((0, 0, 18))
-        self._empty_me = self._empty3
+        self._empty_me = np.zeros((0, 0, 0))
         self._zero3 = np.zeros((1, 3))
 
         # supports and prescribed motion
@@ -248,56 +236,10 @@ class System:
         gauss = [(g.Q0.copy(), g.K0.copy()) for g in d.groups]
         return State(0.0, d.X.copy(), q, z.copy(), z.copy(), z.copy(), z.copy(), gauss)
 
-    def begin(self, want_K=True, fused=False):
-        """Start an assembly: zero the residual (and the tangent).  ``fused``: the interior nodes
-        of condensed elements are condensed in the element kernel, which the caller promises to
-        call last, after every other term (loads, and the nodal rotational inertia, which
-        :meth:`internal_inertia` adds before its elements); :meth:`external` refuses to come
-        after it.  Without ``fused`` the terms may come in any order, and :meth:`solve`
-        condenses."""
+    def begin(self, want_K=True):
         self.r[:] = 0.0
-        self._fused = bool(fused and want_K and self._condensing and self.fuse_condensation)
-        self._swept = False
         if want_K:
             self.zero_tangent()
-
-    def assemble(self, want_K, elements, loads):
-        """One evaluation of the residual (and the tangent): :meth:`begin`, the element sweep
-        ``elements()`` and the loads ``loads()``, :meth:`finish`; returns what the two return.
-        Condensed groups (with ``fuse_condensation``) are condensed in the element sweep, which
-        then needs every other term first: the loads go first.  Otherwise the elements do, the
-        order of the sums of earlier versions (results of models without condensed groups stay
-        the same to the last bit)."""
-        self.begin(want_K, fused=True)
-        if self._fused:
-            fl = loads()
-            fe = elements()
-        else:
-            fe = elements()
-            fl = loads()
-        self.finish()
-        return fe, fl
-
-    @property
-    def couplings(self):
-        """Per element group: the end-interior couplings (Kbi, Kib) that a non-fused assembly
-        keeps for :meth:`solve` (empty arrays for groups not condensed)."""
-        if self._couplings is None:
-            self._couplings = []
-            for g, c in zip(self.disc.groups, self.condensed):
-                ne, m6 = g.conn.shape[0], 6 * (g.conn.shape[1] - 2)
-                self._couplings.append((_touched((ne, 12, m6)), _touched((ne, m6, 12))) if c
-                                       else (self._empty3, self._empty3))
-        return self._couplings
-
-    def _kernel_condensation(self, k, want_K):
-        """The arguments Kbi, Kib, X, z, rc, stat of :func:`kernels.beam_internal` for group k."""
-        if self._fused and want_K:
-            self._swept = True
-            return (self._empty3, self._empty3, *self._fused_arrays[k], self._rc, self._cond_stat)
-        if want_K and self.condensed[k]:
-            return (*self.couplings[k], self._empty3, self._empty2, self._rc, self._cond_stat)
-        return (self._empty3, self._empty3, self._empty3, self._empty2, self._rc, self._cond_stat)
 
     def zero_tangent(self):
         if not self._condensing:
@@ -305,14 +247,10 @@ class System:
             return
         nb, bw, h = self._n_band_nodes, self.block_bandwidth, self._interior_half_band
         self.K[:nb] = 0.0
-        self.K[nb:, bw - h:bw + h + 1] = 0.0  # condensed nodes: their Kii (their nodal terms, fused)
-        if self._fused:
-            self._rc[:] = 0.0
-            self._cond_stat[0] = 0
-        else:
-            for Kbi, Kib in self.couplings:
-                Kbi[:] = 0.0
-                Kib[:] = 0.0
+        self.K[nb:, bw - h:bw + h + 1] = 0.0  # condensed nodes: their elements' Kii only
+        for _, Kbi, Kib, _, _ in self._condensing:
+            Kbi[:] = 0.0
+            Kib[:] = 0.0
 
     def finish(self):
         """Ones on the diagonal of fixed DOFs."""
@@ -328,7 +266,7 @@ class System:
             de, du, dr, _ = kernels.beam_internal(
                 state.x, g.conn, Qg, Kg, g.K0, g.Gamma0, g.N, g.dNds, g.wJ, g.C, self.dof0,
                 self.fixed, self.r, self.K, self.block_bandwidth, want_K, out, self._empty_me, self._zero3, 0.0,
-                *self._kernel_condensation(k, want_K))
+                *self.couplings[k])
             e += de
             ru += du
             rr += dr
@@ -336,38 +274,27 @@ class System:
 
     def internal_inertia(self, state: State, D, ca, cv, want_K=True):
         """:meth:`internal` and :meth:`inertia` in one sweep over the elements (the same sums);
-        returns (ref_u^2, ref_r^2) of the internal and inertial forces together.  In a fused
-        assembly the nodal rotational inertia goes first (the element sweep condenses)."""
+        returns (ref_u^2, ref_r^2) of the internal and inertial forces together."""
         mu_v, mu_w = self.damping_coefficients(state.t)
         vec = state.a + mu_v * state.v if mu_v else state.a
-        fused = self._fused
-        if fused:
-            ir = self.rot_inertia(state, D, ca, cv, mu_w, want_K)
         ru = rr = iu = 0.0
         for k, g in enumerate(self.disc.groups):
             Qg, Kg = state.gauss[k]
             _, du, dr, di = kernels.beam_internal(
                 state.x, g.conn, Qg, Kg, g.K0, g.Gamma0, g.N, g.dNds, g.wJ, g.C, self.dof0,
                 self.fixed, self.r, self.K, self.block_bandwidth, want_K, self._empty_sect, g.Me, vec, ca + mu_v * cv,
-                *self._kernel_condensation(k, want_K))
+                *self.couplings[k])
             ru += du
             rr += dr
             iu += di
-        if not fused:
-            ir = self.rot_inertia(state, D, ca, cv, mu_w, want_K)
+        ir = self.rot_inertia(state, D, ca, cv, mu_w, want_K)
         return ru + iu, rr + ir
 
     def rot_inertia(self, state: State, D, ca, cv, mu_w, want_K=True):
         """Add the nodal rotational inertia and angular damping (:func:`gebeam.kernels.rot_inertia`);
         returns the squared size of the inertial moments."""
-        self._check_order("rot_inertia")
         return kernels.rot_inertia(state.q, state.W, state.A, self.disc.J_node, D, ca, cv, mu_w, self.dof0,
                                    self.fixed, self.r, self.K, self.block_bandwidth, want_K)
-
-    def _check_order(self, what):
-        if self._swept:
-            raise RuntimeError(f"System.{what} after the element sweep of a fused assembly: its interior "
-                               "nodes are condensed already (begin(fused=True) wants every other term first)")
 
     def damping_coefficients(self, t):
         """(mu_v, mu_w): the linear and angular velocity-damping coefficients active at time t."""
@@ -403,7 +330,6 @@ class System:
     def external(self, state: State, t: float, factor: float = 1.0, want_K=True):
         """Subtract external forces from the residual, add the follower-load stiffness (eq. 24);
         return ref_u^2, ref_r^2 of the loads."""
-        self._check_order("external")
         su = sr = 0.0
         for k, (amp, follower, nodes, F) in enumerate(self.loads):
             s = factor * amp(t)
@@ -431,9 +357,6 @@ class System:
         mu_v, mu_w = self.damping_coefficients(state.t)
         vec = state.a + mu_v * state.v if mu_v else state.a
         iu = 0.0
-        if self._fused:
-            raise RuntimeError("System.inertia adds the translational inertia after the elements: not in a fused "
-                               "assembly (internal_inertia does both in one sweep)")
         for g, (Kbi, Kib) in zip(self.disc.groups, self.couplings):
             iu += kernels.mass_apply(g.conn, g.Me, vec, ca + mu_v * cv, self.dof0, self.fixed, self.r,
                                      self.K, self.block_bandwidth, want_K, Kbi, Kib)
@@ -446,18 +369,12 @@ class System:
         dx = np.empty(self.ndof)
         rhs = dx[:nb]
         np.negative(self.r[:nb], out=rhs)
-        if self._fused:
-            if self._cond_stat[0]:
-                raise np.linalg.LinAlgError(f"singular tangent (interior nodes of element {self._cond_stat[0] - 1})")
-            rhs -= self._rc
-        else:
-            for k, conn, X, z in self._condensing:
-                Kbi, Kib = self.couplings[k]
-                e = kernels.condense(conn, self.dof0, self.K, self.block_bandwidth, Kbi, Kib, self.r, X, z, rhs)
-                if e:
-                    raise np.linalg.LinAlgError(f"singular tangent (interior nodes of element {e - 1})")
+        for conn, Kbi, Kib, X, z in self._condensing:
+            e = kernels.condense(conn, self.dof0, self.K, self.block_bandwidth, Kbi, Kib, self.r, X, z, rhs)
+            if e:
+                raise np.linalg.LinAlgError(f"singular tangent (interior nodes of element {e - 1})")
         dx[:nb] = self._band_solve(rhs)
-        for _, conn, X, z in self._condensing:
+        for conn, _, _, X, z in self._condensing:
             kernels.expand(conn, self.dof0, X, z, dx)
         return dx.reshape(-1, 6)[self.perm]
 
@@ -481,10 +398,7 @@ class System:
 
     def tangent_matrix(self):
         """The assembled tangent (after :meth:`finish`, before :meth:`solve`) as a sparse matrix in
-        node order (rows and columns ``6 node + k``), the condensed couplings included (not after a
-        fused assembly, whose tangent is condensed already)."""
-        if self._fused:
-            raise RuntimeError("the tangent of a fused assembly is condensed; assemble with begin(fused=False)")
+        node order (rows and columns ``6 node + k``), the condensed couplings included."""
         n, bw = self.ndof, self.block_bandwidth
         I = np.arange(self.n_nodes)[:, None, None, None]  # (node row, block, i, j)
         d = np.arange(-bw, bw + 1)[None, :, None, None]
