@@ -189,16 +189,24 @@ def solve(K, m, b, W, piv, x):
     return num / den if den > 0.0 else 0.0
 
 
+def entries(K, m, nn):
+    """The entries of the first ``nn`` block rows and columns of the block band ``K`` as flat
+    arrays ``(rows, cols, values)`` of the matrix they form (blocks outside it left out)."""
+    k = np.arange(nn)[:, None, None, None]  # (block row, block, i, j)
+    d = np.arange(-m, m + 1)[None, :, None, None]
+    rows = 6 * k + np.arange(6)[None, None, :, None]
+    cols = 6 * (k + d) + np.arange(6)[None, None, None, :]
+    rows, cols = np.broadcast_arrays(rows, cols)
+    inside = (cols >= 0) & (cols < 6 * nn)
+    return rows[inside], cols[inside], K[:nn][inside]
+
+
 def to_lapack(K, m, nn):
     """The first ``nn`` block rows and columns of the block band ``K`` in LAPACK ``gbsv`` storage:
     ``(ab, kl, ku)`` with ``kl = ku = 6 m + 5`` and ``ab[kl + ku + i - j, j] = A[i, j]`` (kl rows
     of room for ``gbtrf``'s fill-in)."""
     kl = ku = 6 * m + 5
     ab = np.zeros((2 * kl + ku + 1, 6 * nn), order="F")
-    i, j = np.meshgrid(np.arange(6), np.arange(6), indexing="ij")
-    for d in range(-m, m + 1):
-        k = np.arange(max(0, -d), min(nn, nn - d))  # block rows with a block column k + d
-        rows = 6 * k[:, None, None] + i
-        cols = 6 * (k[:, None, None] + d) + j
-        ab[kl + ku + rows - cols, cols] = K[k, m + d]
+    rows, cols, values = entries(K, m, nn)
+    ab[kl + ku + rows - cols, cols] = values
     return ab, kl, ku

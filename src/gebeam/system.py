@@ -399,15 +399,9 @@ class System:
     def tangent_matrix(self):
         """The assembled tangent (after :meth:`finish`, before :meth:`solve`) as a sparse matrix in
         node order (rows and columns ``6 node + k``), the condensed couplings included."""
-        n, bw = self.ndof, self.block_bandwidth
-        I = np.arange(self.n_nodes)[:, None, None, None]  # (node row, block, i, j)
-        d = np.arange(-bw, bw + 1)[None, :, None, None]
-        i = 6 * I + np.arange(6)[None, None, :, None]
-        j = 6 * (I + d) + np.arange(6)[None, None, None, :]
-        i, j = np.broadcast_arrays(i, j)
-        ok = (j >= 0) & (j < n)
-        vals = [self.K[ok]]
-        rows, cols = [i[ok]], [j[ok]]
+        n = self.ndof
+        i, j, v = blockband.entries(self.K, self.block_bandwidth, self.n_nodes)
+        vals, rows, cols = [v], [i], [j]
         for g, (Kbi, Kib), c in zip(self.disc.groups, self.couplings, self.condensed):
             if not c:
                 continue
