@@ -282,6 +282,45 @@ def test_streaming_run_keeps_one_step_in_memory_and_the_whole_history_in_the_fil
         gb.run(p4_model(), gb.Analysis(t_end=0.2, dt=0.1), keep_history=False)
 
 
+def test_rows_written_in_blocks_are_the_rows_written_one_by_one(tmp_path):
+    """The writer keeps stored rows in memory until a flush and writes them as one block per field:
+    the file is the same whether every row is flushed at once (flush_interval 0), rows wait for
+    the byte limit (a few rows per block), or everything waits for close(); and what a reader sees
+    mid-run (``progress``) always points at rows already written."""
+    paths = {}
+    for name, kw in (("each", {"flush_interval": 0.0}), ("bytes", {"flush_interval": 1e9, "buffer_bytes": 4000}),
+                     ("close", {"flush_interval": 1e9, "buffer_bytes": 2**40})):
+        paths[name] = tmp_path / f"{name}.h5"
+        _run_to_file(paths[name], t_end=1.0, dt=0.05, **kw)
+    with load_results(paths["each"]) as a:
+        ref = {k: np.asarray(v) for k, v in a.data.items()}
+        assert a.n_steps == 21
+    for name in ("bytes", "close"):
+        with load_results(paths[name]) as b:
+            assert b.n_steps == 21
+            for k, v in ref.items():
+                assert np.array_equal(np.asarray(b.data[k]), v, equal_nan=True), (name, k)
+    # mid-run: rows wait in memory, the file's progress counts only rows on disk
+    writer = ResultsWriter(tmp_path / "mid.h5", model_text="", meta={}, flush_interval=1e9, buffer_bytes=2**40)
+    seen = []
+
+    class Peek:
+        def store(self, recorder, k, state):
+            writer.store(recorder, k, state)
+            rows = int(writer.f["progress"][0])
+            seen.append((k + 1, rows, writer.f["fields/t"].shape[0] >= rows))
+
+        def close(self, *a):
+            writer.close(*a)
+
+    gb.run(p4_model(), gb.Analysis(t_end=0.5, dt=0.1), observer=Peek())
+    writer.close("completed")
+    assert seen[0][:2] == (1, 1)  # the first row is flushed at once (the file is valid from the start)
+    assert all(ok for *_, ok in seen) and all(rows == 1 for _, rows, _ in seen[1:])  # the rest waited
+    with load_results(tmp_path / "mid.h5") as r:
+        assert r.n_steps == 6 and np.allclose(np.asarray(r.data["t"]), np.arange(6) * 0.1, rtol=0, atol=1e-12)
+
+
 @pytest.mark.parametrize("integrator", ["generalized_alpha", "energy_momentum"])
 def test_every_integrator_writes_and_resumes_bit_for_bit(integrator, tmp_path):
     """The other integrators through the results file: their state (with its integrator arrays,

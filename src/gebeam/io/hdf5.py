@@ -146,7 +146,7 @@ class ResultsWriter:
     """
 
     def __init__(self, path, *, model_text: str, meta: dict, overwrite: bool = False,
-                 flush_interval: float = 1.0):
+                 flush_interval: float = 1.0, buffer_bytes: int = 16 * 2**20):
         _h5py()
         self.path = Path(path)
         if self.path.exists() and not overwrite:
@@ -161,7 +161,12 @@ class ResultsWriter:
         self._step0 = 0
         self._rows = 0  # rows written to the datasets
         self._steps = 0
-        self._latest = None  # (state copy, march copy, n_rows) of the newest stored step
+        self._latest = None  # (state copy, march copy, n_rows, n_steps) of the newest stored step
+        self._pending = []  # rows stored and not written yet ({field: row}), from file row _pending_row0
+        self._pending_row0 = 0
+        self._pending_bytes = 0
+        self._recorder = None
+        self.buffer_bytes = int(buffer_bytes)
         self._slot = -1
         self._last_flush = _time.monotonic()
 
@@ -239,7 +244,11 @@ class ResultsWriter:
 
     # ------------------------------------------------------------------ observer
     def store(self, recorder, k, state):
-        """Append stored step ``k`` of ``recorder`` (called by the solver)."""
+        """Append stored step ``k`` of ``recorder`` (called by the solver).  The rows are kept in
+        memory until the next :meth:`flush` (every ``flush_interval`` seconds, or once
+        ``buffer_bytes`` of rows are waiting) and written then in one block per field: a row
+        written alone costs a resize and a write per field, which took longer than the time step
+        of a small model.  A row is durable only after a flush in either case."""
         if self.closed:
             raise RuntimeError(f"{self.path}: results writer is closed")
         if self.f is None:
@@ -247,33 +256,53 @@ class ResultsWriter:
         from ..solver import STEP_FIELDS
 
         row = self._row0 + k
-        fields, steps = self.f["fields"], self.f["steps"]
-        for name, arr in recorder.data.items():
-            if name in STEP_FIELDS:
-                continue
-            ds = fields[name]
-            if ds.shape[0] < row + 1:
-                ds.resize(row + 1, axis=0)
-            ds[row] = arr[recorder.slot(k)]
-        self._rows = max(self._rows, row + 1)
-        n = self._step0 + recorder.n_step
-        if n > self._steps:
-            lo = self._steps - self._step0
-            for name in STEP_FIELDS:
-                if name in recorder.data:
-                    ds = steps[name]
-                    ds.resize(n, axis=0)
-                    ds[self._steps:n] = recorder.data[name][lo:recorder.n_step]
-            self._steps = n
+        if self._pending and row != self._pending_row0 + len(self._pending):
+            self._write_rows()  # not the next row (not expected): what waits goes first
+        if not self._pending:
+            self._pending_row0 = row
+        slot = recorder.slot(k)
+        values = {name: arr[slot].copy() for name, arr in recorder.data.items() if name not in STEP_FIELDS}
+        self._pending.append(values)
+        self._pending_bytes += sum(v.nbytes for v in values.values())
+        self._recorder = recorder
         march = dict(recorder.march) if recorder.march is not None else None
-        self._latest = (state.copy(), march, row + 1, self._steps)
-        if self._slot < 0 or _time.monotonic() - self._last_flush >= self.flush_interval:
+        self._latest = (state.copy(), march, row + 1, self._step0 + recorder.n_step)
+        if (self._slot < 0 or _time.monotonic() - self._last_flush >= self.flush_interval
+                or self._pending_bytes >= self.buffer_bytes):
             self.flush()  # at once for the first row, then every flush_interval seconds
 
+    def _write_rows(self):
+        """Write the rows waiting in memory, and the step statistics up to the newest step."""
+        from ..solver import STEP_FIELDS
+
+        if self._pending:
+            lo, n = self._pending_row0, len(self._pending)
+            fields = self.f["fields"]
+            for name in self._pending[0]:
+                ds = fields[name]
+                if ds.shape[0] < lo + n:
+                    ds.resize(lo + n, axis=0)
+                ds[lo:lo + n] = np.stack([r[name] for r in self._pending])
+            self._rows = max(self._rows, lo + n)
+            self._pending, self._pending_bytes = [], 0
+        rec = self._recorder
+        n = self._step0 + rec.n_step if rec is not None else self._steps
+        if n > self._steps:
+            lo = self._steps - self._step0
+            steps = self.f["steps"]
+            for name in STEP_FIELDS:
+                if name in rec.data:
+                    ds = steps[name]
+                    ds.resize(n, axis=0)
+                    ds[self._steps:n] = rec.data[name][lo:rec.n_step]
+            self._steps = n
+
     def flush(self):
-        """Make every appended row and the newest state durable (survives SIGKILL)."""
+        """Write the rows waiting in memory, and make every appended row and the newest state
+        durable (survives SIGKILL)."""
         if self.f is None or self._latest is None:
             return
+        self._write_rows()
         state, march, rows, steps = self._latest
         slot = 1 - self._slot if self._slot >= 0 else 0
         sg = self.f["checkpoint"][f"slot{slot}"]
@@ -365,6 +394,8 @@ class ResultsWriter:
         w._row0 = w._rows = rows
         w._step0 = w._steps = steps
         w._latest, w._slot, w._last_flush = None, 0, _time.monotonic()
+        w._pending, w._pending_row0, w._pending_bytes, w._recorder = [], rows, 0, None
+        w.buffer_bytes = 16 * 2**20
         w._open_swmr()
         return w
 
