@@ -80,9 +80,11 @@ def scaling(quick: bool, peers) -> list[dict]:
     cases.gebeam_p3(4, 2, n_steps=2)  # compile (or load) the kernels first
     rows = []
     print("\n## P3 cantilever, dead load, 3D, Newmark h = 0.01: time per step\n")
-    print("| elements | steps | gebeam p=1 ms/step | us/(elem iter) | gebeam p=2 ms/step | us/(elem iter) "
-          "| Exudyn ms/step | Exudyn / gebeam p=1 | Exudyn / gebeam p=2 |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("us/(elem iter): the time stepping's whole time, and the part in assembly and solves, per element and "
+          "Newton iteration\n")
+    print("| elements | steps | gebeam p=1 ms/step | us/(elem iter) | assembly + solve | gebeam p=2 ms/step "
+          "| us/(elem iter) | assembly + solve | Exudyn ms/step | Exudyn / gebeam p=1 | Exudyn / gebeam p=2 |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for n in sizes:
         steps = _steps_for(n, quick)
         row = {"n_elements": n, "n_steps": steps}
@@ -90,7 +92,9 @@ def scaling(quick: bool, peers) -> list[dict]:
         for order in (1, 2):
             r = _best(reps, cases.gebeam_p3, n, order, n_steps=steps)
             row[f"gebeam_p{order}"] = {k: r[k] for k in ("wall", "setup", "per_step", "newton_iterations",
-                                                          "per_element_iteration", "n_steps")}
+                                                          "per_element_iteration",
+                                                          "assembly_solve_per_element_iteration", "timings",
+                                                          "n_steps")}
         ex = None
         if _has(peers, "exudyn") and n <= (40 if quick else 10000):
             try:
@@ -104,7 +108,9 @@ def scaling(quick: bool, peers) -> list[dict]:
         g1, g2 = row["gebeam_p1"], row["gebeam_p2"]
         e_ms = row.get("exudyn", {}).get("per_step")
         print(f"| {n} | {steps} | {_fmt(g1['per_step'] * 1e3)} | {_fmt(g1['per_element_iteration'] * 1e6)} | "
+              f"{_fmt(g1['assembly_solve_per_element_iteration'] * 1e6)} | "
               f"{_fmt(g2['per_step'] * 1e3)} | {_fmt(g2['per_element_iteration'] * 1e6)} | "
+              f"{_fmt(g2['assembly_solve_per_element_iteration'] * 1e6)} | "
               f"{_fmt(e_ms * 1e3) if e_ms else '-'} | "
               f"{_fmt(e_ms / g1['per_step']) if e_ms else '-'} | {_fmt(e_ms / g2['per_step']) if e_ms else '-'} |",
               flush=True)
@@ -215,8 +221,10 @@ def examples(quick: bool) -> list[dict]:
     overrides = ["analysis.t_end=0.5"] if quick else []
     rows = []
     print("\n## Built-in examples: wall time of the analysis (all cases of the example)\n")
-    print("| example | steps | warm s | cold s | cold - warm s |")
-    print("|---|---|---|---|---|")
+    print("cold: a fresh process with an empty numba cache (every kernel compiled); cached: a fresh process "
+          "that loads the kernels the cold one compiled\n")
+    print("| example | steps | warm s | cold s | cold - warm s | cached s | cached - warm s |")
+    print("|---|---|---|---|---|---|---|")
     for name in names:
         ex = EXAMPLES[name]
         runs = [load_case(c, overrides) for c in ex.cases]
@@ -234,14 +242,19 @@ def examples(quick: bool) -> list[dict]:
         with tempfile.TemporaryDirectory() as cache:
             if not quick:  # an empty numba cache: the JIT compiles every kernel the run needs
                 env["NUMBA_CACHE_DIR"] = cache
-            t0 = time.perf_counter()
-            p = subprocess.run([sys.executable, "-c", _COLD, name, *overrides], env=env, capture_output=True,
-                               text=True, check=True)
-            cold = time.perf_counter() - t0
-        rows.append({"example": name, "steps": steps, "warm": warm, "cold": cold,
-                     "cold_in_process": json.loads(p.stdout.strip().splitlines()[-1])["in_process"],
+            times, inside = [], []
+            for _ in range(2):  # cold, then cached (the same cache, now filled)
+                t0 = time.perf_counter()
+                p = subprocess.run([sys.executable, "-c", _COLD, name, *overrides], env=env, capture_output=True,
+                                   text=True, check=True)
+                times.append(time.perf_counter() - t0)
+                inside.append(json.loads(p.stdout.strip().splitlines()[-1])["in_process"])
+            cold, cached = times
+        rows.append({"example": name, "steps": steps, "warm": warm, "cold": cold, "cached": cached,
+                     "cold_in_process": inside[0], "cached_in_process": inside[1],
                      "empty_cache": not quick})
-        print(f"| {name} | {steps} | {warm:.2f} | {cold:.1f} | {cold - warm:.1f} |", flush=True)
+        print(f"| {name} | {steps} | {warm:.2f} | {cold:.1f} | {cold - warm:.1f} | {cached:.2f} | "
+              f"{cached - warm:.2f} |", flush=True)
     return rows
 
 

@@ -35,7 +35,8 @@ def p3_model(n_elements: int, order: int = 1) -> gb.Model:
 def gebeam_p3(n_elements: int, order: int = 1, dt: float = 0.01, n_steps: int = 100,
               t_end: float | None = None, sections: bool = False) -> dict:
     """Run P3 in gebeam; times the time stepping alone (``wall``) and the set-up (mesh, band
-    ordering) apart, like the peers' runs."""
+    ordering) apart, like the peers' runs; ``timings`` is where the time stepping's time went
+    (the result's ``info["timings"]``)."""
     t_end = dt * n_steps if t_end is None else t_end
     t0 = time.perf_counter()
     res = gb.solve_dynamic(p3_model(n_elements, order), t_end=t_end, dt=dt, sections=sections)
@@ -43,9 +44,14 @@ def gebeam_p3(n_elements: int, order: int = 1, dt: float = 0.01, n_steps: int = 
     wall = float(res.info["wall_time"])
     steps = int(res.data["newton_iterations"].size)
     its = int(res.data["newton_iterations"].sum())
+    tm = dict(res.info["timings"])
     return {"peer": "gebeam", "order": order, "n_elements": n_elements, "dt": dt, "n_steps": steps,
             "wall": wall, "setup": total - wall, "per_step": wall / steps, "newton_iterations": its,
-            "per_element_iteration": wall / its / n_elements,
+            "per_element_iteration": wall / its / n_elements, "timings": tm,
+            # the issue's measure, "per element per Newton iteration (assembly and solve)": the
+            # assembly of residual and tangent, the residuals evaluated alone (one per step, at
+            # the converged state) and the linear solves
+            "assembly_solve_per_element_iteration": (tm["assembly"] + tm["residual"] + tm["solve"]) / its / n_elements,
             "t": res.t, "tip_uy": res.history("beam.end", "uy"), "tip_ux": res.history("beam.end", "ux")}
 
 

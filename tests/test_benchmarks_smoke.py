@@ -28,6 +28,8 @@ def test_quick_benchmark_suite_runs_and_reports_every_part(tmp_path):
             g = row[f"gebeam_p{order}"]
             assert g["n_steps"] == row["n_steps"] and g["newton_iterations"] >= g["n_steps"]
             assert math.isfinite(g["per_element_iteration"]) and g["per_element_iteration"] > 0
+            # assembly and solves are a part of the time stepping's time
+            assert 0 < g["assembly_solve_per_element_iteration"] <= g["per_element_iteration"]
     assert [e["example"] for e in r["examples"]] == ["p4_flying_beam"] and r["examples"][0]["cold"] > 0
     m = r["memory"]
     assert m["stored_steps"] == m["n_steps"] // m["output_every"] + 1  # the initial state and every 10th

@@ -208,6 +208,7 @@ def test_run_writes_results_and_summary(model, tmp_path):
     assert out.exists()
     assert p.stdout.startswith("completed: 4 time steps to t = 0.4, ")
     assert "energy: kinetic + strain - initial = " in p.stdout and "linear momentum: " in p.stdout
+    assert "time stepping " in p.stdout and "linear solves " in p.stdout  # where the time went
     res = load_results(out)
     assert res.status == "completed"
     assert res.t[-1] == pytest.approx(0.4)

@@ -64,3 +64,47 @@ def test_prediction_needs_fast_convergence():
     assert conv([1e-3, 1e-5], np.inf, 1e-12, st)
     assert conv([1e-3, 1e-3], 0.5, 1e-12, st)
     assert not conv([1e-3, 1e-3], 2.0, 1e-12, st)
+
+
+def test_timings_account_for_the_phases_that_ran():
+    """Newton times its four phases (assembly with the tangent, residual alone, solve, update); a
+    run sums them over its steps in ``info["timings"]``, within the time stepping's wall time.
+    Here each phase sleeps 2 ms per call, so its time is at least 2 ms times its number of calls
+    (perf_counter is monotonic; a sleep never returns early)."""
+    import time
+
+    x = np.array([2.0])
+    calls = {"assembly": 0, "residual": 0, "solve": 0, "update": 0}
+
+    def evaluate(want_K=True):
+        calls["assembly" if want_K else "residual"] += 1
+        time.sleep(0.002)
+        r = x**2 - 2.0
+        return r, np.array([[2.0 * x[0]]]), float(abs(r[0])) / 2.0
+
+    def solve(K, r):
+        calls["solve"] += 1
+        time.sleep(0.002)
+        return -r / K[0, 0]
+
+    def update(dx):
+        calls["update"] += 1
+        time.sleep(0.002)
+        x[:] += dx
+
+    t0 = time.perf_counter()
+    res = newton_mod.newton(evaluate, solve, update, lambda dx: float(abs(dx[0])), gb.NewtonSettings())
+    total = time.perf_counter() - t0
+    assert res.converged and set(res.timings) == set(newton_mod.TIMED)
+    for k, n in calls.items():
+        assert res.timings[k] >= 0.002 * n, (k, n, res.timings[k])
+    assert calls["assembly"] >= 1 and calls["solve"] == calls["update"] == res.iterations
+    assert sum(res.timings.values()) <= total
+
+    sec = gb.Section(EA=1e6, GA1=5e5, GA2=5e5, EI1=50.0, EI2=50.0, GJ=40.0, rhoA=1.0, rhoI=(0.01, 0.01, 0.02))
+    model = gb.Model(beams=[gb.Line("b", (0, 0, 0), (1.0, 0, 0), n_elements=6, order=2, section=sec)],
+                     supports=[gb.Clamped("b.start")], loads=[gb.PointLoad("b.end", force=(0, 30.0, 10.0))])
+    for run in (gb.solve_dynamic(model, t_end=0.1, dt=0.01), gb.solve_static(model, n_steps=3)):
+        tm = run.info["timings"]
+        assert tm["assembly"] > 0 and tm["solve"] > 0 and tm["update"] > 0
+        assert sum(tm.values()) <= run.info["wall_time"]

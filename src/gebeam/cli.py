@@ -107,8 +107,9 @@ def _vec(v):
     return "(" + ", ".join(f"{x:.6g}" for x in v) + ")"
 
 
-def summary(result, wall_time=None, status="completed") -> str:
-    """The closing summary of a run: steps, Newton iterations, wall time, energy and momentum balance."""
+def summary(result, wall_time=None, status="completed", info=None) -> str:
+    """The closing summary of a run: steps, Newton iterations, wall time, where the time stepping's
+    time went (``info``: the run's, by default the result's), energy and momentum balance."""
     import numpy as np
 
     d = result.data
@@ -129,6 +130,13 @@ def summary(result, wall_time=None, status="completed") -> str:
     if wall_time is not None:
         head += f", wall time {wall_time:.2f} s"
     lines.append(head)
+    info = result.info if info is None else info
+    tm, march = info.get("timings"), info.get("wall_time")
+    if tm and march:
+        rest = max(float(march) - sum(tm.values()), 0.0)
+        lines.append(f"time stepping {march:.3g} s: assembly {tm['assembly']:.3g} s, residuals alone "
+                     f"{tm['residual']:.3g} s, linear solves {tm['solve']:.3g} s, updates {tm['update']:.3g} s, "
+                     f"the rest (predictors, work of the loads, storing results) {rest:.3g} s")
     if len(t):
         E = d["kinetic_energy"] + d["strain_energy"]
         left = float(E[-1] - E[0])
@@ -187,14 +195,14 @@ def cmd_run(args) -> int:
     t0 = time.perf_counter()
     try:
         # the file keeps the history: memory holds one stored step, however long the run
-        gb.run(model, analysis, observer=writer, progress=progress, keep_history=False)
+        run = gb.run(model, analysis, observer=writer, progress=progress, keep_history=False)
     except ConvergenceError as e:
         progress.clear()
         writer.close("failed", str(e))
         print(f"gebeam: analysis failed: {e}", file=sys.stderr)
         if e.result is not None and not args.quiet:
             with hdf5.load_results(out) as stored:
-                print(summary(stored, time.perf_counter() - t0, status="failed"))
+                print(summary(stored, time.perf_counter() - t0, status="failed", info=e.result.info))
         print(f"results so far: {out}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
@@ -213,7 +221,7 @@ def cmd_run(args) -> int:
     writer.close("completed")
     if not args.quiet:
         with hdf5.load_results(out) as stored:
-            print(summary(stored, time.perf_counter() - t0))
+            print(summary(stored, time.perf_counter() - t0, info=run.info))
         print(f"results: {out}")
     return 0
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from time import perf_counter
 
 import numpy as np
 from scipy.sparse import diags
@@ -232,10 +233,7 @@ class Newmark:
 
             res = newton(evaluate, lambda K, r: system.solve(), lambda dx, st=st: system.update(st, dx),
                          _increment_norm(system), settings)
-            total.iterations += res.iterations
-            total.residuals += res.residuals
-            total.increments += res.increments
-            total.converged, total.message = res.converged, res.message
+            total.absorb(res)
             if res.converged:
                 st.aux["newmark_start"] = np.array([float(k if res.iterations <= self.SLOW else 1 - k)])
                 break
@@ -429,10 +427,7 @@ class EnergyMomentum:
             if system.prescribed:
                 kernels.update_nodes(st.x, st.q, system.prescribed_increment(st, t1))
             res = newton(assemble, lambda K, r: system.solve(), update, _increment_norm(system), settings)
-            total.iterations += res.iterations
-            total.residuals += res.residuals
-            total.increments += res.increments
-            total.converged, total.message = res.converged, res.message
+            total.absorb(res)
             if res.converged:
                 break
         res = total
@@ -441,7 +436,11 @@ class EnergyMomentum:
             # convergence this costs one solve for a residual far below the tolerance, so the
             # drift over thousands of steps stays at the tolerance instead of adding up to it
             x, q = st.x.copy(), st.q.copy()
-            update(system.solve())
+            t0 = perf_counter()
+            dx = system.solve()
+            t1 = perf_counter()
+            update(dx)
+            t2 = perf_counter()
             out = assemble()
             res.iterations += 1
             if out[2] < res.residuals[-1]:
@@ -449,6 +448,9 @@ class EnergyMomentum:
             else:  # round-off floor reached: keep the converged state
                 st.x[:], st.q[:] = x, q
                 assemble()
+            res.timings["solve"] += t1 - t0
+            res.timings["update"] += t2 - t1
+            res.timings["assembly"] += perf_counter() - t2
         st.a[:] = (st.v - s0.v) / h
         st.A[:] = (st.W - s0.W) / h
         dx = np.empty((n, 6))

@@ -21,10 +21,11 @@ non-convergence: the :class:`NewtonResult` says what happened, and the caller de
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from time import perf_counter
 
 import numpy as np
 
-__all__ = ["NewtonSettings", "NewtonResult", "newton"]
+__all__ = ["NewtonSettings", "NewtonResult", "newton", "TIMED"]
 
 
 @dataclass
@@ -52,6 +53,9 @@ class NewtonSettings:
             raise ValueError("newton max_iter must be an integer >= 1")
 
 
+TIMED = ("assembly", "residual", "solve", "update")
+
+
 @dataclass
 class NewtonResult:
     converged: bool
@@ -59,6 +63,20 @@ class NewtonResult:
     residuals: list = field(default_factory=list)  # relative residual norm per evaluation
     increments: list = field(default_factory=list)  # relative increment norm per iteration
     message: str = ""
+    # seconds spent in evaluate() with the tangent ("assembly") and without it ("residual"), in
+    # solve() and in update(): where the time of a solve goes (summed over steps in the results'
+    # info["timings"])
+    timings: dict = field(default_factory=lambda: dict.fromkeys(TIMED, 0.0))
+
+    def absorb(self, other: NewtonResult):
+        """Add the counts and times of another solve of the same problem (a retry from another
+        start) to these; its outcome becomes this one's."""
+        self.iterations += other.iterations
+        self.residuals += other.residuals
+        self.increments += other.increments
+        self.converged, self.message = other.converged, other.message
+        for k, v in other.timings.items():
+            self.timings[k] += v
 
 
 def newton(evaluate, solve, update, increment_norm, settings: NewtonSettings) -> NewtonResult:
@@ -76,10 +94,13 @@ def newton(evaluate, solve, update, increment_norm, settings: NewtonSettings) ->
     end of every converged solve.
     """
     res = NewtonResult(False, 0)
+    times = res.timings
     rel = np.inf
     want_K = True
     for it in range(settings.max_iter + 1):
+        t0 = perf_counter()
         r, K, rel, *noise = evaluate(want_K)
+        times["assembly" if want_K else "residual"] += perf_counter() - t0
         rel_noise = noise[0] if noise else np.inf
         if not np.isfinite(rel):
             res.message = "residual is not finite"
@@ -93,20 +114,26 @@ def newton(evaluate, solve, update, increment_norm, settings: NewtonSettings) ->
         if it == settings.max_iter:
             break
         if not want_K:  # convergence was predicted and missed: the same state, with its tangent
+            t0 = perf_counter()
             r, K, *_ = evaluate(True)
+            times["assembly"] += perf_counter() - t0
+        t0 = perf_counter()
         try:
             dx = solve(K, r)
         except np.linalg.LinAlgError as exc:
             res.message = str(exc)
             res.iterations = it
             return res
+        times["solve"] += perf_counter() - t0
         inc = float(increment_norm(dx))
         if not np.isfinite(inc):
             res.message = "increment is not finite"
             res.iterations = it
             return res
         res.increments.append(inc)
+        t0 = perf_counter()
         update(dx)
+        times["update"] += perf_counter() - t0
         want_K = not _converges_next(res.residuals, rel_noise, inc, settings)
     res.iterations = settings.max_iter
     res.message = f"no convergence in {settings.max_iter} iterations (relative residual {rel:.3e})"

@@ -21,7 +21,7 @@ import numpy as np
 from . import so3
 from .integrators import Newmark, Static
 from .model import InitialVelocity, Model
-from .newton import NewtonSettings
+from .newton import TIMED, NewtonSettings
 from .results import Result
 from .system import State, System
 
@@ -215,11 +215,12 @@ def solve_static(model: Model, analysis: Static | None = None, newton=None, obse
     state = system.initial_state()
     rec.store(state, 0.0, 0.0)
     info = {"analysis": "static", "newton_history": [], "newton_increments": [], "max_cuts": int(max_cuts),
-            "step_cuts": 0}
+            "step_cuts": 0, "timings": dict.fromkeys(TIMED, 0.0)}
     w_ext = 0.0
     f_prev = np.zeros((system.n_nodes, 6))
     sub = _SubSteps(max_cuts)
     lam_prev = 0.0
+    wall = _time.perf_counter()
     for k, lam in enumerate(factors):
         lam = float(lam)
         sub.begin(lam_prev, lam)
@@ -227,6 +228,7 @@ def solve_static(model: Model, analysis: Static | None = None, newton=None, obse
         while not sub.done:
             lt = sub.end()
             new, res = analysis.solve_step(system, state, lt, settings)
+            _add_timings(info, res)
             if not res.converged or not _finite(new):
                 if not sub.failed():
                     info["newton_history"].append(res.residuals)
@@ -234,6 +236,7 @@ def solve_static(model: Model, analysis: Static | None = None, newton=None, obse
                     rr = res.residuals[-1] if res.residuals else float("nan")
                     why = res.message or "the new state is not finite"
                     smallest = f" even with the smallest increment {lt - float(state.t):.3g}" if max_cuts else ""
+                    info["wall_time"] = _time.perf_counter() - wall
                     raise ConvergenceError(
                         f"static step {k + 1} (load factor {lam:g}) failed at load factor {float(state.t):g}"
                         f"{smallest} after {res.iterations} Newton iterations, relative residual {rr:.3e}: {why}",
@@ -252,9 +255,19 @@ def solve_static(model: Model, analysis: Static | None = None, newton=None, obse
         rec.step_stats(lam, res, iterations=iters, cuts=sub.cuts, substeps=sub.substeps, min_step=d_min)
         lam_prev = lam
         rec.store(state, w_ext, 0.0)
+    info["wall_time"] = _time.perf_counter() - wall
     final = state.copy()
     final.t = 0.0  # as an initial state for dynamics, a static solution is at rest at t = 0
     return rec.result(info, final)
+
+
+def _add_timings(info, res):
+    """Sum a Newton solve's times into ``info["timings"]``: seconds spent assembling the residual
+    and tangent (``assembly``), the residual alone (``residual``), solving and updating; what
+    the run's ``wall_time`` has beyond them is the time stepping's own work (predictors, the
+    work of the loads, storing results)."""
+    for k, v in res.timings.items():
+        info["timings"][k] += v
 
 
 def _apply_initial(system: System, state: State, model: Model):
@@ -397,7 +410,7 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
     if store_initial:
         rec.store(state, march["w_ext"], march["w_damp"])
     info = {"analysis": "dynamic", "integrator": integrator.name, "dt": dt, "t_end": t_end,
-            "max_cuts": max_cuts, "step_cuts": 0}
+            "max_cuts": max_cuts, "step_cuts": 0, "timings": dict.fromkeys(TIMED, 0.0)}
     w_ext, w_damp = march["w_ext"], march["w_damp"]
     f0 = system.external_forces(state, state.t).copy()
     fd0 = _damping_force(system, state)
@@ -410,6 +423,7 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
         while not sub.done:
             ts = sub.end()
             new, res, th = integrator.step(system, state, ts, settings)
+            _add_timings(info, res)
             if not res.converged or not _finite(new):
                 if not sub.failed():
                     rr = res.residuals[-1] if res.residuals else float("nan")
