@@ -134,6 +134,10 @@ def _march_arrays(march) -> dict:
                                    march["easy"]], dtype=np.int64)}
 
 
+# Stored rows a writer keeps in memory at most before it writes them (besides every flush_interval).
+BUFFER_BYTES = 16 * 2**20
+
+
 # ----------------------------------------------------------------------------------------------
 class ResultsWriter:
     """Write a run into the HDF5 file ``path`` while it goes (an observer for :func:`gebeam.run`).
@@ -146,7 +150,7 @@ class ResultsWriter:
     """
 
     def __init__(self, path, *, model_text: str, meta: dict, overwrite: bool = False,
-                 flush_interval: float = 1.0, buffer_bytes: int = 16 * 2**20):
+                 flush_interval: float = 1.0, buffer_bytes: int = BUFFER_BYTES):
         _h5py()
         self.path = Path(path)
         if self.path.exists() and not overwrite:
@@ -395,7 +399,7 @@ class ResultsWriter:
         w._step0 = w._steps = steps
         w._latest, w._slot, w._last_flush = None, 0, _time.monotonic()
         w._pending, w._pending_row0, w._pending_bytes, w._recorder = [], rows, 0, None
-        w.buffer_bytes = 16 * 2**20
+        w.buffer_bytes = BUFFER_BYTES
         w._open_swmr()
         return w
 
