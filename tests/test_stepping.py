@@ -133,3 +133,43 @@ def test_static_load_step_cutting_reaches_the_elastica():
     assert abs(-res.history("beam.end", "ux")[-1] / L - 0.55500) < 2e-4
     assert abs(-res.history("beam.end", "uy")[-1] / L - 0.81061) < 2e-4
     assert abs(-res.history("beam.end", "rz")[-1] - 1.43029) < 2e-4
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_python_calls_of_the_time_stepping_do_not_grow_with_the_mesh(order, monkeypatch):
+    """No Python loop over elements, Gauss points or nodes in the time stepping: the Python-level
+    calls (functions and builtins, counted with sys.setprofile) of the whole march, results stored
+    at every step, are the same number for 40 and 400 elements, given the same Newton iterations
+    (the P3 bar's first steps take 3 each): a Python loop over elements or nodes that called
+    anything would add calls per element.  40 and 400 quadratic elements are both condensed."""
+    import sys
+
+    from gebeam import solver
+
+    sec = gb.Section(EA=1.57e9, GA1=1.57e9, GA2=1.57e9, EI1=9.82e5, EI2=9.82e5, GJ=9.82e5, rhoA=61.7,
+                     rhoI=(3.86e-2, 3.86e-2, 7.72e-2))
+    real = solver._march
+    counts = []
+
+    def counted(*args, **kw):
+        n = [0]
+
+        def prof(frame, event, arg):
+            if event in ("call", "c_call"):
+                n[0] += 1
+        sys.setprofile(prof)
+        try:
+            return real(*args, **kw)
+        finally:
+            sys.setprofile(None)
+            counts.append(n[0])
+
+    monkeypatch.setattr(solver, "_march", counted)
+    its = []
+    for n in (40, 40, 400):  # the first run compiles (or loads) the kernels
+        beam = gb.Line("beam", (0, 0, 0), (10, 0, 0), n_elements=n, order=order, section=sec)
+        model = gb.Model(beams=[beam], supports=[gb.Clamped("beam.start")],
+                         loads=[gb.PointLoad("beam.end", force=(0, 1e4, 0), amplitude=gb.Sine(omega=2.0))])
+        its.append(gb.solve_dynamic(model, t_end=0.04, dt=0.01).data["newton_iterations"].tolist())
+    assert its[1] == its[2]
+    assert counts[1] == counts[2] and counts[1] > 0, counts
