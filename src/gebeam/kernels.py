@@ -574,14 +574,39 @@ def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K):
 
 
 @njit(cache=True)
-def add_blocks(nodes, blocks, dof0, fixed, K, bw):
-    """Add the 6x3 ``blocks[k]`` at the rows ux..rz and the columns rx..rz of each node (the load
-    stiffness of follower loads)."""
+def follower_loads(nodes, F, s, q, dof0, fixed, r, K, bw, want_K):
+    """Follower point loads ``s R F0`` at the nodes (``F`` (k, 6): force and moment in the section
+    frame, turning with it; R the node's rotation): subtracted from the residual ``r``, and, if
+    ``want_K``, their load stiffness ``d(-R F0)/dtheta = +skew(R F0)`` (eq. 24: rows of the forces
+    and of the moments, columns rx..rz) added to ``K``.  Returns the sums of squares of the forces
+    and of the moments (their scale for the convergence test)."""
+    R = np.zeros((3, 3))
+    f = np.zeros(3)
+    su = 0.0
+    sr = 0.0
     for k in range(nodes.shape[0]):
+        _qmat_into(q[nodes[k]], R)
         d = dof0[nodes[k]]
-        for i in range(6):
-            for j in range(3):
-                _add(K, bw, fixed, d + i, d + 3 + j, blocks[k, i, j])
+        for h in range(2):  # the force, then the moment
+            for i in range(3):
+                f[i] = s * (R[i, 0] * F[k, 3 * h] + R[i, 1] * F[k, 3 * h + 1] + R[i, 2] * F[k, 3 * h + 2])
+            sq = f[0] * f[0] + f[1] * f[1] + f[2] * f[2]
+            if h == 0:
+                su += sq
+            else:
+                sr += sq
+            row = d + 3 * h
+            for i in range(3):
+                if not fixed[row + i]:
+                    r[row + i] -= f[i]
+            if want_K:
+                _add(K, bw, fixed, row, d + 4, -f[2])
+                _add(K, bw, fixed, row, d + 5, f[1])
+                _add(K, bw, fixed, row + 1, d + 3, f[2])
+                _add(K, bw, fixed, row + 1, d + 5, -f[0])
+                _add(K, bw, fixed, row + 2, d + 3, -f[1])
+                _add(K, bw, fixed, row + 2, d + 4, f[0])
+    return su, sr
 
 
 @njit(cache=True)

@@ -341,14 +341,10 @@ class System:
                 su += s * s * F2u
                 sr += s * s * F2r
                 continue
-            f = self._follower(state, nodes, F, s)
-            if want_K:  # d(-R F0)/d theta = +skew(R F0), rows of forces and moments, columns rx..rz
-                kernels.add_blocks(nodes, so3.skew(f.reshape(-1, 3)).reshape(-1, 6, 3), self.dof0, self.fixed,
-                                   self.K, self.block_bandwidth)
-            self.r[idx] -= f * free
-            c = np.einsum("ka,ka->a", f, f)
-            su += float(c[0] + c[1] + c[2])
-            sr += float(c[3] + c[4] + c[5])
+            du, dr = kernels.follower_loads(nodes, F, s, state.q, self.dof0, self.fixed, self.r, self.K,
+                                            self.block_bandwidth, want_K)
+            su += du
+            sr += dr
         return su, sr
 
     def inertia(self, state: State, D, ca, cv, want_K=True):
