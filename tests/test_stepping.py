@@ -137,39 +137,51 @@ def test_static_load_step_cutting_reaches_the_elastica():
 
 @pytest.mark.parametrize("order", [1, 2])
 def test_python_calls_of_the_time_stepping_do_not_grow_with_the_mesh(order, monkeypatch):
-    """No Python loop over elements, Gauss points or nodes in the time stepping: the Python-level
-    calls (functions and builtins, counted with sys.setprofile) of the whole march, results stored
-    at every step, are the same number for 40 and 400 elements, given the same Newton iterations
-    (the P3 bar's first steps take 3 each): a Python loop over elements or nodes that called
-    anything would add calls per element.  40 and 400 quadratic elements are both condensed."""
+    """No Python loop over elements, Gauss points or nodes in the time stepping: each call of the
+    parts of a Newmark step (kinematics, assembly, loads, solve, update, predictor, storing the
+    results) makes the same number of Python-level calls (functions and builtins, counted with
+    sys.setprofile) for 40 and 400 elements -- a loop over elements or nodes that called anything
+    would add calls per element.  (Whole steps are not compared: two meshes may take different
+    Newton paths, e.g. a missed prediction of convergence costs one more evaluation.)  40 and 400
+    quadratic elements are both condensed."""
     import sys
 
-    from gebeam import solver
+    from gebeam import integrators, solver
+    from gebeam.system import System
 
     sec = gb.Section(EA=1.57e9, GA1=1.57e9, GA2=1.57e9, EI1=9.82e5, EI2=9.82e5, GJ=9.82e5, rhoA=61.7,
                      rhoI=(3.86e-2, 3.86e-2, 7.72e-2))
-    real = solver._march
-    counts = []
+    parts = [(System, "internal_inertia"), (System, "external"), (System, "solve"), (System, "update"),
+             (System, "begin"), (System, "finish"), (solver.Recorder, "store"), (integrators.Newmark, "_kinematics"),
+             (integrators, "predict")]
+    counts = {}
 
-    def counted(*args, **kw):
-        n = [0]
+    def counted(key, real):
+        def run(*args, **kw):
+            n = [0]
 
-        def prof(frame, event, arg):
-            if event in ("call", "c_call"):
-                n[0] += 1
-        sys.setprofile(prof)
-        try:
-            return real(*args, **kw)
-        finally:
-            sys.setprofile(None)
-            counts.append(n[0])
+            def prof(frame, event, arg):
+                if event in ("call", "c_call"):
+                    n[0] += 1
+            outer = sys.getprofile()  # a part called inside another (store's begin): counted apart
+            sys.setprofile(prof)
+            try:
+                return real(*args, **kw)
+            finally:
+                sys.setprofile(outer)
+                counts.setdefault(key, set()).add(n[0])
+        return run
 
-    monkeypatch.setattr(solver, "_march", counted)
-    its = []
+    per_mesh = []
     for n in (40, 40, 400):  # the first run compiles (or loads) the kernels
-        beam = gb.Line("beam", (0, 0, 0), (10, 0, 0), n_elements=n, order=order, section=sec)
-        model = gb.Model(beams=[beam], supports=[gb.Clamped("beam.start")],
-                         loads=[gb.PointLoad("beam.end", force=(0, 1e4, 0), amplitude=gb.Sine(omega=2.0))])
-        its.append(gb.solve_dynamic(model, t_end=0.04, dt=0.01).data["newton_iterations"].tolist())
-    assert its[1] == its[2]
-    assert counts[1] == counts[2] and counts[1] > 0, counts
+        counts = {}
+        with monkeypatch.context() as mp:
+            for owner, name in parts:
+                mp.setattr(owner, name, counted(name, getattr(owner, name)))
+            beam = gb.Line("beam", (0, 0, 0), (10, 0, 0), n_elements=n, order=order, section=sec)
+            model = gb.Model(beams=[beam], supports=[gb.Clamped("beam.start")],
+                             loads=[gb.PointLoad("beam.end", force=(0, 1e4, 0), amplitude=gb.Sine(omega=2.0))])
+            gb.solve_dynamic(model, t_end=0.04, dt=0.01)
+        per_mesh.append(counts)
+    assert set(per_mesh[1]) == {name for _, name in parts}
+    assert per_mesh[1] == per_mesh[2]
