@@ -621,8 +621,10 @@ def condense(conn, dof0, K, bw, Kbi, Kib, r, X, z, rhs):
     ne, nen = conn.shape
     m6 = 6 * (nen - 2)
     A = np.zeros((m6, m6))
-    B = np.zeros((m6, 13))
-    S = np.zeros((12, 13))
+    # [Kib | -r_i] and three zero columns: rows of 16, so that the row operations below run on whole
+    # SIMD vectors (the zeros stay zero)
+    B = np.zeros((m6, 16))
+    S = np.zeros((12, 16))
     for e in range(ne):
         d0 = dof0[conn[e, 1]]
         I0 = d0 // 6
@@ -650,35 +652,30 @@ def condense(conn, dof0, K, bw, Kbi, Kib, r, X, z, rhs):
                     t = A[k, jj]
                     A[k, jj] = A[p, jj]
                     A[p, jj] = t
-                for c in range(13):
+                for c in range(16):
                     t = B[k, c]
                     B[k, c] = B[p, c]
                     B[p, c] = t
             inv = 1.0 / A[k, k]
             for ii in range(k + 1, m6):
                 f = A[ii, k] * inv
-                if f != 0.0:
-                    for jj in range(k + 1, m6):
-                        A[ii, jj] -= f * A[k, jj]
-                    for c in range(13):
-                        B[ii, c] -= f * B[k, c]
-        for k in range(m6 - 1, -1, -1):  # back substitution
-            inv = 1.0 / A[k, k]
-            for c in range(13):
-                acc = B[k, c]
                 for jj in range(k + 1, m6):
-                    acc -= A[k, jj] * B[jj, c]
-                B[k, c] = acc * inv
+                    A[ii, jj] -= f * A[k, jj]
+                for c in range(16):
+                    B[ii, c] -= f * B[k, c]
+        for k in range(m6 - 1, -1, -1):  # back substitution, by rows of B
+            for jj in range(k + 1, m6):
+                f = A[k, jj]
+                for c in range(16):
+                    B[k, c] -= f * B[jj, c]
+            inv = 1.0 / A[k, k]
+            for c in range(16):
+                B[k, c] *= inv
         for ii in range(m6):
             for c in range(12):
                 X[e, ii, c] = B[ii, c]
             z[e, ii] = B[ii, 12]
-        S[:] = 0.0  # [Kbi X | Kbi z], row by row (contiguous inner loops)
-        for row in range(12):
-            for k in range(m6):
-                f = Kbi[e, row, k]
-                for c in range(13):
-                    S[row, c] += f * B[k, c]
+        np.dot(Kbi[e], B, S)  # [Kbi X | Kbi z | 0] (BLAS dgemm)
         for aa in range(2):  # Kbb -= Kbi X (rows of fixed DOFs: Kbi is zero there), rhs_b -= Kbi z
             da = dof0[conn[e, aa * (nen - 1)]]
             Ia = da // 6
