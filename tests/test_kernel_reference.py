@@ -437,3 +437,35 @@ def test_reference_is_consistent(order):
 
     Ki = ref_inertia(disc, ref["R"], v, a, W, A, D, ca, cv, 0.3, 0.2)[1]
     assert _rel(Ki, _fd_columns(n, inertia)) < 1e-6
+
+
+def quat_product(a, b):
+    """(a0 b0 - a.b, a0 b + b0 a + a x b) for quaternions (w, x, y, z)."""
+    return np.r_[a[0] * b[0] - a[1:] @ b[1:], a[0] * b[1:] + b[0] * a[1:] + np.cross(a[1:], b[1:])]
+
+
+@pytest.mark.parametrize("order,curved", CASES, ids=IDS)
+def test_stored_outputs(order, curved):
+    """What a stored step holds besides the state (the compiled kernels.nodal_outputs and the
+    Recorder): section frames q * Q0, spatial angular velocity R W and acceleration R A, kinetic
+    energy (v . M v + W . J W) / 2, linear momentum sum M v and angular momentum about the origin
+    sum (R J W + x x M v), node by node from the definitions, on a deformed, moving state."""
+    from gebeam.solver import Recorder
+
+    _, system, st, _ = _deformed(order, curved)
+    _random_motion(st, 7)
+    rec = Recorder(system, 1, 1, sections=False)
+    rec.store(st, 0.0, 0.0)
+    D, disc = rec.data, system.disc
+    R = np.array([quat_matrix(q) for q in st.q])
+    p = system.mass_matrix.toarray() @ st.v
+    JW = np.einsum("njk,nk->nj", disc.J_node, st.W)
+    q_ref = np.array([quat_product(a, b) for a, b in zip(st.q, disc.Q0)])
+    assert _rel(D["q"][0], q_ref) < TOL
+    assert _rel(D["omega"][0], np.einsum("nij,nj->ni", R, st.W)) < TOL
+    assert _rel(D["alpha"][0], np.einsum("nij,nj->ni", R, st.A)) < TOL
+    ke = 0.5 * (np.sum(p * st.v) + np.sum(st.W * JW))
+    assert abs(D["kinetic_energy"][0] - ke) < TOL * ke
+    assert _rel(D["linear_momentum"][0], p.sum(axis=0)) < TOL
+    h = np.einsum("nij,nj->i", R, JW) + np.cross(st.x, p).sum(axis=0)
+    assert _rel(D["angular_momentum"][0], h) < TOL

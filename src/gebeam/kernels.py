@@ -574,6 +574,43 @@ def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K):
 
 
 @njit(cache=True)
+def nodal_outputs(q, Q0, W, A, J, x, p, q_abs, omega, alpha):
+    """The stored nodal rotation fields and the rotational parts of the energy and momentum, in
+    one sweep over the nodes: ``q_abs = q * Q0`` (the section frames), spatial angular velocity
+    ``omega = R W`` and acceleration ``alpha = R A`` (R the rotation from the reference, W, A
+    material), and returns ``sum W . J W`` (twice the rotational kinetic energy) and the angular
+    momentum about the origin ``sum R J W + x x p`` (``p`` the nodal linear momenta, J the nodal
+    rotational inertia in reference axes) as (e, hx, hy, hz)."""
+    R = np.zeros((3, 3))
+    e = 0.0
+    hx = 0.0
+    hy = 0.0
+    hz = 0.0
+    for i in range(q.shape[0]):
+        aw, ax, ay, az = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+        bw, bx, by, bz = Q0[i, 0], Q0[i, 1], Q0[i, 2], Q0[i, 3]
+        q_abs[i, 0] = aw * bw - ax * bx - ay * by - az * bz
+        q_abs[i, 1] = aw * bx + ax * bw + ay * bz - az * by
+        q_abs[i, 2] = aw * by - ax * bz + ay * bw + az * bx
+        q_abs[i, 3] = aw * bz + ax * by - ay * bx + az * bw
+        _qmat_into(q[i], R)
+        w0, w1, w2 = W[i, 0], W[i, 1], W[i, 2]
+        a0, a1, a2 = A[i, 0], A[i, 1], A[i, 2]
+        Ji = J[i]
+        j0 = Ji[0, 0] * w0 + Ji[0, 1] * w1 + Ji[0, 2] * w2
+        j1 = Ji[1, 0] * w0 + Ji[1, 1] * w1 + Ji[1, 2] * w2
+        j2 = Ji[2, 0] * w0 + Ji[2, 1] * w1 + Ji[2, 2] * w2
+        e += w0 * j0 + w1 * j1 + w2 * j2
+        for k in range(3):
+            omega[i, k] = R[k, 0] * w0 + R[k, 1] * w1 + R[k, 2] * w2
+            alpha[i, k] = R[k, 0] * a0 + R[k, 1] * a1 + R[k, 2] * a2
+        hx += R[0, 0] * j0 + R[0, 1] * j1 + R[0, 2] * j2 + x[i, 1] * p[i, 2] - x[i, 2] * p[i, 1]
+        hy += R[1, 0] * j0 + R[1, 1] * j1 + R[1, 2] * j2 + x[i, 2] * p[i, 0] - x[i, 0] * p[i, 2]
+        hz += R[2, 0] * j0 + R[2, 1] * j1 + R[2, 2] * j2 + x[i, 0] * p[i, 1] - x[i, 1] * p[i, 0]
+    return e, hx, hy, hz
+
+
+@njit(cache=True)
 def follower_loads(nodes, F, s, q, dof0, fixed, r, K, bw, want_K):
     """Follower point loads ``s R F0`` at the nodes (``F`` (k, 6): force and moment in the section
     frame, turning with it; R the node's rotation): subtracted from the residual ``r``, and, if

@@ -18,7 +18,7 @@ import time as _time
 
 import numpy as np
 
-from . import so3
+from . import kernels, so3
 from .integrators import Newmark, Static
 from .model import InitialVelocity, Model
 from .newton import TIMED, NewtonSettings
@@ -100,21 +100,21 @@ class Recorder:
         D = self.data
         D["t"][k] = state.t
         D["x"][k] = state.x
-        D["q"][k] = so3.quat_mul(state.q, d.Q0)
         D["v"][k] = state.v
         D["a"][k] = state.a
-        R = so3.quat_to_matrix(state.q)
-        np.einsum("nij,nj->ni", R, state.W, out=D["omega"][k])
-        np.einsum("nij,nj->ni", R, state.A, out=D["alpha"][k])
         sysm.begin(want_K=False)
         energy, _, _ = sysm.internal(state, want_K=False, sections=self._sect)
         D["strain_energy"][k] = energy
         p = sysm._nodal_momenta(state)
-        JW = np.einsum("njk,nk->nj", d.J_node, state.W)
-        D["kinetic_energy"][k] = sysm.kinetic_energy(state, p, JW)
+        # q * Q0, omega, alpha, and the rotational parts of the kinetic energy and angular momentum
+        # in one compiled sweep (tests/test_kernel_reference.py checks it against NumPy)
+        e_rot, *h = kernels.nodal_outputs(state.q, d.Q0, state.W, state.A, d.J_node, state.x, p, D["q"][k],
+                                         D["omega"][k], D["alpha"][k])
+        D["kinetic_energy"][k] = 0.5 * (float(np.vdot(p, state.v)) + e_rot)
         D["external_work"][k] = w_ext
         D["damping_work"][k] = w_damp
-        D["linear_momentum"][k], D["angular_momentum"][k] = sysm.momentum(state, R, p, JW)
+        D["linear_momentum"][k] = p.sum(axis=0)
+        D["angular_momentum"][k] = h
         if self.sections:
             for g, s in zip(d.groups, self._sect):
                 nq = g.N.shape[0]

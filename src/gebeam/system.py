@@ -449,25 +449,6 @@ class System:
         return dx
 
     # ---------------------------------------------------------------- derived quantities
-    def momentum(self, state: State, R=None, p=None, JW=None):
-        """Linear momentum and angular momentum about the origin (spatial).  ``R`` (the nodes'
-        rotation matrices), ``p`` (the nodal linear momenta M v) and ``JW`` (the material angular
-        momenta J W) are computed if not given."""
-        p = self._nodal_momenta(state) if p is None else p
-        R = so3.quat_to_matrix(state.q) if R is None else R
-        JW = np.einsum("njk,nk->nj", self.disc.J_node, state.W) if JW is None else JW
-        S = state.x.T @ p  # sum x x p = (S23 - S32, S31 - S13, S12 - S21) with S = sum x p^T
-        h = np.einsum("nij,nj->i", R, JW)
-        h[0] += S[1, 2] - S[2, 1]
-        h[1] += S[2, 0] - S[0, 2]
-        h[2] += S[0, 1] - S[1, 0]
-        return p.sum(axis=0), h
-
-    def kinetic_energy(self, state: State, p=None, JW=None):
-        p = self._nodal_momenta(state) if p is None else p
-        JW = np.einsum("njk,nk->nj", self.disc.J_node, state.W) if JW is None else JW
-        return 0.5 * (float(np.vdot(p, state.v)) + float(np.vdot(state.W, JW)))
-
     def _nodal_momenta(self, state: State):
         return self.mass_matrix @ state.v
 
