@@ -576,7 +576,7 @@ def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K):
 @njit(cache=True)
 def nodal_outputs(q, Q0, W, A, J, x, p, q_abs, omega, alpha):
     """The stored nodal rotation fields and the rotational parts of the energy and momentum, in
-    one sweep over the nodes: ``q_abs = q * Q0`` (the section frames), spatial angular velocity
+    one sweep over the nodes: ``q_abs = q * Q0`` (the section frames, normalised), spatial angular velocity
     ``omega = R W`` and acceleration ``alpha = R A`` (R the rotation from the reference, W, A
     material), and returns ``sum W . J W`` (twice the rotational kinetic energy) and the angular
     momentum about the origin ``sum R J W + x x p`` (``p`` the nodal linear momenta, J the nodal
@@ -587,12 +587,9 @@ def nodal_outputs(q, Q0, W, A, J, x, p, q_abs, omega, alpha):
     hy = 0.0
     hz = 0.0
     for i in range(q.shape[0]):
-        aw, ax, ay, az = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
-        bw, bx, by, bz = Q0[i, 0], Q0[i, 1], Q0[i, 2], Q0[i, 3]
-        q_abs[i, 0] = aw * bw - ax * bx - ay * by - az * bz
-        q_abs[i, 1] = aw * bx + ax * bw + ay * bz - az * by
-        q_abs[i, 2] = aw * by - ax * bz + ay * bw + az * bx
-        q_abs[i, 3] = aw * bz + ax * by - ay * bx + az * bw
+        for k in range(4):
+            q_abs[i, k] = Q0[i, k]
+        _qmul_into(q[i, 0], q[i, 1], q[i, 2], q[i, 3], q_abs[i])  # q * Q0
         _qmat_into(q[i], R)
         w0, w1, w2 = W[i, 0], W[i, 1], W[i, 2]
         a0, a1, a2 = A[i, 0], A[i, 1], A[i, 2]

@@ -205,13 +205,13 @@ class System:
             else:
                 raise TypeError(f"unknown load type {type(ld).__name__}")
         self.f_ext = np.zeros((n, 6))
-        # per load: its DOF positions (k, 6) and 1/0 for free/fixed DOFs
+        # per dead load, once: its DOF positions (k, 6), its values there with the fixed DOFs'
+        # zeroed, and the squared sizes of its forces and moments (follower loads: kernels.follower_loads)
         self._load_dofs = []
         for _, _, nodes, F in self.loads:
             idx = self.dof0[nodes][:, None] + np.arange(6)
-            free = (~self.fixed[idx]).astype(float)
-            # dead loads: the free part and the squared sizes of forces and moments, once
-            self._load_dofs.append((idx, free, F * free, float(np.sum(F[:, :3] ** 2)), float(np.sum(F[:, 3:] ** 2))))
+            self._load_dofs.append((idx, F * ~self.fixed[idx], float(np.sum(F[:, :3] ** 2)),
+                                    float(np.sum(F[:, 3:] ** 2))))
         self.damping = list(model.damping)
         # Round-off floor of the residual: strains come from differences of nodal coordinates of
         # size |x| over elements of length h, so their round-off is ~eps |x| / h and that of the
@@ -335,8 +335,8 @@ class System:
             s = factor * amp(t)
             if s == 0.0:
                 continue
-            idx, free, F_free, F2u, F2r = self._load_dofs[k]
             if not follower:
+                idx, F_free, F2u, F2r = self._load_dofs[k]
                 self.r[idx] -= s * F_free
                 su += s * s * F2u
                 sr += s * s * F2r
