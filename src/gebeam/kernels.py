@@ -499,7 +499,7 @@ def mass_apply(conn, Me, vec, coef, dof0, fixed, r, K, bw, want_K, Kbi, Kib):
 
 
 @njit(cache=True)
-def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K):
+def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K, Kn):
     """Nodal rotational inertia (seed eqs. 10, 14, 18) plus angular damping ``mu``.
 
     Moment ``m = R (J A + W x J W) + mu R J W`` with R the node's rotation from the reference, W, A
@@ -508,6 +508,12 @@ def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K):
     ``dtheta`` (Newmark: D = R_n^T T(theta), ca = 1/(beta h^2), cv = gamma/(beta h)); the tangent is
     ``-skew(m) + R [ca J + cv (skew(W) J - skew(J W)) + mu cv J] D``.  Returns the sum of squares of
     the inertial moments (their scale for the convergence test).
+
+    ``Kn`` (n, 3, 3) is a work array: the nodes' tangent blocks are formed there first and added to
+    ``K`` in a second, short loop.  Adding each block as it is formed made the kernel 4.5 times
+    slower at 200,000 nodes than in cache: its nine scattered read-modify-writes per node, one
+    block row (864 bytes) apart, missed the caches one node at a time behind the long loop body,
+    while the short loop overlaps them (docs/performance.md).
     """
     n = q.shape[0]
     R = np.zeros((3, 3))
@@ -564,12 +570,18 @@ def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K):
             Mt[1, 2] -= -msp[0]
             Mt[2, 0] -= -msp[1]
             Mt[2, 1] -= msp[0]
+            for k in range(3):
+                for l in range(3):
+                    Kn[i, k, l] = Mt[k, l]
+    if want_K:
+        for i in range(n):
+            d = dof0[i] + 3
             blk = K[dof0[i] // 6, bw]
             for k in range(3):
                 if not fixed[d + k]:
                     for l in range(3):
                         if not fixed[d + l]:
-                            blk[3 + k, 3 + l] += Mt[k, l]
+                            blk[3 + k, 3 + l] += Kn[i, k, l]
     return ref
 
 

@@ -151,6 +151,7 @@ class System:
             if c:
                 self._condensing.append((g.conn, Kbi, Kib, _touched((ne, m6, 12)), _touched((ne, m6))))
         self.r = np.zeros(self.ndof)
+        self._Kn = _touched((n, 3, 3))  # kernels.rot_inertia's nodal tangent blocks
         self._mass = None
         self._empty_sect = np.zeros((0, 0, 18))
         self._empty_me = np.zeros((0, 0, 0))
@@ -294,7 +295,7 @@ class System:
         """Add the nodal rotational inertia and angular damping (:func:`gebeam.kernels.rot_inertia`);
         returns the squared size of the inertial moments."""
         return kernels.rot_inertia(state.q, state.W, state.A, self.disc.J_node, D, ca, cv, mu_w, self.dof0,
-                                   self.fixed, self.r, self.K, self.block_bandwidth, want_K)
+                                   self.fixed, self.r, self.K, self.block_bandwidth, want_K, self._Kn)
 
     def damping_coefficients(self, t):
         """(mu_v, mu_w): the linear and angular velocity-damping coefficients active at time t."""
