@@ -137,7 +137,6 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
     want_mass = Me.shape[0] == ne
     fi = np.zeros((nen, 3))
     fe = np.zeros((nen, 6))
-    Ke = np.zeros((nen * 6, nen * 6))
     dphi = np.zeros(3)
     Lam = np.zeros((3, 3))
     eps = np.zeros(6)
@@ -153,14 +152,13 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
     G = np.zeros((3, 3))  # n (x) phi' - (n . phi') 1
     Sn = np.zeros((3, 3))  # skew(n)
     Sm = np.zeros((3, 3))  # skew(m)
-    Kuu = np.zeros((6, 6))
-    Kut = np.zeros((6, 6))
-    Ktu = np.zeros((6, 6))
-    Ktt = np.zeros((6, 6))
+    # per Gauss point g the four 6x6 matrices the node-pair blocks are combined from (see below),
+    # rows 4 g + (uu, ut, tu, tt), each row a 6x6 block by rows; the zero quadrants of ut, tu and
+    # tt are never written
+    Mg = np.zeros((4 * nq, 36))
+    Bab = np.zeros(36)  # one node-pair block of the element tangent
     for e in range(ne):
         fe[:] = 0.0
-        if want_K:
-            Ke[:] = 0.0
         for g in range(nq):
             dphi[:] = 0.0
             for a in range(nen):
@@ -244,38 +242,17 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
             # K_ab = w (N_a' N_b Kuu + N_a' N_b Kut + N_a N_b' Ktu + N_a N_b Ktt) with
             # Kuu = c, Kut = [[0, cP_1 - skew(n)], [0, cP_2 - skew(m)]],
             # Ktu = [[0, 0], [skew(n) - Pc_1, -Pc_2]], Ktt = [[0, 0], [0, G - P c11 P]]
+            g4 = 4 * g
             for I in range(6):
                 for J in range(6):
-                    Kuu[I, J] = c[I, J]
-                    Kut[I, J] = 0.0
-                    Ktu[I, J] = 0.0
-                    Ktt[I, J] = 0.0
+                    Mg[g4, 6 * I + J] = c[I, J]
             for i in range(3):
                 for j in range(3):
-                    Kut[i, 3 + j] = cP[i, j] - Sn[i, j]
-                    Kut[3 + i, 3 + j] = cP[3 + i, j] - Sm[i, j]
-                    Ktu[3 + i, j] = Sn[i, j] - Pc[i, j]
-                    Ktu[3 + i, 3 + j] = -Pc[i, 3 + j]
-                    Ktt[3 + i, 3 + j] = G[i, j] - PcP[i, j]
-            for a in range(nen):
-                Na = N[g, a]
-                dNa = dNds[e, g, a]
-                ia = 6 * a
-                for b in range(nen):
-                    Nb = N[g, b]
-                    dNb = dNds[e, g, b]
-                    ib = 6 * b
-                    f_uu = w * dNa * dNb
-                    f_ut = w * dNa * Nb
-                    f_tu = w * Na * dNb
-                    f_tt = w * Na * Nb
-                    for i in range(3):  # by quadrant, skipping the zero blocks of Kut, Ktu, Ktt
-                        for j in range(3):
-                            Ke[ia + i, ib + j] += f_uu * Kuu[i, j]
-                            Ke[ia + i, ib + 3 + j] += f_uu * Kuu[i, 3 + j] + f_ut * Kut[i, 3 + j]
-                            Ke[ia + 3 + i, ib + j] += f_uu * Kuu[3 + i, j] + f_tu * Ktu[3 + i, j]
-                            Ke[ia + 3 + i, ib + 3 + j] += (f_uu * Kuu[3 + i, 3 + j] + f_ut * Kut[3 + i, 3 + j]
-                                                           + f_tu * Ktu[3 + i, 3 + j] + f_tt * Ktt[3 + i, 3 + j])
+                    Mg[g4 + 1, 6 * i + 3 + j] = cP[i, j] - Sn[i, j]
+                    Mg[g4 + 1, 6 * (3 + i) + 3 + j] = cP[3 + i, j] - Sm[i, j]
+                    Mg[g4 + 2, 6 * (3 + i) + j] = Sn[i, j] - Pc[i, j]
+                    Mg[g4 + 2, 6 * (3 + i) + 3 + j] = -Pc[i, 3 + j]
+                    Mg[g4 + 3, 6 * (3 + i) + 3 + j] = G[i, j] - PcP[i, j]
         if want_mass:
             fi[:] = 0.0
             for a in range(nen):
@@ -285,9 +262,6 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
                     fi[a, 0] += m * vec[nb, 0]
                     fi[a, 1] += m * vec[nb, 1]
                     fi[a, 2] += m * vec[nb, 2]
-                    if want_K:
-                        for i in range(3):
-                            Ke[6 * a + i, 6 * b + i] += cm * m
         for a in range(nen):
             da = dof0[conn[e, a]]
             for i in range(6):
@@ -302,8 +276,69 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
                     ref_i += fi[a, i] * fi[a, i]
                     if not fixed[da + i]:
                         r[da + i] += fi[a, i]
-        if want_K:
-            scatter_tangent(Ke, e, conn, dof0, fixed, K, bw, cond, Kbi, Kib)
+        if not want_K:
+            continue
+        # the element tangent block by block (6x6 by rows), each added where it belongs: the band's
+        # block of the two nodes, or the couplings Kbi / Kib of a condensed element; rows and
+        # columns of fixed DOFs stay out of the matrix
+        any_fixed = False
+        for a in range(nen):
+            da = dof0[conn[e, a]]
+            for i in range(6):
+                any_fixed |= fixed[da + i]
+        for a in range(nen):
+            da = dof0[conn[e, a]]
+            Ia = da // 6
+            a_in = cond and 0 < a < nen - 1
+            for b in range(nen):
+                db = dof0[conn[e, b]]
+                b_in = cond and 0 < b < nen - 1
+                Bab[:] = 0.0
+                for g in range(nq):
+                    w = wJ[e, g]
+                    wNa = w * N[g, a]
+                    wdNa = w * dNds[e, g, a]
+                    Nb = N[g, b]
+                    dNb = dNds[e, g, b]
+                    f_uu = wdNa * dNb
+                    f_ut = wdNa * Nb
+                    f_tu = wNa * dNb
+                    f_tt = wNa * Nb
+                    g4 = 4 * g
+                    for t in range(36):
+                        Bab[t] += (f_uu * Mg[g4, t] + f_ut * Mg[g4 + 1, t] + f_tu * Mg[g4 + 2, t]
+                                   + f_tt * Mg[g4 + 3, t])
+                if want_mass:
+                    m = cm * Me[e, a, b]
+                    Bab[0] += m
+                    Bab[7] += m
+                    Bab[14] += m
+                if any_fixed:
+                    for i in range(6):
+                        if fixed[da + i]:
+                            for j in range(6):
+                                Bab[6 * i + j] = 0.0
+                        if fixed[db + i]:
+                            for j in range(6):
+                                Bab[6 * j + i] = 0.0
+                if a_in != b_in:  # end-interior couplings of a condensed element
+                    if b_in:
+                        ra = 0 if a == 0 else 6
+                        cb = 6 * (b - 1)
+                        for i in range(6):
+                            for j in range(6):
+                                Kbi[e, ra + i, cb + j] += Bab[6 * i + j]
+                    else:
+                        ra = 6 * (a - 1)
+                        cb = 0 if b == 0 else 6
+                        for i in range(6):
+                            for j in range(6):
+                                Kib[e, ra + i, cb + j] += Bab[6 * i + j]
+                    continue
+                blk = K[Ia, bw + db // 6 - Ia]
+                for i in range(6):
+                    for j in range(6):
+                        blk[i, j] += Bab[6 * i + j]
     return energy, ref_u, ref_r, ref_i
 
 
