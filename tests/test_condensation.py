@@ -19,10 +19,8 @@ from gebeam.system import System
 SEC = gb.Section(EA=1e4, GA1=5e3, GA2=5e3, EI1=10.0, EI2=12.0, GJ=8.0, rhoA=1.0, rhoI=(0.01, 0.012, 0.02))
 
 
-def _assembled(model, seed=0, condense=True):
-    """System, and the residual and tangent of a deformed, moving state (dynamics: inertia and
-    damping terms included), assembled and not yet solved."""
-    system = System(model.discretize(), condense=condense)
+def fresh_state(system, seed):
+    """A deformed, moving state of the system, from the seed."""
     st = system.initial_state()
     rng = np.random.default_rng(seed)
     dx = 0.05 * rng.standard_normal((system.n_nodes, 6))
@@ -31,9 +29,23 @@ def _assembled(model, seed=0, condense=True):
     st.W[:] = rng.standard_normal((system.n_nodes, 3))
     st.A[:] = rng.standard_normal((system.n_nodes, 3))
     st.a[:] = rng.standard_normal((system.n_nodes, 3))
+    return st
+
+
+def _dynamics(system, seed):
+    """(D, ca, cv) for the inertia terms, from the seed."""
+    rng = np.random.default_rng(seed + 1000)
     D = np.tile(np.eye(3), (system.n_nodes, 1, 1)) + 0.1 * rng.standard_normal((system.n_nodes, 3, 3))
+    return D, 40.0, 3.0
+
+
+def _assembled(model, seed=0, condense=True):
+    """System, and the residual and tangent of a deformed, moving state (dynamics: inertia and
+    damping terms included), assembled and not yet solved."""
+    system = System(model.discretize(), condense=condense)
+    st = fresh_state(system, seed)
     system.begin()
-    system.internal_inertia(st, D, 40.0, 3.0)
+    system.internal_inertia(st, *_dynamics(system, seed))
     system.external(st, 0.3)
     system.finish()
     return system
@@ -148,3 +160,32 @@ def test_static_solution_with_and_without_condensation(monkeypatch):
     moved = np.max(np.abs(a.data["x"][-1] - a.data["x"][0]))
     assert moved > 1e-2
     assert np.max(np.abs(a.data["x"][-1] - b.data["x"][-1])) <= 1e-8 * moved
+
+
+@pytest.mark.parametrize("order", [2, 3])
+def test_couplings_are_fresh_in_every_assembly(order):
+    """The element sweep sets the condensed couplings instead of adding to zeroed ones
+    (System.zero_tangent leaves them): a tangent assembled after other assemblies of other states,
+    and the mass assembled alone after a sweep (System.inertia, no sweep before it), must be those
+    of a fresh System, to the bit (the same operations in the same order)."""
+    beam = gb.Line("b", (0, 0, 0), (2.0, 0.3, 0.1), n_elements=4, order=order, section=SEC)
+    model = gb.Model(beams=[beam], supports=[gb.Clamped("b.start")])
+    fresh = _assembled(model, seed=1)
+    system = _assembled(model, seed=2)  # a different state first
+    assert system.condensed == [True]
+    system.begin()
+    system.internal_inertia(fresh_state(system, seed=1), *_dynamics(system, seed=1))
+    system.external(fresh_state(system, seed=1), 0.3)
+    system.finish()
+    assert np.array_equal(dense_tangent(system), dense_tangent(fresh))
+
+    def mass(s):
+        s.begin()
+        eye = np.ascontiguousarray(np.broadcast_to(np.eye(3), (s.n_nodes, 3, 3)))
+        s.inertia(s.initial_state(), eye, 1.0, 0.0)
+        s.finish()
+        return dense_tangent(s)
+
+    M_fresh = mass(System(model.discretize()))
+    assert np.any(M_fresh != 0.0)
+    assert np.array_equal(mass(system), M_fresh)  # after a sweep of a deformed state

@@ -407,6 +407,7 @@ class EnergyMomentum:
                 ru += du
                 rr += dr
             vec = (st.v - s0.v) / h + 0.5 * (mu_v0 * s0.v + mu_v1 * st.v)
+            # em_internal has set the condensed couplings (kernels.scatter_tangent); the mass adds
             for g, (Kbi, Kib) in zip(disc.groups, system.couplings):
                 kernels.mass_apply(g.conn, g.Me, vec, 2.0 / (h * h) + mu_v1 / h, system.dof0, system.fixed,
                                    system.r, system.K, system.block_bandwidth, True, Kbi, Kib)

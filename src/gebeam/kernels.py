@@ -7,7 +7,9 @@ columns of fixed DOFs are skipped; the caller puts ones on their diagonal.  ``do
 the first global DOF of a node at position I (DOFs ux uy uz rx ry rz).  The interior nodes of 3-
 and 4-node elements are condensed (:func:`condense`, :func:`expand`): they are numbered after all
 end nodes, element by element, so that an element's ``Kii`` lies in ``K``; its couplings with the
-end nodes are kept per element (``Kbi``, ``Kib``).
+end nodes are kept per element (``Kbi``, ``Kib``).  Each coupling entry belongs to one element, so
+the element sweeps (:func:`beam_internal`, ``kernels_em.em_internal``) *set* them, which spares
+zeroing them before every assembly; the kernels that run after a sweep (:func:`mass_apply`) add.
 
 Formulation (Simo 1985; Simo & Vu-Quoc 1986): at every Gauss point the section rotation Lambda and
 the material curvature K are kept and updated with the interpolated spatial increments, seed eq.
@@ -51,8 +53,8 @@ def _add_coupling(Kbi, Kib, e, nen, a, b, i, j, v):
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def scatter_tangent(Ke, e, conn, dof0, fixed, K, bw, cond, Kbi, Kib):
-    """Add the tangent ``Ke`` (6 nen x 6 nen) of element e to the block band ``K``; if ``cond``, its
-    end-interior couplings to ``Kbi`` (end rows) and ``Kib`` (interior rows) instead.  Rows and
+    """Add the tangent ``Ke`` (6 nen x 6 nen) of element e to the block band ``K``; if ``cond``, set
+    its end-interior couplings in ``Kbi`` (end rows) and ``Kib`` (interior rows) instead.  Rows and
     columns of fixed DOFs stay out of the matrix: they are zeroed in ``Ke`` first (elements at
     supports only), so that the scatter needs no test per entry."""
     nen = conn.shape[1]
@@ -74,13 +76,13 @@ def scatter_tangent(Ke, e, conn, dof0, fixed, K, bw, cond, Kbi, Kib):
                     cb = 6 * (b - 1)
                     for i in range(6):
                         for j in range(6):
-                            Kbi[e, ra + i, cb + j] += Ke[6 * a + i, 6 * b + j]
+                            Kbi[e, ra + i, cb + j] = Ke[6 * a + i, 6 * b + j]
                 else:
                     ra = 6 * (a - 1)
                     cb = 0 if b == 0 else 6
                     for i in range(6):
                         for j in range(6):
-                            Kib[e, ra + i, cb + j] += Ke[6 * a + i, 6 * b + j]
+                            Kib[e, ra + i, cb + j] = Ke[6 * a + i, 6 * b + j]
                 continue
             blk = K[Ia, bw + dof0[conn[e, b]] // 6 - Ia]
             for i in range(6):
@@ -124,8 +126,8 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
     per Gauss point.  If ``Me`` has shape (ne, nen, nen) the translational inertia is added in the
     same pass (one sweep over the tangent): ``r += M vec`` and ``K += cm M`` (M = Me (x) 1_3),
     as :func:`mass_apply` does.  If ``Kbi`` has shape (ne, 12, 6 m) the element's m interior nodes are
-    condensed (:func:`condense`): their couplings with the two end nodes go to ``Kbi`` (end rows)
-    and ``Kib`` (interior rows), the rest to ``K``."""
+    condensed (:func:`condense`): their couplings with the two end nodes are set in ``Kbi`` (end
+    rows) and ``Kib`` (interior rows), the rest added to ``K``."""
     ne, nen = conn.shape
     nq = N.shape[0]
     cond = Kbi.shape[0] == ne
@@ -278,9 +280,9 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
                         r[da + i] += fi[a, i]
         if not want_K:
             continue
-        # the element tangent block by block (6x6 by rows), each added where it belongs: the band's
-        # block of the two nodes, or the couplings Kbi / Kib of a condensed element; rows and
-        # columns of fixed DOFs stay out of the matrix
+        # the element tangent block by block (6x6 by rows), each where it belongs: added to the band's
+        # block of the two nodes, or set in the couplings Kbi / Kib of a condensed element (only
+        # this element has them); rows and columns of fixed DOFs stay out of the matrix
         any_fixed = False
         for a in range(nen):
             da = dof0[conn[e, a]]
@@ -327,13 +329,13 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
                         cb = 6 * (b - 1)
                         for i in range(6):
                             for j in range(6):
-                                Kbi[e, ra + i, cb + j] += Bab[6 * i + j]
+                                Kbi[e, ra + i, cb + j] = Bab[6 * i + j]
                     else:
                         ra = 6 * (a - 1)
                         cb = 0 if b == 0 else 6
                         for i in range(6):
                             for j in range(6):
-                                Kib[e, ra + i, cb + j] += Bab[6 * i + j]
+                                Kib[e, ra + i, cb + j] = Bab[6 * i + j]
                     continue
                 blk = K[Ia, bw + db // 6 - Ia]
                 for i in range(6):
