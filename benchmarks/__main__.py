@@ -88,7 +88,9 @@ def scaling(quick: bool, peers) -> list[dict]:
     for n in sizes:
         steps = _steps_for(n, quick)
         row = {"n_elements": n, "n_steps": steps}
-        reps = 1 if quick or n > 10000 else 3  # the best of 3 (timeit's rule), peers the same
+        # the best of 3 (timeit's rule), peers the same; of 2 at 100,000 elements (a run there is
+        # 5 steps, and this machine's speed drifts by tens of per cent over minutes)
+        reps = 1 if quick else 2 if n > 10000 else 3
         for order in (1, 2):
             r = _best(reps, cases.gebeam_p3, n, order, n_steps=steps)
             row[f"gebeam_p{order}"] = {k: r[k] for k in ("wall", "setup", "per_step", "newton_iterations",
