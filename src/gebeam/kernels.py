@@ -704,7 +704,8 @@ def condense(conn, dof0, K, bw, Kbi, Kib, r, X, z, rhs):
     to no other element, and which are numbered consecutively after all end nodes, so that ``Kii``
     lies in ``K``): ``Kii [X | z] = [Kib | -r_i]`` is solved by LU with partial pivoting, then
     ``Kbb -= Kbi X`` in ``K`` and ``rhs_b -= Kbi z`` (``rhs`` is -r of the end nodes' DOFs).
-    :func:`expand` recovers the interior increments ``z - X dx_b``.
+    :func:`expand` recovers the interior increments ``z - X dx_b``.  ``X`` may be ``Kib`` itself
+    (an element's ``Kib`` is read before its ``X`` is written).
     Returns 0, or e + 1 if ``Kii`` of element e is singular."""
     ne, nen = conn.shape
     m6 = 6 * (nen - 2)

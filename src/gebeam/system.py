@@ -138,7 +138,7 @@ class System:
         self.pivoted_solves = 0  # solves the block LU handed to gbsv (counted for diagnostics)
         # per group: the end-interior couplings Kbi (ne, 12, 6m) and Kib (ne, 6m, 12) that the
         # kernels fill (empty arrays: not condensed); per condensed group also the condensation's
-        # X = Kii^-1 Kib and z = -Kii^-1 r_i
+        # X = Kii^-1 Kib (in Kib's place) and z = -Kii^-1 r_i
         empty = np.zeros((0, 0, 0))
         self._interior_half_band = max([g.conn.shape[1] - 3 for g, c in zip(disc.groups, self.condensed) if c],
                                        default=0)  # in blocks: 0 for quadratic elements, 1 for cubic
@@ -150,7 +150,9 @@ class System:
             Kbi, Kib = (_touched((ne, 12, m6)), _touched((ne, m6, 12))) if c else (empty, empty)
             self.couplings.append((Kbi, Kib))
             if c:
-                self._condensing.append((g.conn, Kbi, Kib, _touched((ne, m6, 12)), _touched((ne, m6))))
+                # X = Kii^-1 Kib takes Kib's place: the condensation reads an element's Kib before it
+                # writes its X, and nothing reads Kib after the condensation
+                self._condensing.append((g.conn, Kbi, Kib, Kib, _touched((ne, m6))))
         self.r = np.zeros(self.ndof)
         self._Kn = _touched((n, 3, 3))  # kernels.rot_inertia's nodal tangent blocks
         self._mass = None
