@@ -164,10 +164,11 @@ def test_static_solution_with_and_without_condensation(monkeypatch):
 
 @pytest.mark.parametrize("order", [2, 3])
 def test_couplings_are_fresh_in_every_assembly(order):
-    """The element sweep sets the condensed couplings instead of adding to zeroed ones
-    (System.zero_tangent leaves them): a tangent assembled after other assemblies of other states,
-    and the mass assembled alone after a sweep (System.inertia, no sweep before it), must be those
-    of a fresh System, to the bit (the same operations in the same order)."""
+    """The element sweep sets the condensed couplings and the interior nodes' blocks instead of
+    adding to zeroed ones (System.zero_tangent leaves them): a tangent assembled after other
+    assemblies of other states, and the mass assembled alone after a sweep (System.inertia, no
+    sweep before it), must be those of a fresh System, to the bit (the same operations in the
+    same order)."""
     beam = gb.Line("b", (0, 0, 0), (2.0, 0.3, 0.1), n_elements=4, order=order, section=SEC)
     model = gb.Model(beams=[beam], supports=[gb.Clamped("b.start")])
     fresh = _assembled(model, seed=1)

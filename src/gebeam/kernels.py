@@ -7,9 +7,10 @@ columns of fixed DOFs are skipped; the caller puts ones on their diagonal.  ``do
 the first global DOF of a node at position I (DOFs ux uy uz rx ry rz).  The interior nodes of 3-
 and 4-node elements are condensed (:func:`condense`, :func:`expand`): they are numbered after all
 end nodes, element by element, so that an element's ``Kii`` lies in ``K``; its couplings with the
-end nodes are kept per element (``Kbi``, ``Kib``).  Each coupling entry belongs to one element, so
-the element sweeps (:func:`beam_internal`, ``kernels_em.em_internal``) *set* them, which spares
-zeroing them before every assembly; the kernels that run after a sweep (:func:`mass_apply`) add.
+end nodes are kept per element (``Kbi``, ``Kib``).  These couplings and the interior nodes' blocks
+``Kii`` belong to one element each, so the element sweeps (:func:`beam_internal`,
+``kernels_em.em_internal``) *set* them, which spares zeroing them before every assembly; the
+kernels that run after a sweep (:func:`mass_apply`, :func:`rot_inertia`, the loads) add.
 
 Formulation (Simo 1985; Simo & Vu-Quoc 1986): at every Gauss point the section rotation Lambda and
 the material curvature K are kept and updated with the interpolated spatial increments, seed eq.
@@ -65,7 +66,8 @@ def _add_coupling(Kbi, Kib, e, nen, a, b, i, j, v):
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def scatter_tangent(Ke, e, conn, dof0, fixed, K, bw, cond, Kbi, Kib):
     """Add the tangent ``Ke`` (6 nen x 6 nen) of element e to the block band ``K``; if ``cond``, set
-    its end-interior couplings in ``Kbi`` (end rows) and ``Kib`` (interior rows) instead.  Rows and
+    its end-interior couplings in ``Kbi`` (end rows) and ``Kib`` (interior rows) instead, and its
+    interior nodes' blocks ``Kii`` in ``K``.  Rows and
     columns of fixed DOFs stay out of the matrix: they are zeroed in ``Ke`` first (elements at
     supports only), so that the scatter needs no test per entry."""
     nen = conn.shape[1]
@@ -89,9 +91,14 @@ def scatter_tangent(Ke, e, conn, dof0, fixed, K, bw, cond, Kbi, Kib):
                         dst[ra + i, cb + j] = Ke[6 * a + i, 6 * b + j]
                 continue
             blk = K[Ia, bw + dof0[conn[e, b]] // 6 - Ia]
-            for i in range(6):
-                for j in range(6):
-                    blk[i, j] += Ke[6 * a + i, 6 * b + j]
+            if a_in:  # interior nodes' block (Kii): this element's alone, set
+                for i in range(6):
+                    for j in range(6):
+                        blk[i, j] = Ke[6 * a + i, 6 * b + j]
+            else:
+                for i in range(6):
+                    for j in range(6):
+                        blk[i, j] += Ke[6 * a + i, 6 * b + j]
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
@@ -131,7 +138,8 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
     same pass (one sweep over the tangent): ``r += M vec`` and ``K += cm M`` (M = Me (x) 1_3),
     as :func:`mass_apply` does.  If ``Kbi`` has shape (ne, 12, 6 m) the element's m interior nodes are
     condensed (:func:`condense`): their couplings with the two end nodes are set in ``Kbi`` (end
-    rows) and ``Kib`` (interior rows), the rest added to ``K``."""
+    rows) and ``Kib`` (interior rows), their own blocks ``Kii`` set in ``K``, the rest added to
+    ``K``."""
     ne, nen = conn.shape
     nq = N.shape[0]
     cond = Kbi.shape[0] == ne
@@ -343,9 +351,14 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
                                 Kib[e, ra + i, cb + j] = Bab[6 * i + j]
                     continue
                 blk = K[Ia, bw + db // 6 - Ia]
-                for i in range(6):
-                    for j in range(6):
-                        blk[i, j] += Bab[6 * i + j]
+                if a_in:  # interior nodes' block (Kii): this element's alone, set
+                    for i in range(6):
+                        for j in range(6):
+                            blk[i, j] = Bab[6 * i + j]
+                else:
+                    for i in range(6):
+                        for j in range(6):
+                            blk[i, j] += Bab[6 * i + j]
     return energy, ref_u, ref_r, ref_i
 
 

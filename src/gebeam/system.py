@@ -143,7 +143,7 @@ class System:
         self._interior_half_band = max([g.conn.shape[1] - 3 for g, c in zip(disc.groups, self.condensed) if c],
                                        default=0)  # in blocks: 0 for quadratic elements, 1 for cubic
         self.couplings = []
-        self._couplings_set = False  # set by an element sweep since the last zero_tangent
+        self._own_blocks_set = False  # set by an element sweep since the last zero_tangent
         self._condensing = []  # (conn, Kbi, Kib, X, z) of the condensed groups
         for g, c in zip(disc.groups, self.condensed):
             ne, m6 = g.conn.shape[0], 6 * (g.conn.shape[1] - 2)
@@ -246,26 +246,27 @@ class System:
             self.zero_tangent()
 
     def zero_tangent(self):
-        """Zero the band for a new assembly.  The condensed couplings are not zeroed: the element
-        sweep (:meth:`internal`, :meth:`internal_inertia`) sets them, and a kernel that adds to
-        them without a sweep before it (:meth:`inertia` alone) zeroes them first
-        (:meth:`_couplings_for_adding`)."""
-        self._couplings_set = False
+        """Zero the end nodes' band for a new assembly.  The blocks that belong to one condensed
+        element alone (its couplings Kbi, Kib and its interior nodes' blocks Kii) are not zeroed:
+        the element sweep (:meth:`internal`, :meth:`internal_inertia`) sets them, and a kernel
+        that adds to them without a sweep before it (:meth:`inertia` alone) zeroes them first
+        (:meth:`_own_blocks_for_adding`)."""
+        self._own_blocks_set = False
         if not self._condensing:
             self.K[:] = 0.0
             return
-        nb, bw, h = self._n_band_nodes, self.block_bandwidth, self._interior_half_band
-        self.K[:nb] = 0.0
-        self.K[nb:, bw - h:bw + h + 1] = 0.0  # condensed nodes: their elements' Kii only
+        self.K[:self._n_band_nodes] = 0.0
 
-    def _couplings_for_adding(self):
-        """The condensed couplings, zeroed first unless an element sweep has set them since the
-        last :meth:`zero_tangent`."""
-        if not self._couplings_set:
+    def _own_blocks_for_adding(self):
+        """The condensed couplings, zeroed first, with the interior nodes' blocks, unless an element
+        sweep has set them since the last :meth:`zero_tangent`."""
+        if not self._own_blocks_set:
+            nb, bw, h = self._n_band_nodes, self.block_bandwidth, self._interior_half_band
+            self.K[nb:, bw - h:bw + h + 1] = 0.0  # condensed nodes: their elements' Kii only
             for _, Kbi, Kib, _, _ in self._condensing:
                 Kbi[:] = 0.0
                 Kib[:] = 0.0
-            self._couplings_set = True
+            self._own_blocks_set = True
         return self.couplings
 
     def finish(self):
@@ -286,7 +287,7 @@ class System:
             e += de
             ru += du
             rr += dr
-        self._couplings_set |= want_K
+        self._own_blocks_set |= want_K
         return e, ru, rr
 
     def internal_inertia(self, state: State, D, ca, cv, want_K=True):
@@ -304,7 +305,7 @@ class System:
             ru += du
             rr += dr
             iu += di
-        self._couplings_set |= want_K
+        self._own_blocks_set |= want_K
         ir = self.rot_inertia(state, D, ca, cv, mu_w, want_K)
         return ru + iu, rr + ir
 
@@ -371,7 +372,7 @@ class System:
         mu_v, mu_w = self.damping_coefficients(state.t)
         vec = state.a + mu_v * state.v if mu_v else state.a
         iu = 0.0
-        couplings = self._couplings_for_adding() if want_K else self.couplings
+        couplings = self._own_blocks_for_adding() if want_K else self.couplings
         for g, (Kbi, Kib) in zip(self.disc.groups, couplings):
             iu += kernels.mass_apply(g.conn, g.Me, vec, ca + mu_v * cv, self.dof0, self.fixed, self.r,
                                      self.K, self.block_bandwidth, want_K, Kbi, Kib)
