@@ -138,21 +138,20 @@ class System:
         self.pivoted_solves = 0  # solves the block LU handed to gbsv (counted for diagnostics)
         # per group: the end-interior couplings Kbi (ne, 12, 6m) and Kib (ne, 6m, 12) that the
         # kernels fill (empty arrays: not condensed); per condensed group also the condensation's
-        # X = Kii^-1 Kib (in Kib's place) and z = -Kii^-1 r_i
+        # z = -Kii^-1 r_i (its X = Kii^-1 Kib takes Kib's place: the condensation reads an element's
+        # Kib before it writes its X, and nothing reads Kib after the condensation)
         empty = np.zeros((0, 0, 0))
         self._interior_half_band = max([g.conn.shape[1] - 3 for g, c in zip(disc.groups, self.condensed) if c],
                                        default=0)  # in blocks: 0 for quadratic elements, 1 for cubic
         self.couplings = []
         self._own_blocks_set = False  # set by an element sweep since the last zero_tangent
-        self._condensing = []  # (conn, Kbi, Kib, X, z) of the condensed groups
+        self._condensing = []  # (conn, Kbi, Kib, z) of the condensed groups
         for g, c in zip(disc.groups, self.condensed):
             ne, m6 = g.conn.shape[0], 6 * (g.conn.shape[1] - 2)
             Kbi, Kib = (_touched((ne, 12, m6)), _touched((ne, m6, 12))) if c else (empty, empty)
             self.couplings.append((Kbi, Kib))
             if c:
-                # X = Kii^-1 Kib takes Kib's place: the condensation reads an element's Kib before it
-                # writes its X, and nothing reads Kib after the condensation
-                self._condensing.append((g.conn, Kbi, Kib, Kib, _touched((ne, m6))))
+                self._condensing.append((g.conn, Kbi, Kib, _touched((ne, m6))))
         self.r = np.zeros(self.ndof)
         self._Kn = _touched((n, 3, 3))  # kernels.rot_inertia's nodal tangent blocks
         self._mass = None
@@ -252,10 +251,7 @@ class System:
         that adds to them without a sweep before it (:meth:`inertia` alone) zeroes them first
         (:meth:`_own_blocks_for_adding`)."""
         self._own_blocks_set = False
-        if not self._condensing:
-            self.K[:] = 0.0
-            return
-        self.K[:self._n_band_nodes] = 0.0
+        self.K[:self._n_band_nodes] = 0.0  # all of it when nothing is condensed
 
     def _own_blocks_for_adding(self):
         """The condensed couplings, zeroed first, with the interior nodes' blocks, unless an element
@@ -263,7 +259,7 @@ class System:
         if not self._own_blocks_set:
             nb, bw, h = self._n_band_nodes, self.block_bandwidth, self._interior_half_band
             self.K[nb:, bw - h:bw + h + 1] = 0.0  # condensed nodes: their elements' Kii only
-            for _, Kbi, Kib, _, _ in self._condensing:
+            for _, Kbi, Kib, _ in self._condensing:
                 Kbi[:] = 0.0
                 Kib[:] = 0.0
             self._own_blocks_set = True
@@ -385,12 +381,12 @@ class System:
         dx = np.empty(self.ndof)
         rhs = dx[:nb]
         np.negative(self.r[:nb], out=rhs)
-        for conn, Kbi, Kib, X, z in self._condensing:
-            e = kernels.condense(conn, self.dof0, self.K, self.block_bandwidth, Kbi, Kib, self.r, X, z, rhs)
+        for conn, Kbi, Kib, z in self._condensing:  # X = Kii^-1 Kib written over Kib
+            e = kernels.condense(conn, self.dof0, self.K, self.block_bandwidth, Kbi, Kib, self.r, Kib, z, rhs)
             if e:
                 raise np.linalg.LinAlgError(f"singular tangent (interior nodes of element {e - 1})")
         dx[:nb] = self._band_solve(rhs)
-        for conn, _, _, X, z in self._condensing:
+        for conn, _, X, z in self._condensing:
             kernels.expand(conn, self.dof0, X, z, dx)
         return dx.reshape(-1, 6)[self.perm]
 
