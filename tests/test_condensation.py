@@ -190,3 +190,28 @@ def test_couplings_are_fresh_in_every_assembly(order):
     M_fresh = mass(System(model.discretize()))
     assert np.any(M_fresh != 0.0)
     assert np.array_equal(mass(system), M_fresh)  # after a sweep of a deformed state
+
+
+@pytest.mark.parametrize("condense", [True, False])
+def test_rotational_inertia_added_once_per_node_by_the_sweep(condense):
+    """System.internal_inertia forms the nodal rotational-inertia tangents first and lets the
+    element sweep add each node's block (by the node's first element over all groups), where
+    System.inertia adds them all in kernels.rot_inertia.  On the ring with a mast, whose nodes are
+    shared by two elements of a group, by the two groups (the corner) and, closing the ring, by
+    its first and last elements, both assemblies must agree.  Only the order of a few sums
+    differs, so the bound is round-off: 1e-13 of the largest entry (eps = 2.2e-16 times the
+    handful of terms summed per entry, with a wide margin)."""
+    system = System(_closed_frame().discretize(), condense=condense)
+    st = fresh_state(system, seed=4)
+    D, ca, cv = _dynamics(system, seed=4)
+    system.begin()
+    system.internal_inertia(st, D, ca, cv)
+    system.finish()
+    fused_K, fused_r = dense_tangent(system), system.residual_by_node().copy()
+    system.begin()
+    system.internal(st)
+    system.inertia(st, D, ca, cv)
+    system.finish()
+    K, r = dense_tangent(system), system.residual_by_node()
+    assert np.max(np.abs(fused_K - K)) <= 1e-13 * np.max(np.abs(K))
+    assert np.max(np.abs(fused_r - r)) <= 1e-13 * np.max(np.abs(r))

@@ -130,16 +130,18 @@ def _skew_into(a, S):
 
 @njit(cache=True)
 def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K, bw,
-                  want_K, sect, Me, vec, cm, Kbi, Kib):
+                  want_K, sect, Me, vec, cm, Kn, own, Kbi, Kib):
     """Internal forces (+ tangent) of one element group.  Returns (strain energy, sum of squares of
     element translational forces, same for moments, same for inertial forces) -- they give the
     residual's scale.  If ``sect`` has shape (ne, nq, 18) it receives [Gamma, K-K0, N, M, n, m]
     per Gauss point.  If ``Me`` has shape (ne, nen, nen) the translational inertia is added in the
     same pass (one sweep over the tangent): ``r += M vec`` and ``K += cm M`` (M = Me (x) 1_3),
-    as :func:`mass_apply` does.  If ``Kbi`` has shape (ne, 12, 6 m) the element's m interior nodes are
-    condensed (:func:`condense`): their couplings with the two end nodes are set in ``Kbi`` (end
-    rows) and ``Kib`` (interior rows), their own blocks ``Kii`` set in ``K``, the rest added to
-    ``K``."""
+    as :func:`mass_apply` does.  If ``own`` has shape (ne, nen), the nodal rotational-inertia
+    blocks ``Kn`` (n, 3, 3) of :func:`rot_inertia` are added to the diagonal blocks of the local
+    nodes a with ``own[e, a]`` (each node by one of its elements).  If ``Kbi`` has shape (ne, 12,
+    6 m) the element's m interior nodes are condensed (:func:`condense`): their couplings with the
+    two end nodes are set in ``Kbi`` (end rows) and ``Kib`` (interior rows), their own blocks
+    ``Kii`` set in ``K``, the rest added to ``K``."""
     ne, nen = conn.shape
     nq = N.shape[0]
     cond = Kbi.shape[0] == ne
@@ -149,6 +151,7 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
     ref_i = 0.0
     want_sect = sect.shape[0] == ne
     want_mass = Me.shape[0] == ne
+    want_rot = own.shape[0] == ne
     fi = np.zeros((nen, 3))
     fe = np.zeros((nen, 6))
     dphi = np.zeros(3)
@@ -327,6 +330,11 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
                     Bab[0] += m
                     Bab[7] += m
                     Bab[14] += m
+                if want_rot and a == b and own[e, a]:
+                    Kna = Kn[conn[e, a]]
+                    for k in range(3):
+                        for l in range(3):
+                            Bab[6 * (3 + k) + 3 + l] += Kna[k, l]
                 if any_fixed:
                     for i in range(6):
                         if fixed[da + i]:
@@ -554,7 +562,7 @@ def mass_apply(conn, Me, vec, coef, dof0, fixed, r, K, bw, want_K, Kbi, Kib):
 
 
 @njit(cache=True)
-def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K, Kn):
+def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K, Kn, add_nodes):
     """Nodal rotational inertia (seed eqs. 10, 14, 18) plus angular damping ``mu``.
 
     Moment ``m = R (J A + W x J W) + mu R J W`` with R the node's rotation from the reference, W, A
@@ -564,11 +572,11 @@ def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K, Kn):
     ``-skew(m) + R [ca J + cv (skew(W) J - skew(J W)) + mu cv J] D``.  Returns the sum of squares of
     the inertial moments (their scale for the convergence test).
 
-    ``Kn`` (n, 3, 3) is a work array: the nodes' tangent blocks are formed there first and added to
-    ``K`` in a second, short loop.  Adding each block as it is formed made the kernel 4.5 times
-    slower at 200,000 nodes than in cache: its nine scattered read-modify-writes per node, one
-    block row (864 bytes) apart, missed the caches one node at a time behind the long loop body,
-    while the short loop overlaps them (docs/performance.md).
+    ``Kn`` (n, 3, 3) receives the nodes' tangent blocks; a second, short loop adds those of the
+    nodes ``add_nodes`` to ``K``.  The others are added by the element sweep that runs next
+    (:func:`beam_internal` with ``Kn`` and ``own``), which writes the node's diagonal block anyway:
+    this loop's scattered read-modify-writes of ``K``, one block row (864 bytes) apart, cost more
+    than the rest of the kernel on large meshes (docs/performance.md).
     """
     n = q.shape[0]
     R = np.zeros((3, 3))
@@ -629,7 +637,8 @@ def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K, Kn):
                 for l in range(3):
                     Kn[i, k, l] = Mt[k, l]
     if want_K:
-        for i in range(n):
+        for t in range(add_nodes.shape[0]):
+            i = add_nodes[t]
             d = dof0[i] + 3
             blk = K[dof0[i] // 6, bw]
             for k in range(3):

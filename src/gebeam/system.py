@@ -154,6 +154,19 @@ class System:
                 self._condensing.append((g.conn, Kbi, Kib, _touched((ne, m6))))
         self.r = np.zeros(self.ndof)
         self._Kn = _touched((n, 3, 3))  # kernels.rot_inertia's nodal tangent blocks
+        # which element adds a node's rotational-inertia block in the sweep of internal_inertia
+        # (kernels.beam_internal): _rot_own[k][e, a] for the node's first element over all groups
+        # (every node belongs to an element: the mesh is made of beams)
+        all_conn = np.concatenate([g.conn.reshape(-1) for g in disc.groups])
+        nodes, first = np.unique(all_conn, return_index=True)
+        assert np.array_equal(nodes, np.arange(n)), "a node of no element"
+        flags = np.zeros(all_conn.size, dtype=np.bool_)
+        flags[first] = True
+        ends = np.cumsum([g.conn.size for g in disc.groups])[:-1]
+        self._rot_own = [f.reshape(g.conn.shape) for f, g in zip(np.split(flags, ends), disc.groups)]
+        self._all_nodes = np.arange(n)
+        self._no_nodes = np.zeros(0, dtype=np.int64)
+        self._no_own = np.zeros((0, 0), dtype=np.bool_)
         self._mass = None
         self._empty_sect = np.zeros((0, 0, 18))
         self._empty_me = np.zeros((0, 0, 0))
@@ -279,7 +292,7 @@ class System:
             de, du, dr, _ = kernels.beam_internal(
                 state.x, g.conn, Qg, Kg, g.K0, g.Gamma0, g.N, g.dNds, g.wJ, g.C, self.dof0,
                 self.fixed, self.r, self.K, self.block_bandwidth, want_K, out, self._empty_me, self._zero3, 0.0,
-                *self.couplings[k])
+                self._Kn, self._no_own, *self.couplings[k])
             e += de
             ru += du
             rr += dr
@@ -288,28 +301,32 @@ class System:
 
     def internal_inertia(self, state: State, D, ca, cv, want_K=True):
         """:meth:`internal` and :meth:`inertia` in one sweep over the elements (the same sums);
-        returns (ref_u^2, ref_r^2) of the internal and inertial forces together."""
+        returns (ref_u^2, ref_r^2) of the internal and inertial forces together.  The nodal
+        rotational inertia goes first: its tangent blocks are only formed, and the sweep adds them
+        to the nodes' diagonal blocks as it writes those."""
         mu_v, mu_w = self.damping_coefficients(state.t)
         vec = state.a + mu_v * state.v if mu_v else state.a
+        ir = self.rot_inertia(state, D, ca, cv, mu_w, want_K, add_nodes=self._no_nodes)
         ru = rr = iu = 0.0
         for k, g in enumerate(self.disc.groups):
             Qg, Kg = state.gauss[k]
             _, du, dr, di = kernels.beam_internal(
                 state.x, g.conn, Qg, Kg, g.K0, g.Gamma0, g.N, g.dNds, g.wJ, g.C, self.dof0,
                 self.fixed, self.r, self.K, self.block_bandwidth, want_K, self._empty_sect, g.Me, vec, ca + mu_v * cv,
-                *self.couplings[k])
+                self._Kn, self._rot_own[k], *self.couplings[k])
             ru += du
             rr += dr
             iu += di
         self._own_blocks_set |= want_K
-        ir = self.rot_inertia(state, D, ca, cv, mu_w, want_K)
         return ru + iu, rr + ir
 
-    def rot_inertia(self, state: State, D, ca, cv, mu_w, want_K=True):
+    def rot_inertia(self, state: State, D, ca, cv, mu_w, want_K=True, add_nodes=None):
         """Add the nodal rotational inertia and angular damping (:func:`gebeam.kernels.rot_inertia`);
-        returns the squared size of the inertial moments."""
+        returns the squared size of the inertial moments.  The tangent blocks of the nodes
+        ``add_nodes`` (default: all) are added to ``K``, the others only formed in ``_Kn``."""
         return kernels.rot_inertia(state.q, state.W, state.A, self.disc.J_node, D, ca, cv, mu_w, self.dof0,
-                                   self.fixed, self.r, self.K, self.block_bandwidth, want_K, self._Kn)
+                                   self.fixed, self.r, self.K, self.block_bandwidth, want_K, self._Kn,
+                                   self._all_nodes if add_nodes is None else add_nodes)
 
     def damping_coefficients(self, t):
         """(mu_v, mu_w): the linear and angular velocity-damping coefficients active at time t."""
