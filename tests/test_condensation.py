@@ -162,18 +162,25 @@ def test_static_solution_with_and_without_condensation(monkeypatch):
     assert np.max(np.abs(a.data["x"][-1] - b.data["x"][-1])) <= 1e-8 * moved
 
 
-@pytest.mark.parametrize("order", [2, 3])
-def test_couplings_are_fresh_in_every_assembly(order):
-    """The element sweep sets the condensed couplings and the interior nodes' blocks instead of
-    adding to zeroed ones (System.zero_tangent leaves them): a tangent assembled after other
-    assemblies of other states, and the mass assembled alone after a sweep (System.inertia, no
-    sweep before it), must be those of a fresh System, to the bit (the same operations in the
-    same order)."""
+def _beam(order):
     beam = gb.Line("b", (0, 0, 0), (2.0, 0.3, 0.1), n_elements=4, order=order, section=SEC)
-    model = gb.Model(beams=[beam], supports=[gb.Clamped("b.start")])
-    fresh = _assembled(model, seed=1)
-    system = _assembled(model, seed=2)  # a different state first
-    assert system.condensed == [True]
+    return gb.Model(beams=[beam], supports=[gb.Clamped("b.start")])
+
+
+@pytest.mark.parametrize("case", ["quadratic", "cubic", "frame condensed", "frame"])
+def test_tangent_is_fresh_in_every_assembly(case):
+    """The tangent is not zeroed before an assembly: the element sweep sets every block at its
+    first writer (the condensed couplings and the interior nodes' blocks have one each) and adds
+    at the others.  A tangent assembled after an assembly of another state, and the mass
+    assembled alone (System.inertia: no sweep, so the tangent is zeroed first) after a sweep,
+    must be those of a fresh System, to the bit (the same operations in the same order).  The
+    ring with a mast has blocks written by two elements of a group, by the two groups, and by
+    the ring's first and last elements."""
+    model = {"quadratic": _beam(2), "cubic": _beam(3)}.get(case) or _closed_frame()
+    condense = case != "frame"
+    fresh = _assembled(model, seed=1, condense=condense)
+    system = _assembled(model, seed=2, condense=condense)  # a different state first
+    assert any(system.condensed) == condense
     system.begin()
     system.internal_inertia(fresh_state(system, seed=1), *_dynamics(system, seed=1))
     system.external(fresh_state(system, seed=1), 0.3)
@@ -187,7 +194,7 @@ def test_couplings_are_fresh_in_every_assembly(order):
         s.finish()
         return dense_tangent(s)
 
-    M_fresh = mass(System(model.discretize()))
+    M_fresh = mass(System(model.discretize(), condense=condense))
     assert np.any(M_fresh != 0.0)
     assert np.array_equal(mass(system), M_fresh)  # after a sweep of a deformed state
 

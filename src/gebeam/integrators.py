@@ -396,6 +396,7 @@ class EnergyMomentum:
             kernels_em.cayley_increments(s0.q, st.q, tau, G)
             st.v[:] = 2.0 * (st.x - s0.x) / h - s0.v
             system.begin()
+            couplings = system.tangent_for_adding()  # em_internal sets the couplings, adds the rest
             ru = rr = 0.0
             for k, g in enumerate(disc.groups):
                 Qg0, Kg0 = s0.gauss[k]
@@ -403,12 +404,12 @@ class EnergyMomentum:
                 _, du, dr = kernels_em.em_internal(
                     s0.x, st.x, g.conn, Qg0, Kg0, Qg1, Kg1, tau, G, g.K0, g.Gamma0, g.N, g.dNds, g.wJ,
                     g.C, system.dof0, system.fixed, system.r, system.K, system.block_bandwidth, True,
-                    *system.couplings[k])
+                    *couplings[k])
                 ru += du
                 rr += dr
             vec = (st.v - s0.v) / h + 0.5 * (mu_v0 * s0.v + mu_v1 * st.v)
             # em_internal has set the condensed couplings (kernels.scatter_tangent); the mass adds
-            for g, (Kbi, Kib) in zip(disc.groups, system.couplings):
+            for g, (Kbi, Kib) in zip(disc.groups, couplings):
                 kernels.mass_apply(g.conn, g.Me, vec, 2.0 / (h * h) + mu_v1 / h, system.dof0, system.fixed,
                                    system.r, system.K, system.block_bandwidth, True, Kbi, Kib)
             ir = kernels_em.em_rot_inertia(s0.q, st.q, s0.W, disc.J_node, tau, G, h, mu_w0, mu_w1,

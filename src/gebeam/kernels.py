@@ -7,10 +7,12 @@ columns of fixed DOFs are skipped; the caller puts ones on their diagonal.  ``do
 the first global DOF of a node at position I (DOFs ux uy uz rx ry rz).  The interior nodes of 3-
 and 4-node elements are condensed (:func:`condense`, :func:`expand`): they are numbered after all
 end nodes, element by element, so that an element's ``Kii`` lies in ``K``; its couplings with the
-end nodes are kept per element (``Kbi``, ``Kib``).  These couplings and the interior nodes' blocks
-``Kii`` belong to one element each, so the element sweeps (:func:`beam_internal`,
-``kernels_em.em_internal``) *set* them, which spares zeroing them before every assembly; the
-kernels that run after a sweep (:func:`mass_apply`, :func:`rot_inertia`, the loads) add.
+end nodes are kept per element (``Kbi``, ``Kib``).  An element sweep *sets* the blocks it is the
+first to write -- :func:`beam_internal` every block whose first writer it is (the couplings and the
+interior nodes' blocks ``Kii``, which belong to one element each, and the first element's share of
+every other block), ``kernels_em.em_internal`` the couplings and ``Kii`` -- which spares zeroing
+them before an assembly; the kernels that run after a sweep (:func:`mass_apply`,
+:func:`rot_inertia`, the loads) add.
 
 Formulation (Simo 1985; Simo & Vu-Quoc 1986): at every Gauss point the section rotation Lambda and
 the material curvature K are kept and updated with the interpolated spatial increments, seed eq.
@@ -130,7 +132,7 @@ def _skew_into(a, S):
 
 @njit(cache=True)
 def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K, bw,
-                  want_K, sect, Me, vec, cm, Kn, own, Kbi, Kib):
+                  want_K, sect, Me, vec, cm, Kn, own, first, Kbi, Kib):
     """Internal forces (+ tangent) of one element group.  Returns (strain energy, sum of squares of
     element translational forces, same for moments, same for inertial forces) -- they give the
     residual's scale.  If ``sect`` has shape (ne, nq, 18) it receives [Gamma, K-K0, N, M, n, m]
@@ -141,7 +143,9 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
     nodes a with ``own[e, a]`` (each node by one of its elements).  If ``Kbi`` has shape (ne, 12,
     6 m) the element's m interior nodes are condensed (:func:`condense`): their couplings with the
     two end nodes are set in ``Kbi`` (end rows) and ``Kib`` (interior rows), their own blocks
-    ``Kii`` set in ``K``, the rest added to ``K``."""
+    ``Kii`` set in ``K`` (these blocks have one writer each), the rest added to ``K``, except that
+    if ``first`` has shape (ne, nen, nen) the blocks with ``first[e, a, b]`` are set: they are the
+    tangent's first writers there, so it needs no zeroing before the sweep (see ``System.begin``)."""
     ne, nen = conn.shape
     nq = N.shape[0]
     cond = Kbi.shape[0] == ne
@@ -152,6 +156,7 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
     want_sect = sect.shape[0] == ne
     want_mass = Me.shape[0] == ne
     want_rot = own.shape[0] == ne
+    set_first = first.shape[0] == ne
     fi = np.zeros((nen, 3))
     fe = np.zeros((nen, 6))
     dphi = np.zeros(3)
@@ -295,9 +300,9 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
                         r[da + i] += fi[a, i]
         if not want_K:
             continue
-        # the element tangent block by block (6x6 by rows), each where it belongs: added to the band's
-        # block of the two nodes, or set in the couplings Kbi / Kib of a condensed element (only
-        # this element has them); rows and columns of fixed DOFs stay out of the matrix
+        # the element tangent block by block (6x6 by rows), each where it belongs: the band's block
+        # of the two nodes, or the couplings Kbi / Kib of a condensed element; set there by its
+        # first writer, added by the others; rows and columns of fixed DOFs stay out of the matrix
         any_fixed = False
         for a in range(nen):
             da = dof0[conn[e, a]]
@@ -359,7 +364,7 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
                                 Kib[e, ra + i, cb + j] = Bab[6 * i + j]
                     continue
                 blk = K[Ia, bw + db // 6 - Ia]
-                if a_in:  # interior nodes' block (Kii): this element's alone, set
+                if a_in or (set_first and first[e, a, b]):  # Kii (one writer), or a first writer
                     for i in range(6):
                         for j in range(6):
                             blk[i, j] = Bab[6 * i + j]

@@ -144,7 +144,7 @@ class System:
         self._interior_half_band = max([g.conn.shape[1] - 3 for g, c in zip(disc.groups, self.condensed) if c],
                                        default=0)  # in blocks: 0 for quadratic elements, 1 for cubic
         self.couplings = []
-        self._own_blocks_set = False  # set by an element sweep since the last zero_tangent
+        self._stale = True  # the tangent holds an earlier assembly (see begin)
         self._condensing = []  # (conn, Kbi, Kib, z) of the condensed groups
         for g, c in zip(disc.groups, self.condensed):
             ne, m6 = g.conn.shape[0], 6 * (g.conn.shape[1] - 2)
@@ -167,6 +167,25 @@ class System:
         self._all_nodes = np.arange(n)
         self._no_nodes = np.zeros(0, dtype=np.int64)
         self._no_own = np.zeros((0, 0), dtype=np.bool_)
+        # the first writer of every block in the element sweeps (groups in turn, elements, node pairs
+        # a, b in order): _first_writers[k][e, a, b], for kernels.beam_internal to set the block there
+        # and add it elsewhere; a condensed element's couplings have one writer each
+        keys, base = [], 0
+        for g, c in zip(disc.groups, self.condensed):
+            ne, nen = g.conn.shape
+            pos = perm[g.conn]
+            key = pos[:, :, None] * (2 * bw + 1) + (pos[:, None, :] - pos[:, :, None] + bw)
+            if c:
+                inner = (np.arange(nen) > 0) & (np.arange(nen) < nen - 1)
+                coupling = np.broadcast_to(inner[:, None] != inner[None, :], key.shape)
+                key = np.where(coupling, -1 - base - np.arange(key.size).reshape(key.shape), key)
+            keys.append(key.reshape(-1))
+            base += key.size
+        flags = np.zeros(base, dtype=np.bool_)
+        flags[np.unique(np.concatenate(keys), return_index=True)[1]] = True
+        ends = np.cumsum([k.size for k in keys])[:-1]
+        self._first_writers = [f.reshape(g.conn.shape[0], g.conn.shape[1], g.conn.shape[1])
+                               for f, g in zip(np.split(flags, ends), disc.groups)]
         self._mass = None
         self._empty_sect = np.zeros((0, 0, 18))
         self._empty_me = np.zeros((0, 0, 0))
@@ -253,50 +272,62 @@ class System:
         return State(0.0, d.X.copy(), q, z.copy(), z.copy(), z.copy(), z.copy(), gauss)
 
     def begin(self, want_K=True):
+        """Start an assembly: zero the residual; if ``want_K``, mark the tangent stale.  It is not
+        zeroed: the element sweep (:meth:`internal`, :meth:`internal_inertia`), which must be the
+        tangent's first writer after ``begin``, sets every block at its first writer and adds at
+        the others (``_first_writers``), so no block keeps a value of the earlier assembly; every
+        other writer calls :meth:`tangent_for_adding`, which zeroes a stale tangent first (an
+        assembly without a sweep: :meth:`inertia` alone, the energy-momentum kernels)."""
         self.r[:] = 0.0
         if want_K:
-            self.zero_tangent()
+            self._stale = True
 
     def zero_tangent(self):
-        """Zero the end nodes' band for a new assembly.  The blocks that belong to one condensed
-        element alone (its couplings Kbi, Kib and its interior nodes' blocks Kii) are not zeroed:
-        the element sweep (:meth:`internal`, :meth:`internal_inertia`) sets them, and a kernel
-        that adds to them without a sweep before it (:meth:`inertia` alone) zeroes them first
-        (:meth:`_own_blocks_for_adding`)."""
-        self._own_blocks_set = False
-        self.K[:self._n_band_nodes] = 0.0  # all of it when nothing is condensed
+        """Zero the tangent: the end nodes' band, the condensed nodes' blocks Kii and the
+        condensed couplings."""
+        nb, bw, h = self._n_band_nodes, self.block_bandwidth, self._interior_half_band
+        self.K[:nb] = 0.0  # all of it when nothing is condensed
+        self.K[nb:, bw - h:bw + h + 1] = 0.0  # condensed nodes: their elements' Kii only
+        for _, Kbi, Kib, _ in self._condensing:
+            Kbi[:] = 0.0
+            Kib[:] = 0.0
+        self._stale = False
 
-    def _own_blocks_for_adding(self):
-        """The condensed couplings, zeroed first, with the interior nodes' blocks, unless an element
-        sweep has set them since the last :meth:`zero_tangent`."""
-        if not self._own_blocks_set:
-            nb, bw, h = self._n_band_nodes, self.block_bandwidth, self._interior_half_band
-            self.K[nb:, bw - h:bw + h + 1] = 0.0  # condensed nodes: their elements' Kii only
-            for _, Kbi, Kib, _ in self._condensing:
-                Kbi[:] = 0.0
-                Kib[:] = 0.0
-            self._own_blocks_set = True
+    def tangent_for_adding(self):
+        """The couplings per group, for a writer that adds to the tangent; zeroes the tangent
+        first if no writer has touched it since :meth:`begin`."""
+        if self._stale:
+            self.zero_tangent()
         return self.couplings
+
+    def _sweep_first_writers(self, want_K):
+        """Per group, the mask of the blocks the element sweep sets (see :meth:`begin`)."""
+        if want_K:
+            if not self._stale:
+                raise RuntimeError("the element sweep must be the first writer of the tangent after begin()")
+            self._stale = False
+        return self._first_writers
 
     def finish(self):
         """Ones on the diagonal of fixed DOFs."""
+        self.tangent_for_adding()
         node, k = self._fixed_blocks
         self.K[node, self.block_bandwidth, k, k] = 1.0
 
     def internal(self, state: State, want_K=True, sections=None):
         """Add internal forces (and tangent); return (strain energy, ref_u^2, ref_r^2)."""
         e = ru = rr = 0.0
+        first = self._sweep_first_writers(want_K)
         for k, g in enumerate(self.disc.groups):
             Qg, Kg = state.gauss[k]
             out = self._empty_sect if sections is None else sections[k]
             de, du, dr, _ = kernels.beam_internal(
                 state.x, g.conn, Qg, Kg, g.K0, g.Gamma0, g.N, g.dNds, g.wJ, g.C, self.dof0,
                 self.fixed, self.r, self.K, self.block_bandwidth, want_K, out, self._empty_me, self._zero3, 0.0,
-                self._Kn, self._no_own, *self.couplings[k])
+                self._Kn, self._no_own, first[k], *self.couplings[k])
             e += de
             ru += du
             rr += dr
-        self._own_blocks_set |= want_K
         return e, ru, rr
 
     def internal_inertia(self, state: State, D, ca, cv, want_K=True):
@@ -308,25 +339,28 @@ class System:
         vec = state.a + mu_v * state.v if mu_v else state.a
         ir = self.rot_inertia(state, D, ca, cv, mu_w, want_K, add_nodes=self._no_nodes)
         ru = rr = iu = 0.0
+        first = self._sweep_first_writers(want_K)
         for k, g in enumerate(self.disc.groups):
             Qg, Kg = state.gauss[k]
             _, du, dr, di = kernels.beam_internal(
                 state.x, g.conn, Qg, Kg, g.K0, g.Gamma0, g.N, g.dNds, g.wJ, g.C, self.dof0,
                 self.fixed, self.r, self.K, self.block_bandwidth, want_K, self._empty_sect, g.Me, vec, ca + mu_v * cv,
-                self._Kn, self._rot_own[k], *self.couplings[k])
+                self._Kn, self._rot_own[k], first[k], *self.couplings[k])
             ru += du
             rr += dr
             iu += di
-        self._own_blocks_set |= want_K
         return ru + iu, rr + ir
 
     def rot_inertia(self, state: State, D, ca, cv, mu_w, want_K=True, add_nodes=None):
         """Add the nodal rotational inertia and angular damping (:func:`gebeam.kernels.rot_inertia`);
         returns the squared size of the inertial moments.  The tangent blocks of the nodes
         ``add_nodes`` (default: all) are added to ``K``, the others only formed in ``_Kn``."""
+        if add_nodes is None:
+            add_nodes = self._all_nodes
+            if want_K:
+                self.tangent_for_adding()
         return kernels.rot_inertia(state.q, state.W, state.A, self.disc.J_node, D, ca, cv, mu_w, self.dof0,
-                                   self.fixed, self.r, self.K, self.block_bandwidth, want_K, self._Kn,
-                                   self._all_nodes if add_nodes is None else add_nodes)
+                                   self.fixed, self.r, self.K, self.block_bandwidth, want_K, self._Kn, add_nodes)
 
     def damping_coefficients(self, t):
         """(mu_v, mu_w): the linear and angular velocity-damping coefficients active at time t."""
@@ -373,6 +407,8 @@ class System:
                 su += s * s * F2u
                 sr += s * s * F2r
                 continue
+            if want_K:
+                self.tangent_for_adding()
             du, dr = kernels.follower_loads(nodes, F, s, state.q, self.dof0, self.fixed, self.r, self.K,
                                             self.block_bandwidth, want_K)
             su += du
@@ -385,7 +421,7 @@ class System:
         mu_v, mu_w = self.damping_coefficients(state.t)
         vec = state.a + mu_v * state.v if mu_v else state.a
         iu = 0.0
-        couplings = self._own_blocks_for_adding() if want_K else self.couplings
+        couplings = self.tangent_for_adding() if want_K else self.couplings
         for g, (Kbi, Kib) in zip(self.disc.groups, couplings):
             iu += kernels.mass_apply(g.conn, g.Me, vec, ca + mu_v * cv, self.dof0, self.fixed, self.r,
                                      self.K, self.block_bandwidth, want_K, Kbi, Kib)
