@@ -199,6 +199,17 @@ def test_tangent_is_fresh_in_every_assembly(case):
     assert np.array_equal(mass(system), M_fresh)  # after a sweep of a deformed state
 
 
+def test_element_sweep_must_be_the_first_writer():
+    """The sweep sets blocks at their first writer, so after another writer (which zeroes the
+    stale tangent and adds) it would overwrite that writer's share: System refuses."""
+    system = System(_beam(2).discretize())
+    st = fresh_state(system, seed=5)
+    system.begin()
+    system.inertia(st, *_dynamics(system, seed=5))
+    with pytest.raises(RuntimeError, match="first writer"):
+        system.internal(st)
+
+
 @pytest.mark.parametrize("condense", [True, False])
 def test_rotational_inertia_added_once_per_node_by_the_sweep(condense):
     """System.internal_inertia forms the nodal rotational-inertia tangents first and lets the

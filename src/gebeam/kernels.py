@@ -7,12 +7,12 @@ columns of fixed DOFs are skipped; the caller puts ones on their diagonal.  ``do
 the first global DOF of a node at position I (DOFs ux uy uz rx ry rz).  The interior nodes of 3-
 and 4-node elements are condensed (:func:`condense`, :func:`expand`): they are numbered after all
 end nodes, element by element, so that an element's ``Kii`` lies in ``K``; its couplings with the
-end nodes are kept per element (``Kbi``, ``Kib``).  An element sweep *sets* the blocks it is the
-first to write -- :func:`beam_internal` every block whose first writer it is (the couplings and the
-interior nodes' blocks ``Kii``, which belong to one element each, and the first element's share of
-every other block), ``kernels_em.em_internal`` the couplings and ``Kii`` -- which spares zeroing
-them before an assembly; the kernels that run after a sweep (:func:`mass_apply`,
-:func:`rot_inertia`, the loads) add.
+end nodes are kept per element (``Kbi``, ``Kib``).  :func:`beam_internal` *sets* every block it is
+the first to write (the couplings and the interior nodes' blocks ``Kii``, which belong to one
+element each, and the first element's share of every other block), which spares zeroing the
+tangent before an assembly; the kernels that run after it (:func:`mass_apply`,
+:func:`rot_inertia`, the loads) add.  ``kernels_em.em_internal`` sets the couplings and ``Kii``
+and adds the rest, on a zeroed tangent.
 
 Formulation (Simo 1985; Simo & Vu-Quoc 1986): at every Gauss point the section rotation Lambda and
 the material curvature K are kept and updated with the interpolated spatial increments, seed eq.
