@@ -337,7 +337,7 @@ class System:
         to the nodes' diagonal blocks as it writes those."""
         mu_v, mu_w = self.damping_coefficients(state.t)
         vec = state.a + mu_v * state.v if mu_v else state.a
-        ir = self.rot_inertia(state, D, ca, cv, mu_w, want_K, add_nodes=self._no_nodes)
+        ir = self.rot_inertia(state, D, ca, cv, mu_w, want_K, add_blocks=False)
         ru = rr = iu = 0.0
         first = self._sweep_first_writers(want_K)
         for k, g in enumerate(self.disc.groups):
@@ -351,16 +351,16 @@ class System:
             iu += di
         return ru + iu, rr + ir
 
-    def rot_inertia(self, state: State, D, ca, cv, mu_w, want_K=True, add_nodes=None):
+    def rot_inertia(self, state: State, D, ca, cv, mu_w, want_K=True, add_blocks=True):
         """Add the nodal rotational inertia and angular damping (:func:`gebeam.kernels.rot_inertia`);
-        returns the squared size of the inertial moments.  The tangent blocks of the nodes
-        ``add_nodes`` (default: all) are added to ``K``, the others only formed in ``_Kn``."""
-        if add_nodes is None:
-            add_nodes = self._all_nodes
-            if want_K:
-                self.tangent_for_adding()
+        returns the squared size of the inertial moments.  With ``add_blocks=False`` the nodes'
+        tangent blocks are only formed (in ``_Kn``), for the element sweep to add them
+        (:meth:`internal_inertia`)."""
+        if want_K and add_blocks:
+            self.tangent_for_adding()
+        nodes = self._all_nodes if add_blocks else self._no_nodes
         return kernels.rot_inertia(state.q, state.W, state.A, self.disc.J_node, D, ca, cv, mu_w, self.dof0,
-                                   self.fixed, self.r, self.K, self.block_bandwidth, want_K, self._Kn, add_nodes)
+                                   self.fixed, self.r, self.K, self.block_bandwidth, want_K, self._Kn, nodes)
 
     def damping_coefficients(self, t):
         """(mu_v, mu_w): the linear and angular velocity-damping coefficients active at time t."""
