@@ -724,6 +724,20 @@ def follower_loads(nodes, F, s, q, dof0, fixed, r, K, bw, want_K):
     return su, sr
 
 
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _times_b6(A, B, S):
+    """S <- A B for A (12, 6), B (6, 16): the condensation's product for one interior node, each
+    entry a sum of 6 kept in a register, the loop bounds constants.  The condensation takes 0.47
+    against 0.52 us per quadratic element with it than with BLAS's dgemm (0.58 against 0.63 at
+    100,000 elements); summing into ``S`` instead took 0.65 (its stores may alias ``B``'s loads)."""
+    for i in range(12):
+        for c in range(16):
+            acc = 0.0
+            for k in range(6):
+                acc += A[i, k] * B[k, c]
+            S[i, c] = acc
+
+
 @njit(cache=True)
 def condense(conn, dof0, K, bw, Kbi, Kib, r, X, z, rhs):
     """Static condensation of the interior nodes of one element group, before the band solve of the
@@ -791,7 +805,10 @@ def condense(conn, dof0, K, bw, Kbi, Kib, r, X, z, rhs):
             for c in range(12):
                 X[e, ii, c] = B[ii, c]
             z[e, ii] = B[ii, 12]
-        np.dot(Kbi[e], B, S)  # [Kbi X | Kbi z | 0] (BLAS dgemm)
+        if m6 == 6:  # [Kbi X | Kbi z | 0]
+            _times_b6(Kbi[e], B, S)
+        else:
+            np.dot(Kbi[e], B, S)  # (BLAS dgemm)
         for aa in range(2):  # Kbb -= Kbi X (rows of fixed DOFs: Kbi is zero there), rhs_b -= Kbi z
             da = dof0[conn[e, aa * (nen - 1)]]
             Ia = da // 6
