@@ -441,7 +441,7 @@ class System:
         dx[:nb] = self._band_solve(rhs)
         for conn, _, X, z in self._condensing:
             kernels.expand(conn, self.dof0, X, z, dx)
-        return dx.reshape(-1, 6)[self.perm]
+        return np.take(dx.reshape(-1, 6), self.perm, axis=0)  # node order; 2-5 times faster than [perm]
 
     def _band_solve(self, b):
         """Solve the band system of the end nodes' DOFs (the first ``n_band / 6`` block rows of
