@@ -727,9 +727,9 @@ def follower_loads(nodes, F, s, q, dof0, fixed, r, K, bw, want_K):
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _times_b6(A, B, S):
     """S <- A B for A (12, 6), B (6, 16): the condensation's product for one interior node, each
-    entry a sum of 6 kept in a register, the loop bounds constants.  The condensation takes 0.47
-    against 0.52 us per quadratic element with it than with BLAS's dgemm (0.58 against 0.63 at
-    100,000 elements); summing into ``S`` instead took 0.65 (its stores may alias ``B``'s loads)."""
+    entry a sum of 6 kept in a register, the loop bounds constants.  With it the condensation
+    takes 0.47 us per quadratic element, with BLAS's dgemm 0.52 (0.58 and 0.63 at 100,000
+    elements); summing into ``S`` instead took 0.65 (its stores may alias ``B``'s loads)."""
     for i in range(12):
         for c in range(16):
             acc = 0.0
