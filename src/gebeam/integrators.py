@@ -40,8 +40,8 @@ def _increment_norm(system: System):
     L = system.disc.length
 
     def norm(dx):
-        m = np.abs(dx).max(axis=0)
-        return max(float(m[:3].max()) / L, float(m[3:].max()))
+        m = np.abs(dx).max(axis=0).tolist()
+        return max(max(m[:3]) / L, max(m[3:]))
 
     return norm
 

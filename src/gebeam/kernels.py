@@ -405,9 +405,10 @@ def _qmul_into(aw, ax, ay, az, q):
 
 
 @njit(cache=True)
-def update_gauss(conn, N, dNds, Qg, Kg, dth):
-    """Seed eq. (21) in incremental form: interpolate the nodal spatial rotation increments ``dth``
-    (n, 3) to the Gauss points and update their rotation and curvature."""
+def update_gauss(conn, N, dNds, Qg, Kg, dx):
+    """Seed eq. (21) in incremental form: interpolate the nodal spatial rotation increments
+    ``dx[:, 3:6]`` (dx the nodal increments, n x 6) to the Gauss points and update their rotation
+    and curvature."""
     ne, nen = conn.shape
     nq = N.shape[0]
     th = np.zeros(3)
@@ -421,8 +422,8 @@ def update_gauss(conn, N, dNds, Qg, Kg, dth):
             for a in range(nen):
                 na = conn[e, a]
                 for k in range(3):
-                    th[k] += N[g, a] * dth[na, k]
-                    ths[k] += dNds[e, g, a] * dth[na, k]
+                    th[k] += N[g, a] * dx[na, 3 + k]
+                    ths[k] += dNds[e, g, a] * dx[na, 3 + k]
             w, x, y, z = _qexp_t(th[0], th[1], th[2])
             _qmul_into(w, x, y, z, Qg[e, g])
             # K += Lambda^T dexp(th) th',  dexp = 1 + b skew(th) + c skew(th)^2

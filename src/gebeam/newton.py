@@ -20,6 +20,7 @@ non-convergence: the :class:`NewtonResult` says what happened, and the caller de
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from time import perf_counter
 
@@ -102,7 +103,7 @@ def newton(evaluate, solve, update, increment_norm, settings: NewtonSettings) ->
         r, K, rel, *noise = evaluate(want_K)
         times["assembly" if want_K else "residual"] += perf_counter() - t0
         rel_noise = noise[0] if noise else np.inf
-        if not np.isfinite(rel):
+        if not math.isfinite(rel):
             res.message = "residual is not finite"
             return res
         res.residuals.append(rel)
@@ -126,7 +127,7 @@ def newton(evaluate, solve, update, increment_norm, settings: NewtonSettings) ->
             return res
         times["solve"] += perf_counter() - t0
         inc = float(increment_norm(dx))
-        if not np.isfinite(inc):
+        if not math.isfinite(inc):
             res.message = "increment is not finite"
             res.iterations = it
             return res

@@ -212,7 +212,9 @@ class System:
             self.prescribed.append((p, nodes))
         self.fixed = fixed
         fixed_pos = np.nonzero(fixed)[0]
-        self._fixed_blocks = (fixed_pos // 6, fixed_pos % 6)  # node position, component
+        # where finish puts ones: the fixed DOFs' diagonal entries, as flat indices into K
+        node, k = fixed_pos // 6, fixed_pos % 6
+        self._fixed_diagonal = np.ravel_multi_index((node, np.full_like(node, bw), k, k), self.K.shape)
         self.fixed_by_node = fixed[self.dof0[:, None] + np.arange(6)]  # (n, 6), node order
 
         # loads, grouped into arrays once
@@ -311,8 +313,7 @@ class System:
     def finish(self):
         """Ones on the diagonal of fixed DOFs."""
         self.tangent_for_adding()
-        node, k = self._fixed_blocks
-        self.K[node, self.block_bandwidth, k, k] = 1.0
+        self.K.reshape(-1)[self._fixed_diagonal] = 1.0
 
     def internal(self, state: State, want_K=True, sections=None):
         """Add internal forces (and tangent); return (strain energy, ref_u^2, ref_r^2)."""
@@ -498,10 +499,9 @@ class System:
         """Multiplicative configuration update with nodal increments dx (n, 6)."""
         dx = np.ascontiguousarray(dx)
         kernels.update_nodes(state.x, state.q, dx)
-        th = np.ascontiguousarray(dx[:, 3:])
         for k, g in enumerate(self.disc.groups):
             Qg, Kg = state.gauss[k]
-            kernels.update_gauss(g.conn, g.N, g.dNds, Qg, Kg, th)
+            kernels.update_gauss(g.conn, g.N, g.dNds, Qg, Kg, dx)
 
     def prescribed_increment(self, state: State, t: float, factor: float = 1.0):
         """Nodal increments (n, 6) that bring the prescribed DOFs to ``factor`` times their values
