@@ -558,7 +558,21 @@ def build_parser() -> argparse.ArgumentParser:
                     help="with --run: override a key of the example's model files, e.g. analysis.t_end=1")
     e1.add_argument("-q", "--quiet", action="store_true", help="no progress line")
     e1.set_defaults(func=cmd_example)
+
+    co = sub.add_parser("compile", help="compile the kernels into numba's cache", description=(
+        "Compile every numba kernel into numba's cache (NUMBA_CACHE_DIR, or __pycache__ next to gebeam's "
+        "sources) by running two small models through every compiled path, so that later runs, and jobs "
+        "started in parallel, load them instead of each compiling them (8 to 9 s for a Newmark run)."))
+    co.set_defaults(func=cmd_compile)
     return p
+
+
+def cmd_compile(args):
+    from gebeam.precompile import compile_kernels
+
+    seconds = compile_kernels()
+    print(f"gebeam's kernels compiled into numba's cache (or loaded from it) in {seconds:.1f} s")
+    return 0
 
 
 def main(argv=None) -> int:

@@ -1,0 +1,36 @@
+"""Compile every numba kernel into numba's cache before a batch of runs (``gebeam compile``).
+
+A first run on a machine compiles the kernels it needs (8 to 9 s for a Newmark run) and numba
+caches them (``cache=True``): later processes load them in a few tenths of a second.  Jobs started
+in parallel on a fresh installation would each compile the same kernels; :func:`compile_kernels`
+does it once, by running two small models through every compiled path: the static solver and the
+three integrators, linear and quadratic elements (a group large enough to be condensed), dead and
+follower loads, damping, and the stored outputs.  ``tests/test_precompile.py`` checks that the
+built-in examples then compile nothing.
+"""
+
+from __future__ import annotations
+
+import time
+
+__all__ = ["compile_kernels"]
+
+
+def compile_kernels() -> float:
+    """Run the small models (numba compiles or loads every kernel); returns the seconds taken."""
+    import gebeam as gb
+    from gebeam.integrators import INTEGRATORS
+    from gebeam.system import System
+
+    t0 = time.perf_counter()
+    sec = gb.Section(EA=1e4, GA1=5e3, GA2=5e3, EI1=10.0, EI2=12.0, GJ=8.0, rhoA=1.0, rhoI=(0.01, 0.012, 0.02))
+    arm = gb.Line("arm", (0, 0, 0), (1, 0, 0), n_elements=System.CONDENSE_MIN_ELEMENTS, order=2, section=sec)
+    mast = gb.Line("mast", (1, 0, 0), (1, 0.5, 0), n_elements=2, order=1, section=sec)
+    model = gb.Model(beams=[arm, mast], supports=[gb.Clamped("arm.start")],
+                     loads=[gb.PointLoad("mast.end", force=(0, 0, 0.01), moment=(0.001, 0, 0), follower=True),
+                            gb.PointLoad("arm.end", force=(0, 0.01, 0))],
+                     damping=[gb.Damping(mu=0.1, kind="linear"), gb.Damping(mu=0.1, kind="angular")])
+    gb.solve_static(model, n_steps=1)
+    for integrator in INTEGRATORS.values():
+        gb.solve_dynamic(model, t_end=0.02, dt=0.01, integrator=integrator())
+    return time.perf_counter() - t0
