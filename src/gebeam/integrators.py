@@ -38,10 +38,10 @@ def _relative(system: System, ru2, rr2):
 
 def _increment_norm(system: System):
     L = system.disc.length
+    scale = np.array([1.0 / L] * 3 + [1.0] * 3)  # displacements relative to the model size
 
-    def norm(dx):
-        m = np.abs(dx).max(axis=0).tolist()
-        return max(max(m[:3]) / L, max(m[3:]))
+    def norm(dx):  # NumPy's max, which a NaN does not escape
+        return float((np.abs(dx).max(axis=0) * scale).max())
 
     return norm
 
