@@ -568,7 +568,7 @@ def mass_apply(conn, Me, vec, coef, dof0, fixed, r, K, bw, want_K, Kbi, Kib):
 
 
 @njit(cache=True)
-def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K, Kn, add_nodes):
+def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K, Kn, add_blocks):
     """Nodal rotational inertia (seed eqs. 10, 14, 18) plus angular damping ``mu``.
 
     Moment ``m = R (J A + W x J W) + mu R J W`` with R the node's rotation from the reference, W, A
@@ -578,11 +578,11 @@ def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K, Kn, ad
     ``-skew(m) + R [ca J + cv (skew(W) J - skew(J W)) + mu cv J] D``.  Returns the sum of squares of
     the inertial moments (their scale for the convergence test).
 
-    ``Kn`` (n, 3, 3) receives the nodes' tangent blocks; a second, short loop adds those of the
-    nodes ``add_nodes`` to ``K``.  The others are added by the element sweep that runs next
-    (:func:`beam_internal` with ``Kn`` and ``own``), which writes the node's diagonal block anyway:
-    this loop's scattered read-modify-writes of ``K``, one block row (864 bytes) apart, cost more
-    than the rest of the kernel on large meshes (docs/performance.md).
+    ``Kn`` (n, 3, 3) receives the nodes' tangent blocks; if ``add_blocks``, a second, short loop
+    adds them to ``K``.  Else the element sweep that runs next adds them (:func:`beam_internal`
+    with ``Kn`` and ``own``), as it writes the node's diagonal block anyway: this loop's scattered
+    read-modify-writes of ``K``, one block row (864 bytes) apart, cost more than the rest of the
+    kernel on large meshes (docs/performance.md).
     """
     n = q.shape[0]
     R = np.zeros((3, 3))
@@ -642,9 +642,8 @@ def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K, Kn, ad
             for k in range(3):
                 for l in range(3):
                     Kn[i, k, l] = Mt[k, l]
-    if want_K:
-        for t in range(add_nodes.shape[0]):
-            i = add_nodes[t]
+    if want_K and add_blocks:
+        for i in range(n):
             d = dof0[i] + 3
             blk = K[dof0[i] // 6, bw]
             for k in range(3):

@@ -51,6 +51,16 @@ class State:
                                 + self.A.sum()))
 
 
+def _first_occurrences(keys):
+    """Per array of ``keys`` (one per element group, any shape), a boolean mask of the entries
+    that hold their key's first occurrence over all groups in turn, each array in C order."""
+    flat = np.concatenate([k.reshape(-1) for k in keys])
+    flags = np.zeros(flat.size, dtype=np.bool_)
+    flags[np.unique(flat, return_index=True)[1]] = True
+    ends = np.cumsum([k.size for k in keys])[:-1]
+    return [f.reshape(k.shape) for f, k in zip(np.split(flags, ends), keys)]
+
+
 def _touched(shape):
     """A zero array whose pages are already mapped.  ``np.zeros`` maps them lazily, so the first
     writes fault them in one by one: for the work arrays of a large mesh (170 MB for 100,000
@@ -157,35 +167,24 @@ class System:
         # which element adds a node's rotational-inertia block in the sweep of internal_inertia
         # (kernels.beam_internal): _rot_own[k][e, a] for the node's first element over all groups
         # (every node belongs to an element: the mesh is made of beams)
-        all_conn = np.concatenate([g.conn.reshape(-1) for g in disc.groups])
-        nodes, first = np.unique(all_conn, return_index=True)
-        assert np.array_equal(nodes, np.arange(n)), "a node of no element"
-        flags = np.zeros(all_conn.size, dtype=np.bool_)
-        flags[first] = True
-        ends = np.cumsum([g.conn.size for g in disc.groups])[:-1]
-        self._rot_own = [f.reshape(g.conn.shape) for f, g in zip(np.split(flags, ends), disc.groups)]
-        self._all_nodes = np.arange(n)
-        self._no_nodes = np.zeros(0, dtype=np.int64)
+        self._rot_own = _first_occurrences([g.conn for g in disc.groups])
+        assert sum(int(o.sum()) for o in self._rot_own) == n, "a node of no element"
         self._no_own = np.zeros((0, 0), dtype=np.bool_)
         # the first writer of every block in the element sweeps (groups in turn, elements, node pairs
         # a, b in order): _first_writers[k][e, a, b], for kernels.beam_internal to set the block there
         # and add it elsewhere; a condensed element's couplings have one writer each
         keys, base = [], 0
         for g, c in zip(disc.groups, self.condensed):
-            ne, nen = g.conn.shape
+            nen = g.conn.shape[1]
             pos = perm[g.conn]
             key = pos[:, :, None] * (2 * bw + 1) + (pos[:, None, :] - pos[:, :, None] + bw)
-            if c:
+            if c:  # each coupling block its own key (negative: apart from the band's)
                 inner = (np.arange(nen) > 0) & (np.arange(nen) < nen - 1)
                 coupling = np.broadcast_to(inner[:, None] != inner[None, :], key.shape)
                 key = np.where(coupling, -1 - base - np.arange(key.size).reshape(key.shape), key)
-            keys.append(key.reshape(-1))
+            keys.append(key)
             base += key.size
-        flags = np.zeros(base, dtype=np.bool_)
-        flags[np.unique(np.concatenate(keys), return_index=True)[1]] = True
-        ends = np.cumsum([k.size for k in keys])[:-1]
-        self._first_writers = [f.reshape(g.conn.shape[0], g.conn.shape[1], g.conn.shape[1])
-                               for f, g in zip(np.split(flags, ends), disc.groups)]
+        self._first_writers = _first_occurrences(keys)
         self._mass = None
         self._empty_sect = np.zeros((0, 0, 18))
         self._empty_me = np.zeros((0, 0, 0))
@@ -359,9 +358,8 @@ class System:
         (:meth:`internal_inertia`)."""
         if want_K and add_blocks:
             self.tangent_for_adding()
-        nodes = self._all_nodes if add_blocks else self._no_nodes
         return kernels.rot_inertia(state.q, state.W, state.A, self.disc.J_node, D, ca, cv, mu_w, self.dof0,
-                                   self.fixed, self.r, self.K, self.block_bandwidth, want_K, self._Kn, nodes)
+                                   self.fixed, self.r, self.K, self.block_bandwidth, want_K, self._Kn, add_blocks)
 
     def damping_coefficients(self, t):
         """(mu_v, mu_w): the linear and angular velocity-damping coefficients active at time t."""
