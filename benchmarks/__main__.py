@@ -10,7 +10,7 @@ suite runs, not how fast).  Not timed tests: nothing here asserts a time.
             Newton iteration against the number of elements, orders 1 and 2; Exudyn alongside
   solvers   the linear solve of the tangent: gebeam's (condensation, block band LU) against LAPACK's gbsv and SuperLU
   examples  wall time of every built-in example, warm (in-process, best of 3 after a first run) and cold (a fresh
-            process with an empty numba cache: imports and JIT compilation included)
+            process with an empty numba cache: imports included, and with GEBEAM_JIT=1 the JIT compilation)
   memory    peak memory of a 100,000-step run of a 1,000-element beam (P3, generalised-alpha)
             storing every 10th step to an HDF5 file, as ``gebeam run`` does (a child process, its
             peak resident set size)
@@ -223,10 +223,14 @@ def examples(quick: bool) -> list[dict]:
     overrides = ["analysis.t_end=0.5"] if quick else []
     rows = []
     print("\n## Built-in examples: wall time of the analysis (all cases of the example)\n")
-    print("cold: a fresh process with an empty numba cache (every kernel compiled); cached: a fresh process "
-          "that loads the kernels the cold one compiled\n")
-    print("| example | steps | warm s | cold s | cold - warm s | cached s | cached - warm s |")
-    print("|---|---|---|---|---|---|---|")
+    from gebeam.compiled import AOT_STATUS
+
+    print(f"cold: a fresh process with an empty numba cache, as installed (the ahead-of-time kernels: "
+          f"{AOT_STATUS}); JIT cold: the same with GEBEAM_JIT=1 (numba compiles every kernel the run "
+          f"needs); JIT cached: a fresh process again, which loads the kernels the JIT cold one compiled\n")
+    print("| example | steps | warm s | cold s | cold - warm s | JIT cold s | JIT cold - warm s | "
+          "JIT cached - warm s |")
+    print("|---|---|---|---|---|---|---|---|")
     for name in names:
         ex = EXAMPLES[name]
         runs = [load_case(c, overrides) for c in ex.cases]
@@ -240,23 +244,28 @@ def examples(quick: bool) -> list[dict]:
                 r = analysis.run(m, a)
                 steps += int(r.data["newton_iterations"].size)
             warm = min(warm, time.perf_counter() - t0)
-        env = dict(os.environ)
+        times, inside = {}, {}
         with tempfile.TemporaryDirectory() as cache:
-            if not quick:  # an empty numba cache: the JIT compiles every kernel the run needs
-                env["NUMBA_CACHE_DIR"] = cache
-            times, inside = [], []
-            for _ in range(2):  # cold, then cached (the same cache, now filled)
+            # an empty numba cache: as installed nothing is compiled; with GEBEAM_JIT=1 the JIT compiles
+            # every kernel the run needs into it, and the next process loads them
+            for mode, extra in (("cold", {}), ("jit_cold", {"GEBEAM_JIT": "1"}), ("jit_cached", {"GEBEAM_JIT": "1"})):
+                if quick and mode != "cold":
+                    continue
+                env = dict(os.environ, **extra)
+                if not quick:
+                    env["NUMBA_CACHE_DIR"] = cache
                 t0 = time.perf_counter()
                 p = subprocess.run([sys.executable, "-c", _COLD, name, *overrides], env=env, capture_output=True,
                                    text=True, check=True)
-                times.append(time.perf_counter() - t0)
-                inside.append(json.loads(p.stdout.strip().splitlines()[-1])["in_process"])
-            cold, cached = times
-        rows.append({"example": name, "steps": steps, "warm": warm, "cold": cold, "cached": cached,
-                     "cold_in_process": inside[0], "cached_in_process": inside[1],
+                times[mode] = time.perf_counter() - t0
+                inside[mode] = json.loads(p.stdout.strip().splitlines()[-1])["in_process"]
+        nan = float("nan")
+        cold, jit_cold, jit_cached = times["cold"], times.get("jit_cold", nan), times.get("jit_cached", nan)
+        rows.append({"example": name, "steps": steps, "warm": warm, "cold": cold, "jit_cold": jit_cold,
+                     "jit_cached": jit_cached, "in_process": inside, "aot": AOT_STATUS,
                      "empty_cache": not quick})
-        print(f"| {name} | {steps} | {warm:.2f} | {cold:.1f} | {cold - warm:.1f} | {cached:.2f} | "
-              f"{cached - warm:.2f} |", flush=True)
+        print(f"| {name} | {steps} | {warm:.2f} | {cold:.2f} | {cold - warm:.2f} | {jit_cold:.1f} | "
+              f"{jit_cold - warm:.1f} | {jit_cached - warm:.2f} |", flush=True)
     return rows
 
 

@@ -1,6 +1,7 @@
-"""``gebeam compile`` fills numba's cache with every kernel: afterwards the built-in examples, run in
-a fresh process on the same cache, load every kernel they call and compile none (numba's own
-counts of cache hits and misses per kernel, not timings)."""
+"""``gebeam compile --jit`` fills numba's cache with every kernel (for runs with GEBEAM_JIT=1, or
+without the ahead-of-time build): afterwards the built-in examples, run with the JIT in a fresh
+process on the same cache, load every kernel they call and compile none (numba's own counts of
+cache hits and misses per kernel, not timings)."""
 
 from __future__ import annotations
 
@@ -28,8 +29,9 @@ print(json.dumps({"hits": hits, "misses": misses}))
 
 
 def test_compile_fills_the_cache_for_every_example(tmp_path):
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba-cache"))
-    done = subprocess.run([sys.executable, "-m", "gebeam", "compile"], env=env, capture_output=True, text=True)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba-cache"), GEBEAM_JIT="1")
+    done = subprocess.run([sys.executable, "-m", "gebeam", "compile", "--jit"], env=env, capture_output=True,
+                          text=True)
     assert done.returncode == 0, done.stderr
     assert "compiled into numba's cache" in done.stdout
     run = subprocess.run([sys.executable, "-c", _RUN_EXAMPLES], env=env, capture_output=True, text=True)

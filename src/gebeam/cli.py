@@ -15,6 +15,7 @@ import argparse
 import difflib
 import importlib
 import math
+import os
 import shutil
 import sys
 import time
@@ -559,17 +560,36 @@ def build_parser() -> argparse.ArgumentParser:
     e1.add_argument("-q", "--quiet", action="store_true", help="no progress line")
     e1.set_defaults(func=cmd_example)
 
-    co = sub.add_parser("compile", help="compile the kernels into numba's cache", description=(
-        "Compile every numba kernel into numba's cache (NUMBA_CACHE_DIR, or __pycache__ next to gebeam's "
-        "sources) by running two small models through every compiled path, so that later runs, and jobs "
-        "started in parallel, load them instead of each compiling them (8 to 9 s for a Newmark run)."))
+    co = sub.add_parser("compile", help="make the kernels ready: built ahead of time, or in numba's cache",
+                        description=(
+        "Without options: build gebeam's kernels ahead of time for this CPU into the installed package "
+        "(what the installation does; needed again after the kernels' sources changed in an editable "
+        "install), unless the build in place is in use; if it cannot be built (no C compiler), fill "
+        "numba's cache instead. With --jit: compile every kernel into numba's cache (NUMBA_CACHE_DIR, or "
+        "__pycache__ next to gebeam's sources) by running two small models through every compiled path, "
+        "for runs with GEBEAM_JIT=1, so that they and jobs started in parallel load the kernels instead "
+        "of each compiling them (8 to 9 s for a Newmark run)."))
+    co.add_argument("--jit", action="store_true", help="fill numba's cache (for GEBEAM_JIT=1 runs)")
     co.set_defaults(func=cmd_compile)
     return p
 
 
 def cmd_compile(args):
+    from gebeam import aot, compiled
     from gebeam.precompile import compile_kernels
 
+    if not args.jit:
+        print(f"gebeam's ahead-of-time kernels: {compiled.AOT_STATUS}")
+        if compiled.AOT is not None or os.environ.get("GEBEAM_JIT"):
+            return 0
+        print("building them for this CPU (about 35 s) ...", flush=True)
+        try:
+            aot.build(aot.PACKAGE_DIR)
+        except Exception as e:  # no C compiler, no setuptools, a read-only installation, ...
+            print(f"the build failed ({type(e).__name__}: {e}); filling numba's cache instead", flush=True)
+        else:
+            print(f"built into {aot.PACKAGE_DIR}: in use from the next run on")
+            return 0
     seconds = compile_kernels()
     print(f"gebeam's kernels compiled into numba's cache (or loaded from it) in {seconds:.1f} s")
     return 0

@@ -16,7 +16,8 @@ import numpy as np
 from scipy.sparse import diags
 from scipy.sparse.linalg import splu
 
-from . import kernels, so3
+from . import so3
+from .compiled import kernels, kernels_em
 from .newton import NewtonResult, NewtonSettings, newton
 from .system import State, System
 
@@ -377,8 +378,6 @@ class EnergyMomentum:
     def step(self, system: System, s0: State, t1: float, settings: NewtonSettings):
         """Advance from ``s0`` to time ``t1``; returns (state, NewtonResult, spatial Cayley vectors
         of the nodal rotation increments)."""
-        from . import kernels, kernels_em
-
         h = t1 - s0.t
         st = s0.copy()
         st.t = t1

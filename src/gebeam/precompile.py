@@ -1,9 +1,11 @@
-"""Compile every numba kernel into numba's cache before a batch of runs (``gebeam compile``).
+"""Compile every numba kernel into numba's cache before a batch of runs (``gebeam compile --jit``).
 
-A first run on a machine compiles the kernels it needs (8 to 9 s for a Newmark run) and numba
-caches them (``cache=True``): later processes load them in a few tenths of a second.  Jobs started
-in parallel on a fresh installation would each compile the same kernels; :func:`compile_kernels`
-does it once, by running two small models through every compiled path: the static solver and the
+An installation normally runs the kernels built ahead of time (:mod:`gebeam.aot`) and compiles
+nothing.  Without that build (``GEBEAM_JIT=1``, ``GEBEAM_NO_AOT=1`` at install, no C compiler) a
+first run on a machine compiles the kernels it needs (8 to 9 s for a Newmark run) and numba caches
+them (``cache=True``): later processes load them in a few tenths of a second.  Jobs started in
+parallel on such an installation would each compile the same kernels; :func:`compile_kernels` does
+it once, by running two small models through every compiled path: the static solver and the
 three integrators, linear and quadratic elements (a group large enough to be condensed), dead and
 follower loads, damping, and the stored outputs.  ``tests/test_precompile.py`` checks that the
 built-in examples then compile nothing.

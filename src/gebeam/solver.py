@@ -18,7 +18,8 @@ import time as _time
 
 import numpy as np
 
-from . import kernels, so3
+from . import so3
+from .compiled import kernels
 from .integrators import Newmark, Static
 from .model import InitialVelocity, Model
 from .newton import TIMED, NewtonSettings

@@ -13,11 +13,17 @@ from scipy.linalg import lapack
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-from . import blockband, kernels, so3
+from . import so3
+from .compiled import blockband, kernels
 from .mesh import Discretization
 from .model import DOF_NAMES, DistributedLoad, Gravity, PointLoad, PrescribedDisplacement, PrescribedRotation
 
 __all__ = ["State", "System"]
+
+
+def _f8(a):
+    """A C-contiguous float64 copy of ``a``."""
+    return np.array(a, dtype=np.float64, order="C")
 
 
 @dataclass
@@ -39,9 +45,10 @@ class State:
     aux: dict = field(default_factory=dict)  # integrator-specific arrays (e.g. algorithmic accelerations)
 
     def copy(self) -> State:
-        return replace(self, x=self.x.copy(), q=self.q.copy(), v=self.v.copy(), a=self.a.copy(),
-                       W=self.W.copy(), A=self.A.copy(),
-                       gauss=[(Q.copy(), K.copy()) for Q, K in self.gauss],
+        """A deep copy, its arrays C-contiguous float64: what the compiled kernels take (a state a
+        user made, e.g. an initial state, is copied so before a solver uses it)."""
+        return replace(self, x=_f8(self.x), q=_f8(self.q), v=_f8(self.v), a=_f8(self.a), W=_f8(self.W),
+                       A=_f8(self.A), gauss=[(_f8(Q), _f8(K)) for Q, K in self.gauss],
                        aux={k: np.array(v, copy=True) for k, v in self.aux.items()})
 
     def is_finite(self) -> bool:
