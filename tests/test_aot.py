@@ -11,6 +11,7 @@ import os
 import shutil
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -174,3 +175,22 @@ def test_compile_command_reports_the_build_in_use():
     done = subprocess.run([sys.executable, "-m", "gebeam", "compile"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert "in use" in done.stdout and "building" not in done.stdout
+
+
+def test_a_users_initial_state_is_converted_for_the_kernels():
+    """An initial state of float32 and Fortran-ordered arrays (what a user might build) reaches the
+    kernels as C-contiguous float64 (State.copy, which the solver makes first; the signature check
+    refuses anything else, and an ahead-of-time entry point would misread it): the run is the one
+    from the same values given in float64."""
+    model = _model()
+    odd = System(model.discretize()).initial_state()
+    odd.x = np.asfortranarray(odd.x.astype(np.float32))
+    odd.q = odd.q.astype(np.float32)
+    odd.gauss = [(Q.astype(np.float32), np.asfortranarray(K)) for Q, K in odd.gauss]
+    same = odd.copy()
+    assert all(v.dtype == np.float64 and v.flags.c_contiguous for v in (same.x, same.q, *same.gauss[0]))
+    plain = replace(odd, x=odd.x.astype(np.float64), q=odd.q.astype(np.float64),
+                    gauss=[(np.ascontiguousarray(Q, dtype=np.float64), np.ascontiguousarray(K)) for Q, K in odd.gauss])
+    a = gb.solve_dynamic(model, t_end=0.04, dt=0.02, initial_state=odd)
+    b = gb.solve_dynamic(model, t_end=0.04, dt=0.02, initial_state=plain)
+    assert np.array_equal(a.data["x"], b.data["x"]) and np.array_equal(a.data["q"], b.data["q"])

@@ -85,7 +85,8 @@ class System:
     # 1.11, 1.03, 1.07 at 10, 12, 16; the P3 example's 10 elements: 1.03), but its two kernels
     # cost a first run about 2 s of compilation (P3 example cold: 11.0 s condensed, 8.8 s whole).
     # Small meshes make short runs, where that dominates; from 32 elements on the gain is 8% and
-    # more (100 elements) and the runs are long.
+    # more (100 elements) and the runs are long.  (With the kernels built ahead of time at install,
+    # gebeam.aot, only runs with the JIT pay that compilation; the threshold is kept for them.)
     CONDENSE_MIN_ELEMENTS = 32
 
     def __init__(self, disc: Discretization, condense: bool | None = None):
