@@ -62,7 +62,14 @@ def _same(a, b, what):
     hundred products a kernel forms, so 1e-12 of each result's magnitude."""
     if isinstance(a, np.ndarray):
         assert a.shape == b.shape and a.dtype == b.dtype, what
-        assert np.allclose(a, b, rtol=1e-12, atol=1e-12 * max(np.abs(b).max(initial=0.0), 1e-300)), what
+        if np.array_equal(a, b, equal_nan=True):
+            return
+        # work arrays the solver allocates with np.empty can hold NaN or infinite garbage where the
+        # kernel never writes: it must be the same garbage in both, and the rest equal to round-off
+        finite = np.isfinite(b)
+        assert np.array_equal(np.isfinite(a), finite) and np.array_equal(a[~finite], b[~finite], equal_nan=True), what
+        scale = max(np.abs(b[finite]).max(initial=0.0), 1e-300)
+        assert np.allclose(a[finite], b[finite], rtol=1e-12, atol=1e-12 * scale), what
     elif isinstance(a, tuple):
         assert len(a) == len(b), what
         for k, (x, y) in enumerate(zip(a, b)):

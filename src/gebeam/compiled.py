@@ -14,9 +14,6 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from numba.core import types
-from numba.core.registry import CPUDispatcher
-from numba.core.sigutils import normalize_signature
 
 from . import aot
 from . import blockband as _blockband
@@ -31,6 +28,8 @@ CHECK = bool(os.environ.get("GEBEAM_CHECK_KERNELS"))
 
 def _accepts(t):
     """A test of one argument against the numba type ``t`` of a signature."""
+    from numba.core import types
+
     if isinstance(t, types.Array):
         dtype, ndim = np.dtype(str(t.dtype)), t.ndim
         return lambda v: (isinstance(v, np.ndarray) and v.dtype == dtype and v.ndim == ndim
@@ -45,6 +44,8 @@ def _accepts(t):
 
 
 def _checked(qualname, function, signature):
+    from numba.core.sigutils import normalize_signature
+
     args, _ = normalize_signature(signature)
     tests = [_accepts(t) for t in args]
 
@@ -75,9 +76,12 @@ class _Kernels:
 
     def __getattr__(self, attr):  # everything else: the module's own
         value = getattr(self._module, attr)
-        if CHECK and isinstance(value, CPUDispatcher):
-            raise AttributeError(f"{self._module.__name__}.{attr} is called from Python but is not in "
-                                 "gebeam.aot.SIGNATURES (so it is neither built ahead of time nor checked)")
+        if CHECK:
+            from numba.core.registry import CPUDispatcher
+
+            if isinstance(value, CPUDispatcher):
+                raise AttributeError(f"{self._module.__name__}.{attr} is called from Python but is not in "
+                                     "gebeam.aot.SIGNATURES (so it is neither built ahead of time nor checked)")
         return value
 
 
