@@ -137,7 +137,8 @@ def _copy_of_package(tmp_path):
 
 def test_stale_or_foreign_build_is_not_used(tmp_path, monkeypatch):
     """The JIT runs instead of a build whose stamp does not match: sources edited since, another
-    CPU, no build at all, or GEBEAM_JIT set (the module is never imported in those cases)."""
+    CPU, an unreadable stamp, no build at all (the reason the install's build failed, when it
+    did), or GEBEAM_JIT set (the module is never imported in those cases)."""
     monkeypatch.setattr(aot, "PACKAGE_DIR", tmp_path)
     _copy_of_package(tmp_path)
     stamp = json.loads((tmp_path / f"{aot.MODULE}.json").read_text())
@@ -152,9 +153,17 @@ def test_stale_or_foreign_build_is_not_used(tmp_path, monkeypatch):
     module, why = aot.load()
     assert module is None and "another CPU" in why
 
+    for garbled in ("{", "[]"):
+        (tmp_path / f"{aot.MODULE}.json").write_text(garbled)
+        module, why = aot.load()
+        assert module is None and "unreadable" in why
+
     (tmp_path / f"{aot.MODULE}.json").unlink()
     module, why = aot.load()
     assert module is None and why.startswith("not built")
+    (tmp_path / f"{aot.MODULE}.failed").write_text("RuntimeError: no C compiler\n")  # as the build hook leaves it
+    module, why = aot.load()
+    assert module is None and why == "not built: the build at install failed (RuntimeError: no C compiler)"
 
     _copy_of_package(tmp_path)
     monkeypatch.setenv("GEBEAM_JIT", "1")

@@ -11,15 +11,17 @@ calls its entry points when :func:`load` accepts it (the stamp matches the sourc
 found at run time) and numba's JIT of the same functions otherwise: when the build was skipped
 (``GEBEAM_NO_AOT=1`` at install) or failed (no C compiler: the install then warns and goes on),
 after the sources changed (an editable install: run ``gebeam compile`` to build again), on
-another CPU, or when ``GEBEAM_JIT=1`` is set.  Both are the same code, compiled by the same LLVM
-for the same CPU; ``tests/test_aot.py`` checks that they give identical results.
+another CPU, or when ``GEBEAM_JIT=1`` is set.  Both are the same code, compiled by LLVM for the
+same CPU; ``tests/test_aot.py`` checks that they give the same results (bitwise, where the build
+environment's LLVM is the one numba runs with).
 
 The entry points of a pycc module do not check their arguments' types, as numba's dispatcher
 does: an array of another dtype, rank or memory layout than the signature's would be read as if
 it had them.  Every array that reaches a kernel is made by :class:`~gebeam.system.System`, its
-:class:`~gebeam.system.State` (which converts what it is given) or the discretisation, with the
-types of :data:`SIGNATURES`; with ``GEBEAM_CHECK_KERNELS=1`` (which the test suite sets) every
-call is checked against them, whichever build runs.
+:class:`~gebeam.system.State` (``State.copy``, which the solvers apply to a user's initial state,
+converts to C-contiguous float64) or the discretisation, with the types of :data:`SIGNATURES`;
+with ``GEBEAM_CHECK_KERNELS=1`` (which the test suite sets) every call is checked against them,
+whichever build runs.
 """
 
 from __future__ import annotations
@@ -128,6 +130,7 @@ def build(directory) -> list[Path]:
             shutil.copyfile(path, part)
             os.replace(part, directory / path.name)
             files.append(directory / path.name)
+        (directory / f"{MODULE}.failed").unlink(missing_ok=True)
     return files
 
 
@@ -138,8 +141,13 @@ def load():
     try:
         built_for = json.loads((PACKAGE_DIR / f"{MODULE}.json").read_text())
     except FileNotFoundError:
-        return None, "not built (installed with GEBEAM_NO_AOT, or the build failed)"
+        failed = PACKAGE_DIR / f"{MODULE}.failed"  # left by the install's build hook
+        if failed.exists():
+            return None, f"not built: the build at install failed ({failed.read_text().strip()})"
+        return None, "not built (installed with GEBEAM_NO_AOT=1)"
     except ValueError:
+        built_for = None
+    if not isinstance(built_for, dict):
         return None, f"not used: its stamp {MODULE}.json is unreadable"
     now = stamp()
     if built_for.get("sources") != now["sources"]:
