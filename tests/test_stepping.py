@@ -144,6 +144,7 @@ def test_python_calls_of_the_time_stepping_do_not_grow_with_the_mesh(order, monk
     would add calls per element.  (Whole steps are not compared: two meshes may take different
     Newton paths, e.g. a missed prediction of convergence costs one more evaluation.)  40 and 400
     quadratic elements are both condensed."""
+    import gc
     import sys
 
     from gebeam import integrators, solver
@@ -181,7 +182,14 @@ def test_python_calls_of_the_time_stepping_do_not_grow_with_the_mesh(order, monk
             beam = gb.Line("beam", (0, 0, 0), (10, 0, 0), n_elements=n, order=order, section=sec)
             model = gb.Model(beams=[beam], supports=[gb.Clamped("beam.start")],
                              loads=[gb.PointLoad("beam.end", force=(0, 1e4, 0), amplitude=gb.Sine(omega=2.0))])
-            gb.solve_dynamic(model, t_end=0.04, dt=0.01)
+            # no garbage collection while counting: the finalizers of earlier tests' garbage (collected
+            # whenever the collector happens to run) made one store call count 4 calls more in CI
+            gc.collect()
+            gc.disable()
+            try:
+                gb.solve_dynamic(model, t_end=0.04, dt=0.01)
+            finally:
+                gc.enable()
         per_mesh.append(counts)
     assert set(per_mesh[1]) == {name for _, name in parts}
     assert per_mesh[1] == per_mesh[2]
