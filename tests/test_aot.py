@@ -22,7 +22,7 @@ from gebeam.integrators import INTEGRATORS
 from gebeam.system import System
 
 SEC = gb.Section(EA=1e4, GA1=5e3, GA2=5e3, EI1=10.0, EI2=12.0, GJ=8.0, rhoA=1.0, rhoI=(0.01, 0.012, 0.02))
-NAMESPACES = {"kernels": compiled.kernels, "kernels_em": compiled.kernels_em, "blockband": compiled.blockband}
+NAMESPACES = {module: getattr(compiled, module) for module in aot.SIGNATURES}
 
 needs_build = pytest.mark.skipif(compiled.AOT is None, reason=f"ahead-of-time kernels {compiled.AOT_STATUS}")
 
@@ -184,10 +184,9 @@ def test_calls_are_checked_against_the_signatures():
         compiled.kernels.scatter_tangent  # noqa: B018 -- a compiled helper, not an entry point
 
 
+@needs_build
 def test_compile_command_reports_the_build_in_use():
     """``gebeam compile`` builds nothing when the build in place is valid, and says so."""
-    if compiled.AOT is None:
-        pytest.skip(f"ahead-of-time kernels {compiled.AOT_STATUS}")
     done = subprocess.run([sys.executable, "-m", "gebeam", "compile"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert "in use" in done.stdout and "building" not in done.stdout

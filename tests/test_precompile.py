@@ -39,3 +39,7 @@ def test_compile_fills_the_cache_for_every_example(tmp_path):
     counts = json.loads(run.stdout.strip().splitlines()[-1])
     assert counts["misses"] == []
     assert counts["hits"] >= 8  # the kernels of a Newmark run: element sweep, block LU, updates, ...
+    # with GEBEAM_JIT=1 the plain command fills (here: loads) the same cache and builds nothing
+    again = subprocess.run([sys.executable, "-m", "gebeam", "compile"], env=env, capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr
+    assert "compiled into numba's cache" in again.stdout and "building" not in again.stdout

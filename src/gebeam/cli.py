@@ -565,8 +565,9 @@ def build_parser() -> argparse.ArgumentParser:
         "Without options: build gebeam's kernels ahead of time for this CPU into the installed package "
         "(what the installation does; needed again after the kernels' sources changed in an editable "
         "install), unless the build in place is in use; if it cannot be built (no C compiler), fill "
-        "numba's cache instead. With --jit: compile every kernel into numba's cache (NUMBA_CACHE_DIR, or "
-        "__pycache__ next to gebeam's sources) by running two small models through every compiled path, "
+        "numba's cache instead. With --jit, or with GEBEAM_JIT=1 set: compile every kernel into numba's "
+        "cache (NUMBA_CACHE_DIR, or __pycache__ next to gebeam's sources) by running two small models "
+        "through every compiled path, "
         "for runs with GEBEAM_JIT=1, so that they and jobs started in parallel load the kernels instead "
         "of each compiling them (8 to 9 s for a Newmark run)."))
     co.add_argument("--jit", action="store_true", help="fill numba's cache (for GEBEAM_JIT=1 runs)")
@@ -578,9 +579,9 @@ def cmd_compile(args):
     from gebeam import aot, compiled
     from gebeam.precompile import compile_kernels
 
-    if not args.jit:
+    if not (args.jit or os.environ.get("GEBEAM_JIT")):  # JIT runs want numba's cache filled
         print(f"gebeam's ahead-of-time kernels: {compiled.AOT_STATUS}")
-        if compiled.AOT is not None or os.environ.get("GEBEAM_JIT"):
+        if compiled.AOT is not None:
             return 0
         print("building them for this CPU (about 35 s) ...", flush=True)
         try:
