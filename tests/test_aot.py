@@ -52,6 +52,10 @@ def _runs(model):
     out = [gb.solve_static(model, n_steps=2)]
     for integrator in INTEGRATORS.values():
         out.append(gb.solve_dynamic(model, t_end=0.1, dt=0.02, integrator=integrator()))
+    # the operators apart and a factorisation kept for two right-hand sides (gebeam.linalg)
+    system = System(model.discretize())
+    K, M = system.stiffness(out[0].final_state), system.mass(out[0].final_state)
+    (K + M).factor().solve(np.ones((system.ndof, 2)))
     return out
 
 

@@ -14,6 +14,7 @@ from .amplitudes import Constant, Hat, Ramp, Rectangular, Sine, Table
 from .analysis import Analysis, run
 from .integrators import Newmark, Static
 from .io.hdf5 import load_results  # h5py is imported only when a file is opened
+from .linalg import Factorization, SystemMatrix
 from .mesh import discretize
 from .model import (
                     Arc,
@@ -37,6 +38,7 @@ from .newton import NewtonSettings
 from .results import Result
 from .section import Section
 from .solver import ConvergenceError, solve_dynamic, solve_static
+from .system import State, System
 
 __version__ = "0.1.0"
 
@@ -45,5 +47,6 @@ __all__ = [
     "Hat", "Hinge", "InitialVelocity", "Line", "Model", "Newmark", "NewtonSettings", "NodeSet",
     "Pinned", "PointLoad", "Polyline", "PrescribedDisplacement", "PrescribedRotation", "Ramp",
     "Rectangular", "Result", "Section", "Sine", "Static", "Support", "Table", "discretize",
-    "solve_dynamic", "solve_static", "load_results", "__version__",
+    "solve_dynamic", "solve_static", "load_results", "System", "State", "SystemMatrix", "Factorization",
+    "__version__",
 ]

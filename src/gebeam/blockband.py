@@ -210,3 +210,102 @@ def to_lapack(K, m, nn):
     rows, cols, values = entries(K, m, nn)
     ab[kl + ku + rows - cols, cols] = values
     return ab, kl, ku
+
+
+# ---------------------------------------------------------------------------------------------
+# A factorisation kept for many right-hand sides (gebeam.linalg.Factorization): the same block
+# elimination as :func:`solve`, split into the factorisation and the substitutions.
+
+
+@njit(cache=True)
+def factor(K, m, W, piv, P):
+    """Block LU of the block band ``K`` (its first ``nn = W.shape[0]`` block rows) into ``W``:
+    ``W[k, m]`` the LU of the pivot block D_k (row exchanges in ``piv[k]``), ``W[k, m - i]`` the
+    eliminated lower blocks L_k,k-i and ``W[k, m + j]`` the upper blocks D_k^-1 U_k,k+j.  ``P``
+    (nn, 6, 6) receives the pivot blocks D_k before their LU (the Schur complements, whose inertia
+    is the matrix's for a symmetric one: Sylvester's law for ``A = L diag(D_k) L^T``).  ``K`` is
+    left as it is.  Returns 0, or ``k + 1`` if the pivot block k is singular (a breakdown: block
+    elimination without pivoting between blocks)."""
+    nn = W.shape[0]
+    for k in range(min(m, nn)):
+        _copy_row(K, W, k)
+    for k in range(nn):
+        if k + m < nn:
+            _copy_row(K, W, k + m)
+        Dk = W[k, m]
+        for i in range(6):
+            for j in range(6):
+                P[k, i, j] = Dk[i, j]
+        if not _lu6(Dk, piv[k]):
+            return k + 1
+        for j in range(1, m + 1):
+            if k + j < nn:
+                _lu6_solve(Dk, piv[k], W[k, m + j], 6)
+        for i in range(1, m + 1):
+            if k + i >= nn:
+                break
+            L = W[k + i, m - i]
+            for j in range(1, m + 1):
+                if k + j >= nn:
+                    break
+                G = W[k, m + j]
+                T = W[k + i, m + j - i]
+                for r in range(6):
+                    for s in range(6):
+                        f = L[r, s]
+                        for c in range(6):
+                            T[r, c] -= f * G[s, c]
+    return 0
+
+
+@njit(cache=True)
+def solve_factored(W, piv, m, B):
+    """``B <- A^-1 B`` in place for ``B`` (nn, 6, nc): nc right-hand sides, with ``W``, ``piv``
+    from :func:`factor`."""
+    nn, nc = B.shape[0], B.shape[2]
+    for k in range(nn):  # forward: y_k = D_k^-1 (b_k - sum_i L_k,k-i y_k-i)
+        Bk = B[k]
+        for i in range(1, min(m, k) + 1):
+            L = W[k, m - i]
+            Y = B[k - i]
+            for r in range(6):
+                for s in range(6):
+                    f = L[r, s]
+                    for c in range(nc):
+                        Bk[r, c] -= f * Y[s, c]
+        _lu6_solve(W[k, m], piv[k], Bk, nc)
+    for k in range(nn - 1, -1, -1):  # back: x_k = y_k - sum_j G_k,k+j x_k+j
+        Bk = B[k]
+        for j in range(1, m + 1):
+            if k + j >= nn:
+                break
+            G = W[k, m + j]
+            X = B[k + j]
+            for r in range(6):
+                for s in range(6):
+                    f = G[r, s]
+                    for c in range(nc):
+                        Bk[r, c] -= f * X[s, c]
+
+
+@njit(cache=True)
+def matvec(K, m, X, Y, absolute):
+    """``Y <- A X`` for ``X`` (nn, 6, nc), ``A`` the first nn block rows of the block band ``K``;
+    with ``absolute``, ``Y <- |A| |X|`` (for backward errors)."""
+    nn, nc = X.shape[0], X.shape[2]
+    for k in range(nn):
+        Yk = Y[k]
+        for r in range(6):
+            for c in range(nc):
+                Yk[r, c] = 0.0
+        for d in range(max(-m, -k), min(m, nn - 1 - k) + 1):
+            blk = K[k, m + d]
+            Xd = X[k + d]
+            for r in range(6):
+                for s in range(6):
+                    a = blk[r, s]
+                    if absolute:
+                        a = abs(a)
+                    for c in range(nc):
+                        x = Xd[s, c]
+                        Yk[r, c] += a * (abs(x) if absolute else x)

@@ -15,6 +15,7 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from . import so3
 from .compiled import blockband, kernels
+from .linalg import Factorization, SystemMatrix
 from .mesh import Discretization
 from .model import DOF_NAMES, DistributedLoad, Gravity, PointLoad, PrescribedDisplacement, PrescribedRotation
 
@@ -468,24 +469,116 @@ class System:
             raise np.linalg.LinAlgError(f"singular tangent (LAPACK gbsv info={info})")
         return x[:, 0]
 
+    @property
+    def node_order(self):
+        """For each DOF in node order (``6 node + k``), its position in the system's ordering."""
+        return (self.dof0[:, None] + np.arange(6)).reshape(-1)
+
     def tangent_matrix(self):
         """The assembled tangent (after :meth:`finish`, before :meth:`solve`) as a sparse matrix in
         node order (rows and columns ``6 node + k``), the condensed couplings included."""
-        n = self.ndof
-        i, j, v = blockband.entries(self.K, self.block_bandwidth, self.n_nodes)
-        vals, rows, cols = [v], [i], [j]
-        for g, (Kbi, Kib), c in zip(self.disc.groups, self.couplings, self.condensed):
-            if not c:
-                continue
-            ends = self.dof0[g.conn[:, [0, -1]]][:, :, None] + np.arange(6)  # (ne, 2, 6)
-            inner = self.dof0[g.conn[:, 1:-1]][:, :, None] + np.arange(6)  # (ne, m, 6)
-            ends, inner = ends.reshape(len(g.conn), -1), inner.reshape(len(g.conn), -1)
-            rows += [np.repeat(ends, inner.shape[1], axis=1).ravel(), np.repeat(inner, 12, axis=1).ravel()]
-            cols += [np.tile(inner, (1, 12)).ravel(), np.tile(ends, (1, inner.shape[1])).ravel()]
-            vals += [Kbi.ravel(), Kib.ravel()]
-        K = csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
-        p = (self.dof0[:, None] + np.arange(6)).reshape(-1)  # node-order dof -> position
-        return K[p][:, p]
+        return SystemMatrix(self, self.K, self.couplings).tocsr()
+
+    # ------------------------------------------------------ operators apart (gebeam.linalg)
+    def matrix(self) -> SystemMatrix:
+        """A copy of the current assembly (after :meth:`finish`) as a :class:`SystemMatrix`."""
+        return SystemMatrix.of(self)
+
+    def factor(self) -> Factorization:
+        """A factorisation of the current assembly, kept for many solves; the tangent is left as
+        it is (:meth:`solve` is the one-shot solve of Newton's iterations, which consumes it)."""
+        return SystemMatrix(self, self.K, self.couplings).factor()
+
+    def stiffness(self, state: State, t: float = 0.0, factor: float = 1.0, loads: bool = True) -> SystemMatrix:
+        """The stiffness ``K = dr/dx`` at ``state`` (velocities and accelerations held): material
+        and geometric (the element sweep, eqs. 22-23), the load stiffness of the follower loads at
+        ``factor`` times their values at time ``t`` (eq. 24; left out with ``loads=False``) and,
+        in a moving state, the turning of the inertial and damping moments with the section
+        (``-skew(m)``).  Spatial rotation increments; fixed DOFs: ones on the diagonal."""
+        self.begin()
+        self.internal(state)
+        if loads:
+            self.external(state, t, factor)
+        if np.any(state.W) or np.any(state.A):
+            mu_w = self.damping_coefficients(state.t)[1]
+            self.rot_inertia(state, self._zero_D(), 0.0, 0.0, mu_w)
+        self.finish()
+        return self.matrix()
+
+    def load_stiffness(self, state: State, t: float = 0.0, factor: float = 1.0) -> SystemMatrix:
+        """The follower loads' part of :meth:`stiffness` alone: ``-factor dq/dx`` (eq. 24)."""
+        self.begin()
+        self.tangent_for_adding()
+        self.external(state, t, factor)
+        return self.matrix()
+
+    def mass(self, state: State) -> SystemMatrix:
+        """The mass ``M = dr/d(acceleration)``: the consistent translational mass (``Me (x) 1_3``)
+        and the nodal rotational mass ``R J R^T`` (spatial angular accelerations; seed eq. 14).
+        Fixed DOFs: zero rows and columns."""
+        self.begin()
+        for g, (Kbi, Kib) in zip(self.disc.groups, self.tangent_for_adding()):
+            kernels.mass_apply(g.conn, g.Me, self._zero_n3(), 1.0, self.dof0, self.fixed, self.r, self.K,
+                               self.block_bandwidth, True, Kbi, Kib)
+        R = so3.quat_to_matrix(state.q)
+        self._add_node_blocks(np.einsum("nij,njk,nlk->nil", R, self.disc.J_node, R))
+        return self.matrix()
+
+    def damping_gyroscopic(self, state: State) -> SystemMatrix:
+        """The velocity operator ``C = dr/d(velocity)``: velocity damping ``mu_v M`` (seed eq. 25)
+        and, per node, the gyroscopic and angular-damping block ``R [skew(W) J - skew(J W) + mu_w
+        J] R^T - R J R^T skew(omega)`` of the inertial moment ``R (J A + W x J W + mu_w J W)``
+        linearised in spatial rotation increments theta (``dW = R^T theta'``, ``dA = R^T (theta''
+        - omega x theta')``).  Zero for a beam at rest without damping.  Fixed DOFs: zero rows and
+        columns."""
+        mu_v, mu_w = self.damping_coefficients(state.t)
+        self.begin()
+        for g, (Kbi, Kib) in zip(self.disc.groups, self.tangent_for_adding()):
+            if mu_v:
+                kernels.mass_apply(g.conn, g.Me, self._zero_n3(), mu_v, self.dof0, self.fixed, self.r, self.K,
+                                   self.block_bandwidth, True, Kbi, Kib)
+        R = so3.quat_to_matrix(state.q)
+        J = self.disc.J_node
+        JW = np.einsum("nij,nj->ni", J, state.W)
+        inner = so3.skew(state.W) @ J - so3.skew(JW) + mu_w * J
+        RJRt = np.einsum("nij,njk,nlk->nil", R, J, R)
+        omega = np.einsum("nij,nj->ni", R, state.W)
+        self._add_node_blocks(np.einsum("nij,njk,nlk->nil", R, inner, R) - RJRt @ so3.skew(omega))
+        return self.matrix()
+
+    def load_vector(self, state: State, t: float = 0.0) -> np.ndarray:
+        """The external loads at time ``t`` for a unit load factor, ``q = -dr/dlambda`` (n, 6) in
+        node order: dead and follower (``R F0`` at ``state``), point and distributed loads and
+        gravity; zero on fixed DOFs.  With :meth:`load_stiffness` a driver can make the load
+        factor an unknown (``r(x, lambda) = f_int(x) - lambda q(x)``)."""
+        q = self.external_forces(state, t, 1.0).copy()
+        q[self.fixed_by_node] = 0.0
+        return q
+
+    def prescribed_rates(self, t: float = 0.0) -> np.ndarray:
+        """``d(prescribed value)/dfactor`` (n, 6) in node order at time ``t``: the displacement
+        (or the rotation vector, about its fixed axis) that the prescribed motions add per unit
+        load factor; zero elsewhere."""
+        rates = np.zeros((self.n_nodes, 6))
+        for p, nodes in self.prescribed:
+            if isinstance(p, PrescribedDisplacement):
+                rates[nodes, DOF_NAMES.index(p.dof)] = p.amplitude(t)
+            else:
+                rates[nodes, 3:] = np.asarray(p.axis) * p.amplitude(t)
+        return rates
+
+    def _zero_D(self):
+        return np.zeros((self.n_nodes, 3, 3))
+
+    def _zero_n3(self):
+        return np.zeros((self.n_nodes, 3))
+
+    def _add_node_blocks(self, B):
+        """Add nodal 3x3 blocks (n, 3, 3) to the rotational diagonal blocks, fixed DOFs left out."""
+        free = ~self.fixed_by_node[:, 3:]
+        B = B * (free[:, :, None] & free[:, None, :])
+        self.tangent_for_adding()
+        self.K[self.perm, self.block_bandwidth, 3:, 3:] += B
 
     def _to_dofs(self, f):
         out = np.empty(self.ndof)

@@ -1,0 +1,270 @@
+"""Matrices of a :class:`~gebeam.system.System` kept apart, and factorisations kept for many solves.
+
+The system's tangent lives in block band storage (``System.K``: 6x6 node blocks, the end nodes'
+rows first, then the condensed interior nodes' rows, which hold their element's ``Kii`` only) with
+the condensed elements' end-interior couplings ``Kbi``, ``Kib`` per group.  A
+:class:`SystemMatrix` is a copy of such an assembly -- the stiffness K, the mass M, the damping
+and gyroscopic operator C (:meth:`System.stiffness`, :meth:`System.mass`,
+:meth:`System.damping_gyroscopic`), or any linear combination of them -- that can be turned into a
+sparse matrix, multiplied with vectors and factorised.  A :class:`Factorization` is factorised
+once and solves any number of right-hand sides (columns) with it, leaving the matrix intact:
+
+1. the condensed interior nodes are eliminated element by element (the Schur complement
+   ``Kbb - Kbi Kii^-1 Kib`` is added to the band; Wilson 1974);
+2. the band of the end nodes is factorised by block LU (:func:`gebeam.blockband.factor`: 6x6
+   pivot blocks, pivoting inside them only), checked a posteriori by the normwise backward error
+   of every solve (Oettli & Prager); where that check fails, by LAPACK's pivoted band LU
+   (``gbtrf``/``gbtrs``) behind the same interface;
+3. it reports what stability analysis needs: the sign and logarithm of the determinant, and, for
+   a symmetric matrix factorised by block LU, the number of negative eigenvalues (the negative
+   pivots: Sylvester's law of inertia for ``A = L D L^T`` with the block pivots ``D_k``, and
+   Haynsworth's inertia additivity for the condensed ``Kii``).
+
+Vectors are in node order: entry ``6 node + k`` is DOF k (ux uy uz rx ry rz) of the node.
+
+>>> import numpy as np, gebeam as gb
+>>> sec = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=100, EI2=100, GJ=100, rhoA=1.0, rhoI=1.0)
+>>> model = gb.Model(beams=[gb.Line("b", (0, 0, 0), (1, 0, 0), n_elements=4, section=sec)],
+...                  supports=[gb.Clamped("b.start")])
+>>> system = gb.System(model.discretize())
+>>> K = system.stiffness(system.initial_state())
+>>> lu = K.factor()
+>>> B = np.random.default_rng(0).normal(size=(system.ndof, 3))
+>>> bool(np.allclose(K @ lu.solve(B), B)), lu.n_negative, lu.det_sign
+(True, 0, 1)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import lapack
+from scipy.sparse import csr_matrix
+
+from .compiled import blockband
+
+__all__ = ["SystemMatrix", "Factorization"]
+
+
+class SystemMatrix:
+    """A matrix assembled by a :class:`~gebeam.system.System`, in its storage: ``blocks`` (the
+    block band with the condensed nodes' rows, a copy of ``System.K``) and ``couplings`` (per
+    element group, ``(Kbi, Kib)``; empty arrays for groups not condensed).  Fixed DOFs have zero
+    rows and columns, with ones on the diagonal where the system's :meth:`~System.finish` put them
+    (the stiffness) and zeros elsewhere (the mass, the damping operator)."""
+
+    def __init__(self, system, blocks, couplings):
+        self.system = system
+        self.blocks = blocks
+        self.couplings = couplings
+        self._csr = None
+
+    @classmethod
+    def of(cls, system) -> SystemMatrix:
+        """A copy of the system's current assembly."""
+        return cls(system, system.K.copy(), [(Kbi.copy(), Kib.copy()) for Kbi, Kib in system.couplings])
+
+    @property
+    def shape(self):
+        return (self.system.ndof, self.system.ndof)
+
+    # -------------------------------------------------------------------- linear combinations
+    def _combine(self, other, a: float, b: float) -> SystemMatrix:
+        if not isinstance(other, SystemMatrix) or other.system is not self.system:
+            raise TypeError("only matrices of the same System combine")
+        return SystemMatrix(self.system, a * self.blocks + b * other.blocks,
+                            [(a * p + b * r, a * q + b * s) for (p, q), (r, s) in zip(self.couplings, other.couplings)])
+
+    def __add__(self, other):
+        return self._combine(other, 1.0, 1.0)
+
+    def __sub__(self, other):
+        return self._combine(other, 1.0, -1.0)
+
+    def __mul__(self, c):
+        c = float(c)
+        return SystemMatrix(self.system, c * self.blocks, [(c * p, c * q) for p, q in self.couplings])
+
+    __rmul__ = __mul__
+
+    def __neg__(self):
+        return self * -1.0
+
+    # -------------------------------------------------------------------- as a sparse matrix
+    def tocsr(self) -> csr_matrix:
+        """The matrix in node order (rows and columns ``6 node + k``), couplings included."""
+        if self._csr is None:
+            self._csr = _to_csr(self.system, self.blocks, self.couplings)
+        return self._csr
+
+    def __matmul__(self, x):
+        return self.tocsr() @ x
+
+    def asymmetry(self) -> float:
+        """``max |A - A^T| / max |A|``: 0 for a symmetric matrix (up to round-off)."""
+        A = self.tocsr()
+        big = abs(A).max()
+        return float(abs(A - A.T).max() / big) if big > 0 else 0.0
+
+    def is_symmetric(self, rtol: float = 1e-10) -> bool:
+        """Symmetric to ``rtol`` relative to the largest entry (assembly sums in different orders
+        differ by a few eps; 1e-10 leaves room for that and nothing more)."""
+        return self.asymmetry() <= rtol
+
+    def factor(self) -> Factorization:
+        """Factorise once (the matrix is left intact); see :class:`Factorization`."""
+        return Factorization(self)
+
+
+def _to_csr(system, blocks, couplings) -> csr_matrix:
+    n = system.ndof
+    i, j, v = blockband.entries(blocks, system.block_bandwidth, system.n_nodes)
+    vals, rows, cols = [v], [i], [j]
+    for g, (Kbi, Kib), c in zip(system.disc.groups, couplings, system.condensed):
+        if not c:
+            continue
+        ends = system.dof0[g.conn[:, [0, -1]]][:, :, None] + np.arange(6)  # (ne, 2, 6)
+        inner = system.dof0[g.conn[:, 1:-1]][:, :, None] + np.arange(6)  # (ne, m, 6)
+        ends, inner = ends.reshape(len(g.conn), -1), inner.reshape(len(g.conn), -1)
+        rows += [np.repeat(ends, inner.shape[1], axis=1).ravel(), np.repeat(inner, 12, axis=1).ravel()]
+        cols += [np.tile(inner, (1, 12)).ravel(), np.tile(ends, (1, inner.shape[1])).ravel()]
+        vals += [Kbi.ravel(), Kib.ravel()]
+    K = csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+    p = system.node_order  # node-order dof -> position
+    return K[p][:, p]
+
+
+def _sym_negatives(blocks) -> int:
+    """Negative eigenvalues of the symmetric parts of a stack of square blocks."""
+    if blocks.size == 0:
+        return 0
+    return int(np.count_nonzero(np.linalg.eigvalsh(0.5 * (blocks + np.swapaxes(blocks, -1, -2))) < 0.0))
+
+
+class Factorization:
+    """A factorisation of a :class:`SystemMatrix`, kept for any number of solves.
+
+    ``solve(b)`` takes b of shape (ndof,) or (ndof, k) in node order and returns ``A^-1 b`` of the
+    same shape.  ``det_sign`` (+1, -1) and ``log_abs_det`` describe the determinant;
+    ``n_negative`` is the number of negative eigenvalues of a symmetric matrix (None for a
+    non-symmetric one, and for one that needed LAPACK's pivoted LU, whose pivots do not tell it);
+    ``method`` says which factorisation holds ("block LU" or "LAPACK gbtrf").  Raises
+    ``numpy.linalg.LinAlgError`` for a singular matrix."""
+
+    def __init__(self, matrix: SystemMatrix, check: bool = True):
+        s = matrix.system
+        self.system = s
+        self.matrix = matrix
+        self.symmetric = matrix.is_symmetric()
+        self._p = s.node_order
+        nb, bw = s._n_band_nodes, s.block_bandwidth
+        self._nb, self._bw = nb, bw
+        band = np.ascontiguousarray(matrix.blocks[:nb])
+        sign, logdet, negatives = 1.0, 0.0, 0
+        # 1. condensation: Kii^-1 per element, the Schur complement into the band
+        self._condensed = []
+        for g, (Kbi, Kib), c in zip(s.disc.groups, matrix.couplings, s.condensed):
+            if not c:
+                continue
+            pos = s.perm[g.conn]  # (ne, nen) node positions
+            inner = pos[:, 1:-1]
+            m = inner.shape[1]
+            Kii = np.empty((len(pos), m, 6, m, 6))
+            for a in range(m):
+                for b in range(m):
+                    Kii[:, a, :, b, :] = matrix.blocks[inner[:, a], bw + inner[:, b] - inner[:, a]]
+            Kii = Kii.reshape(len(pos), 6 * m, 6 * m)
+            sg, ld = np.linalg.slogdet(Kii)
+            if np.any(sg == 0) or not np.all(np.isfinite(ld)):
+                raise np.linalg.LinAlgError("singular matrix (interior nodes of a condensed element)")
+            sign *= float(np.prod(sg))
+            logdet += float(np.sum(ld))
+            if self.symmetric:
+                negatives += _sym_negatives(Kii)
+            Kii_inv = np.linalg.inv(Kii)
+            S = Kbi @ (Kii_inv @ Kib)  # (ne, 12, 12)
+            ends = pos[:, [0, -1]]
+            for a in range(2):
+                for b in range(2):
+                    np.subtract.at(band, (ends[:, a], bw + ends[:, b] - ends[:, a]),
+                                   S[:, 6 * a:6 * a + 6, 6 * b:6 * b + 6])
+            dofs = (s.dof0[g.conn[:, 1:-1]][:, :, None] + np.arange(6)).reshape(len(pos), 6 * m)
+            edofs = (s.dof0[g.conn[:, [0, -1]]][:, :, None] + np.arange(6)).reshape(len(pos), 12)
+            self._condensed.append((dofs, edofs, Kbi, Kib, Kii_inv))
+        self._band = band
+        # 2. the band: block LU, checked; LAPACK's pivoted LU where it breaks down or is inaccurate
+        self.method = "block LU"
+        self._W = np.empty_like(band)
+        self._piv = np.zeros((nb, 6), dtype=np.int64)
+        P = np.empty((nb, 6, 6))
+        ok = blockband.factor(band, bw, self._W, self._piv, P) == 0
+        if ok:
+            sg, ld = np.linalg.slogdet(P)
+            self.det_sign = int(sign * np.prod(sg))
+            self.log_abs_det = logdet + float(np.sum(ld))
+            self.n_negative = negatives + _sym_negatives(P) if self.symmetric else None
+            if check:  # a solve of a right-hand side with every entry of the matrix's scale
+                probe = np.linspace(1.0, 2.0, 6 * nb)
+                ok = self._backward_error(probe, self._band_solve_lu(probe.copy())) <= blockband.BACKWARD_ERROR
+        if not ok:
+            self._lapack(sign, logdet)
+
+    def _lapack(self, sign, logdet):
+        ab, kl, ku = blockband.to_lapack(self._band, self._bw, self._nb)
+        lu, piv, info = lapack.dgbtrf(ab, kl, ku)
+        if info > 0:
+            raise np.linalg.LinAlgError(f"singular matrix (LAPACK gbtrf info={info})")
+        d = lu[kl + ku]  # U's diagonal
+        swaps = int(np.count_nonzero(piv != np.arange(piv.size)))
+        self.det_sign = int(sign * np.prod(np.sign(d)) * (-1) ** swaps)
+        self.log_abs_det = logdet + float(np.sum(np.log(np.abs(d))))
+        self.n_negative = None
+        self.method = "LAPACK gbtrf"
+        self._lu, self._lu_piv, self._kl, self._ku = lu, piv, kl, ku
+
+    def _band_solve_lu(self, B):
+        nb = self._nb
+        X = np.ascontiguousarray(B.reshape(nb, 6, -1))
+        blockband.solve_factored(self._W, self._piv, self._bw, X)
+        return X.reshape(B.shape)
+
+    def _backward_error(self, B, X):
+        nb, bw = self._nb, self._bw
+        X3 = np.ascontiguousarray(X.reshape(nb, 6, -1))
+        AX, AbsX = np.empty_like(X3), np.empty_like(X3)
+        blockband.matvec(self._band, bw, X3, AX, False)
+        blockband.matvec(self._band, bw, X3, AbsX, True)
+        B3 = B.reshape(nb, 6, -1)
+        den = float(np.max(AbsX + np.abs(B3))) if B3.size else 0.0
+        num = float(np.max(np.abs(B3 - AX))) if B3.size else 0.0
+        if not np.isfinite(num):
+            return np.inf
+        return num / den if den > 0 else 0.0
+
+    def _band_solve(self, B):
+        if self.method == "block LU":
+            X = self._band_solve_lu(B.copy())
+            if self._backward_error(B, X) <= blockband.BACKWARD_ERROR:
+                return X
+            self._lapack(self.det_sign, self.log_abs_det)  # the block LU lost accuracy: pivot
+        X, info = lapack.dgbtrs(self._lu, self._kl, self._ku, B, self._lu_piv)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"LAPACK gbtrs info={info}")
+        return X
+
+    def solve(self, b):
+        """``A^-1 b`` for b (ndof,) or (ndof, k) in node order."""
+        b = np.asarray(b, dtype=float)
+        cols = b.reshape(b.shape[0], -1)
+        B = np.empty_like(cols)
+        B[self._p] = cols  # to the system's ordering
+        nb6 = 6 * self._nb
+        Z = []
+        for dofs, edofs, Kbi, _, Kii_inv in self._condensed:  # b_e -= Kbi Kii^-1 b_i
+            z = Kii_inv @ B[dofs]  # (ne, 6m, k)
+            np.subtract.at(B, edofs, Kbi @ z)
+            Z.append(z)
+        X = np.empty_like(B)
+        X[:nb6] = self._band_solve(np.ascontiguousarray(B[:nb6]))
+        for (dofs, edofs, _, Kib, Kii_inv), z in zip(self._condensed, Z):  # x_i = z - Kii^-1 Kib x_e
+            X[dofs] = z - Kii_inv @ (Kib @ X[edofs])
+        return X[self._p].reshape(b.shape)
