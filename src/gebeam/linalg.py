@@ -158,7 +158,7 @@ class Factorization:
         self._p = s.node_order
         nb, bw = s._n_band_nodes, s.block_bandwidth
         self._nb, self._bw = nb, bw
-        band = np.ascontiguousarray(matrix.blocks[:nb])
+        band = matrix.blocks[:nb].copy()  # the matrix is left intact
         sign, logdet, negatives = 1.0, 0.0, 0
         # 1. condensation: Kii^-1 per element, the Schur complement into the band
         self._condensed = []
