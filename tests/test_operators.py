@@ -260,3 +260,85 @@ def test_prescribed_rates():
     end, start = system.disc.nodes("b.end")[0], system.disc.nodes("b.start")[0]
     assert rates[end, 1] == 0.3 and np.array_equal(rates[start, 3:], [0, 0, 2.0])
     assert np.count_nonzero(rates) == 2
+
+
+# ------------------------------------------------------------------------- the open DOF model
+def _two_beams(tied: bool, order: int = 2, dofs="all"):
+    """A bent cantilever of two beams meeting at (1, 0, 0): sharing the node, or each with its own
+    node there (the second beam starts a hair away so the mesh does not merge them) tied by a Tie."""
+    gap = 1e-6 if tied else 0.0
+    a = gb.Line("a", (0, 0, 0), (1, 0, 0), n_elements=4, order=order, section=SEC)
+    b = gb.Line("b", (1 + gap, 0, 0), (1 + gap, 0.7, 0.4), n_elements=4, order=order, section=SEC)
+    loads = [gb.PointLoad("b.end", force=(1.0, -0.5, 2.0), moment=(0.1, 0.0, 0.2), follower=True)]
+    return gb.Model(beams=[a, b], supports=[gb.Clamped("a.start")], loads=loads,
+                    constraints=[gb.Tie("b.start", "a.end", dofs)] if tied else [])
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_a_tie_of_all_dofs_equals_a_shared_node(order):
+    """Two beams tied at a point by a Tie of all six DOFs give the shared-node solution, statics
+    (large deflection, follower load) and dynamics: the only difference is the 1e-6 gap between
+    the tied nodes, an O(1e-6) change of the second beam's geometry."""
+    shared = gb.solve_static(_two_beams(False, order), n_steps=4)
+    tied = gb.solve_static(_two_beams(True, order), n_steps=4)
+    tip_s, tip_t = shared.history("b.end", "uz")[-1], tied.history("b.end", "uz")[-1]
+    assert abs(tip_s) > 0.1  # a large deflection
+    assert tip_t == pytest.approx(tip_s, rel=1e-5)
+    # the tied nodes move together to round-off
+    xa, xb = tied.x[-1, tied.node_sets["a.end"][0]], tied.x[-1, tied.node_sets["b.start"][0]]
+    assert np.abs(xb - xa - [1e-6, 0, 0]).max() <= 1e-6 * 1e-3
+    dyn_s = gb.solve_dynamic(_two_beams(False, order), t_end=0.2, dt=0.02)
+    dyn_t = gb.solve_dynamic(_two_beams(True, order), t_end=0.2, dt=0.02)
+    assert np.abs(dyn_t.history("b.end", "uz") - dyn_s.history("b.end", "uz")).max() <= 1e-5 * abs(tip_s)
+
+
+def test_a_tie_of_translations_is_a_ball_joint():
+    """Tying only the translations leaves the rotations free: a cantilever (x from 0 to 1) joined
+    by a ball joint to a beam simply supported at its far end (x = 2), a force P at the middle of
+    the second beam.  Statically determinate: the joint carries P/2 and no moment, so the joint
+    deflects as the cantilever's tip under P/2: P/2 (L^3 / 3EI + L / GA) (Timoshenko; quadratic
+    elements with reduced integration reproduce it to round-off, as the solver's doctest shows);
+    the beams turn differently there."""
+    sec = gb.Section(EA=1e4, GA1=2e3, GA2=2e3, EI1=5.0, EI2=5.0, GJ=4.0, rhoA=1.0, rhoI=0.01)
+    a = gb.Line("a", (0, 0, 0), (1, 0, 0), n_elements=4, order=2, section=sec)
+    b = gb.Line("b", (1 + 1e-6, 0, 0), (2, 0, 0), n_elements=4, order=2, section=sec)
+    P = 1e-4
+    model = gb.Model(beams=[a, b], supports=[gb.Clamped("a.start"), gb.Support("b.end", ("ux", "uy", "uz", "rx"))],
+                     node_sets=[gb.NodeSet("mid", near=(1.5, 0, 0))],
+                     loads=[gb.PointLoad("mid", force=(0, 0, -P))],
+                     constraints=[gb.Tie("b.start", "a.end", ("ux", "uy", "uz"))])
+    res = gb.solve_static(model)
+    joint = res.history("a.end", "uz")[-1]
+    # 1e-5: the geometric nonlinearity of rotations ~P L^2 / EI = 2e-5 and the 1e-6 gap
+    assert joint == pytest.approx(-P / 2 * (1 / (3 * 5.0) + 1 / 2e3), rel=1e-5)
+    assert res.history("b.start", "uz")[-1] == pytest.approx(joint, rel=1e-12)
+    ry_a, ry_b = res.history("a.end", "ry")[-1], res.history("b.start", "ry")[-1]
+    assert abs(ry_a - ry_b) > 0.5 * abs(ry_a)  # a kink at the joint: the rotations are free
+
+
+def test_point_masses_on_free_nodes():
+    """A point of its own with a point mass, tied by all DOFs to a massless-tip cantilever, is the
+    same as the mass on the tip node; its frequency is the spring-mass one sqrt(k / (m + 0.2427
+    rhoA L)) with k = 3 EI / L^3 (Rayleigh's effective beam mass 33/140 rhoA L): 2% for that model
+    error of a heavy tip mass over a light beam."""
+    sec = gb.Section(EA=1e6, GA1=1e6, GA2=1e6, EI1=1.0, EI2=1.0, GJ=1.0, rhoA=0.01, rhoI=1e-6)
+    beam = gb.Line("b", (0, 0, 0), (1, 0, 0), n_elements=6, order=2, section=sec)
+    on_tip = gb.Model(beams=[beam], supports=[gb.Clamped("b.start")], masses=[gb.PointMass("b.end", mass=2.0)])
+    apart = gb.Model(beams=[beam], supports=[gb.Clamped("b.start")], points=[gb.Point("tip", (1, 0, 0))],
+                     masses=[gb.PointMass("tip", mass=2.0)], constraints=[gb.Tie("tip", "b.end")])
+    from gebeam.eigen import eigen_pairs
+
+    freqs = []
+    for model in (on_tip, apart):
+        system = gb.System(model.discretize())
+        st = system.initial_state()
+        lam, _ = eigen_pairs(system.stiffness(st), system.mass(st), 2)
+        freqs.append(np.sqrt(lam[0]))
+    assert freqs[1] == pytest.approx(freqs[0], rel=1e-10)
+    assert freqs[0] == pytest.approx(np.sqrt(3.0 / (2.0 + 33 / 140 * 0.01)), rel=2e-2)
+    # gravity acts on the point mass: the static tip deflection is m g L^3 / 3 EI (small: 1e-3)
+    g = gb.Gravity(g=(0, 0, -1.5e-3))
+    for model in (on_tip, apart):
+        model.loads = [g]
+        res = gb.solve_static(model)
+        assert res.history("b.end", "uz")[-1] == pytest.approx(-(2.0 + 0.01) * 1.5e-3 / 3.0, rel=0.02)

@@ -28,11 +28,14 @@ from .model import (
                     Model,
                     NodeSet,
                     Pinned,
+                    Point,
                     PointLoad,
+                    PointMass,
                     Polyline,
                     PrescribedDisplacement,
                     PrescribedRotation,
                     Support,
+                    Tie,
 )
 from .newton import NewtonSettings
 from .results import Result
@@ -45,7 +48,8 @@ __version__ = "0.1.0"
 __all__ = [
     "Analysis", "run", "Arc", "Clamped", "Constant", "ConvergenceError", "Damping", "DistributedLoad", "Gravity",
     "Hat", "Hinge", "InitialVelocity", "Line", "Model", "Newmark", "NewtonSettings", "NodeSet",
-    "Pinned", "PointLoad", "Polyline", "PrescribedDisplacement", "PrescribedRotation", "Ramp",
+    "Pinned", "Point", "PointLoad", "PointMass", "Tie", "Polyline", "PrescribedDisplacement", "PrescribedRotation",
+    "Ramp",
     "Rectangular", "Result", "Section", "Sine", "Static", "Support", "Table", "discretize",
     "solve_dynamic", "solve_static", "load_results", "System", "State", "SystemMatrix", "Factorization",
     "__version__",

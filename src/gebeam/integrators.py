@@ -67,6 +67,9 @@ def initial_accelerations(system: System, state: State):
         f[:, :3] -= mu_v * (M @ state.v)  # linear damping
     free = ~system.fixed_by_node
     f[~free] = 0.0
+    if system.ties[0].size:  # tied nodes accelerate together: the reduced mass and forces
+        _tied_initial_accelerations(system, state, f, R, a0, A0)
+        return
     try:
         for k in range(3):
             keep = diags(free[:, k].astype(float))
@@ -80,6 +83,29 @@ def initial_accelerations(system: System, state: State):
         state.a[:], state.A[:] = a0, A0
         return
     state.A[:] = np.einsum("nji,nj->ni", R, omega_dot)
+
+
+def _tied_initial_accelerations(system: System, state: State, f, R, a0, A0):
+    """:func:`initial_accelerations` with ties: ``T^T M T a = T^T f`` (:meth:`System.mass` is
+    reduced already), fixed and slave DOFs given unit rows, slaves then their masters' values."""
+    from scipy.sparse import identity
+    from scipy.sparse.linalg import spsolve
+
+    s, m, c = system._tie_slave_nodes, system._tie_master_nodes, system._tie_c
+    b = f.reshape(-1).copy()
+    np.add.at(b, m, c * b[s])
+    b[s] = 0.0
+    inert = system.fixed_by_node.reshape(-1).copy()
+    inert[s] = True
+    M = system.mass(state).tocsr() + identity(system.ndof, format="csr").multiply(inert[:, None])
+    with np.errstate(all="ignore"):
+        acc = spsolve(M.tocsc(), b)
+    if not np.all(np.isfinite(acc)):  # singular mass: keep the accelerations given
+        state.a[:], state.A[:] = a0, A0
+        return
+    acc = system.expand_ties(acc.reshape(-1, 6))
+    state.a[:] = acc[:, :3]
+    state.A[:] = np.einsum("nji,nj->ni", R, acc[:, 3:])
 
 
 def predict(system: System, s0: State, h, accelerations: bool = True):
@@ -411,6 +437,7 @@ class EnergyMomentum:
             for g, (Kbi, Kib) in zip(disc.groups, couplings):
                 kernels.mass_apply(g.conn, g.Me, vec, 2.0 / (h * h) + mu_v1 / h, system.dof0, system.fixed,
                                    system.r, system.K, system.block_bandwidth, True, Kbi, Kib)
+            system.point_mass_apply(vec, 2.0 / (h * h) + mu_v1 / h)
             ir = kernels_em.em_rot_inertia(s0.q, st.q, s0.W, disc.J_node, tau, G, h, mu_w0, mu_w1,
                                            system.dof0, system.fixed, system.r, system.K,
                                            system.block_bandwidth, True, st.W)

@@ -267,4 +267,4 @@ class Factorization:
         X[:nb6] = self._band_solve(np.ascontiguousarray(B[:nb6]))
         for (dofs, edofs, _, Kib, Kii_inv), z in zip(self._condensed, Z):  # x_i = z - Kii^-1 Kib x_e
             X[dofs] = z - Kii_inv @ (Kib @ X[edofs])
-        return X[self._p].reshape(b.shape)
+        return self.system.expand_ties(X[self._p]).reshape(b.shape)  # tied DOFs: their masters' values

@@ -86,6 +86,7 @@ class Discretization:
     rhoA_elem: np.ndarray  # (ne,) mass per length per element
     length: float  # characteristic model size (bounding-box diagonal, or total length)
     model: Model = field(repr=False, default=None)
+    point_mass: np.ndarray = None  # (n,) masses of PointMass items (translational inertia, lumped)
 
     @property
     def n_nodes(self):
@@ -285,8 +286,22 @@ def discretize(model: Model) -> Discretization:
             order=p, conn=conn, elements=ids, N=Nk, dNds=np.ascontiguousarray(dNds),
             wJ=w_k[None, :] * Jk, Q0=Q0, K0=K0, Gamma0=Gamma0, C=C, Me=Me, length=lengths))
 
+    # points: nodes of their own after the beams' nodes, outside every element
+    n_beam_nodes = n
+    if model.points:
+        X = np.vstack([X, [p.position for p in model.points]])
+        Q0n = np.vstack([Q0n, np.tile([1.0, 0.0, 0.0, 0.0], (len(model.points), 1))])
+        n = X.shape[0]
+        J_node = np.concatenate([J_node, np.zeros((n - n_beam_nodes, 3, 3))])
+        m_node = np.concatenate([m_node, np.zeros(n - n_beam_nodes)])
+        w_node_beam = {k: np.concatenate([w, np.zeros(n - n_beam_nodes)]) for k, w in w_node_beam.items()}
+
     # node sets
     sets = {"all": np.arange(n)}
+    for k, p in enumerate(model.points):
+        if p.name in sets or any(p.name == b.name for b in model.beams):
+            raise ValueError(f"point name {p.name!r} is used twice")
+        sets[p.name] = np.array([n_beam_nodes + k])
     for beam in model.beams:
         ids = beam_elements[beam.name]
         nodes = np.unique(np.concatenate([element_nodes[e] for e in ids]))
@@ -311,9 +326,20 @@ def discretize(model: Model) -> Discretization:
             idx = cKDTree(X).query(pts)[1].astype(np.int64)
         sets[ns.name] = np.unique(idx)
 
+    # point masses: their rotational inertia joins the nodes' (the rotational inertia kernel), their
+    # mass the nodes' lumped mass (gravity) and the point mass array (the translational inertia)
+    point_mass = np.zeros(n)
+    for pm in model.masses:
+        try:
+            idx = sets[pm.nodes]
+        except KeyError:
+            raise KeyError(f"point mass on unknown node set {pm.nodes!r}; defined: {', '.join(sorted(sets))}") from None
+        point_mass[idx] += pm.mass
+        m_node[idx] += pm.mass
+        J_node[idx] += pm.J
     total_length = sum(g.length.sum() for g in groups)
     size = max(np.linalg.norm(np.ptp(X, axis=0)), total_length / max(len(model.beams), 1))
     return Discretization(
         X=X, Q0=Q0n, groups=groups, node_sets=sets, beam_elements=beam_elements,
         element_nodes=element_nodes, J_node=J_node, m_node=m_node, w_node_beam=w_node_beam,
-        rhoA_elem=rhoA_elem, length=float(size), model=model)
+        rhoA_elem=rhoA_elem, length=float(size), model=model, point_mass=point_mass)

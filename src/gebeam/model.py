@@ -273,6 +273,59 @@ class PrescribedRotation:
 # damping and initial conditions
 # ----------------------------------------------------------------------------------------------
 @dataclass
+class Point:
+    """A node of its own, outside every element, at ``position``; node set ``name``.  It carries a
+    :class:`PointMass` or, tied to a beam node by a :class:`Tie`, the node of a joint."""
+
+    name: str
+    position: Sequence[float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError("a point needs a name")
+        self.position = tuple(_vec3(self.position, "point position"))
+
+
+@dataclass
+class PointMass:
+    """A rigid point mass on each node of a node set: ``mass`` and the rotational inertia ``J``
+    about the node in global reference axes (three principal values on x, y, z, or a symmetric
+    3x3 matrix).  Gravity acts on its mass."""
+
+    nodes: str
+    mass: float = 0.0
+    J: Sequence = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        if not (np.isfinite(self.mass) and self.mass >= 0.0):
+            raise ValueError(f"point mass must be finite and >= 0, got {self.mass}")
+        J = np.asarray(self.J, float)
+        J = np.diag(J) if J.shape == (3,) else J
+        if J.shape != (3, 3) or not np.all(np.isfinite(J)) or not np.allclose(J, J.T):
+            raise ValueError("point mass J must be three values or a symmetric 3x3 matrix")
+        if np.linalg.eigvalsh(J).min() < -1e-12 * max(np.abs(J).max(), 1e-300):
+            raise ValueError("point mass J must be positive semi-definite")
+        self.J = J
+
+
+@dataclass
+class Tie:
+    """A linear multi-point constraint: the DOFs ``dofs`` of each node of ``nodes`` equal those of
+    the node of ``to`` with the same place in its set (both sets of one size).  Eliminated from
+    the system (u_nodes = u_to), so the band stays a band; tying all six DOFs of two coincident
+    nodes is the same as merging them into one node."""
+
+    nodes: str
+    to: str
+    dofs: Sequence[str] = DOF_NAMES
+
+    def __post_init__(self):
+        self.dofs = _dof_list(self.dofs)
+        if self.nodes == self.to:
+            raise ValueError("a tie needs two different node sets")
+
+
+@dataclass
 class Damping:
     """Internal damping proportional to velocity (seed eq. 25): a force ``-mu M v`` with M the
     translational mass (``kind="linear"``) or a moment ``-mu J omega`` with J the rotational
@@ -331,6 +384,9 @@ class Model:
     initial: list = field(default_factory=list)
     prescribed: list = field(default_factory=list)
     lumped_mass: bool = False
+    points: list = field(default_factory=list)  # Point: nodes outside the elements
+    masses: list = field(default_factory=list)  # PointMass
+    constraints: list = field(default_factory=list)  # Tie
 
     def __post_init__(self):
         if not self.beams:

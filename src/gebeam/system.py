@@ -69,6 +69,25 @@ def _first_occurrences(keys):
     return [f.reshape(k.shape) for f, k in zip(np.split(flags, ends), keys)]
 
 
+def _tie_terms(disc: Discretization):
+    """The ties of the model (:class:`gebeam.model.Tie`) as arrays of terms ``u[s, k] = c u[m, l]``:
+    (slave nodes, slave DOFs, master nodes, master DOFs, coefficients)."""
+    terms = []
+    for tie in getattr(disc.model, "constraints", None) or []:
+        a, b = disc.nodes(tie.nodes), disc.nodes(tie.to)
+        if a.size != b.size:
+            raise ValueError(f"tie of {tie.nodes!r} ({a.size} nodes) to {tie.to!r} ({b.size} nodes): "
+                             "the node sets must be of one size")
+        for d in tie.dofs:
+            k = DOF_NAMES.index(d)
+            terms += [(int(s), k, int(m), k, 1.0) for s, m in zip(a, b)]
+    if not terms:
+        e = np.zeros(0, dtype=np.int64)
+        return e, e, e, e, np.zeros(0)
+    sn, sk, mn, mk, c = (np.array(v) for v in zip(*terms))
+    return sn.astype(np.int64), sk.astype(np.int64), mn.astype(np.int64), mk.astype(np.int64), c.astype(float)
+
+
 def _touched(shape):
     """A zero array whose pages are already mapped.  ``np.zeros`` maps them lazily, so the first
     writes fault them in one by one: for the work arrays of a large mesh (170 MB for 100,000
@@ -90,9 +109,10 @@ class System:
     # gebeam.aot, only runs with the JIT pay that compilation; the threshold is kept for them.)
     CONDENSE_MIN_ELEMENTS = 32
 
-    def __init__(self, disc: Discretization, condense: bool | None = None):
+    def __init__(self, disc: Discretization, condense: bool | None = None, condense_min_elements: int | None = None):
         """``condense``: eliminate the interior nodes of elements of order >= 2 before the band
-        solve -- True, False, or None: for element groups of at least ``CONDENSE_MIN_ELEMENTS``."""
+        solve -- True, False, or None: for element groups of at least ``condense_min_elements``
+        (default ``CONDENSE_MIN_ELEMENTS``)."""
         self.disc = disc
         model = disc.model
         n = disc.n_nodes
@@ -105,8 +125,15 @@ class System:
         # whose interior nodes are shared (merged with another beam's node) stays in the band
         # whole, and so does a small group (see CONDENSE_MIN_ELEMENTS).
         uses = np.bincount(np.concatenate([g.conn.reshape(-1) for g in disc.groups]), minlength=n)
+        self.ties = _tie_terms(disc)  # (slave node, slave dof, master node, master dof, coefficient)
+        tied = np.zeros(n, dtype=bool)
+        tied[self.ties[0]] = True
+        min_elements = self.CONDENSE_MIN_ELEMENTS if condense_min_elements is None else int(condense_min_elements)
+        # a group with a tied node stays whole: the elimination of a tie moves its node's rows,
+        # which a condensed element's couplings could not follow
         self.condensed = [g.conn.shape[1] > 2 and bool(np.all(uses[g.conn[:, 1:-1]] == 1))
-                          and (condense or (condense is None and g.n_elements >= self.CONDENSE_MIN_ELEMENTS))
+                          and not np.any(tied[g.conn])
+                          and (condense or (condense is None and g.n_elements >= min_elements))
                           for g in disc.groups]
         interior = np.zeros(n, dtype=bool)
         for g, c in zip(disc.groups, self.condensed):
@@ -122,6 +149,18 @@ class System:
         rows = np.concatenate([np.repeat(lk, lk.shape[1], axis=1).reshape(-1) for lk in links])
         cols = np.concatenate([np.tile(lk, (1, lk.shape[1])).reshape(-1) for lk in links])
         adj = coo_matrix((np.ones(rows.size), (rows, cols)), shape=(nb, nb)).tocsr()
+        self._fill = np.zeros((0, 2), dtype=np.int64)  # blocks only the ties' elimination writes
+        if self.ties[0].size:  # a tie's elimination couples its master with its slave's neighbours
+            sl, ms = rank[self.ties[0]], rank[self.ties[2]]
+            nbrs = [adj[k].indices for k in sl]
+            pairs = np.array([(m, j) for m, js in zip(ms, nbrs) for j in np.r_[js, m]]
+                             + [(m, k) for m, k in zip(ms, sl)])
+            both = np.unique(np.r_[pairs, pairs[:, ::-1]], axis=0)
+            self._fill = both[np.asarray(adj[both[:, 0], both[:, 1]]).ravel() == 0]
+            links.append(pairs)
+            rows = np.r_[rows, pairs[:, 0], pairs[:, 1]]
+            cols = np.r_[cols, pairs[:, 1], pairs[:, 0]]
+            adj = coo_matrix((np.ones(rows.size), (rows, cols)), shape=(nb, nb)).tocsr()
 
         def bandwidth(pos):
             return max(int(np.max(np.abs(pos[lk][:, :, None] - pos[lk][:, None, :]))) for lk in links)
@@ -141,6 +180,7 @@ class System:
                 perm[inner] = k + np.arange(inner.size)
                 k += inner.size
         self.perm = perm  # node -> position in the ordering
+        self._fill_pos = (pos[self._fill[:, 0]], pos[self._fill[:, 1]])  # band ranks -> positions
         self.dof0 = 6 * perm
         bw = max(bandwidth(pos), 1)  # >= 1: also holds Kii of a cubic element's two interior nodes
         # The tangent in block band storage (gebeam.blockband): K[I, bw + J - I] is the 6x6 block
@@ -177,7 +217,13 @@ class System:
         # (kernels.beam_internal): _rot_own[k][e, a] for the node's first element over all groups
         # (every node belongs to an element: the mesh is made of beams)
         self._rot_own = _first_occurrences([g.conn for g in disc.groups])
-        assert sum(int(o.sum()) for o in self._rot_own) == n, "a node of no element"
+        # nodes of no element (gebeam.model.Point): their rotational-inertia blocks are added apart
+        self._loose = np.nonzero(uses == 0)[0]
+        # point masses: a group of one-node "elements" for kernels.mass_apply
+        pm = disc.point_mass if disc.point_mass is not None else np.zeros(n)
+        carriers = np.nonzero(pm)[0]
+        self._point_conn = carriers.reshape(-1, 1).astype(np.int64)
+        self._point_Me = np.ascontiguousarray(pm[carriers].reshape(-1, 1, 1))
         self._no_own = np.zeros((0, 0), dtype=np.bool_)
         # the first writer of every block in the element sweeps (groups in turn, elements, node pairs
         # a, b in order): _first_writers[k][e, a, b], for kernels.beam_internal to set the block there
@@ -218,6 +264,15 @@ class System:
                     owner[key] = p
                     fixed[self.dof0[node] + k] = True
             self.prescribed.append((p, nodes))
+        sn, sk, mn, mk, c = self.ties
+        slave, master = self.dof0[sn] + sk, self.dof0[mn] + mk
+        if np.any(fixed[slave]) or np.any(fixed[master]):
+            raise ValueError("a tied DOF is also fixed or prescribed: fix the DOF on one side of the tie only "
+                             "(the tie carries it to the other)")
+        if np.intersect1d(slave, master).size or np.unique(slave).size != slave.size:
+            raise ValueError("ties form a chain or tie a DOF twice: tie every node to one node that is tied to none")
+        self._tie_slave, self._tie_master, self._tie_c = slave, master, c
+        self._tie_slave_nodes, self._tie_master_nodes = 6 * sn + sk, 6 * mn + mk  # in node order
         self.fixed = fixed
         fixed_pos = np.nonzero(fixed)[0]
         # where finish puts ones: the fixed DOFs' diagonal entries, as flat indices into K
@@ -319,9 +374,58 @@ class System:
         return self._first_writers
 
     def finish(self):
-        """Ones on the diagonal of fixed DOFs."""
+        """Ones on the diagonal of fixed DOFs; the ties eliminated (:meth:`eliminate_ties`)."""
         self.tangent_for_adding()
         self.K.reshape(-1)[self._fixed_diagonal] = 1.0
+        if self._tie_c.size:
+            self.eliminate_ties(1.0)
+
+    def eliminate_ties(self, diagonal: float, K=None, r=None):
+        """Eliminate the ties ``u_s = c u_m`` from the assembled ``K`` and ``r`` (the system's, by
+        default): ``T^T K T`` and ``T^T r`` with ``u = T u_reduced`` -- a slave's row is added,
+        times c, to its master's row, then its column to its master's column -- and the slave DOFs
+        left with ``diagonal`` on the diagonal and nothing else, like fixed DOFs; :meth:`solve`
+        and :class:`~gebeam.linalg.Factorization` give them their masters' values back.  Vectorised
+        over the ties and the band's blocks (the band has room: the slaves' neighbours are the
+        masters' too, see ``__init__``)."""
+        K = self.K if K is None else K
+        r = self.r if r is None else r
+        bw, nn = self.block_bandwidth, K.shape[0]
+        s, m, c = self._tie_slave, self._tie_master, self._tie_c
+        # the blocks no element writes hold the elimination's fill of an earlier assembly (the
+        # element sweep sets only its own blocks, see begin): start them from zero
+        fi, fj = self._fill_pos
+        K[fi, bw + fj - fi] = 0.0
+        ps, ks, pm, km = s // 6, s % 6, m // 6, m % 6
+        d = np.arange(-bw, bw + 1)[None, :]
+        if r is not None:
+            np.add.at(r, m, c * r[s])
+            r[s] = 0.0
+        # rows: row m += c row s (block columns j = ps + d)
+        j = ps[:, None] + d
+        to = bw + j - pm[:, None]
+        ok = (j >= 0) & (j < nn) & (to >= 0) & (to <= 2 * bw)
+        src = c[:, None, None] * K[ps[:, None], bw + d, ks[:, None], :]  # (T, 2bw+1, 6)
+        t_idx, d_idx = np.nonzero(ok)
+        np.add.at(K, (pm[t_idx], to[t_idx, d_idx], km[t_idx]), src[t_idx, d_idx])
+        K[ps[:, None], bw + d, ks[:, None], :] = 0.0
+        # columns: column m += c column s (block rows i = ps + d)
+        i = ps[:, None] + d
+        frm, to = bw - d, bw + pm[:, None] - i
+        ok = (i >= 0) & (i < nn) & (to >= 0) & (to <= 2 * bw)
+        t_idx, d_idx = np.nonzero(ok)
+        rows, cols = i[t_idx, d_idx], np.broadcast_to(frm, i.shape)[t_idx, d_idx]
+        src = c[t_idx, None] * K[rows, cols, :, ks[t_idx]]  # (k, 6)
+        np.add.at(K, (rows, to[t_idx, d_idx], slice(None), km[t_idx]), src)
+        K[rows, cols, :, ks[t_idx]] = 0.0
+        K[ps, bw, ks, ks] = diagonal
+
+    def expand_ties(self, x):
+        """Give the slave DOFs of ``x`` (node order, (n, 6) or (6n, k)) their masters' values."""
+        if self._tie_c.size:
+            flat = x.reshape(self.ndof, -1)
+            flat[self._tie_slave_nodes] = self._tie_c[:, None] * flat[self._tie_master_nodes]
+        return x
 
     def internal(self, state: State, want_K=True, sections=None):
         """Add internal forces (and tangent); return (strain energy, ref_u^2, ref_r^2)."""
@@ -358,7 +462,29 @@ class System:
             ru += du
             rr += dr
             iu += di
+        if self._loose.size or self._point_conn.size:
+            iu += self._nodal_extras(vec, ca + mu_v * cv, want_K)
         return ru + iu, rr + ir
+
+    def _nodal_extras(self, vec, coef, want_K):
+        """What the element sweep of :meth:`internal_inertia` does not reach: the rotational
+        inertia blocks of nodes of no element (formed by :meth:`rot_inertia` in ``_Kn``) and the
+        point masses' translational inertia (``r += m vec``, ``K += coef m``)."""
+        if want_K and self._loose.size:
+            free = ~self.fixed_by_node[self._loose, 3:]
+            self.K[self.perm[self._loose], self.block_bandwidth, 3:, 3:] += (
+                self._Kn[self._loose] * (free[:, :, None] & free[:, None, :]))
+        return self.point_mass_apply(vec, coef, want_K)
+
+    def point_mass_apply(self, vec, coef, want_K=True):
+        """The point masses' translational inertia: ``r += m vec`` and ``K += coef m`` at their
+        nodes (:func:`gebeam.kernels.mass_apply` on one-node elements)."""
+        if not self._point_conn.size:
+            return 0.0
+        if want_K:
+            self.tangent_for_adding()
+        return kernels.mass_apply(self._point_conn, self._point_Me, vec, coef, self.dof0, self.fixed, self.r,
+                                  self.K, self.block_bandwidth, want_K, self._empty_me, self._empty_me)
 
     def rot_inertia(self, state: State, D, ca, cv, mu_w, want_K=True, add_blocks=True):
         """Add the nodal rotational inertia and angular damping (:func:`gebeam.kernels.rot_inertia`);
@@ -433,6 +559,7 @@ class System:
         for g, (Kbi, Kib) in zip(self.disc.groups, couplings):
             iu += kernels.mass_apply(g.conn, g.Me, vec, ca + mu_v * cv, self.dof0, self.fixed, self.r,
                                      self.K, self.block_bandwidth, want_K, Kbi, Kib)
+        iu += self.point_mass_apply(vec, ca + mu_v * cv, want_K)
         ir = self.rot_inertia(state, D, ca, cv, mu_w, want_K)
         return iu, ir
 
@@ -449,7 +576,8 @@ class System:
         dx[:nb] = self._band_solve(rhs)
         for conn, _, X, z in self._condensing:
             kernels.expand(conn, self.dof0, X, z, dx)
-        return np.take(dx.reshape(-1, 6), self.perm, axis=0)  # node order; 2-5 times faster than [perm]
+        out = np.take(dx.reshape(-1, 6), self.perm, axis=0)  # node order; 2-5 times faster than [perm]
+        return self.expand_ties(out) if self._tie_c.size else out
 
     def _band_solve(self, b):
         """Solve the band system of the end nodes' DOFs (the first ``n_band / 6`` block rows of
@@ -510,7 +638,7 @@ class System:
         self.begin()
         self.tangent_for_adding()
         self.external(state, t, factor)
-        return self.matrix()
+        return self._eliminated()
 
     def mass(self, state: State) -> SystemMatrix:
         """The mass ``M = dr/d(acceleration)``: the consistent translational mass (``Me (x) 1_3``)
@@ -520,9 +648,10 @@ class System:
         for g, (Kbi, Kib) in zip(self.disc.groups, self.tangent_for_adding()):
             kernels.mass_apply(g.conn, g.Me, self._zero_n3(), 1.0, self.dof0, self.fixed, self.r, self.K,
                                self.block_bandwidth, True, Kbi, Kib)
+        self.point_mass_apply(self._zero_n3(), 1.0)
         R = so3.quat_to_matrix(state.q)
         self._add_node_blocks(np.einsum("nij,njk,nlk->nil", R, self.disc.J_node, R))
-        return self.matrix()
+        return self._eliminated()
 
     def damping_gyroscopic(self, state: State) -> SystemMatrix:
         """The velocity operator ``C = dr/d(velocity)``: velocity damping ``mu_v M`` (seed eq. 25)
@@ -537,6 +666,8 @@ class System:
             if mu_v:
                 kernels.mass_apply(g.conn, g.Me, self._zero_n3(), mu_v, self.dof0, self.fixed, self.r, self.K,
                                    self.block_bandwidth, True, Kbi, Kib)
+        if mu_v:
+            self.point_mass_apply(self._zero_n3(), mu_v)
         R = so3.quat_to_matrix(state.q)
         J = self.disc.J_node
         JW = np.einsum("nij,nj->ni", J, state.W)
@@ -544,6 +675,12 @@ class System:
         RJRt = np.einsum("nij,njk,nlk->nil", R, J, R)
         omega = np.einsum("nij,nj->ni", R, state.W)
         self._add_node_blocks(np.einsum("nij,njk,nlk->nil", R, inner, R) - RJRt @ so3.skew(omega))
+        return self._eliminated()
+
+    def _eliminated(self) -> SystemMatrix:
+        """A copy of an assembly without :meth:`finish` (zeros on the fixed DOFs), ties eliminated."""
+        if self._tie_c.size:
+            self.eliminate_ties(0.0)
         return self.matrix()
 
     def load_vector(self, state: State, t: float = 0.0) -> np.ndarray:
@@ -628,6 +765,9 @@ class System:
             rows = [np.repeat(g.conn, g.conn.shape[1], axis=1).ravel() for g in self.disc.groups]
             cols = [np.tile(g.conn, (1, g.conn.shape[1])).ravel() for g in self.disc.groups]
             vals = [g.Me.ravel() for g in self.disc.groups]
+            rows.append(self._point_conn[:, 0])
+            cols.append(self._point_conn[:, 0])
+            vals.append(self._point_Me.reshape(-1))
             self._mass = csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                                     shape=(self.n_nodes, self.n_nodes))
         return self._mass
