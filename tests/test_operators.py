@@ -342,3 +342,39 @@ def test_point_masses_on_free_nodes():
         model.loads = [g]
         res = gb.solve_static(model)
         assert res.history("b.end", "uz")[-1] == pytest.approx(-(2.0 + 0.01) * 1.5e-3 / 3.0, rel=0.02)
+
+
+# ------------------------------------------------------------------------- many models
+def test_a_system_is_reused_for_a_variant_of_its_model():
+    """System.update_model: new section values, point masses and loads on the same mesh give the
+    same solution, to the bit, as a system built anew for the variant."""
+    def model(EI, P, m):
+        sec = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=EI, EI2=EI, GJ=EI, rhoA=1.0, rhoI=0.01)
+        return gb.Model(beams=[gb.Line("b", (0, 0, 0), (1, 0, 0), n_elements=6, order=2, section=sec)],
+                        supports=[gb.Clamped("b.start")], masses=[gb.PointMass("b.end", mass=m)],
+                        loads=[gb.PointLoad("b.end", force=(0, -P, 0))])
+    system = gb.System(model(1.0, 0.1, 0.5).discretize())
+    gb.solve_static(model(1.0, 0.1, 0.5), system=system)
+    for variant in (model(2.0, 1.5, 0.5), model(0.5, 0.3, 0.7)):
+        again = gb.solve_dynamic(variant, t_end=0.1, dt=0.02, system=system)
+        fresh = gb.solve_dynamic(variant, t_end=0.1, dt=0.02)
+        assert np.array_equal(again.x, fresh.x) and np.array_equal(again.q, fresh.q)
+    with pytest.raises(ValueError, match="same mesh"):
+        other = model(1.0, 0.1, 0.5)
+        other.beams[0].n_elements = 5
+        system.update_model(other)
+
+
+def test_systems_run_in_threads():
+    """The kernels release the GIL (nogil): several systems stepped in threads give exactly the
+    results of the same runs one after the other."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    models = [_two_beams(False, order) for order in (1, 2, 1, 2)]
+    for k, m in enumerate(models):
+        m.loads[0].force = (1.0 + k, -0.5, 2.0)
+    serial = [gb.solve_dynamic(m, t_end=0.1, dt=0.02).x for m in models]
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        threaded = list(pool.map(lambda m: gb.solve_dynamic(m, t_end=0.1, dt=0.02).x, models))
+    for a, b in zip(serial, threaded):
+        assert np.array_equal(a, b)

@@ -98,7 +98,7 @@ def _copy_row(K, W, k):
                 dst[d, i, j] = src[d, i, j]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def solve(K, m, b, W, piv, x):
     """Solve ``A x = b`` by block LU, ``A`` the first ``nn = x.size // 6`` block rows of the block
     band ``K`` (``K[k, m + d]`` the 6x6 block of node rows k, node columns k + d).  ``W`` (nn,
@@ -217,7 +217,7 @@ def to_lapack(K, m, nn):
 # elimination as :func:`solve`, split into the factorisation and the substitutions.
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def factor(K, m, W, piv, P):
     """Block LU of the block band ``K`` (its first ``nn = W.shape[0]`` block rows) into ``W``:
     ``W[k, m]`` the LU of the pivot block D_k (row exchanges in ``piv[k]``), ``W[k, m - i]`` the
@@ -258,7 +258,7 @@ def factor(K, m, W, piv, P):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def solve_factored(W, piv, m, B):
     """``B <- A^-1 B`` in place for ``B`` (nn, 6, nc): nc right-hand sides, with ``W``, ``piv``
     from :func:`factor`."""
@@ -288,7 +288,7 @@ def solve_factored(W, piv, m, B):
                         Bk[r, c] -= f * X[s, c]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def matvec(K, m, X, Y, absolute):
     """``Y <- A X`` for ``X`` (nn, 6, nc), ``A`` the first nn block rows of the block band ``K``;
     with ``absolute``, ``Y <- |A| |X|`` (for backward errors)."""

@@ -130,7 +130,7 @@ def _skew_into(a, S):
     S[2, 2] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K, bw,
                   want_K, sect, Me, vec, cm, Kn, own, first, Kbi, Kib):
     """Internal forces (+ tangent) of one element group.  Returns (strain energy, sum of squares of
@@ -404,7 +404,7 @@ def _qmul_into(aw, ax, ay, az, q):
     q[3] = z * n
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def update_gauss(conn, N, dNds, Qg, Kg, dx):
     """Seed eq. (21) in incremental form: interpolate the nodal spatial rotation increments
     ``dx[:, 3:6]`` (dx the nodal increments, n x 6) to the Gauss points and update their rotation
@@ -450,7 +450,7 @@ def update_gauss(conn, N, dNds, Qg, Kg, dx):
                 Kg[e, g, k] += R[0, k] * v[0] + R[1, k] * v[1] + R[2, k] * v[2]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def update_nodes(x, q, dx):
     """Nodal update: ``x += du``, ``q <- exp(dtheta) q`` (multiplicative, seed 'configuración
     ajustada')."""
@@ -461,7 +461,7 @@ def update_nodes(x, q, dx):
         _qmul_into(w, a, b, c, q[i])
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def newmark_kinematics(x, q, x0, q0, v0, a0, W0, A0, h, beta, gamma, v, a, W, A, th, D):
     """Newmark on SO(3) (Simo & Vu-Quoc 1988) for the current iterate (x, q): accelerations and
     velocities from the translation and the material step rotation, per node; ``th`` receives the
@@ -480,7 +480,7 @@ def newmark_kinematics(x, q, x0, q0, v0, a0, W0, A0, h, beta, gamma, v, a, W, A,
             W[i, k] = W0[i, k] + h * ((1.0 - gamma) * A0[i, k] + gamma * Ak)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def rotation_step(q1, q0, th, Th, D):
     """Per node: spatial step rotation ``th = log(q1 q0^-1)``, its material form ``Th = R0^T th`` and
     ``D = R0^T T(th)`` (seed eq. 19), the derivative of Th with respect to a spatial iterative
@@ -529,7 +529,7 @@ def rotation_step(q1, q0, th, Th, D):
             D[i, k, 2] = r0 * T02 + r1 * T12 + r2 * T22
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def mass_apply(conn, Me, vec, coef, dof0, fixed, r, K, bw, want_K, Kbi, Kib):
     """Translational consistent mass: ``r += M vec`` and ``K += coef M`` (M = Me (x) 1_3); ``Kbi``,
     ``Kib`` as in :func:`beam_internal`.  Returns the sum of squares of the element inertial forces
@@ -567,7 +567,7 @@ def mass_apply(conn, Me, vec, coef, dof0, fixed, r, K, bw, want_K, Kbi, Kib):
     return ref
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K, Kn, add_blocks):
     """Nodal rotational inertia (seed eqs. 10, 14, 18) plus angular damping ``mu``.
 
@@ -654,7 +654,7 @@ def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K, Kn, ad
     return ref
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def nodal_outputs(q, Q0, W, A, J, x, p, q_abs, omega, alpha):
     """The stored nodal rotation fields and the rotational parts of the energy and momentum, in
     one sweep over the nodes: ``q_abs = q * Q0`` (the section frames, normalised), spatial angular velocity
@@ -688,7 +688,7 @@ def nodal_outputs(q, Q0, W, A, J, x, p, q_abs, omega, alpha):
     return e, hx, hy, hz
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def follower_loads(nodes, F, s, q, dof0, fixed, r, K, bw, want_K):
     """Follower point loads ``s R F0`` at the nodes (``F`` (k, 6): force and moment in the section
     frame, turning with it; R the node's rotation): subtracted from the residual ``r``, and, if
@@ -738,7 +738,7 @@ def _times_b6(A, B, S):
             S[i, c] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def condense(conn, dof0, K, bw, Kbi, Kib, r, X, z, rhs):
     """Static condensation of the interior nodes of one element group, before the band solve of the
     end nodes' DOFs.  Per element, with b its two end nodes and i its m interior nodes (which belong
@@ -822,7 +822,7 @@ def condense(conn, dof0, K, bw, Kbi, Kib, r, X, z, rhs):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def expand(conn, dof0, X, z, dx):
     """Increments of the condensed interior DOFs from the end nodes': ``dx_i = z - X dx_b``."""
     ne, nen = conn.shape

@@ -86,12 +86,12 @@ def _dot(a, b):
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _cay_factor(t):
     return 4.0 / (4.0 + t[0] * t[0] + t[1] * t[1] + t[2] * t[2])
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def cayley_increments(q0, q1, tau, G):
     """Spatial Cayley vectors ``tau`` (n, 3) of ``q1 q0^-1`` and ``G = d tau / d theta`` (n, 3, 3)
     for left perturbations ``q1 <- exp(dtheta) q1``: ``G = 1 - skew(tau)/2 + tau tau^T / 4``."""
@@ -115,7 +115,7 @@ def cayley_increments(q0, q1, tau, G):
             G[i, k, k] += 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def em_internal(x0, x1, conn, Qg0, Kg0, Qg1, Kg1, tau, G, K0, Gamma0, N, dNds, wJ, C, dof0, fixed,
                 r, K, bw, want_K, Kbi, Kib):
     """Midpoint internal forces of one element group (see the module docstring) and their exact
@@ -253,7 +253,7 @@ def em_internal(x0, x1, conn, Qg0, Kg0, Qg1, Kg1, tau, G, K0, Gamma0, N, dNds, w
     return energy, ref_u, ref_r
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def em_rot_inertia(q0, q1, W0, J, tau, G, h, mu0, mu1, dof0, fixed, r, K, bw, want_K, W1):
     """Nodal rotational inertia of the conserving rigid-body update (Cayley form of Simo & Wong
     1991) plus angular damping ``(mu0 pi_n + mu1 pi_n+1)/2``: moment ``(pi_n+1 - pi_n)/h`` with

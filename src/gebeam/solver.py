@@ -193,8 +193,15 @@ class _SubSteps:
                 self.level, self.easy = self.level - 1, 0
 
 
+def _system_for(model: Model, system: System | None) -> System:
+    """A new System for ``model``, or ``system`` (built for a variant of it with the same mesh and
+    supports) re-used with the model's values (:meth:`System.update_model`): parameter studies
+    skip the ordering and allocation of every case."""
+    return System(model.discretize()) if system is None else system.update_model(model)
+
+
 def solve_static(model: Model, analysis: Static | None = None, newton=None, observer=None,
-                 max_cuts: int = 8, **kwargs) -> Result:
+                 max_cuts: int = 8, system: System | None = None, **kwargs) -> Result:
     """Static equilibrium under the load-factor schedule of ``analysis`` (or ``Static(**kwargs)``).
 
     Each load step is solved by Newton-Raphson with the consistent tangent; the Newton history of
@@ -210,7 +217,7 @@ def solve_static(model: Model, analysis: Static | None = None, newton=None, obse
     settings = _settings(newton)
     if int(max_cuts) != max_cuts or not 0 <= max_cuts <= MAX_CUTS:
         raise ValueError(f"max_cuts must be an integer from 0 to {MAX_CUTS}, got {max_cuts}")
-    system = System(model.discretize())
+    system = _system_for(model, system)
     factors = analysis.factors()
     rec = Recorder(system, factors.size + 1, factors.size, observer=observer)
     state = system.initial_state()
@@ -313,7 +320,7 @@ def _accepts(fn, name):
 def solve_dynamic(model: Model, t_end: float, dt: float, integrator=None, newton=None,
                   output_every: int = 1, initial_state: State | Result | None = None,
                   sections: bool = True, progress=None, observer=None, max_cuts: int = 8,
-                  keep_history: bool = True) -> Result:
+                  keep_history: bool = True, system: System | None = None) -> Result:
     """Integrate the motion from ``t0`` (0, or the time of ``initial_state``) to ``t_end`` with
     steps ``dt`` (the last one shortened if needed), storing every ``output_every``-th step.
 
@@ -353,7 +360,7 @@ def solve_dynamic(model: Model, t_end: float, dt: float, integrator=None, newton
         raise ValueError("output_every must be an integer >= 1")
     if int(max_cuts) != max_cuts or not 0 <= max_cuts <= MAX_CUTS:
         raise ValueError(f"max_cuts must be an integer from 0 to {MAX_CUTS}, got {max_cuts}")
-    system = System(model.discretize())
+    system = _system_for(model, system)
     if isinstance(initial_state, Result):
         initial_state = initial_state.final_state
     if initial_state is not None:
@@ -376,12 +383,13 @@ def solve_dynamic(model: Model, t_end: float, dt: float, integrator=None, newton
 
 
 def continue_dynamic(model: Model, state: State, march: dict, t_end: float, integrator, newton=None,
-                     sections: bool = True, progress=None, observer=None, keep_history: bool = True) -> Result:
+                     sections: bool = True, progress=None, observer=None, keep_history: bool = True,
+                     system: System | None = None) -> Result:
     """Go on with a run from its stored ``state`` and stepping record ``march`` (the dict kept in
     ``Recorder.march``: t0, dt, output_every, max_cuts, step0, level, easy, w_ext, w_damp), as if
     it had never stopped: the same step times, the same step-size control.  Used by
     :func:`gebeam.io.hdf5.resume`; the initial state is not stored again."""
-    system = System(model.discretize())
+    system = _system_for(model, system)
     if not (np.isfinite(t_end) and t_end > state.t):
         raise ValueError(f"t_end ({t_end}) must be finite and after the stored time ({state.t})")
     if not keep_history and observer is None:

@@ -280,7 +280,12 @@ class System:
         self._fixed_diagonal = np.ravel_multi_index((node, np.full_like(node, bw), k, k), self.K.shape)
         self.fixed_by_node = fixed[self.dof0[:, None] + np.arange(6)]  # (n, 6), node order
 
-        # loads, grouped into arrays once
+        self._bind(model, disc)
+
+    def _bind(self, model, disc):
+        """What a model gives beyond its mesh and supports: loads grouped into arrays, damping and
+        the residual's round-off floor (from the section values)."""
+        n = disc.n_nodes
         self.loads = []
         for ld in model.loads:
             if isinstance(ld, PointLoad):
@@ -325,6 +330,34 @@ class System:
         eps = np.finfo(float).eps
         self.noise_u = 10 * eps * np.sqrt(ne) * cn * extent / h_min
         self.noise_r = self.noise_u * h_min + 10 * eps * np.sqrt(ne) * cm / h_min
+
+    def update_model(self, model):
+        """Re-use this system (its ordering, band and work arrays) for ``model``, a variant of the
+        one it was built for with the same mesh, supports, prescribed motions and ties: new section
+        values, point masses, loads and damping.  For parameter studies: no re-ordering and no
+        re-allocation, only the discretisation's values are computed again."""
+        disc = model.discretize()
+        old = self.disc
+        same = (disc.X.shape == old.X.shape and np.array_equal(disc.X, old.X) and len(disc.groups) == len(old.groups)
+                and all(np.array_equal(a.conn, b.conn) for a, b in zip(disc.groups, old.groups)))
+        if not same:
+            raise ValueError("update_model needs a model with the same mesh (beams, element counts and orders)")
+        if (model.supports, model.prescribed, model.constraints) != (old.model.supports, old.model.prescribed,
+                                                                     old.model.constraints):
+            raise ValueError("update_model needs the same supports, prescribed motions and ties")
+        for g, h in zip(old.groups, disc.groups):
+            g.C[:], g.Me[:] = h.C, h.Me
+        old.J_node[:], old.m_node[:], old.rhoA_elem[:] = disc.J_node, disc.m_node, disc.rhoA_elem
+        old.w_node_beam.update(disc.w_node_beam)
+        pm = disc.point_mass if disc.point_mass is not None else np.zeros(disc.n_nodes)
+        if not np.array_equal(np.nonzero(pm)[0], self._point_conn[:, 0]):
+            raise ValueError("update_model needs point masses on the same nodes")
+        self._point_Me[:, 0, 0] = pm[self._point_conn[:, 0]]
+        old.point_mass = pm
+        old.model = model
+        self._mass = None
+        self._bind(model, old)
+        return self
 
     # ------------------------------------------------------------------------------------------
     def initial_state(self) -> State:
