@@ -378,3 +378,30 @@ def test_systems_run_in_threads():
         threaded = list(pool.map(lambda m: gb.solve_dynamic(m, t_end=0.1, dt=0.02).x, models))
     for a, b in zip(serial, threaded):
         assert np.array_equal(a, b)
+
+
+def test_prescribed_load_is_the_derivative_of_the_residual():
+    """-K_fp dp/dfactor equals the change of the free DOFs' residual when the prescribed DOFs
+    move by their rates (a displacement and a rotation, at a deformed state): central differences,
+    1e-7 of the load's size."""
+    beam = gb.Line("b", (0, 0, 0), (1, 0, 0), n_elements=4, order=2, section=SEC)
+    arm = gb.Line("arm", (1, 0, 0), (1, 0.5, 0.2), n_elements=2, order=2, section=SEC)
+    model = gb.Model(beams=[beam, arm], supports=[gb.Clamped("b.start")],
+                     prescribed=[gb.PrescribedDisplacement("arm.end", "uz", amplitude=gb.Constant(0.2)),
+                                 gb.PrescribedRotation("arm.end", axis=(1, 0, 0), amplitude=gb.Constant(0.3))],
+                     loads=[gb.PointLoad("b.end", force=(0, 1.0, 0), follower=True)])
+    res = gb.solve_static(model, n_steps=2)
+    system = gb.System(model.discretize())
+    state = res.final_state
+    qp = system.prescribed_load(state)
+    rates = system.prescribed_rates(0.0)
+    eps = 1e-6
+    r = []
+    for s in (1, -1):
+        st = state.copy()
+        system.update(st, s * eps * rates)
+        r.append(_residual(system, st))
+    fd = -(r[0] - r[1]).reshape(-1, 6) / (2 * eps)
+    fd[system.fixed_by_node] = 0.0
+    assert np.abs(qp).max() > 1.0  # a real load
+    assert np.abs(qp - fd).max() <= 1e-7 * np.abs(qp).max()

@@ -252,6 +252,7 @@ class System:
             for node in disc.nodes(s.nodes):
                 for d in s.dofs:
                     fixed[self.dof0[node] + DOF_NAMES.index(d)] = True
+        self._supported = fixed.copy()  # the supports' DOFs alone (prescribed_load)
         self.prescribed = []
         for p in model.prescribed:
             nodes = disc.nodes(p.nodes)
@@ -736,6 +737,31 @@ class System:
             else:
                 rates[nodes, 3:] = np.asarray(p.axis) * p.amplitude(t)
         return rates
+
+    def prescribed_load(self, state: State, t: float = 0.0, factor: float = 1.0) -> np.ndarray:
+        """The load that moving the prescribed DOFs by :meth:`prescribed_rates` puts on the free
+        ones, ``-K_fp dp/dfactor`` (n, 6) in node order (zero on fixed DOFs), K the stiffness at
+        ``state`` with the loads at ``factor``: with it, a driver whose load factor also scales
+        the prescribed motions solves ``K_ff du = load_vector + prescribed_load`` for the
+        response to a unit increase of the factor."""
+        rates = self.prescribed_rates(t)
+        out = np.zeros((self.n_nodes, 6))
+        if not np.any(rates):
+            return out
+        fixed = self.fixed
+        self.fixed = self._supported  # the prescribed DOFs' rows and columns in the tangent
+        try:
+            self.begin()
+            self.internal(state)
+            self.external(state, t, factor)
+            self.tangent_for_adding()
+            A = SystemMatrix(self, self.K, self.couplings).tocsr()
+        finally:
+            self.fixed = fixed
+            self._stale = True  # what the tangent holds is not a normal assembly
+        out = -(A @ rates.reshape(-1)).reshape(-1, 6)
+        out[self.fixed_by_node] = 0.0
+        return out
 
     def _zero_D(self):
         return np.zeros((self.n_nodes, 3, 3))
