@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["plot_history", "plot_series", "plot_energy", "plot_momentum", "plot_snapshots", "animate",
-           "plane_of", "beam_curves", "FIGURE_TYPES"]
+           "plane_of", "beam_curves", "frame_steps", "tidy", "legend_covers_lines", "FIGURE_TYPES"]
 
 FIGURE_TYPES = (".png", ".svg", ".pdf")
 _UNITS_LABEL = {"x": "x", "y": "y", "z": "z", "angle_z": "rotation about z (rad)"}
@@ -59,8 +59,68 @@ def _save(fig, path) -> Path:
     if path.suffix.lower() not in FIGURE_TYPES:
         raise ValueError(f"{path}: unsupported figure type {path.suffix or '(none)'!r}; use "
                          + ", ".join(FIGURE_TYPES))
+    tidy(fig)
     fig.savefig(path, dpi=100)
     return path
+
+
+def _titles(fig):
+    out = [fig._suptitle] if getattr(fig, "_suptitle", None) is not None else []
+    for ax in fig.axes:
+        out += [ax.title, ax._left_title, ax._right_title]
+    return [t for t in out if t.get_visible() and t.get_text()]
+
+
+def _lines_in(ax):
+    """The data lines of ``ax`` as paths in display coordinates (NaN gaps removed)."""
+    out = []
+    for line in ax.lines:
+        if not line.get_visible() or len(line.get_xdata()) == 0:
+            continue
+        path = line.get_transform().transform_path(line.get_path())
+        out.append(path.cleaned(remove_nans=True))
+    return out
+
+
+def legend_covers_lines(ax, renderer=None) -> bool:
+    """Whether the legend of ``ax`` (drawn where it is now) lies over one of its data lines."""
+    leg = ax.get_legend()
+    if leg is None or not leg.get_visible():
+        return False
+    box = leg.get_window_extent(renderer)
+    return any(p.intersects_bbox(box, filled=False) for p in _lines_in(ax))
+
+
+def tidy(fig):
+    """Make ``fig`` readable at a glance (called on every figure before it is saved): a title wider
+    than the figure is wrapped onto more lines, and a legend that lies over a data line is moved
+    outside its axes, to the right (constrained layout makes room for it)."""
+    import textwrap
+
+    fig.draw_without_rendering()  # places the legends ("best") and lays out the axes
+    renderer = fig.canvas.get_renderer()
+    width = fig.bbox.width
+    moved = False
+    for text in _titles(fig):
+        words = text.get_text()
+        n = max(len(words), 1)
+        while n > 10:
+            box = text.get_window_extent(renderer)
+            if box.x0 >= 0.0 and box.x1 <= width:
+                break
+            n = int(n * 0.9)
+            text.set_text(textwrap.fill(" ".join(words.split()), n))
+            moved = True
+    for ax in fig.axes:
+        if legend_covers_lines(ax, renderer):
+            ax.get_legend().remove()
+            handles, labels = ax.get_legend_handles_labels()
+            ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0,
+                      fontsize="small")
+            moved = True
+    if moved:
+        fig.draw_without_rendering()
+    return fig
 
 
 def _as_list(results):
@@ -255,7 +315,7 @@ def plot_snapshots(result, every, path, plane: str | None = "auto", t_from: floa
     t = np.asarray(result.t)
     norm = colors.Normalize(vmin=float(t[idx[0]]), vmax=float(max(t[idx[-1]], t[idx[0]] + 1e-12)))
     cmap = cm.viridis
-    fig = _figure((7.0, 6.0))
+    fig = _figure((9.0, 6.0) if plane is None else (7.0, 6.0))
     if plane is None:
         ax = fig.add_subplot(projection="3d")
     else:
@@ -267,7 +327,7 @@ def plot_snapshots(result, every, path, plane: str | None = "auto", t_from: floa
         c = beam_curves(result, int(k))
         col = cmap(norm(t[k]))
         if plane is None:
-            ax.plot(c[:, 0], c[:, 1], c[:, 2], color=col, lw=1.2)
+            ax.plot(c[:, 0], c[:, 1], c[:, 2], color=col, lw=1.6)
         else:
             i, j = _axes_of(plane)
             ax.plot(c[:, i], c[:, j], color=col, lw=1.2)
@@ -279,7 +339,10 @@ def plot_snapshots(result, every, path, plane: str | None = "auto", t_from: floa
             ax.plot(X0[:, i], X0[:, j], "k:", lw=0.8, label="reference")
     if plane is None:
         lo, hi = _bounds(result, idx)
-        _equal_3d(ax, lo, hi)
+        if X0 is not None:
+            X0f = X0[np.all(np.isfinite(X0), axis=1)]
+            lo, hi = np.minimum(lo, X0f.min(axis=0)), np.maximum(hi, X0f.max(axis=0))
+        _tight_3d(ax, lo, hi)
         ax.set_xlabel("x")
         ax.set_ylabel("y")
         ax.set_zlabel("z")
@@ -289,7 +352,7 @@ def plot_snapshots(result, every, path, plane: str | None = "auto", t_from: floa
         ax.set_ylabel(plane[1])
         ax.grid(True, alpha=0.3)
     sm = cm.ScalarMappable(norm=norm, cmap=cmap)
-    fig.colorbar(sm, ax=ax, label="time", shrink=0.8)
+    fig.colorbar(sm, ax=ax, label="time", shrink=0.8, pad=0.08 if plane is None else 0.05)
     every_txt = f"every {every:g}" if every is not None else "every stored step"
     ax.set_title(title or f"deformed shapes, {every_txt}, t = {t[idx[0]]:g} .. {t[idx[-1]]:g}")
     return _save(fig, path)
@@ -303,28 +366,103 @@ def _reference_curve(result):
     return beam_curves(fake, 0)
 
 
-def _equal_3d(ax, lo, hi):
+def _tight_3d(ax, lo, hi, pad=0.04, min_fraction=0.2):
+    """3D limits tight around ``lo``..``hi`` (a margin of ``pad`` of the largest extent) at one
+    scale on every axis: the box's sides are proportional to the extents, so shapes keep their
+    proportions and no axis is padded to the largest one (a beam that flies 60 lengths along x stays
+    a readable size). An extent below ``min_fraction`` of the largest is widened about its centre
+    to that fraction, so that a flat motion still gets a 3D box."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    size = float(np.max(hi - lo)) or 1.0
+    half = 0.5 * np.maximum(hi - lo, min_fraction * size) + pad * size
     c = 0.5 * (lo + hi)
-    r = 0.5 * float(np.max(hi - lo)) or 1.0
-    ax.set_xlim(c[0] - r, c[0] + r)
-    ax.set_ylim(c[1] - r, c[1] + r)
-    ax.set_zlim(c[2] - r, c[2] + r)
-    ax.set_box_aspect((1, 1, 1))
+    ax.set_xlim(c[0] - half[0], c[0] + half[0])
+    ax.set_ylim(c[1] - half[1], c[1] + half[1])
+    ax.set_zlim(c[2] - half[2], c[2] + half[2])
+    aspect = half / half.max()
+    ax.set_box_aspect(tuple(aspect), zoom=1.0 + 0.25 * (1.0 - float(np.sort(aspect)[1])))  # fill a flat box's axes
+    from matplotlib.ticker import MaxNLocator
+
+    for k, axis in enumerate((ax.xaxis, ax.yaxis, ax.zaxis)):
+        axis.set_major_locator(MaxNLocator(max(3, int(round(8 * aspect[k])))))
+    return c - half, c + half
 
 
 # ----------------------------------------------------------------------------------------------
 # animation
 # ----------------------------------------------------------------------------------------------
+def turn_between(result, i, j) -> np.ndarray:
+    """Rotation angle (rad, in [0, pi]) of every section between stored steps ``i`` and ``j``
+    (arrays of equal length): 2 arccos |q_i . q_j| per node, shape (len(i), n)."""
+    q = np.asarray(result.q)
+    d = np.abs(np.einsum("tnk,tnk->tn", q[np.asarray(i)], q[np.asarray(j)]))
+    return 2.0 * np.arccos(np.minimum(d, 1.0))
+
+
+def frame_steps(result, every: float | None = None, max_frames: int = 120, max_turn: float | None = 0.4,
+                t_from: float | None = None, t_to: float | None = None) -> np.ndarray:
+    """The stored steps an animation draws, evenly spaced in time from ``t_from`` to ``t_to``.
+
+    Every stored step, or the nearest to every ``every`` time units, thinned evenly to at most
+    ``max_frames``; but never so far apart that a section turns more than ``max_turn`` rad between
+    two frames (a beam spun at 4 rad/s drawn every 0.25 s turns 1 rad a frame and looks stroboscopic,
+    or even turns backwards; the default, 0.4 rad, is a sixteenth of a turn): that bound wins over
+    ``max_frames``, up to ``4 * max_frames`` frames (give ``t_to`` for a shorter clip of a long fast
+    run); the frames are then every ``stride``-th stored step, the largest stride that keeps to it.
+    The bound is checked on the sum of the turns between consecutive stored steps, an upper bound of
+    the turn between two frames.
+    """
+    idx = _steps_every(result, every, t_from, t_to)
+    if idx.size > max_frames:
+        idx = idx[np.unique(np.linspace(0, idx.size - 1, max_frames).round().astype(int))]
+    if max_turn is None or idx.size < 2 or np.asarray(result.q).shape[0] < 2:
+        return idx
+    lo, hi = int(idx[0]), int(idx[-1])
+    steps = np.arange(lo, hi + 1)
+    inc = turn_between(result, steps[:-1], steps[1:]).max(axis=1)  # turn of the fastest section per step
+    turn = np.concatenate([[0.0], np.cumsum(inc)])  # turn[k] - turn[j]: bound of the turn from j to k
+
+    def worst(frames):
+        return float(np.max(np.diff(turn[frames - lo]))) if frames.size > 1 else 0.0
+
+    if worst(idx) <= max_turn:
+        return idx
+    # a uniform stride of stored steps, the largest that keeps to the bound (and to 4 max_frames)
+    stride = max(int(np.median(np.diff(idx))), 1)
+    fewest = int(np.ceil((steps.size - 1) / (4 * max_frames)))
+    while stride > max(fewest, 1):
+        stride -= 1
+        if worst(steps[::stride]) <= max_turn:
+            break
+    out = steps[::stride]
+    return out if out[-1] == hi else np.r_[out, hi]
+
+
+_CASE_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple")
+
+
 def animate(result, path, fps: int = 15, every: float | None = None, plane: str | None = "auto",
-            max_frames: int = 120, triads: bool = True, dpi: int = 80, title: str = "") -> Path:
+            max_frames: int = 120, triads: bool = True, dpi: int = 80, title: str = "",
+            labels: Sequence[str] | None = None, max_turn: float | None = 0.4, t_from: float | None = None,
+            t_to: float | None = None, follow: bool | str = "auto") -> Path:
     """Write an animation of the motion to ``path`` (.gif).
 
-    Frames every ``every`` time units (default: evenly spread), at most ``max_frames``.  Plane
-    problems (detected with :func:`plane_of`, or ``plane=``) are drawn in 2D with the nodes marked;
-    spatial ones in 3D with the section triads t1 (red), t2 (green), t3 (blue) at the nodes.
-    The frames are drawn on matplotlib's Agg canvas -- the still parts once, the moving ones per
-    frame -- and written by Pillow, as matplotlib's PillowWriter does, only faster.
+    ``result`` may be a list of results drawn together, with ``labels`` in a legend (the follower
+    and the dead load of one problem); frames are the stored steps of the first picked by
+    :func:`frame_steps` (``every``, ``max_frames``, ``max_turn``, ``t_from``, ``t_to``), the others'
+    nearest in time.  Plane problems (detected with :func:`plane_of`, or ``plane=``) are drawn in
+    2D with the nodes marked; spatial ones in 3D, at one scale on every axis, with the section
+    triads t1 (red), t2 (green), t3 (blue) at up to 11 nodes of each beam.
+
+    ``follow``: the view moves with the beam instead of showing the whole flight at once: the beam
+    is drawn about the centre of its bounding box (axes x - x_c, ...; the centre's position is
+    printed with the time); "auto" follows when the flight spans more than twice the beam's size
+    (a free beam that travels 60 units keeps a readable size and readable triads).  The still parts
+    are drawn once and only the moving ones per frame, on matplotlib's Agg canvas; the frames are
+    written by Pillow, as matplotlib's PillowWriter does, only faster.
     """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
     from PIL import Image
 
     path = Path(path)
@@ -333,75 +471,112 @@ def animate(result, path, fps: int = 15, every: float | None = None, plane: str 
         raise ValueError(f"{path}: unsupported animation type {suffix or '(none)'!r}; use .gif")
     if not (isinstance(fps, (int, np.integer)) and fps > 0):
         raise ValueError(f"fps must be a positive integer, got {fps!r}")
-    t = np.asarray(result.t)
+    results = _as_list(result)
+    if labels is not None and len(labels) != len(results):
+        raise ValueError(f"{len(labels)} labels for {len(results)} results")
+    first = results[0]
+    t = np.asarray(first.t)
     if plane == "auto":
-        plane = plane_of(result)
-    idx = np.arange(t.size) if every is None else _steps_every(result, every)
-    if idx.size > max_frames:
-        idx = idx[np.unique(np.linspace(0, idx.size - 1, max_frames).round().astype(int))]
-    lo, hi = _bounds(result, idx)
-    size = float(np.max(hi - lo)) or 1.0
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
+        planes = {plane_of(r) for r in results}
+        plane = planes.pop() if len(planes) == 1 else None
+    idx = frame_steps(first, every, max_frames, max_turn, t_from, t_to)
+    steps = [idx] + [np.abs(np.asarray(r.t)[None, :] - t[idx][:, None]).argmin(axis=1) for r in results[1:]]
+    curves = [[beam_curves(r, int(k)) for k in s] for r, s in zip(results, steps)]
+    pts = [np.concatenate([c[f] for c in curves]) for f in range(idx.size)]
+    pts = [p[np.all(np.isfinite(p), axis=1)] for p in pts]
+    frame_lo = np.array([p.min(axis=0) for p in pts])
+    frame_hi = np.array([p.max(axis=0) for p in pts])
+    lo, hi = frame_lo.min(axis=0), frame_hi.max(axis=0)
+    beam_size = float(np.max(frame_hi - frame_lo)) or 1.0
+    flight = float(np.max(hi - lo)) or 1.0
+    if follow == "auto":
+        follow = flight > 2.0 * beam_size
+    axes_ij = (0, 1, 2) if plane is None else _axes_of(plane)
+    # the view: fixed (tight around the whole motion) or a window of the beam's size, at one scale
+    if follow:
+        half = 0.5 * np.max(frame_hi - frame_lo, axis=0) + 0.08 * beam_size
+        centres = 0.5 * (frame_lo + frame_hi)
+        lo, hi = -half, half
+        view = 2.0 * half
+        flight = beam_size
+    else:
+        centres = np.zeros((idx.size, 3))
+        view = hi - lo + 0.1 * flight
     if plane is None:
         figsize = (5.5, 5.0)
     else:
-        i, j = _axes_of(plane)
-        aspect = (hi[j] - lo[j] + 0.1 * size) / (hi[i] - lo[i] + 0.1 * size)
+        i, j = axes_ij
+        aspect = view[j] / view[i]
         figsize = (6.0, float(np.clip(6.0 * aspect + 0.8, 2.5, 7.0)))
-    fig = Figure(figsize=figsize, dpi=dpi)
+    fig = Figure(figsize=figsize, dpi=dpi, layout="constrained")
     canvas = FigureCanvasAgg(fig)
+    many = len(results) > 1
+    colours = [_CASE_COLOURS[k % len(_CASE_COLOURS)] if many else "k" for k in range(len(results))]
     if plane is None:
         ax = fig.add_subplot(projection="3d")
-        _equal_3d(ax, lo - 0.05 * size, hi + 0.05 * size)
-        ax.set_xlabel("x")
-        ax.set_ylabel("y")
-        ax.set_zlabel("z")
-        (line,) = ax.plot([], [], [], "k", lw=2)
-        R = np.asarray(result.rotation_matrices) if triads else None
-        arrows = [ax.plot([], [], [], color=c, lw=1.0)[0] for c in ("tab:red", "tab:green", "tab:blue")]
-        moving = [line] + (arrows if triads else [])
+        _tight_3d(ax, lo, hi, pad=0.05)
+        names = ("x - x_c", "y - y_c", "z - z_c") if follow else ("x", "y", "z")
+        ax.set_xlabel(names[0])
+        ax.set_ylabel(names[1])
+        ax.set_zlabel(names[2])
+        lines = [ax.plot([], [], [], color=c, lw=2, label=(labels[k] if labels else None))[0]
+                 for k, c in enumerate(colours)]
+        arrows = [[ax.plot([], [], [], color=c, lw=1.6)[0] for c in ("tab:red", "tab:green", "tab:blue")]
+                  for _ in results] if triads else []
+        dots = []
         label = ax.text2D(0.02, 0.95, "", transform=ax.transAxes)
     else:
-        i, j = _axes_of(plane)
+        i, j = axes_ij
         ax = fig.add_subplot()
-        pad = 0.05 * size
+        pad = 0.05 * flight
         ax.set_xlim(lo[i] - pad, hi[i] + pad)
         ax.set_ylim(lo[j] - pad, hi[j] + pad)
         ax.set_aspect("equal")
         ax.grid(True, alpha=0.3)
-        ax.set_xlabel(plane[0])
-        ax.set_ylabel(plane[1])
-        (line,) = ax.plot([], [], "k", lw=2)
-        (dots,) = ax.plot([], [], "o", color="tab:blue", ms=3)
-        moving = [line, dots]
+        ax.set_xlabel(f"{plane[0]} - {plane[0]}_c" if follow else plane[0])
+        ax.set_ylabel(f"{plane[1]} - {plane[1]}_c" if follow else plane[1])
+        lines = [ax.plot([], [], color=c, lw=2, label=(labels[k] if labels else None))[0]
+                 for k, c in enumerate(colours)]
+        dots = [ax.plot([], [], "o", color=("tab:blue" if not many else c), ms=3)[0] for c in colours]
+        arrows = []
         label = ax.text(0.02, 0.95, "", transform=ax.transAxes, va="top")
+    if labels:
+        ax.legend(loc="upper right", fontsize="small")
     if title:
         ax.set_title(title)
-    moving.append(label)
+    moving = lines + dots + [a for arr in arrows for a in arr] + [label]
     for a in moving:
         a.set_animated(True)
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
-    X = np.asarray(result.X)
-    scale = 0.8 * float(np.median([np.linalg.norm(X[c[:, -1]] - X[c[:, 0]], axis=1).mean() / (c.shape[1] - 1)
-                                   for c in result.conn]))  # triad length: about a node spacing
+    if triads:
+        picks = []
+        for r in results:
+            n = np.asarray(r.X).shape[0]
+            picks.append(np.unique(np.linspace(0, n - 1, min(n, 11)).round().astype(int)))
+        scale = 0.08 * beam_size  # triad length: readable at the scale the beam is drawn
+        R = [np.asarray(r.rotation_matrices) for r in results]
     frames = []
-    for k in idx:
-        c = beam_curves(result, int(k))
-        x = np.asarray(result.x[k])
-        label.set_text(f"t = {t[k]:.4g}")
-        if plane is None:
-            line.set_data_3d(c[:, 0], c[:, 1], c[:, 2])
-            if triads:
-                for col, art in enumerate(arrows):
-                    seg = np.stack([x, x + scale * R[k, :, :, col], np.full_like(x, np.nan)], axis=1)
-                    seg = seg.reshape(-1, 3)
-                    art.set_data_3d(seg[:, 0], seg[:, 1], seg[:, 2])
-        else:
-            line.set_data(c[:, i], c[:, j])
-            dots.set_data(x[:, i], x[:, j])
+    for f, k in enumerate(idx):
+        text = f"t = {t[k]:.4g}"
+        if follow:
+            text += ", centre (" + ", ".join(f"{centres[f][a]:.3g}" for a in axes_ij) + ")"
+        label.set_text(text)
+        for r_i, r in enumerate(results):
+            c = curves[r_i][f] - centres[f]
+            step = int(steps[r_i][f])
+            x = np.asarray(r.x[step]) - centres[f]
+            if plane is None:
+                lines[r_i].set_data_3d(c[:, 0], c[:, 1], c[:, 2])
+                if triads:
+                    xs = x[picks[r_i]]
+                    for col, art in enumerate(arrows[r_i]):
+                        tip = xs + scale * R[r_i][step, picks[r_i], :, col]
+                        seg = np.stack([xs, tip, np.full_like(xs, np.nan)], axis=1).reshape(-1, 3)
+                        art.set_data_3d(seg[:, 0], seg[:, 1], seg[:, 2])
+            else:
+                lines[r_i].set_data(c[:, i], c[:, j])
+                dots[r_i].set_data(x[:, i], x[:, j])
         canvas.restore_region(background)
         for a in moving:
             ax.draw_artist(a)

@@ -52,8 +52,9 @@ class Example:
     description: str
     cases: tuple[Case, ...]
     figure_function: Callable = field(repr=False, compare=False)
-    animate_case: int = 0
+    animate_cases: tuple[int, ...] = (0,)  # the cases drawn together in the animation
     animation_every: float | None = None
+    animation_options: dict = field(default_factory=dict, repr=False, compare=False)  # for plot.animate
 
     @property
     def model_file(self) -> Path:
@@ -70,11 +71,16 @@ class Example:
         return self.figure_function(cases, directory)
 
     def animate(self, cases: dict, path) -> Path:
-        """Write the animation of the example's main case (of the runs ``cases``) to ``path``."""
+        """Write the animation of the example's main case, or of its cases drawn together (P3's
+        follower and dead load), of the runs ``cases`` to ``path``."""
         from .. import plot
 
-        result = list(cases.values())[self.animate_case][2]
-        return plot.animate(result, path, every=self.animation_every, title=self.name)
+        runs = list(cases.items())
+        chosen = [runs[k] for k in self.animate_cases if k < len(runs)]
+        results = [c[1][2] for c in chosen]
+        labels = [c[0] for c in chosen] if len(chosen) > 1 else None
+        return plot.animate(results if labels else results[0], path, every=self.animation_every,
+                            title=self.name, labels=labels, **self.animation_options)
 
 
 def _ex(name, description, cases, figure_function, **kw):
@@ -95,7 +101,7 @@ EXAMPLES: dict[str, Example] = {e.name: e for e in (
     _ex("p3_follower_vs_dead",
         "Seed P3: cantilever under a tip load F0 sin(2t), follower against dead",
         [Case("follower load", "p3_follower"), Case("dead load", "p3_dead")], _figures.p3_figures,
-        animation_every=0.05),
+        animate_cases=(0, 1), animation_every=0.05),
     _ex("p4_flying_beam",
         "Seed P4: free-flying beam, force and moment pulse, EI = 500, h = 0.1 (seed Fig. 9a)",
         [Case("EI = 500, h = 0.1", "p4_flying_beam")], _figures.p4_figures, animation_every=0.1),
@@ -107,7 +113,8 @@ EXAMPLES: dict[str, Example] = {e.name: e for e in (
         [Case("3D", "flying_spaghetti_3d")], _figures.spaghetti_3d_figures, animation_every=0.1),
     _ex("spin_up",
         "Kane-Ryan-Banerjee spin-up: hub angle prescribed, 0 to 4 rad/s in 15 s",
-        [Case("spin-up", "spin_up")], _figures.spin_up_figures, animation_every=0.2),
+        [Case("spin-up", "spin_up")], _figures.spin_up_figures, animation_every=0.2,
+        animation_options={"t_to": 18.0, "fps": 20}),  # the spin-up and 3 s at full speed, 0.4 rad a frame
 )}
 
 
