@@ -9,11 +9,12 @@ import importlib.util
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 from gebeam.analysis import Analysis
-from gebeam.cli import main
+from gebeam.cli import main, summary
 
 FREE = """\
 schema_version = 1
@@ -175,7 +176,9 @@ def test_bad_overrides_and_options(cli, model, tmp_path):
     assert_user_error(cli("snapshots", tmp_path / "x.h5", "--every", "-1"), "--every must be a positive time")
     assert_user_error(cli("export", tmp_path / "x.h5"), "one of the arguments --vtk --csv is required")
     assert_user_error(cli("example", "p4_flyng_beam"), "unknown example 'p4_flyng_beam' (did you mean")
-    assert_user_error(cli("example", "p4_flying_beam", "-C", tmp_path / "nowhere"), "nowhere: no such directory")
+    (tmp_path / "afile").write_text("x")
+    assert_user_error(cli("example", "p4_flying_beam", "-o", tmp_path / "afile"),
+                      "afile: exists and is not a directory")
     assert not list(tmp_path.glob("*.h5"))
 
 
@@ -333,6 +336,9 @@ def test_examples_list_and_copy(cli, tmp_path):
     assert p.returncode == 0, p.stderr
     load_model(tmp_path / "p4_flying_beam.toml")  # a valid model file
     assert_user_error(cli("example", "p4_flying_beam", "-C", tmp_path), "file exists; use --overwrite")
+    p = cli("example", "p4_flying_beam", "-o", tmp_path / "new" / "p4")  # a folder of its own, made
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "new" / "p4" / "p4_flying_beam.toml").is_file()
 
 
 @needs_hdf5
@@ -341,10 +347,19 @@ def test_example_run_shortened(tmp_path):
     momentum h (F0 + F1)/2 per step exactly for a free body, so p_x = 8 * 0.3 (to the Newton tolerance)."""
     from gebeam.io.hdf5 import load_results
 
-    p = gebeam("example", "p4_flying_beam", "--run", "--set", "analysis.t_end=0.3", "-C", tmp_path, "-q")
+    out = tmp_path / "p4"  # not there yet: made
+    p = gebeam("example", "p4_flying_beam", "--run", "--set", "analysis.t_end=0.3", "-o", out)
     assert p.returncode == 0, p.stderr
-    written = [ln for ln in p.stdout.splitlines() if ln]
+    lines = [ln for ln in p.stdout.splitlines() if ln]
+    written = lines[lines.index("files written:") + 1:]
     assert any(w.endswith(".gif") for w in written) and any(w.endswith(".png") for w in written)
-    res = load_results(tmp_path / "p4_flying_beam.h5")
+    assert all(Path(w).parent == out for w in written)
+    res = load_results(out / "p4_flying_beam.h5")
+    # the run summary of `gebeam run`, before the files: its balance and momentum lines are those of
+    # the stored results (the head line has the wall time)
+    assert lines[0].startswith("completed: 3 time steps to t = 0.3, ")
+    told = lines[1:lines.index("files written:")]
+    assert told[0].startswith("time stepping ")  # where the time went, as `gebeam run` says
+    assert told[1:] == [ln for ln in summary(res).splitlines()[1:] if not ln.startswith("time stepping")]
     assert res.t[-1] == pytest.approx(0.3)
     assert res.linear_momentum[-1, 0] == pytest.approx(2.4, rel=1e-7)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import gebeam as gb
+from gebeam import plot
 from gebeam.examples import EXAMPLES, load_case, run_cases, run_example
 from gebeam.examples.builders import BUILDERS, SPIN_T, spin_up_angle
 from gebeam.examples.figures import chord_angle, revolution_time, rotating_frame_deflection
@@ -29,22 +30,37 @@ SHORT = {
 
 # examples whose animation is drawn here too (one plane, one spatial; the others' GIFs are the
 # same code); the whole pipeline with its HDF5 results is run by test_run_example_writes_everything
-ANIMATED = {"p4_flying_beam_flexible", "flying_spaghetti_3d"}
+# (and P3's, which draws its two cases together)
+ANIMATED = {"p4_flying_beam_flexible", "flying_spaghetti_3d", "p3_follower_vs_dead"}
 
 _RUNS: dict = {}
+_FIGURES: dict = {}  # name -> {file name: the matplotlib Figure as saved}
 
 
 def _run(name, tmp_path_factory):
     """Run the example once per session and draw its figures; returns (figure paths,
-    {case label: Result})."""
+    {case label: Result}). The figures themselves are kept in _FIGURES, as saved (the real
+    gebeam.plot._save writes each file; the wrapper only keeps the Figure it was given)."""
     if name not in _RUNS:
         cases = run_cases(name, SHORT[name])
         d = tmp_path_factory.mktemp(name)
         ex = EXAMPLES[name]
-        paths = ex.figures(cases, d)
+        saved, save = {}, plot._save
+
+        def keep(fig, path):
+            out = save(fig, path)
+            saved[out.name] = fig
+            return out
+
+        plot._save = keep
+        try:
+            paths = ex.figures(cases, d)
+        finally:
+            plot._save = save
         if name in ANIMATED:
             paths.append(ex.animate(cases, d / f"{name}.gif"))
         _RUNS[name] = (paths, {label: c[2] for label, c in cases.items()})
+        _FIGURES[name] = saved
     return _RUNS[name]
 
 
@@ -335,3 +351,99 @@ def test_every_example_runs_with_any_integrator_by_one_override(integrator):
             dt = analysis.dt
             r = gb.run(model, gb.Analysis(t_end=3 * dt, dt=dt, integrator=analysis.integrator, sections=False))
             assert r.n_steps == 4 and np.all(np.isfinite(r.x)), (name, case.label)
+
+
+# ----------------------------------------------------------------------------------------------
+# figures a reader can trust at a glance
+# ----------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", sorted(SHORT))
+def test_titles_fit_and_legends_leave_the_curves_clear(name, tmp_path_factory):
+    """Every title lies inside its figure (P1's integrator comparison was cut off), and no legend
+    lies over a data line (P4 flexible's energy legend covered the curves)."""
+    _run(name, tmp_path_factory)
+    figures = _FIGURES[name]
+    assert len(figures) >= 3
+    for file, fig in figures.items():
+        renderer = fig.canvas.get_renderer()
+        fig.draw_without_rendering()
+        for text in plot._titles(fig):
+            box = text.get_window_extent(renderer)
+            # a pixel of slack: text extents are rounded to the pixel grid
+            assert box.x0 >= -1 and box.x1 <= fig.bbox.width + 1, (file, text.get_text())
+            assert box.y0 >= -1 and box.y1 <= fig.bbox.height + 1, (file, text.get_text())
+        for ax in fig.axes:
+            assert not plot.legend_covers_lines(ax, renderer), (file, ax.get_title())
+
+
+def test_spaghetti_shapes_in_a_tight_box_at_one_scale(tmp_path_factory):
+    """The 3D shapes: limits tight around the drawn beam on every axis (not a 60-unit cube around a
+    beam of 10) and one scale on every axis (box sides proportional to the limits)."""
+    _run("flying_spaghetti_3d", tmp_path_factory)
+    fig = _FIGURES["flying_spaghetti_3d"]["spaghetti_3d_shapes.png"]
+    ax = next(a for a in fig.axes if a.name == "3d")
+    pts = np.concatenate([np.column_stack(ln.get_data_3d()) for ln in ax.lines])
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    size = float(np.max(hi - lo))
+    lims = np.array([ax.get_xlim(), ax.get_ylim(), ax.get_zlim()])
+    span = lims[:, 1] - lims[:, 0]
+    assert np.all(lims[:, 0] <= lo) and np.all(lims[:, 1] >= hi)  # nothing cut off
+    # at most the margin (4% of the largest extent each side) beyond the data, or the 20% floor of a
+    # flat extent: what _tight_3d promises
+    assert np.all(span <= np.maximum(hi - lo, 0.2 * size) + 0.08 * size + 1e-9), (span, hi - lo)
+    aspect = np.asarray(ax.get_box_aspect())
+    assert np.allclose(aspect / aspect.max(), span / span.max(), rtol=1e-6)
+
+
+def test_spaghetti_animation_follows_the_beam_with_readable_triads(tmp_path_factory):
+    """The flight spans about 60 units, six beam lengths: the animation's view follows the beam, a
+    window of about the beam's size, and every frame's beam lies inside it."""
+    _, runs = _run("flying_spaghetti_3d", tmp_path_factory)
+    (r,) = runs.values()
+    ex = EXAMPLES["flying_spaghetti_3d"]
+    idx = plot.frame_steps(r, ex.animation_every)
+    curves = [plot.beam_curves(r, int(k)) for k in idx]
+    curves = [c[np.all(np.isfinite(c), axis=1)] for c in curves]
+    extent = max(float(np.max(c.max(axis=0) - c.min(axis=0))) for c in curves)
+    flight = np.ptp(np.concatenate(curves), axis=0).max()
+    assert flight > 2.0 * extent  # the case where a fixed view makes the beam tiny
+    view = plot.animation_view([r], [idx])
+    assert view["follow"]
+    window = view["hi"] - view["lo"]
+    assert window.max() <= 1.2 * extent  # the window is the beam's size (+ 8% margins) ...
+    for c, centre in zip(curves, view["centres"]):  # ... and each frame's beam is inside it
+        assert np.all(c - centre >= view["lo"] - 1e-9) and np.all(c - centre <= view["hi"] + 1e-9)
+    assert view["triad"] >= 0.05 * window.max()  # a triad is at least a twentieth of the view
+
+
+@pytest.mark.parametrize("name", sorted(SHORT))
+def test_animation_turns_at_most_0_4_rad_a_frame(name, tmp_path_factory):
+    """No section turns more than 0.4 rad between two frames of an example's animation (the spin-up
+    turned about 1 rad a frame) unless every stored step is drawn; frames stay evenly spaced."""
+    _, runs = _run(name, tmp_path_factory)
+    ex = EXAMPLES[name]
+    r = list(runs.values())[ex.animate_cases[0]]
+    opts = {k: v for k, v in ex.animation_options.items() if k in ("t_from", "t_to", "max_frames")}
+    idx = plot.frame_steps(r, ex.animation_every, **opts)
+    turn = plot.turn_between(r, idx[:-1], idx[1:]).max(axis=1)
+    # frames are stored steps: where those are coarser than the bound (P4 flexible, h = 0.5) every
+    # stored step is drawn, and no finer motion is made up between them
+    assert turn.max() <= 0.4 + 1e-12 or np.all(np.diff(idx) == 1)
+    dt = np.diff(r.t[idx])
+    assert np.ptp(dt[:-1]) <= 1e-9 * max(1.0, r.t[-1])  # a uniform stride (the last may be shorter)
+    if name == "spin_up":  # the defect this guards against: every 0.2 s, thinned to 120 frames
+        old = plot.frame_steps(r, ex.animation_every, max_turn=None)
+        assert plot.turn_between(r, old[:-1], old[1:]).max() > 0.7
+
+
+def test_p3_animation_shows_follower_and_dead(tmp_path_factory):
+    """The P3 GIF, titled follower against dead, draws both: in a frame mid-run, hundreds of
+    pixels of each case's colour (a legend's handle is a few dozen)."""
+    paths, _ = _run("p3_follower_vs_dead", tmp_path_factory)
+    gif = next(p for p in paths if p.suffix == ".gif")
+    with PIL.open(gif) as im:
+        im.seek(im.n_frames // 2)
+        rgb = np.asarray(im.convert("RGB")).astype(int)
+    for colour in ((31, 119, 180), (255, 127, 14)):  # tab:blue (follower), tab:orange (dead)
+        near = np.abs(rgb - np.array(colour)).sum(axis=2) < 60  # the GIF's palette is 64 colours
+        assert near.sum() > 200, colour

@@ -121,3 +121,35 @@ def test_animation(plane_result, spatial_result, tmp_path):
         plot.animate(plane_result, tmp_path / "a.avi")
     with pytest.raises(ValueError, match="fps must be a positive integer"):
         plot.animate(plane_result, tmp_path / "a.gif", fps=0)
+
+
+def test_tidy_wraps_a_long_title_and_moves_a_legend_off_the_curves():
+    """The checks catch both defects on a figure made to have them, and tidy (run by every save)
+    removes them: the title wraps inside the figure, the legend goes outside the axes."""
+    fig = plot._figure()
+    ax = fig.subplots()
+    t = np.linspace(0.0, 1.0, 200)
+    for k in range(6):  # curves everywhere: no place inside the axes is free
+        ax.plot(t, np.sin(2 * np.pi * (t + k / 6)), label=f"curve {k}")
+    ax.legend(loc="center")
+    fig.suptitle("a title far too long to fit on one line of a figure seven inches wide " * 2)
+    fig.draw_without_rendering()
+    renderer = fig.canvas.get_renderer()
+    assert plot.legend_covers_lines(ax, renderer)
+    assert fig._suptitle.get_window_extent(renderer).width > fig.bbox.width
+    plot.tidy(fig)
+    assert not plot.legend_covers_lines(ax, renderer)
+    box = fig._suptitle.get_window_extent(renderer)
+    assert box.x0 >= 0 and box.x1 <= fig.bbox.width and "\n" in fig._suptitle.get_text()
+    assert len(ax.get_legend().get_texts()) == 6  # the same entries
+
+
+def test_frame_steps_bound_the_turn_between_frames(plane_result):
+    idx = plot.frame_steps(plane_result, max_turn=None)
+    assert np.array_equal(idx, np.arange(len(plane_result.t)))
+    turn = plot.turn_between(plane_result, idx[:-1], idx[1:]).max(axis=1)
+    bound = 0.5 * turn.max()  # half the largest turn of a stored step: needs no more than every step
+    coarse = plot.frame_steps(plane_result, max_frames=3, max_turn=None)
+    fine = plot.frame_steps(plane_result, max_frames=3, max_turn=3 * bound)
+    assert coarse.size <= 3 < fine.size
+    assert plot.turn_between(plane_result, fine[:-1], fine[1:]).max() <= 3 * bound

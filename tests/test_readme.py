@@ -37,9 +37,13 @@ def test_ci_runs_the_readme_test_command():
 def test_main_job_command_runs(tmp_path):
     main = _setup_commands()[0].split("&&")[-1].split()
     assert main[:2] == ["gebeam", "example"]
-    out = subprocess.run([sys.executable, "-m", "gebeam", *main[1:], "-q"], cwd=tmp_path,
+    out = subprocess.run([sys.executable, "-m", "gebeam", *main[1:]], cwd=tmp_path,
                          capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
-    written = list(tmp_path.iterdir())
-    assert any(p.suffix == ".h5" for p in written)
+    assert out.stdout.startswith("completed: ")  # the run summary, as `gebeam run` prints it
+    # everything in a folder of its own, which the command makes: nothing beside it
+    folder = main[main.index("-o") + 1]
+    assert [p.name for p in tmp_path.iterdir()] == [folder.rstrip("/")]
+    written = list((tmp_path / folder).iterdir())
+    assert any(p.suffix == ".h5" for p in written) and any(p.suffix == ".toml" for p in written)
     assert any(p.suffix == ".png" for p in written) and any(p.suffix == ".gif" for p in written)

@@ -441,8 +441,9 @@ def _copy_models(example, directory: Path, overwrite: bool, skip_existing=False)
 def cmd_example(args) -> int:
     ex, e = _example(args.name)
     directory = Path(args.directory)
-    if not directory.is_dir():
-        raise UserError(f"{directory}: no such directory")
+    if directory.exists() and not directory.is_dir():
+        raise UserError(f"{directory}: exists and is not a directory")
+    directory.mkdir(parents=True, exist_ok=True)
     if not args.run:
         if args.set:
             raise UserError("--set goes with --run (edit the copied model file otherwise)")
@@ -453,20 +454,30 @@ def cmd_example(args) -> int:
     from gebeam.solver import ConvergenceError
 
     progress = Progress(None, None, enabled=not args.quiet)
+    several = len(e.cases) > 1
+
+    def report(label, result, seconds):  # the summary of `gebeam run`, case by case
+        progress.clear()
+        if not args.quiet:
+            print((f"{label}: " if several else "") + summary(result, seconds), flush=True)
+
     try:
-        written = ex.run_example(args.name, directory, overrides=list(args.set or []), progress=progress)
+        written = ex.run_example(args.name, directory, overrides=list(args.set or []), progress=progress,
+                                 on_case=report)
     except ConvergenceError as err:
         progress.clear()
         print(f"gebeam: example {args.name} failed: {err}", file=sys.stderr)
         return 1
     except FileExistsError as err:
         progress.clear()
-        raise UserError(f"{err}; use another -C directory") from None
+        raise UserError(f"{err}; use another -o folder") from None
     except ModelFileError:
         progress.clear()
         raise
     progress.clear()
     written = _copy_models(e, directory, False, skip_existing=True) + list(written)
+    if not args.quiet:
+        print("files written:")
     for p in written:
         print(p)
     return 0
@@ -549,15 +560,18 @@ def build_parser() -> argparse.ArgumentParser:
     ls.set_defaults(func=cmd_examples)
 
     e1 = sub.add_parser("example", help="copy (or run) a built-in example", description=(
-        "Copy the model file of a built-in example into DIR (default: the current folder); with --run, run "
-        "it there and write its figures and animation."))
+        "Copy the model file of a built-in example into DIR (default: the current folder; created if "
+        "missing); with --run, run it there, print the run summary of each case (as 'gebeam run' does) and "
+        "write its results, figures and animation."),
+        epilog="Example: gebeam example p4_flying_beam --run -o p4   (everything into the folder p4/)")
     e1.add_argument("name", metavar="NAME", help="example name (see 'gebeam examples')")
     e1.add_argument("--run", action="store_true", help="run it and write its figures and animation")
-    e1.add_argument("-C", dest="directory", default=".", metavar="DIR", help="target directory (default .)")
+    e1.add_argument("-o", "--output", "-C", dest="directory", default=".", metavar="DIR",
+                    help="folder for the files, created if missing (default: the current folder)")
     e1.add_argument("--overwrite", action="store_true", help="replace an existing model file (without --run)")
     e1.add_argument("--set", action="append", metavar="KEY=VALUE", default=[],
                     help="with --run: override a key of the example's model files, e.g. analysis.t_end=1")
-    e1.add_argument("-q", "--quiet", action="store_true", help="no progress line")
+    e1.add_argument("-q", "--quiet", action="store_true", help="no progress line and no summary: the files only")
     e1.set_defaults(func=cmd_example)
 
     co = sub.add_parser("compile", help="make the kernels ready: built ahead of time, or in numba's cache",

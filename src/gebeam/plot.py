@@ -33,7 +33,8 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["plot_history", "plot_series", "plot_energy", "plot_momentum", "plot_snapshots", "animate",
-           "plane_of", "beam_curves", "frame_steps", "tidy", "legend_covers_lines", "FIGURE_TYPES"]
+           "plane_of", "beam_curves", "frame_steps", "turn_between", "animation_view", "tidy",
+           "legend_covers_lines", "FIGURE_TYPES"]
 
 FIGURE_TYPES = (".png", ".svg", ".pdf")
 _UNITS_LABEL = {"x": "x", "y": "y", "z": "z", "angle_z": "rotation about z (rad)"}
@@ -403,18 +404,19 @@ def frame_steps(result, every: float | None = None, max_frames: int = 120, max_t
                 t_from: float | None = None, t_to: float | None = None) -> np.ndarray:
     """The stored steps an animation draws, evenly spaced in time from ``t_from`` to ``t_to``.
 
-    Every stored step, or the nearest to every ``every`` time units, thinned evenly to at most
-    ``max_frames``; but never so far apart that a section turns more than ``max_turn`` rad between
+    Every stored step, or the nearest to every ``every`` time units, thinned to at most
+    ``max_frames`` by a uniform stride; but never so far apart that a section turns more than ``max_turn`` rad between
     two frames (a beam spun at 4 rad/s drawn every 0.25 s turns 1 rad a frame and looks stroboscopic,
     or even turns backwards; the default, 0.4 rad, is a sixteenth of a turn): that bound wins over
     ``max_frames``, up to ``4 * max_frames`` frames (give ``t_to`` for a shorter clip of a long fast
     run); the frames are then every ``stride``-th stored step, the largest stride that keeps to it.
     The bound is checked on the sum of the turns between consecutive stored steps, an upper bound of
-    the turn between two frames.
+    the turn between two frames.  Frames are stored steps: where consecutive stored steps are further
+    apart than the bound (a coarse time step), every one is drawn and no motion is made up between.
     """
     idx = _steps_every(result, every, t_from, t_to)
-    if idx.size > max_frames:
-        idx = idx[np.unique(np.linspace(0, idx.size - 1, max_frames).round().astype(int))]
+    if idx.size > max_frames:  # a uniform stride: the frames stay evenly spaced in time
+        idx = idx[::int(np.ceil(idx.size / max_frames))]
     if max_turn is None or idx.size < 2 or np.asarray(result.q).shape[0] < 2:
         return idx
     lo, hi = int(idx[0]), int(idx[-1])
@@ -436,6 +438,34 @@ def frame_steps(result, every: float | None = None, max_frames: int = 120, max_t
             break
     out = steps[::stride]
     return out if out[-1] == hi else np.r_[out, hi]
+
+
+def animation_view(results, steps, follow: bool | str = "auto") -> dict:
+    """The view of an animation of ``results`` at their stored steps ``steps`` (one array each,
+    frame by frame): ``curves`` (per result, per frame), ``follow`` (resolved from "auto": the
+    flight spans more than twice the beam's largest extent), the view's ``lo`` and ``hi`` corners
+    (absolute, or about the beam's centre when following: the largest extent of the beam on each
+    axis with a margin of 8% of its size), the ``centres`` subtracted frame by frame (zero when
+    not following), ``flight`` (the size the margins are taken of) and the ``triad`` length, 8% of
+    the beam's size."""
+    curves = [[beam_curves(r, int(k)) for k in s] for r, s in zip(results, steps)]
+    pts = [np.concatenate([c[f] for c in curves]) for f in range(len(steps[0]))]
+    pts = [p[np.all(np.isfinite(p), axis=1)] for p in pts]
+    frame_lo = np.array([p.min(axis=0) for p in pts])
+    frame_hi = np.array([p.max(axis=0) for p in pts])
+    lo, hi = frame_lo.min(axis=0), frame_hi.max(axis=0)
+    beam_size = float(np.max(frame_hi - frame_lo)) or 1.0
+    flight = float(np.max(hi - lo)) or 1.0
+    if follow == "auto":
+        follow = flight > 2.0 * beam_size
+    if follow:
+        half = 0.5 * np.max(frame_hi - frame_lo, axis=0) + 0.08 * beam_size
+        centres = 0.5 * (frame_lo + frame_hi)
+        lo, hi, flight = -half, half, beam_size
+    else:
+        centres = np.zeros((len(steps[0]), 3))
+    return {"curves": curves, "follow": bool(follow), "lo": lo, "hi": hi, "centres": centres,
+            "flight": flight, "triad": 0.08 * beam_size}
 
 
 _CASE_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple")
@@ -481,27 +511,10 @@ def animate(result, path, fps: int = 15, every: float | None = None, plane: str 
         plane = planes.pop() if len(planes) == 1 else None
     idx = frame_steps(first, every, max_frames, max_turn, t_from, t_to)
     steps = [idx] + [np.abs(np.asarray(r.t)[None, :] - t[idx][:, None]).argmin(axis=1) for r in results[1:]]
-    curves = [[beam_curves(r, int(k)) for k in s] for r, s in zip(results, steps)]
-    pts = [np.concatenate([c[f] for c in curves]) for f in range(idx.size)]
-    pts = [p[np.all(np.isfinite(p), axis=1)] for p in pts]
-    frame_lo = np.array([p.min(axis=0) for p in pts])
-    frame_hi = np.array([p.max(axis=0) for p in pts])
-    lo, hi = frame_lo.min(axis=0), frame_hi.max(axis=0)
-    beam_size = float(np.max(frame_hi - frame_lo)) or 1.0
-    flight = float(np.max(hi - lo)) or 1.0
-    if follow == "auto":
-        follow = flight > 2.0 * beam_size
+    v = animation_view(results, steps, follow)
+    curves, follow, lo, hi, centres, flight = v["curves"], v["follow"], v["lo"], v["hi"], v["centres"], v["flight"]
     axes_ij = (0, 1, 2) if plane is None else _axes_of(plane)
-    # the view: fixed (tight around the whole motion) or a window of the beam's size, at one scale
-    if follow:
-        half = 0.5 * np.max(frame_hi - frame_lo, axis=0) + 0.08 * beam_size
-        centres = 0.5 * (frame_lo + frame_hi)
-        lo, hi = -half, half
-        view = 2.0 * half
-        flight = beam_size
-    else:
-        centres = np.zeros((idx.size, 3))
-        view = hi - lo + 0.1 * flight
+    view = hi - lo + 0.1 * flight
     if plane is None:
         figsize = (5.5, 5.0)
     else:
@@ -554,7 +567,7 @@ def animate(result, path, fps: int = 15, every: float | None = None, plane: str 
         for r in results:
             n = np.asarray(r.X).shape[0]
             picks.append(np.unique(np.linspace(0, n - 1, min(n, 11)).round().astype(int)))
-        scale = 0.08 * beam_size  # triad length: readable at the scale the beam is drawn
+        scale = v["triad"]
         R = [np.asarray(r.rotation_matrices) for r in results]
     frames = []
     for f, k in enumerate(idx):

@@ -155,24 +155,30 @@ def run_cases(name: str, overrides=None, *, source: str = "file", progress=None)
 
 
 def run_example(name: str, directory, overrides=None, *, animation: bool = True, results: bool = True,
-                source: str = "file", progress=None) -> list[Path]:
+                source: str = "file", progress=None, on_case=None) -> list[Path]:
     """Run the example ``name``: every case's results (``<case>.h5``, if h5py is installed and
-    ``results``), the figures and an animation (``<name>.gif``) are written into ``directory``;
-    returns the paths written.
+    ``results``), the figures and an animation (``<name>.gif``) are written into ``directory``
+    (created if missing); returns the paths written.
+
+    ``on_case(label, result, seconds)`` is called after each case's run, with its wall time (the
+    command prints the run summary of ``gebeam run`` there).
 
     ``overrides``: "key=value" strings applied to every case (e.g. ``["analysis.t_end=3"]`` for a
     short run).  Raises FileExistsError before running anything if a results file or the animation
     is already there (results are never overwritten); a ConvergenceError of a case propagates
     after its results file has been closed as "failed", with the converged steps in it.
     """
+    import time
+
     from .. import analysis as _analysis
     from ..io.model_file import dumps_model
 
     ex = _get(name)
     directory = Path(directory)
-    if not directory.is_dir():
-        raise NotADirectoryError(f"{directory}: no such directory")
+    if directory.exists() and not directory.is_dir():
+        raise NotADirectoryError(f"{directory}: exists and is not a directory")
     loaded = [(c, *load_case(c, overrides, source)) for c in ex.cases]
+    directory.mkdir(parents=True, exist_ok=True)
     hdf5 = None
     if results:
         try:
@@ -192,6 +198,7 @@ def run_example(name: str, directory, overrides=None, *, animation: bool = True,
             writer = hdf5.ResultsWriter(results_paths[k], model_text=dumps_model(model, analysis),
                                         meta={"example": ex.name, "case": case.label,
                                               "overrides": list(case.overrides) + list(overrides or [])})
+        start = time.perf_counter()
         try:
             result = _analysis.run(model, analysis, observer=writer, progress=progress)
         except BaseException as err:
@@ -204,6 +211,8 @@ def run_example(name: str, directory, overrides=None, *, animation: bool = True,
             writer.close("completed")
             written.append(results_paths[k])
         cases[case.label] = (model, analysis, result)
+        if on_case is not None:
+            on_case(case.label, result, time.perf_counter() - start)
     written += ex.figures(cases, directory)
     if animation:
         written.append(ex.animate(cases, gif))
