@@ -21,6 +21,8 @@ import sys
 import time
 from pathlib import Path
 
+from gebeam.progress import RunProgress
+
 __all__ = ["main", "build_parser", "UserError"]
 
 
@@ -52,58 +54,8 @@ def _existing(path, what="file") -> Path:
 
 
 # ----------------------------------------------------------------------------------------------
-# progress and summary
+# progress (gebeam.progress: tqdm's bars) and summary
 # ----------------------------------------------------------------------------------------------
-class Progress:
-    """Progress line on ``stream`` (stderr): shown only when it is a terminal and the run has taken
-    more than ``delay`` seconds; redrawn at most ten times a second, erased at the end."""
-
-    def __init__(self, t_end=None, dt=None, stream=None, enabled=True, delay=1.0):
-        self.stream = stream if stream is not None else sys.stderr
-        self.enabled = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.t_end, self.dt, self.delay = t_end, dt, delay
-        self.start = time.perf_counter()
-        self.last = 0.0
-        self.t0 = None
-        self.iterations = 0
-        self.steps = 0
-        self.width = 0
-
-    def __call__(self, t, step, iterations):
-        self.iterations += int(iterations)
-        self.steps = step
-        if self.t0 is None:  # the start time: one step before the first report
-            self.t0 = t - self.dt if self.dt else t
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if now - self.start < self.delay or now - self.last < 0.1:
-            return
-        self.last = now
-        elapsed = now - self.start
-        line = f"t = {t:.6g}"
-        if self.t_end:
-            frac = min(max((t - self.t0) / max(self.t_end - self.t0, 1e-300), 0.0), 1.0)
-            bar = "#" * int(24 * frac)
-            eta = elapsed * (1.0 - frac) / frac if frac > 0 else math.nan
-            line = f"[{bar:<24}] {100 * frac:3.0f}%  t = {t:.6g} / {self.t_end:g}"
-            n = math.ceil((self.t_end - self.t0) / self.dt - 1e-9) if self.dt else None
-            line += f"  step {step}" + (f"/{n}" if n else "")
-            line += f"  Newton {iterations} (total {self.iterations})  {elapsed:.0f} s, ETA {eta:.0f} s"
-        else:
-            line += f"  step {step}  Newton {iterations} (total {self.iterations})  {elapsed:.0f} s"
-        pad = max(self.width - len(line), 0)
-        self.width = len(line)
-        self.stream.write("\r" + line + " " * pad)
-        self.stream.flush()
-
-    def clear(self):
-        if self.enabled and self.width:
-            self.stream.write("\r" + " " * self.width + "\r")
-            self.stream.flush()
-            self.width = 0
-
-
 def _vec(v):
     return "(" + ", ".join(f"{x:.6g}" for x in v) + ")"
 
@@ -192,7 +144,7 @@ def cmd_run(args) -> int:
         raise UserError(f"{out}: results file exists; use --overwrite to replace it") from None
     except (OSError, hdf5.ResultsFileError) as e:
         raise UserError(f"{out}: cannot write results: {e}") from None
-    progress = Progress(analysis.t_end, analysis.dt, enabled=not args.quiet)
+    progress = RunProgress(analysis.t_end, analysis.dt, enabled=not args.quiet)
     t0 = time.perf_counter()
     try:
         # the file keeps the history: memory holds one stored step, however long the run
@@ -251,7 +203,7 @@ def _resume(args) -> int:
         if stored is not None and given[0] != stored[0]:
             raise UserError(f"{args.model}: differs from the model stored in {path}; --resume continues the "
                             "stored model (leave MODEL out)")
-    progress = Progress(args.t_end, None, enabled=not args.quiet)
+    progress = RunProgress(args.t_end, None, enabled=not args.quiet)
     t0 = time.perf_counter()
     try:
         result = hdf5.resume(path, t_end=args.t_end, progress=progress)
@@ -368,7 +320,7 @@ def cmd_export(args) -> int:
             raise UserError(f"{d}: exists and is not a directory")
         result = _load_results(result_path)
         vtk = _need("gebeam.io.vtk")
-        written = vtk.export_vtk(result, d, overwrite=args.overwrite)
+        written = vtk.export_vtk(result, d, overwrite=args.overwrite, progress=True)
     else:
         if not args.node:
             raise UserError("--csv needs --node NAME")
@@ -453,7 +405,7 @@ def cmd_example(args) -> int:
     from gebeam.io.model_file import ModelFileError
     from gebeam.solver import ConvergenceError
 
-    progress = Progress(None, None, enabled=not args.quiet)
+    progress = RunProgress(None, None, enabled=not args.quiet)
     several = len(e.cases) > 1
 
     def report(label, result, seconds):  # the summary of `gebeam run`, case by case
@@ -498,9 +450,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="run the analysis of a model file", description=(
         "Validate MODEL.toml, run its analysis and write the results (HDF5) next to it (MODEL.h5) or to -o. "
-        "A progress line (simulated time, step, Newton iterations) is shown on stderr when it is a terminal "
-        "and the run takes more than a second; a summary (steps, Newton iterations, wall time, energy "
-        "balance, momentum) is printed at the end."),
+        "A progress bar (simulated time, step, Newton iterations; tqdm, the 'progress' extra) is shown on "
+        "stderr when it is a terminal and the run takes more than a second; a summary (steps, Newton "
+        "iterations, wall time, energy balance, momentum) is printed at the end."),
         epilog="Examples: gebeam run beam.toml --set analysis.dt=0.005 --set beams[0].n_elements=20; "
                "gebeam run --resume beam.h5 --t-end 20.  Exit status 0 success, 1 the analysis failed, 2 bad "
                "input.")
@@ -514,7 +466,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--resume", metavar="RESULTS.h5",
                    help="continue the run stored in RESULTS.h5 (to --t-end)")
     r.add_argument("--t-end", type=float, metavar="T", help="end time (same as --set analysis.t_end=T)")
-    r.add_argument("-q", "--quiet", action="store_true", help="no progress line and no summary")
+    r.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary")
     r.set_defaults(func=cmd_run)
 
     pl = sub.add_parser("plot", help="time histories of node quantities", description=(
@@ -571,7 +523,7 @@ def build_parser() -> argparse.ArgumentParser:
     e1.add_argument("--overwrite", action="store_true", help="replace an existing model file (without --run)")
     e1.add_argument("--set", action="append", metavar="KEY=VALUE", default=[],
                     help="with --run: override a key of the example's model files, e.g. analysis.t_end=1")
-    e1.add_argument("-q", "--quiet", action="store_true", help="no progress line and no summary: the files only")
+    e1.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary: the files only")
     e1.set_defaults(func=cmd_example)
 
     co = sub.add_parser("compile", help="make the kernels ready: built ahead of time, or in numba's cache",

@@ -90,11 +90,14 @@ def _cell_means(result, k, ids):
     return out
 
 
-def export_vtk(result, directory, name: str = "result", overwrite: bool = False) -> Path:
+def export_vtk(result, directory, name: str = "result", overwrite: bool = False, progress: bool = False) -> Path:
     """Write ``result`` as ``directory/name.pvd`` with one ``name_NNNNN.vtu`` per stored step;
     returns the path of the ``.pvd``.  Raises :class:`FileExistsError` if that ``.pvd`` exists
     and ``overwrite`` is false; the ``.pvd`` is written last (under a temporary name, then renamed),
-    so a half-finished export never looks complete."""
+    so a half-finished export never looks complete.  ``progress``: count the steps on a
+    :func:`gebeam.progress.bar` (stderr, when it is a terminal)."""
+    from ..progress import iterate
+
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     pvd = directory / f"{name}.pvd"
@@ -109,7 +112,7 @@ def export_vtk(result, directory, name: str = "result", overwrite: bool = False)
     cells_xml = ('      <Cells>\n' + _int_array("connectivity", conn) + _int_array("offsets", offsets)
                  + _int_array("types", types, "UInt8") + '      </Cells>\n')
     entries = []
-    for k in range(len(t)):
+    for k in iterate(range(len(t)), "VTK export", unit="step", enabled=progress):
         R = so3.quat_to_matrix(q[k])
         point = (_array("displacement", x[k] - X, 3) + _array("velocity", v[k], 3)
                  + _array("angular_velocity", omega[k], 3)
