@@ -394,7 +394,7 @@ def _tight_3d(ax, lo, hi, pad=0.04, min_fraction=0.2):
 # ----------------------------------------------------------------------------------------------
 def turn_between(result, i, j) -> np.ndarray:
     """Rotation angle (rad, in [0, pi]) of every section between stored steps ``i`` and ``j``
-    (arrays of equal length): 2 arccos |q_i . q_j| per node, shape (len(i), n)."""
+    (arrays of equal length): ``2 arccos |q_i . q_j|`` per node, shape (len(i), n)."""
     q = np.asarray(result.q)
     d = np.abs(np.einsum("tnk,tnk->tn", q[np.asarray(i)], q[np.asarray(j)]))
     return 2.0 * np.arccos(np.minimum(d, 1.0))
