@@ -31,6 +31,7 @@ def test_run_bar_over_simulated_time_on_a_terminal():
     bar._bar.refresh()  # the last state, whatever the refresh interval let through
     text = out.getvalue()
     bar.close()
+    assert bar._bar is None
     assert bar.steps == 10 and bar.iterations == int(np.sum(res.newton_iterations))
     assert "100%" in text and "t = 0.5 / 0.5, step 10/10" in text
     assert f"(total {bar.iterations})" in text
