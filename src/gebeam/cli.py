@@ -489,7 +489,10 @@ def build_parser() -> argparse.ArgumentParser:
     sn.set_defaults(func=cmd_snapshots)
 
     an = sub.add_parser("animate", help="animation of the motion", description=(
-        "Write an animation (GIF): a 2D view for plane problems, 3D with section triads for spatial ones."))
+        "Write an animation (GIF): a 2D view for plane problems, 3D with section triads for spatial ones, at "
+        "one scale on every axis. Frames are close enough that no section turns more than 0.4 rad between "
+        "two (where the stored steps allow); a beam that flies further than twice its size is followed, "
+        "drawn about its centre."))
     an.add_argument("results", metavar="RESULTS.h5")
     an.add_argument("-o", "--output", metavar="ANIM.gif", help="animation file (default: RESULTS.gif)")
     an.add_argument("--overwrite", action="store_true", help="replace an existing file")

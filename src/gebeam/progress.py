@@ -98,8 +98,8 @@ class RunProgress:
     """The solver's ``progress(t, step, iterations)`` callback as a bar over simulated time from
     the first step's start to ``t_end`` (a count of steps when ``t_end`` is not known), with the
     step (of ``ceil((t_end - t0) / dt)`` when ``dt`` is given) and the Newton iterations of the last
-    step and in all.  ``close()`` (or ``clear()``) removes the bar; a report after it opens a new one.  ``steps`` and ``iterations``
-    count what was reported, shown or not."""
+    step and in all.  ``close()`` (or ``clear()``) removes the bar; a report after it opens a new
+    one.  ``steps`` and ``iterations`` count what was reported, shown or not."""
 
     def __init__(self, t_end=None, dt=None, *, enabled: bool = True, stream=None, delay: float | None = None,
                  desc: str | None = None):
