@@ -1,0 +1,156 @@
+"""Tests that catch physics errors: motions that are neither planar nor about principal axes,
+limits checked against independent solutions (not only a scheme's rate against its own fine run),
+Newton's quadratic convergence in 3D.
+
+Each tolerance is derived in its comment from the physics or from the discretisation's known
+error, never from one day's measurement times a safety factor.
+"""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.special import ellipj, ellipk
+
+import gebeam as gb
+from gebeam import so3
+from gebeam.integrators import EnergyMomentum, GeneralizedAlpha, Newmark
+
+RTOL = gb.NewtonSettings().rtol  # Newton's relative residual tolerance (1e-9)
+
+# ------------------------------------------------------------------------------ torque-free top
+# A rigid body with three distinct principal inertias I1 < I2 < I3 = (1, 2, 3), built as one
+# short, stiff, free linear element along x (section frame t1 = y, t2 = z, t3 = x).  Its inertia
+# about its centre: rhoI_3 L about the axis x, and rhoI_k L + rhoA L^3 / 12 about y and z (the
+# consistent translational mass, integrated exactly, carries the rhoA L^3 / 12).  Body axes 1, 2, 3
+# = x, y, z, which are also the reference axes, so the material angular velocity W of the nodes is
+# the body angular velocity of Euler's equations.
+TOP_I = np.array([1.0, 2.0, 3.0])
+TOP_L, TOP_RHOA = 1.0, 1.2
+# spun off the principal axes, H^2 / 2T = 2.32 between I2 and I3: a wide polhode about axis 3
+# (elliptic parameter m = 0.52) in which W swings through all three axes
+TOP_W0 = np.array([1.0, 0.0, 0.8])
+
+
+def euler_top(t, I=TOP_I, W0=TOP_W0):
+    """Exact body angular velocity of the torque-free top (Landau & Lifshitz, Mechanics, sec. 37)
+    for I1 < I2 < I3, W0 = (W1, 0, W3) with W1, W3 > 0 and H^2 > 2 T I2:
+    W = (a cn, b sn, c dn)(lam t | m); returns W (..., 3) and the polhode period 4 K(m) / lam."""
+    I1, I2, I3 = I
+    T2 = float(np.sum(I * W0**2))  # 2 T
+    H2 = float(np.sum(I**2 * W0**2))  # |H|^2
+    assert W0[1] == 0.0 and min(W0[0], W0[2]) > 0.0 and I2 < H2 / T2 < I3
+    lam = np.sqrt((I3 - I2) * (H2 - T2 * I1) / (I1 * I2 * I3))
+    m = (I2 - I1) * (T2 * I3 - H2) / ((I3 - I2) * (H2 - T2 * I1))
+    sn, cn, dn, _ = ellipj(lam * np.asarray(t), m)
+    a = np.sqrt((T2 * I3 - H2) / (I1 * (I3 - I1)))
+    b = np.sqrt((T2 * I3 - H2) / (I2 * (I3 - I2)))
+    c = np.sqrt((H2 - T2 * I1) / (I3 * (I3 - I1)))
+    return np.stack([a * cn, b * sn, c * dn], axis=-1), 4.0 * ellipk(m) / lam
+
+
+def top_model():
+    # EI = 1e5: the inertial moments holding the body together, ~ I |W|^2 ~ 5, bend it by ~5e-5
+    # rad, and the strain energy is ~1e-8 of the kinetic one (measured 6e-9 to 7e-8): the body is
+    # rigid far below the time discretisation's errors (>= 1e-4 below)
+    EI = 1e5
+    L, rhoA = TOP_L, TOP_RHOA
+    sec = gb.Section(EA=10 * EI, GA1=10 * EI, GA2=10 * EI, EI1=EI, EI2=EI, GJ=EI, rhoA=rhoA,
+                     rhoI=(TOP_I[1] - rhoA * L**2 / 12, TOP_I[2] - rhoA * L**2 / 12, TOP_I[0]))
+    beam = gb.Line("top", (-L / 2, 0, 0), (L / 2, 0, 0), n_elements=1, order=1, section=sec,
+                   orientation=(0, 1, 0))
+    return gb.Model(beams=[beam], initial=[gb.InitialVelocity("all", omega=tuple(TOP_W0), about=(0, 0, 0))])
+
+
+def body_angular_velocity(res, node=0):
+    """W = R^T omega with R the node's rotation from its reference (nt, 3)."""
+    R = so3.quat_to_matrix(res.q[:, node]) @ so3.quat_to_matrix(res.Q0[node]).T
+    return np.einsum("tji,tj->ti", R, res.omega[:, node])
+
+
+def test_euler_top_reference_solves_eulers_equations():
+    """The closed form used below against a numerical integration of Euler's equations
+    I1 W1' = (I2 - I3) W2 W3 (and cyclic) at rtol 1e-11: agreement to 1e-8 (the integrator's
+    global error over one polhode period), and the conserved |H|^2 and 2T of the closed form."""
+    _, Tp = euler_top(0.0)
+
+    def rhs(t, W):
+        JW = TOP_I * W
+        return np.cross(JW, W) / TOP_I
+
+    t = np.linspace(0.0, Tp, 201)
+    sol = solve_ivp(rhs, (0.0, Tp), TOP_W0, t_eval=t, rtol=1e-11, atol=1e-13, method="DOP853")
+    W, _ = euler_top(t)
+    assert np.max(np.abs(sol.y.T - W)) < 1e-8
+    assert np.allclose(np.sum(TOP_I * W**2, axis=1), np.sum(TOP_I * TOP_W0**2), rtol=1e-12)
+    assert np.allclose(np.sum((TOP_I * W) ** 2, axis=1), np.sum((TOP_I * TOP_W0) ** 2), rtol=1e-12)
+    assert np.allclose(W[-1], TOP_W0, atol=1e-12)  # one polhode period brings W back
+
+
+def test_top_model_is_the_rigid_body():
+    """The discretised beam's inertia about its centre is diag(I1, I2, I3): nodal rotational
+    inertia plus the second moment of the consistent translational mass (both exact here)."""
+    d = top_model().discretize()
+    Jt = np.zeros((3, 3))
+    for g in d.groups:
+        for e, conn in enumerate(g.conn):
+            X = d.X[conn]
+            M = g.Me[e]  # scalar element mass: kinetic energy 1/2 sum M_ab v_a . v_b
+            Jt += np.einsum("ab,ab->", M, X @ X.T) * np.eye(3) - np.einsum("ab,ai,bj->ij", M, X, X)
+    assert np.allclose(d.J_node.sum(axis=0) + Jt, np.diag(TOP_I), rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("integrator", [Newmark(), GeneralizedAlpha(rho_inf=0.8), EnergyMomentum()],
+                         ids=lambda i: i.name)
+def test_torque_free_asymmetric_top(integrator):
+    """The top spun off its principal axes, over 1.25 polhode periods (T_p = 9.36 s), at 96 and
+    192 steps per period, against the exact solution of Euler's equations:
+
+    - body angular velocity W(t): every scheme is second order, so its error must fall by 4 when
+      the step halves (log2 of the ratio within 2 +- 0.25: the next term of the error expansion is
+      O(Omega h) ~ 0.06 of the leading one at these steps, Omega = |W0| = 1.28); a scheme that
+      converges to anything but the exact motion cannot show that ratio once its error reaches
+      its distance from it.  Size: at most (Omega h)^2 Omega t / 12, the trapezoidal rule's phase
+      error of an oscillation at the fastest rate of the motion accumulated over the run
+      (measured 0.11-0.14 of it);
+    - the polhode period, from the upward zero crossing of W2 at t = T_p (W2 = b sn(lam t)):
+      relative error at most (Omega h)^2 / 12, that rule's relative period error at the rate Omega
+      (the polhode's slower rate gives less; measured 1/40 of (Omega h)^2);
+    - energy and the spatial angular momentum, constant vector J W0: the energy-momentum scheme
+      conserves both to its Newton tolerance (10 rtol); Newmark and generalised-alpha on SO(3) do
+      not, their drifts are truncation errors O((Omega h)^2), bounded by (Omega h)^2 (a constant
+      of order one: measured 0.03-0.13) and falling by 4 when the step halves for H (for E the
+      trapezoidal rule's error oscillates, measured ratios 4-10, so only its bound is asserted).
+
+    Dropping the gyroscopic term W x J W from the nodal inertia makes the W error O(1)."""
+    model = top_model()
+    _, Tp = euler_top(0.0)
+    Om = np.linalg.norm(TOP_W0)
+    H0 = TOP_I * TOP_W0  # spatial = body at t = 0 (reference axes are the body axes)
+    E0 = 0.5 * np.sum(TOP_I * TOP_W0**2)
+    errs, dHs = [], []
+    for n in (96, 192):
+        h = Tp / n
+        t_end = 1.25 * n * h  # 120 and 240 whole steps
+        r = gb.solve_dynamic(model, t_end=t_end, dt=h, integrator=integrator, sections=False, max_cuts=0)
+        W = body_angular_velocity(r)
+        # rigid: the elastic rotations (~5e-5 rad, above) follow the polhode's slow rate, so the
+        # nodes' angular velocities differ by less than 1e-4 Omega (measured 1e-13: the two
+        # halves of the element are symmetric)
+        assert np.allclose(body_angular_velocity(r, node=1), W, rtol=0, atol=1e-4 * Om)
+        exact, _ = euler_top(r.t)
+        err = np.max(np.abs(W - exact)) / Om
+        assert err <= (Om * h) ** 2 * Om * t_end / 12, (n, err)
+        errs.append(err)
+        w2 = W[:, 1]
+        k = np.nonzero((w2[:-1] < 0) & (w2[1:] >= 0) & (r.t[:-1] > 0.5 * Tp))[0][0]
+        t_cross = r.t[k] - w2[k] * (r.t[k + 1] - r.t[k]) / (w2[k + 1] - w2[k])
+        assert abs(t_cross / Tp - 1.0) <= (Om * h) ** 2 / 12, (n, t_cross / Tp - 1.0)
+        dE = np.max(np.abs(r.total_energy - E0)) / E0
+        dH = np.max(np.linalg.norm(r.angular_momentum - H0, axis=1)) / np.linalg.norm(H0)
+        bound = 10 * RTOL if isinstance(integrator, EnergyMomentum) else (Om * h) ** 2
+        assert dE <= bound and dH <= bound, (n, dE, dH)
+        dHs.append(dH)
+        assert np.max(np.abs(r.linear_momentum)) < 1e-9 * TOP_RHOA * TOP_L * Om  # centre at rest
+    assert abs(np.log2(errs[0] / errs[1]) - 2.0) <= 0.25, errs
+    if not isinstance(integrator, EnergyMomentum):
+        assert abs(np.log2(dHs[0] / dHs[1]) - 2.0) <= 0.25, dHs
