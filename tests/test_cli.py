@@ -5,7 +5,6 @@ which is the same code behind the same parser without paying the interpreter sta
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import re
 import subprocess
 import sys
@@ -47,10 +46,6 @@ amplitude = {type = "rectangular", t0 = 0.0, t1 = 0.2, value = 1.0}
 t_end = 0.4
 dt = 0.1
 """
-
-have_hdf5 = importlib.util.find_spec("gebeam.io.hdf5") is not None and importlib.util.find_spec("h5py") is not None
-needs_hdf5 = pytest.mark.skipif(not have_hdf5, reason="gebeam.io.hdf5 (results writer) not in this tree yet")
-
 
 def gebeam(*args, cwd=None):
     """Run the command in a fresh interpreter, as a user does."""
@@ -197,7 +192,6 @@ def test_bad_results_file(cli, tmp_path):
 # ----------------------------------------------------------------------------------------------
 # success and failure of a run
 # ----------------------------------------------------------------------------------------------
-@needs_hdf5
 def test_run_writes_results_and_summary(model, tmp_path):
     """A free bar pushed by a rectangular pulse: the trapezoidal rule conserves linear momentum exactly,
     so after the pulse it equals the impulse the scheme samples, F (t1 - t0 + h/2) = 1 * (0.2 + 0.05)
@@ -227,7 +221,6 @@ def test_run_writes_results_and_summary(model, tmp_path):
     assert "dt = 0.05" in res.model_text and "t_end = 0.3" in res.model_text
 
 
-@needs_hdf5
 def test_run_to_another_file_and_resume(model, tmp_path):
     from gebeam.io.hdf5 import load_results
 
@@ -241,7 +234,6 @@ def test_run_to_another_file_and_resume(model, tmp_path):
     assert res.linear_momentum[-1, 0] == pytest.approx(0.25, rel=1e-7)  # no load after the pulse
 
 
-@needs_hdf5
 def test_resume_errors(cli, model, tmp_path):
     out = tmp_path / "r.h5"
     assert cli("run", model, "-o", out, "-q").returncode == 0
@@ -252,7 +244,6 @@ def test_resume_errors(cli, model, tmp_path):
     assert_user_error(cli("run", other, "--resume", out, "--t-end", "1"), "differs from the model stored")
 
 
-@needs_hdf5
 def test_failed_analysis_exits_1_and_keeps_the_steps(model, tmp_path):
     """Two Newton iterations cannot converge a strongly nonlinear static step (tip load P L^2/EI = 0.5
     in one step) when step cutting is off, so the run fails."""
@@ -284,7 +275,6 @@ def stored(tmp_path_factory):
     return d / "free.h5"
 
 
-@needs_hdf5
 def test_plot_snapshots_animate_and_bad_node(cli, stored):
     out = stored.with_name("tip.svg")
     p = cli("plot", stored, "--node", "bar.end", "--quantity", "ux,vx", "-o", out)
@@ -304,7 +294,6 @@ def test_plot_snapshots_animate_and_bad_node(cli, stored):
     assert stored.with_name("a.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
 
 
-@needs_hdf5
 def test_export_csv_matches_the_results_and_vtk(cli, stored):
     import numpy as np
 
@@ -341,7 +330,6 @@ def test_examples_list_and_copy(cli, tmp_path):
     assert (tmp_path / "new" / "p4" / "p4_flying_beam.toml").is_file()
 
 
-@needs_hdf5
 def test_example_run_shortened(tmp_path):
     """P4 shortened to t = 0.3, inside the pulse F = 8 along x: the trapezoidal rule gives the linear
     momentum h (F0 + F1)/2 per step exactly for a free body, so p_x = 8 * 0.3 (to the Newton tolerance)."""

@@ -5,6 +5,7 @@ and its physics is checked against the impulse of its loads, conservation laws o
 from __future__ import annotations
 
 import numpy as np
+import PIL.Image as PIL  # pillow is in the test extra: a missing one fails, never skips
 import pytest
 
 import gebeam as gb
@@ -14,8 +15,6 @@ from gebeam.examples.builders import BUILDERS, SPIN_T, spin_up_angle
 from gebeam.examples.figures import chord_angle, revolution_time, rotating_frame_deflection
 from gebeam.examples.generate import model_text
 from gebeam.io.hdf5 import load_results
-
-PIL = pytest.importorskip("PIL.Image")
 
 # the short runs of the test suite: name -> overrides applied to every case
 SHORT = {

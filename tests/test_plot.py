@@ -4,12 +4,11 @@ with the element shape functions, plane problems are detected, bad input gets a 
 from __future__ import annotations
 
 import numpy as np
+import PIL.Image as PIL  # pillow is in the test extra: a missing one fails, never skips
 import pytest
 
 import gebeam as gb
 from gebeam import plot
-
-PIL = pytest.importorskip("PIL.Image")
 
 SEC = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=100, EI2=100, GJ=100, rhoA=1.0, rhoI=1.0)
 
