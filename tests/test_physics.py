@@ -154,3 +154,79 @@ def test_torque_free_asymmetric_top(integrator):
     assert abs(np.log2(errs[0] / errs[1]) - 2.0) <= 0.25, errs
     if not isinstance(integrator, EnergyMomentum):
         assert abs(np.log2(dHs[0] / dHs[1]) - 2.0) <= 0.25, dHs
+
+
+# ------------------------------------------------------------------------------ Newton in 3D
+def l_frame(P, amplitude=None):
+    """An L-shaped cantilever in the x-y plane (legs 1 and 0.8, 4 quadratic elements each, the
+    corner node shared), clamped at its base, tip force P out of the plane: the second leg bends
+    about x, the first bends about y and twists (torque P * 0.8).  A thick section, EA L^2 / EI =
+    10, keeps the tangent well conditioned, so Newton's constant is of order one in the
+    relative residual norm (below)."""
+    sec = gb.Section(EA=10.0, GA1=5.0, GA2=5.0, EI1=1.0, EI2=1.5, GJ=0.8, rhoA=1.0, rhoI=(1e-2, 1.5e-2, 2.5e-2))
+    frame = gb.Polyline("frame", [(0, 0, 0), (1, 0, 0), (1, 0.8, 0)], n_elements=[4, 4], order=2, section=sec,
+                        orientation=(0, 0, 1))
+    kw = {} if amplitude is None else {"amplitude": amplitude}
+    return gb.Model(beams=[frame], supports=[gb.Clamped("frame.start")],
+                    loads=[gb.PointLoad("frame.end", force=(0, 0, P), **kw)])
+
+
+NEWTON_DEEP = gb.NewtonSettings(rtol=1e-14, xtol=1e-15, max_iter=30)  # down to the round-off floor
+
+
+def newton_constants(residuals):
+    """r_k+1 / r_k^2 over the asymptotic iterations: r_k <= 0.1 and r_k+1 at least 100 times
+    above the round-off floor (the last residual), where round-off does not decide r_k+1."""
+    r = np.asarray(residuals)
+    k = np.nonzero((r[:-1] <= 0.1) & (r[1:] >= 100 * r[-1]))[0]
+    return r[k + 1] / r[k] ** 2
+
+
+# Newton's theorem: near the root r_k+1 <= C r_k^2, C ~ |K^-1| |d^2 r| / 2 in the norm of the
+# residual relative to the forces in balance, of order one for this well-conditioned frame (its
+# stiffnesses within a factor of 10 of each other, loads of order one).  The bound 10 allows that
+# order; a tangent with a relative error rho converges linearly, r_k+1 ~ rho r_k, so C_k =
+# rho / r_k exceeds it once r_k < rho / 10: the self-check below (rho = 1e-2) shows C_k above 1000.
+NEWTON_C = 10.0
+
+
+def _assert_quadratic(residuals):
+    C = newton_constants(residuals)
+    assert C.size >= 2, residuals  # at least two asymptotic iterations to judge
+    assert np.all(C <= NEWTON_C), (residuals, C)
+
+
+def test_newton_quadratic_3d_static(monkeypatch):
+    """The L-frame under P = 1 in one load step: the tip moves 1.05 out of the plane (a
+    leg length), bending and torsion coupled; 10 iterations from the reference, the last ones
+    quadratic.  With the correction scaled by 0.99 (a 1% error in the tangent) the same criterion
+    fails: the residuals fall by 1e-2 per iteration instead."""
+    res = gb.solve_static(l_frame(1.0), newton=NEWTON_DEEP, n_steps=1, max_cuts=0)
+    assert res.history("frame.end", "uz")[-1] > 1.0
+    _assert_quadratic(res.info["newton_history"][0])
+
+    import gebeam.integrators as integrators
+
+    real = integrators.newton
+    monkeypatch.setattr(integrators, "newton", lambda evaluate, solve, *a, **kw: real(
+        evaluate, lambda K, r: 0.99 * solve(K, r), *a, **kw))
+    bad = gb.solve_static(l_frame(1.0), newton=NEWTON_DEEP, n_steps=1, max_cuts=0)
+    C = newton_constants(bad.info["newton_history"][0])
+    assert np.max(C) > 100 * NEWTON_C, C
+
+
+@pytest.mark.parametrize("integrator", [Newmark(), GeneralizedAlpha(rho_inf=0.8), EnergyMomentum()],
+                         ids=lambda i: i.name)
+def test_newton_quadratic_3d_dynamic_step(integrator):
+    """One large dynamic step (h = 0.5, half the ramp time) of the L-frame in motion (tip 1.35
+    out of the plane, moving at 0.77, turning at 0.55 rad/s at t = 2 after the load's ramp): the
+    integrator's full Newton (inertia, gyroscopic and load terms in its tangent) converges
+    quadratically, as in statics."""
+    from gebeam.system import System
+
+    model = l_frame(1.0, gb.Ramp(t1=1.0))
+    s0 = gb.solve_dynamic(model, t_end=2.0, dt=0.1, integrator=integrator, sections=False).final_state
+    assert s0.x[-1, 2] > 1.0 and np.max(np.abs(s0.W)) > 0.3
+    _, res, _ = integrator.step(System(model.discretize()), s0, s0.t + 0.5, NEWTON_DEEP)
+    assert res.converged
+    _assert_quadratic(res.residuals)
