@@ -3,7 +3,7 @@ spin through many turns, objectivity, slowly applied follower/dead loads (seed P
 
 import numpy as np
 import pytest
-from helpers import dense_tangent
+from helpers import linear_modes
 
 import gebeam as gb
 from gebeam import so3
@@ -19,30 +19,12 @@ def p4_model(sec=P4_SEC, n_elements=5, order=2):
                                                        amplitude=pulse)])
 
 
-def _linear_modes(model, dofs_of_interest):
-    """Eigenpairs of the linearised system (tangent at the reference, mass) on the free DOFs."""
-    from scipy.linalg import eig
-
-    system = System(model.discretize())
-    st = system.initial_state()
-    system.begin()
-    system.internal(st)
-    K = dense_tangent(system)
-    system.begin()
-    eye = np.ascontiguousarray(np.broadcast_to(np.eye(3), (system.n_nodes, 3, 3)))
-    system.inertia(st, eye, 1.0, 0.0)
-    M = dense_tangent(system)
-    free = np.nonzero(dofs_of_interest & ~system.fixed[(system.dof0[:, None] + np.arange(6)).reshape(-1)])[0]
-    w2, V = eig(K[np.ix_(free, free)], M[np.ix_(free, free)])
-    order = np.argsort(w2.real)
-    return np.sqrt(w2.real[order]), V[:, order].real, free, system
-
-
 def test_clamped_free_natural_frequencies_from_free_vibration():
     """First three bending frequencies of a slender cantilever (EB: beta_n L = 1.8751, 4.6941,
-    7.8548) measured from small free vibrations started in each linear mode, within 1%.
-    Slender: shear and rotary-inertia corrections < 1e-4 here; trapezoidal period error
-    (w h)^2/12 ~ 3e-4 at 100 steps per period."""
+    7.8548) measured from small free vibrations started in each linear mode: the discrete model within
+    1e-3 of the continuum (slender: shear and rotary-inertia corrections < 1e-4 here; the mesh's
+    own convergence to a Timoshenko beam's frequencies is tested in test_physics.py), and the
+    measured frequency at the trapezoidal rule's exact discrete value for that mode."""
     L, EI, rhoA = 1.0, 1.0, 1.0
     sec = gb.Section(EA=1e6, GA1=1e6, GA2=1e6, EI1=EI, EI2=EI, GJ=EI, rhoA=rhoA, rhoI=1e-9)
     model = gb.Model(beams=[gb.Line("beam", (0, 0, 0), (L, 0, 0), n_elements=16, order=2, section=sec,
@@ -51,7 +33,7 @@ def test_clamped_free_natural_frequencies_from_free_vibration():
     inplane = np.zeros(6 * n, bool)
     inplane[1::6] = True  # uy
     inplane[5::6] = True  # rz
-    w, V, free, system = _linear_modes(model, inplane)
+    w, V, free, system = linear_modes(model, inplane)
     for k, bl in enumerate((1.8751, 4.6941, 7.8548)):
         exact = bl**2 * np.sqrt(EI / (rhoA * L**4))
         assert w[k] == pytest.approx(exact, rel=1e-3)  # the discrete linear model itself
@@ -69,7 +51,16 @@ def test_clamped_free_natural_frequencies_from_free_vibration():
         s = s[y[s] != 0]
         tz = res.t[s] - y[s] * (res.t[s + 1] - res.t[s]) / (y[s + 1] - y[s])
         period = 2 * np.mean(np.diff(tz))
-        assert 2 * np.pi / period == pytest.approx(exact, rel=1e-2)
+        # the trapezoidal rule turns a linear mode of frequency w by 2 arctan(w h / 2) per step:
+        # it vibrates at (2 / h) arctan(w h / 2), (w h)^2 / 12 = 3.3e-4 below w here.  The zero
+        # crossings interpolated linearly are off by at most (w h)^2 h / 8 each (the curvature
+        # vanishes there; the error comes from the third derivative, w^3 times the amplitude),
+        # so over the span of one period the measured frequency is within 2 (w h)^2 h / 8 / T
+        # = 1e-5 of it (measured 1.8e-7)
+        h = T / 100
+        w_h = 2.0 / h * np.arctan(w[k] * h / 2)
+        assert 2 * np.pi / period == pytest.approx(w_h, rel=2 * (w[k] * h) ** 2 * h / 8 / T)
+        assert abs(w_h / w[k] - 1) > 3e-4  # the trapezoidal rule's lag is resolved by the test
 
 
 def _p4_tip(h, t_end=3.0):

@@ -230,3 +230,64 @@ def test_newton_quadratic_3d_dynamic_step(integrator):
     _, res, _ = integrator.step(System(model.discretize()), s0, s0.t + 0.5, NEWTON_DEEP)
     assert res.converged
     _assert_quadratic(res.residuals)
+
+
+# ------------------------------------------------------------------------------ Timoshenko frequencies
+# A thick simply supported beam, L / r = 20 (r^2 = EI / EA), G = E / 2.6, shear factor 5/6: shear
+# and rotary inertia lower its bending frequencies by 4.6% (mode 1) to 36% (mode 4) from
+# Euler-Bernoulli's (n pi / L)^2 sqrt(EI / rhoA).
+TIMO = dict(EI=1.0, EA=400.0, GA=400.0 / 2.6 * 5.0 / 6.0, rhoA=1.0, rhoI=1.0 / 400.0, L=1.0)
+
+
+def timoshenko_simply_supported(n, EI, GA, rhoA, rhoI, L, **_):
+    """Exact n-th bending frequency (lower branch) of a simply supported Timoshenko beam:
+    w = W sin(k x), phi = Phi cos(k x), k = n pi / L in
+    rhoA w_tt = GA (w'' - phi'), rhoI phi_tt = EI phi'' + GA (w' - phi) give
+    (GA k^2 - rhoA w^2)(EI k^2 + GA - rhoI w^2) = (GA k)^2, a quadratic in w^2."""
+    k = n * np.pi / L
+    a = rhoA * rhoI
+    b = -(rhoA * (EI * k**2 + GA) + rhoI * GA * k**2)
+    c = GA * k**2 * (EI * k**2 + GA) - (GA * k) ** 2
+    return np.sqrt(2 * c / (-b + np.sqrt(b * b - 4 * a * c)))  # the lower root, also for rhoI = 0
+
+
+def timoshenko_modes(ne, p=TIMO):
+    """Lowest in-plane bending frequencies of the pinned-pinned beam of ``ne`` quadratic elements:
+    the generalised eigenproblem of the tangent at the reference and the mass (uy, rz DOFs)."""
+    from helpers import linear_modes
+
+    sec = gb.Section(EA=p["EA"], GA1=p["GA"], GA2=p["GA"], EI1=p["EI"], EI2=p["EI"], GJ=p["EI"], rhoA=p["rhoA"],
+                     rhoI=(p["rhoI"], p["rhoI"], 2 * p["rhoI"]))
+    beam = gb.Line("beam", (0, 0, 0), (p["L"], 0, 0), n_elements=ne, order=2, section=sec, orientation=(0, 0, 1))
+    model = gb.Model(beams=[beam], supports=[gb.Support("beam.start", ("ux", "uy", "uz", "rx")),
+                                             gb.Support("beam.end", ("uy", "uz"))])
+    n = model.discretize().n_nodes
+    inplane = np.zeros(6 * n, bool)
+    inplane[1::6] = inplane[5::6] = True  # uy, rz
+    return linear_modes(model, inplane)[0]
+
+
+def test_timoshenko_frequencies_simply_supported():
+    """The first four bending frequencies against the exact Timoshenko values, on 8, 16 and 32
+    quadratic elements.  The eigenvalues of these elements converge as h^4 (h^2p with consistent
+    translational mass; reduced integration and the nodal rotary inertia keep it): the fitted
+    rate must be 4 +- 0.3 for every mode.  In that regime the error at 32 elements is the 8-element
+    error / 256, below 1e-4 for all four modes (mode 4, k h = 0.39: 3e-5) -- the discretisation's
+    accuracy, not a loosened bound.  The limit itself: Richardson's extrapolation
+    w32 + (w32 - w16) / 15 removes the h^4 term, leaving O(h^6), i.e. (k h)^2 times the 32-element
+    error at most, and must match the exact value to that.  Rotary inertia alone moves mode 1 by
+    1.1% and shear by 3.6%, far outside these bounds."""
+    ns = (8, 16, 32)
+    exact = np.array([timoshenko_simply_supported(n, **TIMO) for n in (1, 2, 3, 4)])
+    eb = (np.arange(1, 5) * np.pi / TIMO["L"]) ** 2 * np.sqrt(TIMO["EI"] / TIMO["rhoA"])
+    assert np.all(exact < 0.96 * eb)  # shear and rotary inertia matter here
+    no_rot = timoshenko_simply_supported(1, **{**TIMO, "rhoI": 0.0})
+    assert no_rot / exact[0] - 1 > 1e-2
+    w = np.array([timoshenko_modes(ne)[:4] for ne in ns])
+    err = np.abs(w / exact - 1)
+    rates = -np.polyfit(np.log(ns), np.log(err), 1)[0]
+    assert np.all(np.abs(rates - 4.0) <= 0.3), (err, rates)
+    assert np.all(err[-1] <= 1e-4), err[-1]
+    limit = w[2] + (w[2] - w[1]) / 15
+    kh = np.arange(1, 5) * np.pi / 32
+    assert np.all(np.abs(limit / exact - 1) <= kh**2 * err[-1]), (np.abs(limit / exact - 1), kh**2 * err[-1])
