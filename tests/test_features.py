@@ -26,17 +26,62 @@ def test_uniform_distributed_load_and_gravity():
     assert -res.history("end", "uy")[-1] == pytest.approx(exact, rel=1e-7)
 
 
-def test_distributed_moment_and_follower_distributed_force():
+def test_distributed_moment():
     """A uniform distributed moment m about z: bending moment M(s) = m (L - s), no shear force, tip
-    deflection w(L) = m L^3 / (3 EI); and a small uniform follower force equals the dead one."""
+    deflection w(L) = m L^3 / (3 EI)."""
     m = 1e-6
     res = gb.solve_static(cantilever([gb.DistributedLoad("beam", moment=(0, 0, m))]))
     assert res.history("end", "uy")[-1] == pytest.approx(m / (3 * 2.0), rel=1e-6)
-    # small load (q L^3 / EI = 1e-6): the follower load turns by ~1e-6 rad, so both agree to 1e-5
-    q = 2e-6
-    dead = gb.solve_static(cantilever([gb.DistributedLoad("beam", force=(0, -q, 0))]))
-    fol = gb.solve_static(cantilever([gb.DistributedLoad("beam", force=(0, -q, 0), follower=True)]))
-    assert fol.history("end", "uy")[-1] == pytest.approx(dead.history("end", "uy")[-1], rel=1e-5)
+
+
+def elastica_distributed(q, follower, EI=1.0, L=1.0):
+    """Tip (x, y, theta) of the planar inextensible elastica clamped at s = 0 under a uniform load q
+    per length, dead (0, -q) or following the section, R(theta) (0, -q) = q (sin theta, -cos theta):
+    x' = cos theta, y' = sin theta, theta' = m / EI, n' = -f, m' = -(x' x n)_z, with
+    x = y = theta = 0 at s = 0 and n = m = 0 at s = L (scipy's solve_bvp, tolerance 1e-10)."""
+    from scipy.integrate import solve_bvp
+
+    def rhs(s, y):
+        _, _, th, nx, ny, m = y
+        fx, fy = (q * np.sin(th), -q * np.cos(th)) if follower else (0.0 * th, -q + 0.0 * th)
+        return np.vstack([np.cos(th), np.sin(th), m / EI, -fx, -fy, -(np.cos(th) * ny - np.sin(th) * nx)])
+
+    s = np.linspace(0.0, L, 101)
+    guess = np.zeros((6, s.size))
+    guess[0] = s
+    sol = solve_bvp(rhs, lambda a, b: np.array([a[0], a[1], a[2], b[3], b[4], b[5]]), s, guess, tol=1e-10,
+                    max_nodes=100000)
+    assert sol.success, sol.message
+    return sol.sol(L)[:3]
+
+
+def test_follower_distributed_force_large_deflection():
+    """A cantilever under a uniform distributed force q L^3 / EI = 5, dead and follower: the
+    follower load turns with the sections and bends the beam further (tip rotation 0.818 against
+    0.697 rad), each against the exact elastica of its load (a boundary-value problem solved to
+    1e-10).  Quadratic elements converge as h^4 at this smooth solution: on 4, 8, 16 elements
+    the fitted rate must be 4 +- 0.3, and from the 4-element error (1.2e-4 for the follower load)
+    that rate gives < 1e-6 at 16 elements, which must hold.  The section is stiff in extension and
+    shear (EA = GA = 1e9 EI / L^2): the elastica's inextensibility holds to q L^2 / EA ~ 5e-9."""
+    EI, L, q = 1.0, 1.0, 5.0
+    sec = gb.Section(EA=1e9, GA1=1e9, GA2=1e9, EI1=EI, EI2=EI, GJ=EI)
+    tips = {}
+    for follower in (False, True):
+        ref = elastica_distributed(q, follower, EI, L)
+        ns = (4, 8, 16)
+        errs = []
+        for ne in ns:
+            model = gb.Model(beams=[gb.Line("beam", (0, 0, 0), (L, 0, 0), n_elements=ne, order=2, section=sec)],
+                             supports=[gb.Clamped("beam.start")],
+                             loads=[gb.DistributedLoad("beam", force=(0, -q, 0), follower=follower)])
+            res = gb.solve_static(model, n_steps=4)
+            got = [res.history("end", "x")[-1] / L, res.history("end", "y")[-1] / L, res.history("end", "rz")[-1]]
+            errs.append(np.max(np.abs(np.array(got) - ref)))
+        rate = -np.polyfit(np.log(ns), np.log(errs), 1)[0]
+        assert abs(rate - 4.0) <= 0.3 and errs[-1] <= 1e-6, (follower, errs, rate)
+        tips[follower] = ref
+    # the two loads give clearly different answers: 1e5 times the error bound
+    assert np.max(np.abs(tips[True] - tips[False])) > 0.1
 
 
 def test_section_ranges_stepped_cantilever():
