@@ -291,3 +291,83 @@ def test_timoshenko_frequencies_simply_supported():
     limit = w[2] + (w[2] - w[1]) / 15
     kh = np.arange(1, 5) * np.pi / 32
     assert np.all(np.abs(limit / exact - 1) <= kh**2 * err[-1]), (np.abs(limit / exact - 1), kh**2 * err[-1])
+
+
+# ------------------------------------------------------------------------------ order and limit
+def newmark_family_modal(w, v0, h, n_steps, rho_inf):
+    """The generalised-alpha recurrence (Chung & Hulbert 1993; rho_inf = 1 is the trapezoidal
+    rule) applied to uncoupled modal equations q'' + w^2 q = 0, q(0) = 0, q'(0) = v0, written out
+    independently of gebeam: q at the n_steps + 1 step times, (n_steps + 1, modes)."""
+    am, af = (2 * rho_inf - 1) / (rho_inf + 1), rho_inf / (rho_inf + 1)
+    g = 0.5 + af - am
+    b = 0.25 * (g + 0.5) ** 2
+    q, v, a, f = np.zeros_like(w), np.array(v0, float), np.zeros_like(w), np.zeros_like(w)
+    out = [q.copy()]
+    for _ in range(n_steps):
+        pred = q + h * v + h * h * (0.5 - b) * a
+        # (1 - am) a1 + am a0 = (1 - af) f1 + af f0, f1 = -w^2 (pred + h^2 b a1)
+        a1 = (-(1 - af) * w**2 * pred + af * f - am * a) / ((1 - am) + (1 - af) * w**2 * h * h * b)
+        q = pred + h * h * b * a1
+        v = v + h * ((1 - g) * a + g * a1)
+        a, f = a1, -(w**2) * q
+        out.append(q.copy())
+    return np.array(out)
+
+
+@pytest.mark.parametrize("integrator, rho_inf", [(Newmark(), 1.0), (GeneralizedAlpha(rho_inf=0.8), 0.8),
+                                                 (EnergyMomentum(), 1.0)], ids=["newmark", "generalized_alpha",
+                                                                                "energy_momentum"])
+def test_linear_vibration_order_and_limit(integrator, rho_inf):
+    """Small free vibrations of a 3D cantilever (EI2 = 2 EI1, torsion) started in a mix of its
+    first bending modes in each plane and its first torsion mode (w = 3.5, 4.9, 20.3 rad/s),
+    amplitude A = 1e-6 L each, over the first period T0 of the slowest.
+
+    - The limit: against the closed-form modal solution of the same mesh, sum_k V_k c_k sin(w_k t)
+      / w_k, the error falls by 4 when the step halves (T0/80 -> T0/160; rate 2 +- 0.1, the next
+      term is O((w h)^2) of the leading one, 0.2 for the torsion mode at T0/80, and shifts the
+      rate by a fraction of that: measured 1.96), so the scheme converges to the exact motion,
+      not only at its own rate.
+    - The scheme: the beam's motion equals the textbook recurrence applied to the modal
+      equations (generalised-alpha with the same rho_inf; trapezoidal for Newmark, and for the
+      midpoint energy-momentum scheme, the same rule on a linear system) to the geometric
+      nonlinearity of a motion of amplitude A: relative terms of the order of its strains and
+      rotations, bounded by 10 A / L (measured 0.7 A / L).  So each error above is exactly the
+      scheme's phase error, (w h)^2 w t / 12 for the trapezoidal rule."""
+    from helpers import linear_modes
+
+    sec = gb.Section(EA=1e4, GA1=5e3, GA2=5e3, EI1=1.0, EI2=2.0, GJ=0.5, rhoA=1.0, rhoI=(1e-3, 2e-3, 3e-3))
+    model = gb.Model(beams=[gb.Line("beam", (0, 0, 0), (1, 0, 0), n_elements=6, order=2, section=sec,
+                                    orientation=(0, 1, 0))], supports=[gb.Clamped("beam.start")])
+    n = model.discretize().n_nodes
+    w_all, V, free, system = linear_modes(model, np.ones(6 * n, bool))
+    kinds = np.arange(6 * n)[free] % 6  # ux uy uz rx ry rz of each free DOF
+    share = np.array([[np.sum(V[kinds == j, k] ** 2) / np.sum(V[:, k] ** 2) for j in range(6)] for k in range(3)])
+    assert share[0, 4] > 0.5 and share[1, 5] > 0.5 and share[2, 3] > 0.99  # ry-, rz-bending, torsion
+    w = w_all[:3]
+    Vn = V[:, :3] / np.max(np.abs(V[:, :3]), axis=0)
+    A = 1e-6
+    c = A * w  # modal velocities: displacement amplitude A for each mode
+    T0 = 2 * np.pi / w[0]
+
+    def to_nodes(modal):  # (nt, 3) modal coordinates -> (nt, n, 6) nodal ux..rz
+        d = np.zeros((modal.shape[0], 6 * n))
+        d[:, free] = modal @ Vn.T
+        return d.reshape(-1, n, 6)
+
+    errs = []
+    for m in (80, 160):
+        h = T0 / m
+        st = system.initial_state()
+        vel = np.zeros(6 * n)
+        vel[free] = Vn @ c
+        st.v[:], st.W[:] = vel.reshape(n, 6)[:, :3], vel.reshape(n, 6)[:, 3:]
+        r = gb.solve_dynamic(model, t_end=m * h, dt=h, integrator=integrator, initial_state=st, sections=False,
+                             max_cuts=0)
+        rot = so3.rotvec_from_quat(so3.quat_mul(r.q, so3.quat_conj(r.Q0[None])))
+        d = np.concatenate([r.u, rot], axis=2)
+        exact = to_nodes(np.sin(np.outer(r.t, w)) * (c / w))
+        scale = np.max(np.abs(exact))
+        errs.append(np.max(np.abs(d - exact)) / scale)
+        discrete = to_nodes(newmark_family_modal(w, c, h, m, rho_inf))
+        assert np.max(np.abs(d - discrete)) / scale <= 10 * A, np.max(np.abs(d - discrete)) / scale
+    assert abs(np.log2(errs[0] / errs[1]) - 2.0) <= 0.1, errs
