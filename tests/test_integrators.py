@@ -173,24 +173,43 @@ def test_newmark_drifts_where_energy_momentum_does_not():
     assert np.max(np.abs(E[i:] - E[i])) / E[i] > 1000 * 10 * RTOL
 
 
-@pytest.mark.parametrize("integrator", [EnergyMomentum(), GeneralizedAlpha(rho_inf=0.8), Newmark()],
-                         ids=lambda i: i.name)
-def test_energy_balance_with_damping_and_follower_load(integrator):
-    """P1 cantilever with its tip load made a follower, linear damping on [6, 12] and angular
-    damping (mu_w = 2) on [3, 9]: kinetic + strain energy = work of the loads - damping work
-    (linear and angular, both as the results report them).  The energy-momentum scheme balances
-    exactly (10 rtol of the peak energy); the others to their O(h^2) truncation error (1% of the
-    peak energy at h = 0.05)."""
+def _p1_follower_damped():
     model = P.p1_damped_cantilever()
     model.loads = [gb.PointLoad("beam.end", force=(0, 20, 0), amplitude=gb.Hat(t_peak=1.0, t1=2.0),
                                 follower=True)]
     model.damping = list(model.damping) + [gb.Damping(mu=2.0, kind="angular", windows=[(3.0, 9.0)])]
-    r = _run(model, 9.0, 0.05, integrator)
-    E = r.total_energy
-    gap = np.abs(E - (r.external_work - r.damping_work))
-    tol = 10 * RTOL if isinstance(integrator, EnergyMomentum) else 1e-2
-    assert np.max(gap) <= tol * np.max(E), np.max(gap) / np.max(E)
-    assert r.damping_work[-1] > 0.1 * np.max(E)  # damping really dissipated a good part
+    return model
+
+
+def _balance_gap(r):
+    """Kinetic + strain energy minus (work of the loads - damping work), relative to the peak energy."""
+    return (r.total_energy - (r.external_work - r.damping_work)) / np.max(r.total_energy)
+
+
+def test_energy_balance_with_damping_and_follower_load():
+    """P1 cantilever with its tip load made a follower, linear damping on [6, 12] and angular
+    damping (mu_w = 2) on [3, 9]: kinetic + strain energy = work of the loads - damping work
+    (linear and angular, both as the results report them).
+
+    - Energy-momentum balances exactly: 10 rtol of the peak energy.
+    - Newmark (trapezoidal) balances to its truncation error, second order: the gap falls by 4
+      from h = 0.1 to 0.05 (rate 2 +- 0.2; measured 1.96, gaps 1.6e-3 and 4.1e-4; 1.94 from 0.05
+      to 0.025).
+    - Generalised-alpha (rho_inf 0.8) also dissipates numerically: its energy stays below the
+      balance (the gap positive by no more than the trapezoidal rule's truncation error at the
+      same step) and the gap shrinks with the step at least at first order (it is the energy the
+      scheme takes from the modes the step does not resolve, fewer at a finer step: measured
+      order 1.8 from h = 0.1 to 0.05, 1.4 from 0.05 to 0.025)."""
+    model = _p1_follower_damped()
+    r = _run(model, 9.0, 0.05, EnergyMomentum())
+    assert np.max(np.abs(_balance_gap(r))) <= 10 * RTOL
+    assert r.damping_work[-1] > 0.1 * np.max(r.total_energy)  # damping really dissipated a good part
+    nm = [np.max(np.abs(_balance_gap(_run(model, 9.0, h, Newmark())))) for h in (0.1, 0.05)]
+    assert abs(np.log2(nm[0] / nm[1]) - 2.0) <= 0.2, nm
+    ga = [_balance_gap(_run(model, 9.0, h, GeneralizedAlpha(rho_inf=0.8))) for h in (0.1, 0.05)]
+    assert np.max(ga[0]) <= nm[0] and np.max(ga[1]) <= nm[1], (np.max(ga[0]), np.max(ga[1]), nm)
+    ga_abs = [np.max(np.abs(g)) for g in ga]
+    assert np.log2(ga_abs[0] / ga_abs[1]) >= 1.0, ga_abs
 
 
 # ------------------------------------------------------------------------------ damping of high frequencies
@@ -238,47 +257,58 @@ def test_generalized_alpha_smooths_p1_acceleration():
 # ------------------------------------------------------------------------------ stability
 @pytest.mark.slow
 def test_right_angle_cantilever_energy_bounded():
-    """Right-angle cantilever at h = 0.05 to t = 35 (the peer code's trapezoidal rule diverged near
-    t = 29; the full t = 100 runs are in the benchmark).  After the load (t >= 2): the
-    energy-momentum scheme keeps the energy constant to 10 rtol; generalised-alpha (rho 0.8) keeps
-    it bounded: the physical energy at the step ends is not the scheme's Lyapunov function and
-    oscillates by its O(h^2) truncation error (measured +1.4e-4; bound +1e-3), and it loses little
-    (the motion is in resolved low modes; bound 5%); our trapezoidal rule stays bounded here too
-    (measured drift ~5e-4; bound 1e-2), which the test records."""
+    """Right-angle cantilever to t = 35 (the peer code's trapezoidal rule diverged near t = 29; the
+    full t = 100 runs, and our trapezoidal rule's drift, are in benchmarks/integrators.py
+    ``long``).  After the load (t >= 2): the energy-momentum scheme keeps the energy constant to
+    10 rtol at h = 0.05.  Generalised-alpha (rho 0.8) keeps it bounded: the physical energy at the
+    step ends is not the scheme's Lyapunov function and rises above its value at t = 2 by a
+    truncation error, which must be of second order: it falls by 4 from h = 0.1 to 0.05 (log2 of
+    the ratio in [1.5, 2.5]: measured 1.7 there, 1.9 from 0.05 to 0.025, rises 4.5e-4, 1.4e-4,
+    3.8e-5); and it loses little (the motion is in resolved low modes, which generalised-alpha
+    damps at O((w h)^3) per cycle; bound 5%)."""
     model = P.right_angle_cantilever()
     t_end = 35.0
-    for integ in (EnergyMomentum(), GeneralizedAlpha(rho_inf=0.8), Newmark()):
-        r = _run(model, t_end, 0.05, integ, output_every=4)
+    r = _run(model, t_end, 0.05, EnergyMomentum(), output_every=4)
+    i = int(np.searchsorted(r.t, 2.0 - 1e-9))
+    E = r.total_energy[i:]
+    assert r.t[-1] == t_end and np.max(np.abs(E - E[0])) / E[0] <= 10 * RTOL
+    rise = []
+    for h in (0.1, 0.05):
+        r = _run(model, t_end, h, GeneralizedAlpha(rho_inf=0.8))
         assert r.t[-1] == t_end
         i = int(np.searchsorted(r.t, 2.0 - 1e-9))
         E = r.total_energy[i:]
-        drift = np.max(np.abs(E - E[0])) / E[0]
-        if isinstance(integ, EnergyMomentum):
-            assert drift <= 10 * RTOL, drift
-        elif isinstance(integ, GeneralizedAlpha):
-            assert np.max(E) <= E[0] * (1 + 1e-3) and E[-1] >= 0.95 * E[0], (np.max(E) / E[0], E[-1] / E[0])
-        else:
-            assert drift < 1e-2, drift
+        rise.append(np.max(E) / E[0] - 1.0)
+        assert E[-1] >= 0.95 * E[0], E[-1] / E[0]
+    assert 1.5 <= np.log2(rise[0] / rise[1]) <= 2.5, rise
 
 
 @pytest.mark.slow
-def test_spin_up_newmark_fails_stable_schemes_do_not():
-    """Spin-up at h = 0.01 to t = 16 (full t = 60 in the benchmark).  The trapezoidal rule fails
-    as the spin-up ends (measured t = 15.0-15.8, depending on round-off in the last digits of the
-    kernels' sums: Newton diverges as the energy of the stiff axial modes grows, an instability
-    that starts before; allowed from t = 14 to 18); energy-momentum and
-    generalised-alpha (rho 0.8) pass.  The hub is driven, so energy is
-    not conserved; bounded: after the spin-up the beam turns rigidly at W = 4 about the hub, kinetic
-    energy ~ W^2 (rhoA L^3/3 + rhoI_z L)/2 = 3200, and the strain energy (measured < 4 during the
-    manoeuvre) stays below 10."""
+def test_spin_up_stable_schemes_pass():
+    """Spin-up at h = 0.01 to t = 16 (full t = 60, and the trapezoidal rule's failure as the
+    spin-up ends, in benchmarks/integrators.py ``long``): energy-momentum and generalised-alpha
+    (rho 0.8) pass.  The hub is driven, so energy is not conserved; bounded from the physics:
+
+    - strain energy: the quasi-static bending under the inertial load rhoA alpha s of the peak
+      hub acceleration alpha = 2 W / T gives M(s) = rhoA alpha (2 L^3 - 3 L^2 s + s^3) / 6 and
+      U = int M^2 / (2 EI) ds = 3.83; the dynamic response to a load rising smoothly from zero is
+      at most twice the static deflection, so U < 4 U_qs (centrifugal stiffening lowers it:
+      measured 3.53);
+    - after the spin-up the beam turns rigidly at W = 4 about the hub, kinetic energy
+      W^2 (rhoA L^3/3 + rhoI_z L) / 2 = 3200, to the energy of the vibration left, at most the
+      elastic energy's scale 2 U_qs (centrifugal stretch adds 7e-5): rtol 2 U_qs / 3200 = 2.4e-3
+      (measured 7.8e-4)."""
     model = P.spin_up()
-    with pytest.raises(gb.ConvergenceError) as exc:
-        _run(model, 18.0, 0.01, Newmark(), output_every=50)
-    assert 14.0 < exc.value.time < 18.0
-    rigid = 0.5 * 4.0**2 * (1.2 * 10.0**3 / 3 + 1.2e-3 * 10.0)
+    L, EI, rhoA, W, T = 10.0, 1.4e4, 1.2, 4.0, 15.0
+    alpha = 2 * W / T
+    x = np.linspace(0.0, L, 2001)
+    M = rhoA * alpha * (2 * L**3 - 3 * L**2 * x + x**3) / 6
+    U_qs = float(np.sum((M[1:] ** 2 + M[:-1] ** 2) / 2 * np.diff(x)) / (2 * EI))
+    assert U_qs == pytest.approx(rhoA**2 * alpha**2 * L**7 * (33 / 35) / (72 * EI), rel=1e-5)
+    rigid = 0.5 * W**2 * (rhoA * L**3 / 3 + 1.2e-3 * L)
     for integ in (EnergyMomentum(), GeneralizedAlpha(rho_inf=0.8)):
         r = _run(model, 16.0, 0.01, integ, output_every=50)
         assert r.t[-1] == 16.0
-        assert np.max(r.strain_energy) < 10.0
+        assert np.max(r.strain_energy) < 4 * U_qs
         late = r.t > 15.0
-        assert np.allclose(r.kinetic_energy[late], rigid, rtol=5e-3), r.kinetic_energy[late] / rigid
+        assert np.allclose(r.kinetic_energy[late], rigid, rtol=2 * U_qs / rigid), r.kinetic_energy[late] / rigid
