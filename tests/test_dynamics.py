@@ -83,57 +83,78 @@ def test_newmark_second_order_on_3d_free_flight():
     assert gb.Newmark().order == 2
 
 
-@pytest.mark.parametrize("h", [0.1, 0.05])
-def test_free_flight_momentum_equals_sampled_impulse(h):
+def test_free_flight_momentum_equals_sampled_impulse_and_drifts_are_second_order():
     """Seed P4: after the pulse the linear momentum equals the impulse the trapezoidal rule applies,
-    8 (2.5 + h/2) along x (load on at t = 2.5, off after), to solver tolerance; angular momentum
-    and energy drift of Newmark on SO(3) (not conservative) measured and bounded."""
-    res = gb.solve_dynamic(p4_model(), t_end=15.0, dt=h, sections=False)
-    after = res.t > 2.5 + 1e-9
-    p = res.linear_momentum[after]
-    assert np.allclose(p, [8 * (2.5 + h / 2), 0, 0], rtol=0, atol=1e-8 * 20)
-    H = res.angular_momentum[after]
-    E = res.total_energy[after]
-    # measured: |dH|/|H| ~ 5e-4 and |dE|/E ~ 1.3e-3 over 12.5 s at h = 0.1 (trapezoidal Newmark on
-    # SO(3) does not conserve them exactly); the bound allows 4x that, and shrinks as h^2
-    assert np.max(np.abs(H - H[0])) / np.abs(H[0]).max() < 2e-3 * (h / 0.1) ** 2
-    assert np.max(np.abs(E - E[0])) / E[0] < 5e-3 * (h / 0.1) ** 2
-    # energy balance: the work of the pulse went into motion and deformation
-    assert E[0] == pytest.approx(res.external_work[after][0], rel=2e-2)
-    # the centre of mass moves at p / m = 2.0 + 0.4 h
-    assert p[0, 0] / 10.0 == pytest.approx(2.0 + 0.4 * h, rel=1e-9)
+    8 (2.5 + h/2) along x (load on at t = 2.5, off after), to solver tolerance, and the centre of
+    mass moves at p / m = 2.0 + 0.4 h; at h = 0.1, 0.05 and 0.025.  Newmark on SO(3) does not
+    conserve angular momentum and energy after the pulse, nor balance energy against the pulse's
+    work exactly: those are truncation errors of a second-order scheme, so each must fall by 4
+    per halving of the step in the asymptotic range, h = 0.05 -> 0.025 (log2 of the ratio 2 +-
+    0.3: the spin, up to 1.7 rad/s, and the first flexible mode, ~5 rad/s, have w h <= 0.13 there;
+    measured 2.1, 2.2, 2.2).  At h = 0.1 (w h = 0.5, pre-asymptotic: measured ratios 3-4.2 to
+    h = 0.05) each is still within 4 times its value at 0.05 plus a quarter (the next order)."""
+    drift = {}
+    for h in (0.1, 0.05, 0.025):
+        res = gb.solve_dynamic(p4_model(), t_end=15.0, dt=h, sections=False)
+        after = res.t > 2.5 + 1e-9
+        p = res.linear_momentum[after]
+        assert np.allclose(p, [8 * (2.5 + h / 2), 0, 0], rtol=0, atol=1e-8 * 20)
+        assert p[0, 0] / 10.0 == pytest.approx(2.0 + 0.4 * h, rel=1e-9)
+        H = res.angular_momentum[after]
+        E = res.total_energy[after]
+        drift[h] = np.array([np.max(np.abs(H - H[0])) / np.abs(H[0]).max(),  # angular momentum
+                             np.max(np.abs(E - E[0])) / E[0],  # energy after the pulse
+                             np.max(np.abs(res.total_energy - res.external_work)) / E[0]])  # balance
+    rates = np.log2(drift[0.05] / drift[0.025])
+    assert np.all(np.abs(rates - 2.0) <= 0.3), (drift, rates)
+    assert np.all(drift[0.1] <= 5 * drift[0.05]), drift
 
 
 def test_rigid_spin_many_turns_stays_straight():
-    """A free beam (seed P4 section) given a rigid spin about a transverse principal axis turns 10
-    full revolutions and stays straight.  Its only strain is the centrifugal stretch: at steady
-    state U/K = 2.27e-4 (tension rhoA w^2 (L^2/4 - s^2)/2); started unstretched it oscillates about
-    it, so U/K stays below 4x that.  Measured: max U/K = 4.5e-4, transverse deviation 2e-4 L."""
-    w, L = 0.5, 10.0
+    """A free beam (seed P4 section) given a rigid spin w about a transverse principal axis turns
+    10 full revolutions and stays straight, at steps T/64 and T/128, against the closed form.
+
+    Its only strain is the centrifugal stretch, tension N = rhoA w^2 (L^2/4 - s^2)/2: at steady
+    state U/K = rhoA^2 w^2 L^5 / (60 EA I) = 2.27e-4 (I = rhoA L^3/12 + rhoI_z L about the axis).
+    Started unstretched it oscillates about that state, so its stretch reaches at most twice the
+    steady one and U/K stays below 4 times the steady value.  The same stretch moves the mass
+    outwards: on average the inertia grows by dI/I = rhoA^2 w^2 L^5 / (60 EA I), the same 2.27e-4,
+    and at constant angular momentum the beam turns that fraction slower than the rigid 10 turns.
+    The trapezoidal rule adds its phase lag, O(h^2): Richardson's extrapolation of the two runs'
+    end angles removes it and must give the physical lag to 3% of it (the axial vibration,
+    ~31 rad/s, makes the instantaneous angle oscillate by dI/I * w / 31 = 1.6% of the lag; the
+    O(h^4) remainder is (w h)^2 = 1e-2 of the removed term at most).  Newmark on SO(3) does not
+    conserve angular momentum exactly: its drift of H_z must be a second-order truncation error
+    (rate 2 +- 0.2; measured 1.98); the other components vanish (1e-9).  Straight: every node
+    within 1e-3 L of the line through the two ends, and the deviation (exactly zero in the
+    continuum) shrinks with the step."""
+    w, L, rhoA, EA, rhoI_z = 0.5, 10.0, 1.0, 1e4, 10.0
     model = gb.Model(beams=[gb.Line("beam", (-5, 0, 0), (5, 0, 0), n_elements=5, order=2, section=P4_SEC)],
                      initial=[gb.InitialVelocity("all", omega=(0, 0, w), about=(0, 0, 0))])
     T = 2 * np.pi / w
-    res = gb.solve_dynamic(model, t_end=10 * T, dt=T / 64, output_every=8, sections=False)
-    ke = res.kinetic_energy
-    steady = (1.0 * w**2) ** 2 * L**5 / (120 * 1e4) / (0.5 * w**2 * (L**3 / 12 + 10 * L))
+    I = rhoA * L**3 / 12 + rhoI_z * L
+    steady = rhoA**2 * w**2 * L**5 / (60 * EA * I)
     assert steady == pytest.approx(2.27e-4, rel=1e-2)
-    assert np.max(res.strain_energy / ke) < 4 * steady
-    ang = res.history("beam.end", "angle_z")
-    # the stretched beam spins slightly slower (its inertia grows by ~2 strain ~ 6e-4) and the
-    # trapezoidal rule lags in phase: measured 1.7e-3 behind the rigid 10 turns
-    assert ang[-1] == pytest.approx(10 * 2 * np.pi, rel=3e-3)
-    assert np.all(np.diff(ang) > 0)
-    # straight: every node within 1e-3 L of the line through the two ends
-    x = res.x
-    d = x[:, -1] - x[:, 0]
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    rel = x - x[:, :1]
-    off = rel - np.einsum("tni,ti->tn", rel, d)[..., None] * d[:, None]
-    assert np.max(np.linalg.norm(off, axis=2)) < 1e-3 * L
-    # Newmark on SO(3) does not conserve angular momentum exactly: measured drift 2.1e-3 of H_z
-    # (oscillating with the axial vibration, not growing); the other components vanish
-    H = res.angular_momentum
-    assert np.allclose(H[:, 2], H[0, 2], rtol=5e-3) and np.max(np.abs(H[:, :2])) < 1e-9 * H[0, 2]
+    end_angle, dH, off = [], [], []
+    for m in (64, 128):
+        res = gb.solve_dynamic(model, t_end=10 * T, dt=T / m, output_every=m // 8, sections=False)
+        assert np.max(res.strain_energy / res.kinetic_energy) < 4 * steady
+        ang = res.history("beam.end", "angle_z")
+        assert np.all(np.diff(ang) > 0)
+        end_angle.append(ang[-1])
+        H = res.angular_momentum
+        assert np.max(np.abs(H[:, :2])) < 1e-9 * H[0, 2]
+        dH.append(np.max(np.abs(H[:, 2] / H[0, 2] - 1)))
+        x = res.x
+        d = x[:, -1] - x[:, 0]
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        rel = x - x[:, :1]
+        off.append(np.max(np.linalg.norm(rel - np.einsum("tni,ti->tn", rel, d)[..., None] * d[:, None], axis=2)))
+    limit = end_angle[1] + (end_angle[1] - end_angle[0]) / 3
+    lag = 1.0 - limit / (10 * 2 * np.pi)
+    assert lag == pytest.approx(steady, rel=3e-2), (lag, steady, end_angle)
+    assert abs(np.log2(dH[0] / dH[1]) - 2.0) <= 0.2, dH
+    assert off[0] < 1e-3 * L and off[1] < off[0], off
 
 
 def test_dynamic_objectivity():
