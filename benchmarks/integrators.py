@@ -4,6 +4,7 @@
     python benchmarks/integrators.py long        # P4 to 100 revolutions, right-angle to t = 100,
                                                  # spin-up to t = 60, for every integrator
     python benchmarks/integrators.py order       # convergence orders, incl. rho_inf = 0 and 0.5
+    python benchmarks/integrators.py starts      # Newmark's two Newton starts under ringing accelerations
     python benchmarks/integrators.py all         # everything (about 15 minutes on one core)
 
 Every run uses a fixed step (``max_cuts=0``): a Newton failure is reported as such.
@@ -144,6 +145,36 @@ def orders():
               f"{', '.join(f'{s:.2f}' for s in local)}", flush=True)
 
 
+def starts():
+    """Newmark's Newton starts on a step whose previous angular accelerations ring (alternating in
+    sign from node to node, 300 rad/s^2 about x and y, out of the plane of P4's motion), as the
+    trapezoidal rule leaves the accelerations of unresolved modes: the iterations of each start
+    alone (25 at most), and of the step with both (tests/test_dynamics.py checks the fallback)."""
+    from gebeam.system import System
+
+    print("\nNewmark's starts on P4 at t = 0.5 with ringing angular accelerations, h = 0.1")
+    model = P.p4_flying_beam()
+    nm = Newmark()
+    clean = gb.solve_dynamic(model, t_end=0.5, dt=0.1, sections=False).final_state
+    system = System(model.discretize())
+    noisy = clean.copy()
+    noisy.A += 300.0 * (-1.0) ** np.arange(system.n_nodes)[:, None] * np.array([1.0, 1.0, 0.0])
+    settings = gb.NewtonSettings(max_iter=25)
+    for k, label in ((0, "constant accelerations"), (1, "constant velocities")):
+        s0 = noisy.copy()
+        s0.aux["newmark_start"] = np.array([float(k)])
+        gen = nm.predictors(system, s0, 0.1)
+        first = next(gen)
+        assert first[0] == k
+        nm_one = Newmark()
+        nm_one.predictors = lambda system, s0, h, first=first: iter([first])
+        _, res, _ = nm_one.step(system, s0, s0.t + 0.1, settings)
+        print(f"  {label} alone: converged {res.converged} in {res.iterations} iterations", flush=True)
+    st, res, _ = nm.step(system, noisy, noisy.t + 0.1, settings)
+    print(f"  both (acceleration start first): converged {res.converged}, {res.iterations} iterations in all, "
+          f"next step starts with {'velocities' if st.aux['newmark_start'][0] else 'accelerations'}", flush=True)
+
+
 if __name__ == "__main__":
     what = sys.argv[1] if len(sys.argv) > 1 else "table"
     if what in ("table", "all"):
@@ -155,3 +186,5 @@ if __name__ == "__main__":
         long_runs()
     if what in ("order", "all"):
         orders()
+    if what in ("starts", "all"):
+        starts()

@@ -195,27 +195,35 @@ def test_p3_slowly_applied_load_approaches_static(follower, expected):
     assert np.allclose(got, expected, rtol=3e-3), got
 
 
-def test_newmark_second_start_when_ringing_accelerations_spoil_the_first():
-    """The trapezoidal rule leaves the accelerations of unresolved modes ringing; a constant-
-    acceleration start then lies far from the root.  Here the previous angular accelerations carry
-    such ringing (alternating in sign from node to node, 300 rad/s^2 about x and y, out of the
-    plane of the motion): the first start diverges (25 iterations), the constant-velocity start
-    converges (5), and the next step tries it first (``aux["newmark_start"]``)."""
-    from gebeam.integrators import Newmark
-    from gebeam.newton import NewtonSettings
+def test_newmark_second_start_when_the_first_fails(monkeypatch):
+    """Newmark's two Newton starts: when the constant-acceleration start fails, the step is solved
+    again from the constant-velocity start, and the next step tries that one first
+    (``aux["newmark_start"]``, part of the state).  The failure is made certain here (that start's
+    increment is NaN, so Newton stops at its first residual) instead of relying on a Newton path
+    that diverges today: where ringing accelerations spoil the first start in practice is measured
+    by ``python benchmarks/integrators.py starts``."""
+    import gebeam.integrators as integrators
 
     model = p4_model()
-    nm = Newmark()
+    nm = integrators.Newmark()
     clean = gb.solve_dynamic(model, t_end=0.5, dt=0.1, sections=False).final_state
     assert clean.aux["newmark_start"][0] == 0.0  # smooth motion: the acceleration start all along
     system = System(model.discretize())
-    noisy = clean.copy()
-    sign = (-1.0) ** np.arange(system.n_nodes)[:, None]
-    noisy.A += 300.0 * sign * np.array([1.0, 1.0, 0.0])
-    one = NewtonSettings(max_iter=25)
-    first = next(nm.predictors(system, noisy, 0.1))
-    assert first[0] == 0
-    st, res, _ = nm.step(system, noisy, noisy.t + 0.1, one)
-    assert res.converged and res.iterations > one.max_iter  # the first start used up its iterations
+    assert next(nm.predictors(system, clean, 0.1))[0] == 0
+    real = integrators.predict
+
+    def spoiled(system, s0, h, accelerations=True):
+        dx = real(system, s0, h, accelerations)
+        return dx * np.nan if accelerations else dx
+
+    monkeypatch.setattr(integrators, "predict", spoiled)
+    st, res, _ = nm.step(system, clean, clean.t + 0.1, gb.NewtonSettings())
+    assert res.converged and np.all(np.isfinite(st.x))
     assert st.aux["newmark_start"][0] == 1.0
     assert next(nm.predictors(system, st, 0.1))[0] == 1
+    monkeypatch.undo()
+    # from the constant-velocity start the same step's root: the two starts agree on the solution
+    ref, ref_res, _ = nm.step(system, clean, clean.t + 0.1, gb.NewtonSettings())
+    assert ref_res.converged and ref.aux["newmark_start"][0] == 0.0
+    # both at one root within Newton's tolerance (1e-9 relative, of the beam's size L = 10; measured 1e-15)
+    assert np.max(np.abs(st.x - ref.x)) < 1e-9 * 10.0
