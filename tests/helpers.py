@@ -33,18 +33,15 @@ def fd_tangent(system: System, state, evaluate, eps=1e-6):
 
 
 def linear_modes(model, dofs_of_interest):
-    """Eigenpairs of the linearised system (tangent at the reference, mass) on the free DOFs."""
+    """Eigenpairs of the linearised system on the free DOFs among ``dofs_of_interest`` (node
+    order): the generalised eigenproblem of the stiffness and the mass at the reference state
+    (System.stiffness, System.mass), dense."""
     from scipy.linalg import eig
 
     system = System(model.discretize())
     st = system.initial_state()
-    system.begin()
-    system.internal(st)
-    K = dense_tangent(system)
-    system.begin()
-    eye = np.ascontiguousarray(np.broadcast_to(np.eye(3), (system.n_nodes, 3, 3)))
-    system.inertia(st, eye, 1.0, 0.0)
-    M = dense_tangent(system)
+    K = system.stiffness(st).tocsr().toarray()
+    M = system.mass(st).tocsr().toarray()
     free = np.nonzero(dofs_of_interest & ~system.fixed[(system.dof0[:, None] + np.arange(6)).reshape(-1)])[0]
     w2, V = eig(K[np.ix_(free, free)], M[np.ix_(free, free)])
     order = np.argsort(w2.real)
