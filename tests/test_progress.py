@@ -7,12 +7,10 @@ import io
 import sys
 
 import numpy as np
-import pytest
+import tqdm  # noqa: F401  (in the test extra: a missing one fails, never skips)
 
 import gebeam as gb
 from gebeam import progress
-
-pytest.importorskip("tqdm")
 
 SEC = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=100, EI2=100, GJ=100, rhoA=1.0, rhoI=1.0)
 MODEL = gb.Model(beams=[gb.Line("b", (0, 0, 0), (1, 0, 0), n_elements=2, order=2, section=SEC)],

@@ -5,11 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import xarray  # noqa: F401  (in the test extra: a missing one fails, never skips)
 
 import gebeam as gb
 from gebeam.results import XARRAY_VARIABLES
-
-xr = pytest.importorskip("xarray")
 
 SEC = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=100, EI2=100, GJ=100, rhoA=1.0, rhoI=1.0)
 
@@ -66,7 +65,7 @@ def test_static_run_is_on_the_load_factor():
 
 
 def test_results_file_gives_the_same_dataset(result, tmp_path):
-    hdf5 = pytest.importorskip("gebeam.io.hdf5")
+    from gebeam.io import hdf5  # h5py is in the test extra
     from gebeam.io.model_file import dumps_model
 
     analysis = gb.Analysis(t_end=0.2, dt=0.02)
