@@ -10,17 +10,22 @@ model file and read back.
 (8.0, 0.0)
 >>> Hat(t0=0.0, t_peak=2.5, t1=5.0)(1.25)
 0.5
+>>> Expression("A * (1 - cos(omega * t))", {"A": 0.5, "omega": math.pi})(1.0)
+1.0
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Amplitude", "Constant", "Ramp", "Table", "Sine", "Rectangular", "Hat", "as_amplitude"]
+from .formula import FormulaError, compile_formula
+
+__all__ = ["Amplitude", "Constant", "Ramp", "Table", "Sine", "Rectangular", "Hat", "Expression", "FormulaError",
+           "as_amplitude"]
 
 
 class Amplitude:
@@ -147,6 +152,37 @@ class Hat(Amplitude):
 
 
 @dataclass(frozen=True)
+class Expression(Amplitude):
+    """A formula of ``t`` with named ``parameters`` (name -> number), e.g. the spin-up's hub angle
+    ``Expression("W/T*(t**2/2 - 2*(T/(2*pi))**2*sin(pi*t/T)**2) if t <= T else W*(t - T/2)",
+    {"T": 15.0, "W": 4.0})``.
+
+    The grammar (numbers, ``t``, the parameters, ``pi``, ``e``, arithmetic, comparisons, ``and or
+    not``, ``a if cond else b`` and the functions of :data:`gebeam.formula.FUNCTIONS`) is checked
+    and compiled once, here (:func:`gebeam.formula.compile_formula`: no ``eval`` of the text); a
+    bad formula raises :class:`~gebeam.formula.FormulaError`.  Called with an array of times it
+    returns the array of values (vectorised); with one time, a float.
+    """
+
+    formula: str = "1.0"
+    parameters: Mapping[str, float] = field(default_factory=dict)
+    kind = "expression"
+
+    def __post_init__(self):
+        f = compile_formula(self.formula, self.parameters)
+        object.__setattr__(self, "parameters", {str(k): float(v) for k, v in dict(self.parameters).items()})
+        object.__setattr__(self, "_f", f)
+
+    def __call__(self, t):
+        with np.errstate(all="ignore"):
+            v = self._f(np.asarray(t, dtype=float))
+        return float(v) if np.ndim(t) == 0 else np.broadcast_to(v, np.shape(t)).astype(float)
+
+    def __hash__(self):
+        return hash((self.formula, tuple(sorted(self.parameters.items()))))
+
+
+@dataclass(frozen=True)
 class Function(Amplitude):
     """Wrap a Python callable ``f(t)``; models using it can be run but not saved to a file."""
 
@@ -157,7 +193,7 @@ class Function(Amplitude):
         return float(self.f(t))
 
 
-AMPLITUDES = {c.kind: c for c in (Constant, Ramp, Table, Sine, Rectangular, Hat)}
+AMPLITUDES = {c.kind: c for c in (Constant, Ramp, Table, Sine, Rectangular, Hat, Expression)}
 
 
 def as_amplitude(a) -> Amplitude:
