@@ -363,13 +363,9 @@ def test_doc_documents_every_key():
     from gebeam.io import model_file as mf
 
     doc = format_doc()
-    specs = [mf.TOP, mf.SECTION, mf.SECTION_RANGE, mf.NODE_SET, mf.SUPPORT, mf.DAMPING, mf.INITIAL_VELOCITY,
-             mf.ANALYSIS, mf.NEWTON, mf.STATIC, mf.OUTPUT]
-    for tagged in (mf.BEAM, mf.LOAD, mf.PRESCRIBED, mf.AMPLITUDE_TABLE):
-        specs += list(tagged.variants.values())
-    for spec in specs:
-        for key in spec.keys:
-            assert f"| `{key.name}` |" in doc, (spec.title, key.name)
+    for table in mf.TABLES:  # every table of the format (the typed models)
+        for name, key in table.model_fields.items():
+            assert f"| `{key.alias or name}` |" in doc, (table.__name__, name)
     for name in gb.integrators.INTEGRATORS:
         assert f'integrator = "{name}"' in doc
 

@@ -1,9 +1,12 @@
 """Model files: TOML text for a :class:`~gebeam.model.Model` and its :class:`~gebeam.analysis.Analysis`.
 
-One declarative schema (:data:`SCHEMA`) knows every key: its type, default, meaning, units and check.
-Loading validates the whole file against it before anything runs; every problem becomes a
-:class:`ModelFileError` whose message is one line, ``<file>: <key path>: <what is wrong>``.
-The same schema generates ``docs/model-format.md`` (:func:`format_doc`).
+The format is a set of typed models on pydantic v2 (one class per TOML table, below): each key's
+type, default, meaning, units and checks are declared once, there.  From them come the validation
+(:func:`load_model`: the whole file is checked before anything runs, and every problem becomes a
+:class:`ModelFileError` whose message is one line ``<file>: <key path>: <what is wrong>``, with a
+suggestion for a misspelt name), the JSON Schema that editors use to check and complete model files
+(:func:`json_schema`, ``gebeam schema``) and ``docs/model-format.md`` (:func:`format_doc`,
+``gebeam schema --markdown``).
 
 >>> text = '''
 ... schema_version = 1
@@ -47,23 +50,65 @@ Traceback (most recent call last):
 gebeam.io.model_file.ModelFileError: <string>: beams[0].n_element: unknown key (did you mean 'n_elements'?)
 """
 
+# How to add keys (for a new analysis kind, a load, an amplitude, ...)
+# --------------------------------------------------------------------
+# Each TOML table is a subclass of _Table below.  A key is a class attribute with a type from the
+# "value types" section (Float, Int, Bool, Str, Vec3, Amplitude, ... : strict TOML types, finite
+# numbers) and a ``key(default, "meaning", "units", ...)`` (constraints as pydantic's gt/ge/lt/le,
+# min_length, ...; no default means required).  Checks that involve several keys, and the gebeam
+# object the table stands for, go in the table's ``build()``; ``raise _Invalid("key", "what is wrong")``
+# there names the key in the error.  Nothing else is needed: the error messages, the JSON Schema
+# and the documentation follow from the class.
+#
+# * A new analysis kind ("path", "buckling", "modal"): add its name to ``AnalysisTable.kind``'s
+#   Literal; give its settings a table of their own (a class like ``NewtonTable``, used as a key of
+#   ``AnalysisTable`` with ``key(default_factory=..., default_doc="see [analysis.modal]")``) and turn
+#   them into the object its driver takes in ``AnalysisTable.build``; list the new table in
+#   ``_DOC_SECTIONS`` (it then gets its section in docs/model-format.md).  Then regenerate the docs:
+#   ``gebeam schema --markdown -o docs/model-format.md`` (a test fails while they are stale).
+# * A new variant of a tagged table (a load ``type``, an amplitude ``type``, a beam ``type``): a class
+#   with ``type: Literal["name"]``, added to the Union (``Load``, ``AmplitudeTable``, ``Beam``), and its
+#   saving in ``_item_dicts``/``_amp_dict`` if it has no dataclass of its own.
+# * A key path in an error message is the TOML path: tables by name, arrays by [index]; the tags of
+#   unions never appear in it.
+
 from __future__ import annotations
 
 import copy
 import dataclasses
 import difflib
+import inspect
+import json
 import math
 import re
 import tomllib
-from collections.abc import Callable
-from dataclasses import dataclass, field
+import types
+import typing
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal, Union
 
+import annotated_types as at
 import numpy as np
+from pydantic import (
+    AfterValidator,
+    AllowInfNan,
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    PrivateAttr,
+    Strict,
+    Tag,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+from pydantic.fields import FieldInfo
+from pydantic_core import PydanticCustomError
 
-from ..amplitudes import AMPLITUDES, Amplitude, Constant, Hat, Ramp, Rectangular, Sine, Table
+from ..amplitudes import AMPLITUDES, Amplitude, Constant, Expression, Hat, Ramp, Rectangular, Sine, Table
 from ..analysis import Analysis
+from ..formula import FormulaError
 from ..integrators import INTEGRATORS, Static
 from ..model import (
     DOF_NAMES,
@@ -86,7 +131,7 @@ from ..section import Section
 from ..solver import MAX_CUTS, MAX_STEPS
 
 __all__ = ["ModelFileError", "SCHEMA_VERSION", "load_model", "loads_model", "save_model", "dumps_model",
-           "apply_overrides", "format_doc", "write_doc"]
+           "apply_overrides", "format_doc", "write_doc", "json_schema", "dumps_toml", "ModelFileTable"]
 
 SCHEMA_VERSION = 1
 
@@ -113,15 +158,26 @@ class ModelFileError(ValueError):
         return self.errors[0][0]
 
 
-class _Invalid(Exception):
-    def __init__(self, path, what):
+class _Invalid(ValueError):
+    """Raised in a table's ``build()``: ``key`` (relative to the table, "" for the table) is wrong."""
+
+    def __init__(self, key: str, what: str):
         super().__init__(what)
-        self.path, self.what = path, what
+        self.key, self.what = key, what
+
+
+def _fail(what: str, key: str = ""):
+    """The pydantic error of a check (an error of the key ``key`` of the table being validated)."""
+    return PydanticCustomError("gebeam", "{what}", {"what": what, "key": key})
 
 
 # ==============================================================================================
 # value types
 # ==============================================================================================
+class _Doc(str):
+    """Annotated metadata: how the documentation names a type ("array of 3 floats")."""
+
+
 def _kind(v) -> str:
     if isinstance(v, bool):
         return f"boolean {str(v).lower()}"
@@ -136,453 +192,221 @@ def _kind(v) -> str:
     return type(v).__name__
 
 
-def _fmt(v):
-    """A Python value as TOML, for the documentation."""
-    return _emit_value(v)
-
-
-class Spec:
-    """The type of a value: ``convert(value, path, ctx)`` checks and converts it, ``doc`` names it."""
-
-    doc = ""
-
-    def convert(self, v, path, ctx):  # pragma: no cover - abstract
-        raise NotImplementedError
-
-
-class _Float(Spec):
-    doc = "float"
-
-    def convert(self, v, path, ctx):
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise _Invalid(path, f"expected a number, got {_kind(v)}")
-        v = float(v)
-        if not math.isfinite(v):
-            raise _Invalid(path, f"must be a finite number, got {v}")
-        return v
-
-
-class _Int(Spec):
-    doc = "integer"
-
-    def convert(self, v, path, ctx):
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise _Invalid(path, f"expected an integer, got {_kind(v)}")
-        return int(v)
-
-
-class _Bool(Spec):
-    doc = "boolean"
-
-    def convert(self, v, path, ctx):
-        if not isinstance(v, bool):
-            raise _Invalid(path, f"expected true or false, got {_kind(v)}")
-        return v
-
-
-class _Str(Spec):
-    def __init__(self, choices: Callable[[], list] | list | None = None):
-        self._choices = choices
-
-    @property
-    def choices(self):
-        return self._choices() if callable(self._choices) else self._choices
-
-    @property
-    def doc(self):
-        return "string" if not self._choices else "one of " + ", ".join(f'"{c}"' for c in self.choices)
-
-    def convert(self, v, path, ctx):
-        if not isinstance(v, str):
-            raise _Invalid(path, f"expected a string, got {_kind(v)}")
-        ch = self.choices
-        if ch is not None and v not in ch:
-            raise _Invalid(path, f"{v!r} is not one of {', '.join(map(repr, ch))}{_suggest(v, ch)}")
-        return v
-
-
-class _List(Spec):
-    """An array of ``item`` values, converted to a tuple (or a list with ``as_list``)."""
-
-    def __init__(self, item: Spec, length: int | None = None, min_length: int = 0, as_list=False, doc=None):
-        self.item, self.length, self.min_length, self.as_list = item, length, min_length, as_list
-        self._doc = doc
-
-    @property
-    def doc(self):
-        if self._doc:
-            return self._doc
-        n = f"{self.length} " if self.length else ""
-        return f"array of {n}{self.item.doc}s"
-
-    def convert(self, v, path, ctx):
-        if not isinstance(v, list):
-            raise _Invalid(path, f"expected {self.doc}, got {_kind(v)}")
-        if self.length is not None and len(v) != self.length:
-            raise _Invalid(path, f"expected {self.length} values, got {len(v)}")
-        if len(v) < self.min_length:
-            n = self.min_length
-            raise _Invalid(path, f"expected at least {n} value{'s' if n > 1 else ''}, got {len(v)}")
-        out = [self.item.convert(x, f"{path}[{i}]", ctx) for i, x in enumerate(v)]
-        return out if self.as_list else tuple(out)
-
-
-FLOAT, INT, BOOL, STR = _Float(), _Int(), _Bool(), _Str()
-VEC3 = _List(FLOAT, 3, doc="array of 3 floats")
-
-
-class _Either(Spec):
-    """One of several specs chosen by the TOML type of the value (number, string, array, table)."""
-
-    def __init__(self, options: dict, doc: str):
-        self.options, self.doc = options, doc
-
-    def convert(self, v, path, ctx):
-        kind = ("table" if isinstance(v, dict) else "array" if isinstance(v, list) else
-                "string" if isinstance(v, str) else "boolean" if isinstance(v, bool) else
-                "number" if isinstance(v, (int, float)) else "other")
-        if kind not in self.options:
-            raise _Invalid(path, f"expected {self.doc}, got {_kind(v)}")
-        return self.options[kind].convert(v, path, ctx)
-
-
-class _RhoI(Spec):
-    doc = "float, array of 3 floats, or 3x3 array"
-
-    def convert(self, v, path, ctx):
-        if isinstance(v, list) and v and all(isinstance(r, list) for r in v):
-            return _List(_List(FLOAT, 3), 3).convert(v, path, ctx)
-        if isinstance(v, list):
-            return VEC3.convert(v, path, ctx)
-        return FLOAT.convert(v, path, ctx)
-
-
-# ----------------------------------------------------------------------------------------------
-REQUIRED = object()
-
-
-@dataclass
-class Key:
-    """One key of a table: type, default (``REQUIRED`` if it must be given), meaning, units, check.
-
-    ``check(value) -> str | None`` returns what is wrong with a converted value (or None).
-    """
-
-    name: str
-    spec: Spec
-    default: Any = REQUIRED
-    doc: str = ""
-    units: str = "-"
-    check: Callable | None = None
-    default_doc: str | None = None
-
-    def default_text(self):
-        if self.default_doc is not None:
-            return self.default_doc
-        if self.default is REQUIRED:
-            return "required"
-        if self.default is None:
-            return "none"
-        return f"`{_fmt(self.default)}`"
-
-
-def _suggest(name, valid):
-    close = difflib.get_close_matches(str(name), [str(v) for v in valid], n=1, cutoff=0.6)
-    return f" (did you mean {close[0]!r}?)" if close else ""
-
-
-class TableSpec(Spec):
-    """A TOML table with known keys.  ``build(clean, path, ctx)`` turns the converted dict into an
-    object (a ``ValueError`` there becomes an error at the table's path); ``check(clean, path)``
-    raises :class:`_Invalid` for problems that involve several keys."""
-
-    def __init__(self, title, keys, doc="", build=None, check=None, extra=None):
-        self.title, self.keys, self.table_doc = title, list(keys), doc
-        self.build, self.check, self.extra = build, check, extra
-        self.doc = "table"
-
-    @property
-    def names(self):
-        return [k.name for k in self.keys]
-
-    def convert(self, v, path, ctx):
-        if not isinstance(v, dict):
-            raise _Invalid(path, f"expected a table, got {_kind(v)}")
-        p = (path + ".") if path else ""
-        clean, ok = {}, True
-        known = {k.name: k for k in self.keys}
-        extra = self.extra(v) if self.extra else {}
-        for name in v:
-            if name not in known and name not in extra:
-                valid = list(known) + list(extra)
-                hint = _suggest(name, valid) or f"; valid keys: {', '.join(valid)}"
-                ctx.errors.append((p + name, "unknown key" + hint))
-                ok = False
-        for k in self.keys:
-            if k.name not in v:
-                if k.default is REQUIRED:
-                    ctx.errors.append((p + k.name, "missing key"))
-                    ok = False
-                else:
-                    clean[k.name] = copy.copy(k.default)
-                continue
-            try:
-                val = k.spec.convert(v[k.name], p + k.name, ctx)
-                if k.check is not None:
-                    why = k.check(val)
-                    if why:
-                        raise _Invalid(p + k.name, why)
-                clean[k.name] = val
-            except _Invalid as e:
-                ctx.errors.append((e.path, e.what))
-                ok = False
-            except _Skip:
-                ok = False
-        for name, spec in extra.items():
-            if name in v:
-                try:
-                    clean[name] = spec.convert(v[name], p + name, ctx)
-                except _Invalid as e:
-                    ctx.errors.append((e.path, e.what))
-                    ok = False
-        if not ok:
-            raise _Skip()
-        if self.check is not None:
-            self.check(clean, path)
-        if self.build is not None:
-            try:
-                return self.build(clean, path, ctx)
-            except (ValueError, TypeError) as e:
-                raise _Invalid(path, str(e)) from None
-        return clean
-
-
-class _Skip(Exception):
-    """A nested table had errors (already recorded); its parent goes on with the other keys."""
-
-
-def _convert(spec, v, path, ctx):
-    """Convert ``v``, recording an error and returning None if it is invalid."""
-    try:
-        return spec.convert(v, path, ctx)
-    except _Invalid as e:
-        ctx.errors.append((e.path, e.what))
-    except _Skip:
-        pass
+def _toml_kind(v):
+    """The TOML type of a value, for unions chosen by it (a number or a table, ...)."""
+    if isinstance(v, bool):
+        return "boolean"
+    if isinstance(v, (int, float)):
+        return "number"
+    if isinstance(v, str):
+        return "string"
+    if isinstance(v, dict):
+        return "table"
+    if isinstance(v, list):
+        return "array"
     return None
 
 
-class Tagged(Spec):
-    """A table whose ``type`` key selects one of several table specs."""
-
-    def __init__(self, title, variants: dict, doc="", tag="type"):
-        self.title, self.variants, self.table_doc, self.tag = title, variants, doc, tag
-        self.doc = "table"
-
-    def convert(self, v, path, ctx):
-        if not isinstance(v, dict):
-            raise _Invalid(path, f"expected a table, got {_kind(v)}")
-        p = (path + ".") if path else ""
-        if self.tag not in v:
-            raise _Invalid(p + self.tag, f"missing key (one of {', '.join(map(repr, self.variants))})")
-        t = v[self.tag]
-        if not isinstance(t, str) or t not in self.variants:
-            raise _Invalid(p + self.tag, f"{t!r} is not one of {', '.join(map(repr, self.variants))}"
-                           + (_suggest(t, self.variants) if isinstance(t, str) else ""))
-        rest = {k: x for k, x in v.items() if k != self.tag}
-        return self.variants[t].convert(rest, path, ctx)
-
-
-class ArrayOf(Spec):
-    def __init__(self, item: Spec):
-        self.item = item
-        self.doc = "array of tables"
-
-    def convert(self, v, path, ctx):
-        if not isinstance(v, list) or not all(isinstance(x, dict) for x in v):
-            raise _Invalid(path, f"expected an array of tables ([[{path}]]), got {_kind(v)}")
-        out = [_convert(self.item, x, f"{path}[{i}]", ctx) for i, x in enumerate(v)]
-        if any(x is None for x in out):
-            raise _Skip()
-        return out
-
-
-class NamedTables(Spec):
-    """A table of named sub-tables (``[sections.steel]``)."""
-
-    def __init__(self, item: Spec):
-        self.item = item
-        self.doc = "table of tables"
-
-    def convert(self, v, path, ctx):
-        if not isinstance(v, dict) or not all(isinstance(x, dict) for x in v.values()):
-            raise _Invalid(path, f"expected named tables ([{path}.NAME]), got {_kind(v)}")
-        out = {}
-        for name, x in v.items():
-            out[name] = _convert(self.item, x, f"{path}.{_key(name)}", ctx)
-        if any(x is None for x in out.values()):
-            raise _Skip()
-        return out
-
-
-@dataclass
-class _Context:
-    errors: list = field(default_factory=list)
-    section_name: str = ""
-
-
-# ==============================================================================================
-# checks
-# ==============================================================================================
-def positive(v):
-    return None if v > 0 else f"must be > 0, got {v:g}"
-
-
-def nonnegative(v):
-    return None if v >= 0 else f"must be >= 0, got {v:g}"
-
-
-def at_least(n):
+def _check(test, what):
+    """An AfterValidator: ``what(v)`` is the message when ``test(v)`` is false."""
     def check(v):
-        return None if v >= n else f"must be >= {n}, got {v}"
-    return check
+        if not test(v):
+            raise _fail(what(v))
+        return v
+    return AfterValidator(check)
 
 
-def in_range(lo, hi):
-    def check(v):
-        return None if lo <= v <= hi else f"must be from {lo} to {hi}, got {v}"
-    return check
+Float = Annotated[float, Strict(), AllowInfNan(False)]
+Int = Annotated[int, Strict()]
+Bool = Annotated[bool, Strict()]
+Str = Annotated[str, Strict()]
+Vec3 = Annotated[tuple[Float, ...], Field(min_length=3, max_length=3), _Doc("array of 3 floats")]
+NonzeroVec3 = Annotated[Vec3, _check(lambda v: any(x != 0.0 for x in v), lambda v: "must not be the zero vector")]
 
 
-def in_open_unit(v):
-    return None if 0.0 < v < 1.0 else f"must lie in (0, 1), got {v:g}"
+def _one_of(*values):
+    """An integer that is one of ``values``."""
+    text = ", ".join(map(str, values[:-1])) + f" or {values[-1]}"
+    return Annotated[Int, _check(lambda v: v in values, lambda v: f"must be {text}, got {v}"),
+                     Field(json_schema_extra={"enum": list(values)})]
 
 
-def nonzero_vector(v):
-    return None if any(x != 0.0 for x in v) else "must not be the zero vector"
+def key(default: Any = ..., doc: str = "", units: str = "-", *, default_doc: str | None = None, **kw) -> Any:
+    """A key of a table: ``default`` (none: required), meaning, units (the dimension, in the docs'
+    terms), and pydantic's constraints (``gt=0``, ``min_length=1``, ...)."""
+    extra = {"x-units": units, **kw.pop("json_schema_extra", {})}
+    if default_doc is not None:
+        extra["x-default"] = default_doc
+    if "default_factory" in kw:
+        return Field(description=doc, json_schema_extra=extra, **kw)
+    return Field(default, description=doc, json_schema_extra=extra, **kw)
 
 
-def _all_nonnegative(v):
-    a = np.asarray(v, float)
-    if a.ndim == 0:
-        return nonnegative(float(a))
-    if a.ndim == 1:
-        return None if np.all(a >= 0) else f"must be >= 0, got {list(v)}"
-    return None  # 3x3: checked (symmetric, positive semi-definite) by Section
+class _Table(BaseModel):
+    """A TOML table with known keys (any other is an error) and the gebeam object it describes."""
+
+    model_config = ConfigDict(extra="forbid", field_title_generator=lambda name, info: name,
+                              populate_by_name=False)
+    _value: Any = PrivateAttr(None)
+
+    def build(self):
+        """The object this table stands for (raises :class:`_Invalid` for what involves several keys)."""
+        return self
+
+    @model_validator(mode="after")
+    def _build(self):
+        try:
+            self._value = self.build()
+        except _Invalid as e:
+            raise _fail(e.what, e.key) from None
+        except (ValueError, TypeError) as e:
+            raise _fail(str(e)) from None
+        return self
 
 
-def _increasing(v):
-    return None if all(b > a for a, b in zip(v[:-1], v[1:])) else "times must be strictly increasing"
+def _value(table):
+    """The object a validated table stands for."""
+    return table._value
 
 
-class _Dofs(Spec):
-    doc = '"all" or array of DOF names (ux uy uz rx ry rz)'
-
-    def convert(self, v, path, ctx):
-        if isinstance(v, str):
-            if v != "all":
-                raise _Invalid(path, f"{v!r} is not \"all\" or an array of DOF names"
-                               + (_suggest(v, ["all", *DOF_NAMES]) or ' (clamped: "all", pinned: '
-                                  '["ux", "uy", "uz"], hinge about z: ["ux", "uy", "uz", "rx", "ry"])'))
-            return DOF_NAMES
-        out = _List(_Str(list(DOF_NAMES)), min_length=1).convert(v, path, ctx)
-        if len(set(out)) != len(out):
-            raise _Invalid(path, f"a DOF is listed twice in {list(out)}")
-        return out
+def built(cls, *meta):
+    """A key whose value is the table ``cls``, given to the parent as the object it builds."""
+    return Annotated[cls, AfterValidator(_value), *meta]
 
 
 # ==============================================================================================
-# the schema
+# the tables
 # ==============================================================================================
-def _amp_check_ramp(c, path):
-    if not c["t1"] > c["t0"]:
-        raise _Invalid(f"{path}.t1", f"must be > t0 ({c['t0']:g}), got {c['t1']:g}")
-
-
-def _amp_check_rect(c, path):
-    if not c["t1"] >= c["t0"]:
-        raise _Invalid(f"{path}.t1", f"must be >= t0 ({c['t0']:g}), got {c['t1']:g}")
-
-
-def _amp_check_hat(c, path):
-    if not c["t0"] < c["t_peak"]:
-        raise _Invalid(f"{path}.t_peak", f"must be > t0 ({c['t0']:g}), got {c['t_peak']:g}")
-    if not c["t_peak"] < c["t1"]:
-        raise _Invalid(f"{path}.t1", f"must be > t_peak ({c['t_peak']:g}), got {c['t1']:g}")
-
-
-def _amp_check_table(c, path):
-    if len(c["t"]) != len(c["value"]):
-        raise _Invalid(f"{path}.value",
-                       f"must have as many entries as t ({len(c['t'])}), got {len(c['value'])}")
-
-
-def _amp_check_sine(c, path):
-    if c["t1"] is not None and not c["t1"] >= c["t0"]:
-        raise _Invalid(f"{path}.t1", f"must be >= t0 ({c['t0']:g}), got {c['t1']:g}")
-
-
-def _build_sine(c, path, ctx):
-    c = dict(c)
-    if c["t1"] is None:
-        c["t1"] = math.inf
-    return Sine(**c)
-
-
-def _build(cls):
-    return lambda c, path, ctx: cls(**c)
-
-
 _AMP_UNITS = "load factor (-) or prescribed value"
-AMPLITUDE_TABLE = Tagged("amplitude", {
-    "constant": TableSpec("constant", [
-        Key("value", FLOAT, 1.0, "the constant value", _AMP_UNITS)], "a(t) = value.", _build(Constant)),
-    "ramp": TableSpec("ramp", [
-        Key("t1", FLOAT, 1.0, "end of the ramp", "time"),
-        Key("value", FLOAT, 1.0, "value reached at t1 and kept", _AMP_UNITS),
-        Key("t0", FLOAT, 0.0, "start of the ramp (0 before)", "time")],
-        "0 up to t0, linear to value at t1, value afterwards (t1 > t0).", _build(Ramp), _amp_check_ramp),
-    "table": TableSpec("table", [
-        Key("t", _List(FLOAT, min_length=1), REQUIRED, "times, strictly increasing", "time",
-            _increasing),
-        Key("value", _List(FLOAT, min_length=1), REQUIRED, "values at the times t", _AMP_UNITS)],
-        "Piecewise linear through (t[i], value[i]), constant beyond the ends.", _build(Table),
-        _amp_check_table),
-    "sine": TableSpec("sine", [
-        Key("omega", FLOAT, 1.0, "angular frequency", "1/time"),
-        Key("amplitude", FLOAT, 1.0, "amplitude", _AMP_UNITS),
-        Key("phase", FLOAT, 0.0, "phase", "rad"),
-        Key("t0", FLOAT, 0.0, "start (0 before)", "time"),
-        Key("t1", FLOAT, None, "end (0 after); omit for no end", "time", default_doc="no end")],
-        "amplitude * sin(omega (t - t0) + phase) for t0 <= t <= t1, 0 outside.", _build_sine,
-        _amp_check_sine),
-    "rectangular": TableSpec("rectangular", [
-        Key("t1", FLOAT, 1.0, "end of the pulse (included)", "time"),
-        Key("value", FLOAT, 1.0, "value on [t0, t1]", _AMP_UNITS),
-        Key("t0", FLOAT, 0.0, "start of the pulse", "time")],
-        "value on the closed interval [t0, t1], 0 elsewhere (t1 >= t0).", _build(Rectangular),
-        _amp_check_rect),
-    "hat": TableSpec("hat", [
-        Key("t_peak", FLOAT, 1.0, "time of the peak", "time"),
-        Key("t1", FLOAT, 2.0, "end (0 after)", "time"),
-        Key("value", FLOAT, 1.0, "peak value", _AMP_UNITS),
-        Key("t0", FLOAT, 0.0, "start (0 before)", "time")],
-        "Triangle: 0 at t0, value at t_peak, 0 at t1 and after (t0 < t_peak < t1).", _build(Hat),
-        _amp_check_hat),
-}, "A time function a(t). Give a number for a constant, or an inline table with a `type` key, e.g. "
-   "`amplitude = {type = \"ramp\", t1 = 2.0, value = 1.0}`.")
 
 
-class _ConstantAmp(Spec):
-    doc = "float"
+def _after(c, a, b, strict=True):
+    ok = getattr(c, b) > getattr(c, a) if strict else getattr(c, b) >= getattr(c, a)
+    if not ok:
+        raise _Invalid(b, f"must be {'>' if strict else '>='} {a} ({getattr(c, a):g}), got {getattr(c, b):g}")
 
-    def convert(self, v, path, ctx):
-        return Constant(FLOAT.convert(v, path, ctx))
+
+class ConstantAmplitude(_Table):
+    """a(t) = value."""
+
+    type: Literal["constant"]
+    value: Float = key(1.0, "the constant value", _AMP_UNITS)
+
+    def build(self):
+        return Constant(self.value)
 
 
-AMPLITUDE = _Either({"number": _ConstantAmp(), "table": AMPLITUDE_TABLE},
-                    "a number or an amplitude table")
-AMPLITUDE.doc = "float or amplitude table"
+class RampAmplitude(_Table):
+    """0 up to t0, linear to value at t1, value afterwards (t1 > t0)."""
+
+    type: Literal["ramp"]
+    t1: Float = key(1.0, "end of the ramp", "time")
+    value: Float = key(1.0, "value reached at t1 and kept", _AMP_UNITS)
+    t0: Float = key(0.0, "start of the ramp (0 before)", "time")
+
+    def build(self):
+        _after(self, "t0", "t1")
+        return Ramp(t1=self.t1, value=self.value, t0=self.t0)
+
+
+class TableAmplitude(_Table):
+    """Piecewise linear through (t[i], value[i]), constant beyond the ends."""
+
+    type: Literal["table"]
+    t: Annotated[tuple[Float, ...], _check(lambda v: all(b > a for a, b in zip(v[:-1], v[1:])),
+                                           lambda v: "times must be strictly increasing")] = key(
+        doc="times, strictly increasing", units="time", min_length=1)
+    value: tuple[Float, ...] = key(doc="values at the times t", units=_AMP_UNITS, min_length=1)
+
+    def build(self):
+        if len(self.t) != len(self.value):
+            raise _Invalid("value", f"must have as many entries as t ({len(self.t)}), got {len(self.value)}")
+        return Table(t=self.t, value=self.value)
+
+
+class SineAmplitude(_Table):
+    """amplitude * sin(omega (t - t0) + phase) for t0 <= t <= t1, 0 outside."""
+
+    type: Literal["sine"]
+    omega: Float = key(1.0, "angular frequency", "1/time")
+    amplitude: Float = key(1.0, "amplitude", _AMP_UNITS)
+    phase: Float = key(0.0, "phase", "rad")
+    t0: Float = key(0.0, "start (0 before)", "time")
+    t1: Float | None = key(None, "end (0 after); omit for no end", "time", default_doc="no end")
+
+    def build(self):
+        if self.t1 is not None:
+            _after(self, "t0", "t1", strict=False)
+        return Sine(omega=self.omega, amplitude=self.amplitude, phase=self.phase, t0=self.t0,
+                    t1=math.inf if self.t1 is None else self.t1)
+
+
+class RectangularAmplitude(_Table):
+    """value on the closed interval [t0, t1], 0 elsewhere (t1 >= t0)."""
+
+    type: Literal["rectangular"]
+    t1: Float = key(1.0, "end of the pulse (included)", "time")
+    value: Float = key(1.0, "value on [t0, t1]", _AMP_UNITS)
+    t0: Float = key(0.0, "start of the pulse", "time")
+
+    def build(self):
+        _after(self, "t0", "t1", strict=False)
+        return Rectangular(t1=self.t1, value=self.value, t0=self.t0)
+
+
+class HatAmplitude(_Table):
+    """Triangle: 0 at t0, value at t_peak, 0 at t1 and after (t0 < t_peak < t1)."""
+
+    type: Literal["hat"]
+    t_peak: Float = key(1.0, "time of the peak", "time")
+    t1: Float = key(2.0, "end (0 after)", "time")
+    value: Float = key(1.0, "peak value", _AMP_UNITS)
+    t0: Float = key(0.0, "start (0 before)", "time")
+
+    def build(self):
+        _after(self, "t0", "t_peak")
+        _after(self, "t_peak", "t1")
+        return Hat(t_peak=self.t_peak, t1=self.t1, value=self.value, t0=self.t0)
+
+
+class ExpressionAmplitude(_Table):
+    """A formula of the time `t` and named parameters, e.g.
+    `{type = "expression", formula = "A * sin(omega * t) if t < T else 0", parameters = {A = 2.0, omega = 3.0,
+    T = 5.0}}`.
+    A formula has numbers, `t`, the parameters, `pi`, `e`, `+ - * / // % **`, comparisons (`0 <= t < 1`),
+    `and or not`, `a if condition else b`, and the functions sin cos tan asin acos atan atan2 sinh
+    cosh tanh exp log log10 sqrt abs sign floor ceil min max clip where step (step(x) = 1 for x >= 0,
+    else 0). It is parsed and checked when the file is read (it is never run as Python code); an
+    unknown name or a syntax error is an error of the file."""
+
+    type: Literal["expression"]
+    formula: Str = key(doc="the formula of t", units=_AMP_UNITS)
+    parameters: dict[str, Float] = key({}, "named numbers the formula uses, `{name = value, ...}`")
+
+    def build(self):
+        for name in self.parameters:
+            try:
+                Expression("0.0", {name: 0.0})
+            except FormulaError as e:
+                raise _Invalid(f"parameters.{_key(name)}", str(e)) from None
+        try:
+            a = Expression(self.formula, self.parameters)
+        except FormulaError as e:
+            raise _Invalid("formula", str(e)) from None
+        v0 = a(0.0)
+        if not math.isfinite(v0):
+            raise _Invalid("formula", f"is {v0} at t = 0")
+        return a
+
+
+AmplitudeTable = Annotated[Union[ConstantAmplitude, RampAmplitude, TableAmplitude, SineAmplitude,  # noqa: UP007
+                                 RectangularAmplitude, HatAmplitude, ExpressionAmplitude],
+                           Field(discriminator="type"), AfterValidator(_value)]
+AMPLITUDE_DOC = ("A time function a(t). Give a number for a constant, or an inline table with a `type` key, "
+                 "e.g. `amplitude = {type = \"ramp\", t1 = 2.0, value = 1.0}`.")
+Amplitude_ = Annotated[Union[Annotated[Float, AfterValidator(Constant), Tag("number")],  # noqa: UP007
+                             Annotated[AmplitudeTable, Tag("table")]],
+                       Discriminator(_toml_kind), _Doc("float or amplitude table")]
 
 
 # ---- sections --------------------------------------------------------------------------------
@@ -594,429 +418,734 @@ _STIFF = [("EA", "axial stiffness (along t3)", "force"),
           ("GJ", "torsional stiffness (about t3)", "force*length^2")]
 
 
-def _check_section(c, path):
-    if c["C"] is None:
-        for name, _, _ in _STIFF:
-            if c[name] is None:
-                raise _Invalid(f"{path}.{name}", "missing key (or give the full 6x6 stiffness C)")
-            if not c[name] > 0:
-                raise _Invalid(f"{path}.{name}", f"must be > 0, got {c[name]:g}")
+def _rhoI_kind(v):
+    if isinstance(v, list):
+        return "matrix" if v and all(isinstance(r, list) for r in v) else "vector"
+    return "number" if _toml_kind(v) == "number" else None
 
 
-def _build_section(c, path, ctx):
-    kw = {name: (c[name] if c[name] is not None else 0.0) for name, _, _ in _STIFF}
-    name = c["name"] if c["name"] is not None else ctx.section_name
-    try:
-        return Section(**kw, rhoA=c["rhoA"], rhoI=c["rhoI"], C_full=c["C"], name=name)
-    except ValueError as e:
-        msg = str(e)
-        key = "rhoI" if "rhoI" in msg else "rhoA" if "rhoA" in msg else "C" if c["C"] is not None else ""
-        raise _Invalid(f"{path}.{key}" if key else path, msg.split(": ", 1)[-1]) from None
+def _nonnegative_inertia(v):
+    a = np.asarray(v, float)
+    if a.ndim == 0 and not a >= 0:
+        raise _fail(f"must be >= 0, got {float(a):g}")
+    if a.ndim == 1 and not np.all(a >= 0):
+        raise _fail(f"must be >= 0, got {list(v)}")
+    return v  # 3x3: checked (symmetric, positive semi-definite) by Section
 
 
-SECTION = TableSpec("section", [
-    *[Key(n, FLOAT, None, d, u, default_doc="required without C") for n, d, u in _STIFF],
-    Key("rhoA", FLOAT, 0.0, "mass per unit length", "mass/length", nonnegative),
-    Key("rhoI", _RhoI(), 0.0, "rotational inertia per unit length in the section frame: a 3x3 matrix, "
-        "3 numbers diag(I1, I2, J), or one number I meaning diag(I, I, 2I)", "mass*length",
-        _all_nonnegative),
-    Key("C", _List(_List(FLOAT, 6), 6, doc="6x6 array of floats"), None,
-        "full symmetric positive definite 6x6 stiffness in the order "
-        "Gamma1, Gamma2, Gamma3, K1, K2, K3 (overrides the six scalars)", "force, force*length, "
-        "force*length^2 by block"),
-    Key("name", STR, None, "name kept in the Section object", default_doc="the table's name"),
-], "Cross-section properties in the section frame (t1, t2 span the cross-section, t3 is normal to it). "
-   "Stiffness C = diag(GA1, GA2, EA, EI1, EI2, GJ) unless the full matrix `C` is given.",
-    build=_build_section, check=_check_section)
+RhoI = Annotated[Union[Annotated[Float, Tag("number")], Annotated[Vec3, Tag("vector")],  # noqa: UP007
+                       Annotated[tuple[Vec3, ...], Field(min_length=3, max_length=3), Tag("matrix")]],
+                 Discriminator(_rhoI_kind), AfterValidator(_nonnegative_inertia),
+                 _Doc("float, array of 3 floats, or 3x3 array")]
+Matrix6 = Annotated[tuple[Annotated[tuple[Float, ...], Field(min_length=6, max_length=6)], ...],
+                    Field(min_length=6, max_length=6), _Doc("6x6 array of floats")]
 
 
-class _SectionsSpec(NamedTables):
-    def convert(self, v, path, ctx):
-        if not isinstance(v, dict) or not all(isinstance(x, dict) for x in v.values()):
-            raise _Invalid(path, f"expected named tables ([{path}.NAME]), got {_kind(v)}")
-        out = {}
-        for name, x in v.items():
-            ctx.section_name = name
-            out[name] = _convert(self.item, x, f"{path}.{_key(name)}", ctx)
-        if any(x is None for x in out.values()):
-            raise _Skip()
-        return out
+class SectionTable(_Table):
+    """Cross-section properties in the section frame (t1, t2 span the cross-section, t3 is normal to it).
+    Stiffness C = diag(GA1, GA2, EA, EI1, EI2, GJ) unless the full matrix `C` is given."""
+
+    EA: Float | None = key(None, _STIFF[0][1], _STIFF[0][2], default_doc="required without C", gt=0)
+    GA1: Float | None = key(None, _STIFF[1][1], _STIFF[1][2], default_doc="required without C", gt=0)
+    GA2: Float | None = key(None, _STIFF[2][1], _STIFF[2][2], default_doc="required without C", gt=0)
+    EI1: Float | None = key(None, _STIFF[3][1], _STIFF[3][2], default_doc="required without C", gt=0)
+    EI2: Float | None = key(None, _STIFF[4][1], _STIFF[4][2], default_doc="required without C", gt=0)
+    GJ: Float | None = key(None, _STIFF[5][1], _STIFF[5][2], default_doc="required without C", gt=0)
+    rhoA: Float = key(0.0, "mass per unit length", "mass/length", ge=0)
+    rhoI: RhoI = key(0.0, "rotational inertia per unit length in the section frame: a 3x3 matrix, 3 numbers "
+                     "diag(I1, I2, J), or one number I meaning diag(I, I, 2I)", "mass*length")
+    C: Matrix6 | None = key(None, "full symmetric positive definite 6x6 stiffness in the order Gamma1, Gamma2, "
+                            "Gamma3, K1, K2, K3 (overrides the six scalars)",
+                            "force, force*length, force*length^2 by block")
+    name: Str | None = key(None, "name kept in the Section object", default_doc="the table's name")
+
+    def build(self):
+        if self.C is None:
+            for name, _, _ in _STIFF:
+                if getattr(self, name) is None:
+                    raise _Invalid(name, "missing key (or give the full 6x6 stiffness C)")
+        kw = {name: (getattr(self, name) or 0.0) for name, _, _ in _STIFF}
+        try:
+            return Section(**kw, rhoA=self.rhoA, rhoI=self.rhoI, C_full=self.C, name=self.name or "")
+        except ValueError as e:
+            msg = str(e)
+            where = "rhoI" if "rhoI" in msg else "rhoA" if "rhoA" in msg else "C" if self.C is not None else ""
+            raise _Invalid(where, msg.split(": ", 1)[-1]) from None
 
 
-class _InlineSection(Spec):
-    doc = "string (a name in [sections]) or section table"
-
-    def convert(self, v, path, ctx):
-        if isinstance(v, str):
-            return v
-        if isinstance(v, dict):
-            ctx.section_name = ""
-            r = _convert(SECTION, v, path, ctx)
-            if r is None:
-                raise _Skip()
-            return r
-        raise _Invalid(path, f"expected a section name or a section table, got {_kind(v)}")
+SectionRef = Annotated[Union[Annotated[Str, Tag("string")], Annotated[built(SectionTable), Tag("table")]],  # noqa: UP007
+                       Discriminator(_toml_kind), _Doc("string (a name in [sections]) or section table")]
 
 
-SECTION_REF = _InlineSection()
+class SectionRangeTable(_Table):
+    """Elements first..last of the beam get another section."""
 
-SECTION_RANGE = TableSpec("section range", [
-    Key("first", INT, REQUIRED, "first element (0-based, within the beam)", "-", at_least(0)),
-    Key("last", INT, REQUIRED, "last element (included)", "-", at_least(0)),
-    Key("section", SECTION_REF, REQUIRED, "section of these elements"),
-], "Elements first..last of the beam get another section.",
-    build=lambda c, path, ctx: (c["first"], c["last"], c["section"]))
+    first: Int = key(doc="first element (0-based, within the beam)", ge=0)
+    last: Int = key(doc="last element (included)", ge=0)
+    section: SectionRef = key(doc="section of these elements")
+
+    def build(self):
+        return (self.first, self.last, self.section)
 
 
 # ---- beams -----------------------------------------------------------------------------------
-def _beam_keys(n_elements_spec=INT, n_doc="number of elements"):
-    return [
-        Key("name", STR, REQUIRED, "unique beam name; defines the node sets NAME, NAME.start, NAME.end"),
-        Key("n_elements", n_elements_spec, 1, n_doc, "-",
-            (lambda v: None if (min(v) if isinstance(v, tuple) else v) >= 1
-             else f"must be >= 1, got {list(v) if isinstance(v, tuple) else v}")),
-        Key("order", INT, 1, "element order: 1 linear, 2 quadratic, 3 cubic", "-",
-            lambda v: None if v in (1, 2, 3) else f"must be 1, 2 or 3, got {v}"),
-        Key("section", SECTION_REF, REQUIRED, "the beam's section: a name in [sections] or an inline table"),
-        Key("orientation", VEC3, None, "approximate direction of the section axis t1 (turned normal to "
-            "the tangent)", "-", nonzero_vector, default_doc="automatic"),
-        Key("section_ranges", _List(SECTION_RANGE, as_list=True, doc="array of tables"), [],
-            "other sections on element ranges: `[{first = 0, last = 2, section = \"stiff\"}]`"),
-    ]
+class _BeamTable(_Table):
+    name: Str = key(doc="unique beam name; defines the node sets NAME, NAME.start, NAME.end")
+    n_elements: Int = key(1, "number of elements", ge=1)
+    order: _one_of(1, 2, 3) = key(1, "element order: 1 linear, 2 quadratic, 3 cubic")
+    section: SectionRef = key(doc="the beam's section: a name in [sections] or an inline table")
+    orientation: NonzeroVec3 | None = key(None, "approximate direction of the section axis t1 (turned normal "
+                                          "to the tangent)", default_doc="automatic")
+    section_ranges: Annotated[list[built(SectionRangeTable)], _Doc("array of tables")] = key(
+        [], "other sections on element ranges: `[{first = 0, last = 2, section = \"stiff\"}]`")
+
+    def _common(self):
+        return dict(name=self.name, order=self.order, section=self.section, orientation=self.orientation,
+                    section_ranges=list(self.section_ranges))
+
+    def _check_orientation(self, tangent, where=""):
+        if self.orientation is None:
+            return
+        t = np.asarray(tangent, float) / np.linalg.norm(tangent)
+        o = np.asarray(self.orientation, float)
+        if np.linalg.norm(o - np.dot(o, t) * t) < 1e-8 * np.linalg.norm(o):
+            raise _Invalid("orientation", f"is parallel to the beam axis{where}")
 
 
-def _check_orientation(c, path, tangent, where=""):
-    o = c["orientation"]
-    if o is None:
-        return
-    t = np.asarray(tangent, float) / np.linalg.norm(tangent)
-    o = np.asarray(o, float)
-    if np.linalg.norm(o - np.dot(o, t) * t) < 1e-8 * np.linalg.norm(o):
-        raise _Invalid(f"{path}.orientation", f"is parallel to the beam axis{where}")
+class LineBeam(_BeamTable):
+    """A straight beam from start to end."""
+
+    type: Literal["line"]
+    start: Vec3 = key(doc="first end point", units="length")
+    end: Vec3 = key(doc="second end point", units="length")
+
+    def build(self):
+        if self.start == self.end:
+            raise _Invalid("end", "zero-length beam: end equals start")
+        self._check_orientation(np.subtract(self.end, self.start))
+        return Line(start=self.start, end=self.end, n_elements=self.n_elements, **self._common())
 
 
-def _check_line(c, path):
-    if c["start"] == c["end"]:
-        raise _Invalid(f"{path}.end", "zero-length beam: end equals start")
-    _check_orientation(c, path, np.subtract(c["end"], c["start"]))
+class PolylineBeam(_BeamTable):
+    """A beam through points, straight between them."""
+
+    type: Literal["polyline"]
+    n_elements: Annotated[Union[Annotated[Annotated[Int, Field(ge=1)], Tag("number")],  # noqa: UP007
+                                Annotated[list[Annotated[Int, Field(ge=1)]], Field(min_length=1), Tag("array")]],
+                          Discriminator(_toml_kind), _Doc("integer or array of integers")] = key(
+        1, "elements per segment: one integer for all, or one per segment")
+    points: Annotated[tuple[Vec3, ...], _Doc("array of [x, y, z] points (at least 2)")] = key(
+        doc="the points; kinks are shared nodes (frames)", units="length", min_length=2)
+
+    def build(self):
+        pts = self.points
+        for i in range(1, len(pts)):
+            if pts[i] == pts[i - 1]:
+                raise _Invalid(f"points[{i}]", f"zero-length segment: equals points[{i - 1}]")
+        for i in range(1, len(pts)):
+            self._check_orientation(np.subtract(pts[i], pts[i - 1]), f" (segment {i - 1})")
+        ne = self.n_elements
+        if isinstance(ne, list) and len(ne) != len(pts) - 1:
+            raise _Invalid("n_elements", f"expected one count per segment ({len(pts) - 1}), got {len(ne)}")
+        return Polyline(points=pts, n_elements=list(ne) if isinstance(ne, list) else ne, **self._common())
 
 
-def _check_polyline(c, path):
-    pts = c["points"]
-    for i in range(1, len(pts)):
-        if pts[i] == pts[i - 1]:
-            raise _Invalid(f"{path}.points[{i}]", f"zero-length segment: equals points[{i - 1}]")
-    for i in range(1, len(pts)):
-        _check_orientation(c, path, np.subtract(pts[i], pts[i - 1]), f" (segment {i - 1})")
-    ne = c["n_elements"]
-    if isinstance(ne, tuple) and len(ne) != len(pts) - 1:
-        raise _Invalid(f"{path}.n_elements",
-                       f"expected one count per segment ({len(pts) - 1}), got {len(ne)}")
+class ArcBeam(_BeamTable):
+    """A circular arc from start around center. The section axis t1 defaults to normal."""
+
+    type: Literal["arc"]
+    start: Vec3 = key(doc="first end point", units="length")
+    center: Vec3 = key(doc="centre of the circle", units="length")
+    angle: Float = key(doc="angle turned, right-handed about normal", units="rad")
+    normal: NonzeroVec3 = key((0.0, 0.0, 1.0), "normal of the arc's plane (normalised)")
+
+    def build(self):
+        r = np.subtract(self.start, self.center)
+        if np.linalg.norm(r) == 0.0:
+            raise _Invalid("center", "zero-length beam: center equals start (radius 0)")
+        if self.angle == 0.0:
+            raise _Invalid("angle", "zero-length beam: angle is 0")
+        n = np.asarray(self.normal)
+        if abs(np.dot(r, n)) > 1e-9 * np.linalg.norm(r) * np.linalg.norm(n):
+            raise _Invalid("normal", "must be normal to start - center")
+        self._check_orientation(np.cross(n, r), " at the start")
+        return Arc(start=self.start, center=self.center, angle=self.angle, normal=self.normal,
+                   n_elements=self.n_elements, **self._common())
 
 
-def _check_arc(c, path):
-    r = np.subtract(c["start"], c["center"])
-    if np.linalg.norm(r) == 0.0:
-        raise _Invalid(f"{path}.center", "zero-length beam: center equals start (radius 0)")
-    if c["angle"] == 0.0:
-        raise _Invalid(f"{path}.angle", "zero-length beam: angle is 0")
-    n = np.asarray(c["normal"])
-    if abs(np.dot(r, n)) > 1e-9 * np.linalg.norm(r) * np.linalg.norm(n):
-        raise _Invalid(f"{path}.normal", "must be normal to start - center")
-    _check_orientation(c, path, np.cross(n, r), " at the start")
-
-
-def _beam_common(c):
-    return dict(name=c["name"], order=c["order"], section=c["section"], orientation=c["orientation"],
-                section_ranges=c["section_ranges"])
-
-
-BEAM = Tagged("beams", {
-    "line": TableSpec("line", _beam_keys() + [
-        Key("start", VEC3, REQUIRED, "first end point", "length"),
-        Key("end", VEC3, REQUIRED, "second end point", "length")],
-        "A straight beam from start to end.",
-        build=lambda c, path, ctx: Line(start=c["start"], end=c["end"], n_elements=c["n_elements"],
-                                        **_beam_common(c)),
-        check=_check_line),
-    "polyline": TableSpec("polyline", _beam_keys(
-        _Either({"number": INT, "array": _List(INT, min_length=1)}, "an integer or an array of integers"),
-        "elements per segment: one integer for all, or one per segment") + [
-        Key("points", _List(VEC3, min_length=2, doc="array of [x, y, z] points (at least 2)"), REQUIRED,
-            "the points; kinks are shared nodes (frames)", "length")],
-        "A beam through points, straight between them.",
-        build=lambda c, path, ctx: Polyline(points=c["points"], n_elements=(
-            list(c["n_elements"]) if isinstance(c["n_elements"], tuple) else c["n_elements"]),
-            **_beam_common(c)),
-        check=_check_polyline),
-    "arc": TableSpec("arc", _beam_keys() + [
-        Key("start", VEC3, REQUIRED, "first end point", "length"),
-        Key("center", VEC3, REQUIRED, "centre of the circle", "length"),
-        Key("angle", FLOAT, REQUIRED, "angle turned, right-handed about normal", "rad"),
-        Key("normal", VEC3, (0.0, 0.0, 1.0), "normal of the arc's plane (normalised)", "-", nonzero_vector)],
-        "A circular arc from start around center. The section axis t1 defaults to normal.",
-        build=lambda c, path, ctx: Arc(start=c["start"], center=c["center"], angle=c["angle"],
-                                       normal=c["normal"], n_elements=c["n_elements"], **_beam_common(c)),
-        check=_check_arc),
-}, "Each `[[beams]]` table is one beam; `type` selects its geometry. Beams meeting at a point share "
-   "the node there (coincident nodes are merged).")
+Beam = Annotated[Union[LineBeam, PolylineBeam, ArcBeam], Field(discriminator="type"), AfterValidator(_value)]  # noqa: UP007
+BEAM_DOC = ("Each `[[beams]]` table is one beam; `type` selects its geometry. Beams meeting at a point share "
+            "the node there (coincident nodes are merged).")
 
 
 # ---- node sets, supports, prescribed motion --------------------------------------------------
-def _check_node_set(c, path):
-    if (c["nodes"] is None) == (c["near"] is None):
-        raise _Invalid(path, "give exactly one of nodes or near")
+class NodeSetTable(_Table):
+    """A named set of nodes, by index (`nodes`) or nearest to points (`near`). Automatic node sets: `all`,
+    and for each beam NAME: `NAME` (its nodes), `NAME.start`, `NAME.end`; with a single beam also
+    `start` and `end`."""
+
+    name: Str = key(doc="unique name, different from the automatic ones")
+    nodes: list[Annotated[Int, Field(ge=0)]] | None = key(None, "global node indices (0-based)", min_length=1)
+    near: Annotated[list[Vec3], _Doc("array of [x, y, z] points")] | None = key(
+        None, "the nodes nearest to these points", "length", min_length=1)
+
+    def build(self):
+        if (self.nodes is None) == (self.near is None):
+            raise _Invalid("", "give exactly one of nodes or near")
+        return NodeSet(name=self.name, nodes=self.nodes, near=self.near)
 
 
-NODE_SET = TableSpec("node set", [
-    Key("name", STR, REQUIRED, "unique name, different from the automatic ones"),
-    Key("nodes", _List(INT, min_length=1, as_list=True), None, "global node indices (0-based)", "-",
-        lambda v: None if min(v) >= 0 else "node indices must be >= 0"),
-    Key("near", _List(VEC3, min_length=1, as_list=True, doc="array of [x, y, z] points"), None,
-        "the nodes nearest to these points", "length"),
-], "A named set of nodes, by index (`nodes`) or nearest to points (`near`). Automatic node sets: `all`, "
-   "and for each beam NAME: `NAME` (its nodes), `NAME.start`, `NAME.end`; with a single beam also "
-   "`start` and `end`.",
-    build=lambda c, path, ctx: NodeSet(**c), check=_check_node_set)
+def _dofs_all(v):
+    if v != "all":
+        close = difflib.get_close_matches(v, ["all", *DOF_NAMES], n=1, cutoff=0.6)
+        raise _fail(f"{v!r} is not \"all\" or an array of DOF names" + (
+            f" (did you mean {close[0]!r}?)" if close else
+            ' (clamped: "all", pinned: ["ux", "uy", "uz"], hinge about z: ["ux", "uy", "uz", "rx", "ry"])'))
+    return DOF_NAMES
 
-SUPPORT = TableSpec("support", [
-    Key("nodes", STR, REQUIRED, "node set"),
-    Key("dofs", _Dofs(), "all", "fixed DOFs: \"all\" (clamped), [\"ux\", \"uy\", \"uz\"] (pinned), "
-        "[\"ux\", \"uy\", \"uz\", \"rx\", \"ry\"] (hinge about z), ..."),
-], "Fix DOFs of a node set. Rotation DOFs are components of the spatial rotation increment.",
-    build=lambda c, path, ctx: Support(**c))
 
-PRESCRIBED = Tagged("prescribed", {
-    "displacement": TableSpec("displacement", [
-        Key("nodes", STR, REQUIRED, "node set"),
-        Key("dof", _Str(["ux", "uy", "uz"]), "ux", "the translation DOF"),
-        Key("amplitude", AMPLITUDE, REQUIRED, "displacement history u(t)", "length")],
-        "Displacement history u_dof(t) = amplitude(t) of a node set.",
-        build=lambda c, path, ctx: PrescribedDisplacement(**c)),
-    "rotation": TableSpec("rotation", [
-        Key("nodes", STR, REQUIRED, "node set"),
-        Key("axis", VEC3, (0.0, 0.0, 1.0), "fixed rotation axis (normalised)", "-", nonzero_vector),
-        Key("amplitude", AMPLITUDE, REQUIRED, "rotation angle history psi(t)", "rad")],
-        "Rotation of a node set by the angle amplitude(t) about a fixed axis (prescribes rx, ry, rz).",
-        build=lambda c, path, ctx: PrescribedRotation(**c)),
-}, "Prescribed motion of a node set; the DOFs it drives must not also be fixed by a support.")
+def _dofs_unique(v):
+    if len(set(v)) != len(v):
+        raise _fail(f"a DOF is listed twice in {list(v)}")
+    return tuple(v)
+
+
+Dofs = Annotated[Union[Annotated[Str, AfterValidator(_dofs_all), Field(json_schema_extra={"const": "all"}),  # noqa: UP007
+                                 Tag("string")],
+                       Annotated[list[Literal[DOF_NAMES]], Field(min_length=1), AfterValidator(_dofs_unique),
+                                 Tag("array")]],
+                 Discriminator(_toml_kind), _Doc('"all" or array of DOF names (ux uy uz rx ry rz)')]
+
+
+class SupportTable(_Table):
+    """Fix DOFs of a node set. Rotation DOFs are components of the spatial rotation increment."""
+
+    nodes: Str = key(doc="node set")
+    dofs: Dofs = key("all", "fixed DOFs: \"all\" (clamped), [\"ux\", \"uy\", \"uz\"] (pinned), "
+                     "[\"ux\", \"uy\", \"uz\", \"rx\", \"ry\"] (hinge about z), ...")
+
+    def build(self):
+        return Support(nodes=self.nodes, dofs=DOF_NAMES if self.dofs == "all" else self.dofs)
+
+
+class DisplacementPrescribed(_Table):
+    """Displacement history u_dof(t) = amplitude(t) of a node set."""
+
+    type: Literal["displacement"]
+    nodes: Str = key(doc="node set")
+    dof: Literal["ux", "uy", "uz"] = key("ux", "the translation DOF")
+    amplitude: Amplitude_ = key(doc="displacement history u(t)", units="length")
+
+    def build(self):
+        return PrescribedDisplacement(nodes=self.nodes, dof=self.dof, amplitude=self.amplitude)
+
+
+class RotationPrescribed(_Table):
+    """Rotation of a node set by the angle amplitude(t) about a fixed axis (prescribes rx, ry, rz)."""
+
+    type: Literal["rotation"]
+    nodes: Str = key(doc="node set")
+    axis: NonzeroVec3 = key((0.0, 0.0, 1.0), "fixed rotation axis (normalised)")
+    amplitude: Amplitude_ = key(doc="rotation angle history psi(t)", units="rad")
+
+    def build(self):
+        return PrescribedRotation(nodes=self.nodes, axis=self.axis, amplitude=self.amplitude)
+
+
+Prescribed = Annotated[Union[DisplacementPrescribed, RotationPrescribed], Field(discriminator="type"),  # noqa: UP007
+                       AfterValidator(_value)]
+PRESCRIBED_DOC = "Prescribed motion of a node set; the DOFs it drives must not also be fixed by a support."
 
 # ---- loads -----------------------------------------------------------------------------------
 _FOLLOWER = "false: fixed spatial directions (dead); true: given in the reference configuration, turning " \
             "with the nodes (follower)"
-LOAD = Tagged("loads", {
-    "point": TableSpec("point", [
-        Key("nodes", STR, REQUIRED, "node set; the load acts on each of its nodes"),
-        Key("force", VEC3, (0.0, 0.0, 0.0), "force", "force"),
-        Key("moment", VEC3, (0.0, 0.0, 0.0), "moment", "force*length"),
-        Key("amplitude", AMPLITUDE, 1.0, "time function multiplying force and moment", "-",
-            default_doc="`1.0`"),
-        Key("follower", BOOL, False, _FOLLOWER)],
-        "Force and moment on each node of a node set, times amplitude(t).",
-        build=lambda c, path, ctx: PointLoad(**c)),
-    "distributed": TableSpec("distributed", [
-        Key("beam", STR, "all", "beam name, or \"all\""),
-        Key("force", VEC3, (0.0, 0.0, 0.0), "force per unit reference length", "force/length"),
-        Key("moment", VEC3, (0.0, 0.0, 0.0), "moment per unit reference length", "force"),
-        Key("amplitude", AMPLITUDE, 1.0, "time function", "-", default_doc="`1.0`"),
-        Key("follower", BOOL, False, _FOLLOWER)],
-        "Force and moment per unit reference length on a beam's elements (consistent nodal loads).",
-        build=lambda c, path, ctx: DistributedLoad(**c)),
-    "gravity": TableSpec("gravity", [
-        Key("g", VEC3, (0.0, -9.81, 0.0), "acceleration of gravity", "length/time^2"),
-        Key("amplitude", AMPLITUDE, 1.0, "time function", "-", default_doc="`1.0`")],
-        "Dead distributed force rhoA * g on all elements.",
-        build=lambda c, path, ctx: Gravity(**c)),
-}, "Applied loads; `type` selects the kind.")
+
+
+class PointLoadTable(_Table):
+    """Force and moment on each node of a node set, times amplitude(t)."""
+
+    type: Literal["point"]
+    nodes: Str = key(doc="node set; the load acts on each of its nodes")
+    force: Vec3 = key((0.0, 0.0, 0.0), "force", "force")
+    moment: Vec3 = key((0.0, 0.0, 0.0), "moment", "force*length")
+    amplitude: Amplitude_ = key(Constant(1.0), "time function multiplying force and moment", default_doc="`1.0`")
+    follower: Bool = key(False, _FOLLOWER)
+
+    def build(self):
+        return PointLoad(nodes=self.nodes, force=self.force, moment=self.moment, amplitude=self.amplitude,
+                         follower=self.follower)
+
+
+class DistributedLoadTable(_Table):
+    """Force and moment per unit reference length on a beam's elements (consistent nodal loads)."""
+
+    type: Literal["distributed"]
+    beam: Str = key("all", "beam name, or \"all\"")
+    force: Vec3 = key((0.0, 0.0, 0.0), "force per unit reference length", "force/length")
+    moment: Vec3 = key((0.0, 0.0, 0.0), "moment per unit reference length", "force")
+    amplitude: Amplitude_ = key(Constant(1.0), "time function", default_doc="`1.0`")
+    follower: Bool = key(False, _FOLLOWER)
+
+    def build(self):
+        return DistributedLoad(beam=self.beam, force=self.force, moment=self.moment, amplitude=self.amplitude,
+                               follower=self.follower)
+
+
+class GravityTable(_Table):
+    """Dead distributed force rhoA * g on all elements."""
+
+    type: Literal["gravity"]
+    g: Vec3 = key((0.0, -9.81, 0.0), "acceleration of gravity", "length/time^2")
+    amplitude: Amplitude_ = key(Constant(1.0), "time function", default_doc="`1.0`")
+
+    def build(self):
+        return Gravity(g=self.g, amplitude=self.amplitude)
+
+
+Load = Annotated[Union[PointLoadTable, DistributedLoadTable, GravityTable], Field(discriminator="type"),  # noqa: UP007
+                 AfterValidator(_value)]
+LOAD_DOC = "Applied loads; `type` selects the kind."
 
 
 # ---- damping, initial conditions -------------------------------------------------------------
-def _windows_check(v):
+def _windows_ok(v):
     for i, (a, b) in enumerate(v):
         if not b >= a:
-            return f"window {i} [{a:g}, {b:g}] must have t1 >= t0"
-    return None
+            raise _fail(f"window {i} [{a:g}, {b:g}] must have t1 >= t0")
+    return [tuple(w) for w in v]
 
 
-DAMPING = TableSpec("damping", [
-    Key("mu", FLOAT, REQUIRED, "damping coefficient", "1/time", nonnegative),
-    Key("kind", _Str(["linear", "angular"]), "linear", "\"linear\": force -mu M v (translational mass); "
-        "\"angular\": moment -mu J omega (rotational inertia)"),
-    Key("windows", _List(_List(FLOAT, 2), as_list=True, doc="array of [t0, t1] pairs"), [],
-        "active time windows; always active if empty", "time", _windows_check),
-], "Internal damping proportional to velocity (seed eq. 25).",
-    build=lambda c, path, ctx: Damping(**c))
+class DampingTable(_Table):
+    """Internal damping proportional to velocity (seed eq. 25)."""
 
-INITIAL_VELOCITY = TableSpec("initial velocity", [
-    Key("nodes", STR, "all", "node set"),
-    Key("v", VEC3, (0.0, 0.0, 0.0), "translational velocity v0", "length/time"),
-    Key("omega", VEC3, (0.0, 0.0, 0.0), "spatial angular velocity", "rad/time"),
-    Key("about", VEC3, (0.0, 0.0, 0.0), "point of the rigid velocity field", "length"),
-], "Initial velocity of a node set: the rigid field v = v0 + omega x (x - about), angular velocity omega.",
-    build=lambda c, path, ctx: InitialVelocity(**c))
+    mu: Float = key(doc="damping coefficient", units="1/time", ge=0)
+    kind: Literal["linear", "angular"] = key("linear", "\"linear\": force -mu M v (translational mass); "
+                                             "\"angular\": moment -mu J omega (rotational inertia)")
+    windows: Annotated[list[Annotated[tuple[Float, ...], Field(min_length=2, max_length=2)]],
+                       AfterValidator(_windows_ok), _Doc("array of [t0, t1] pairs")] = key(
+        [], "active time windows; always active if empty", "time")
+
+    def build(self):
+        return Damping(mu=self.mu, kind=self.kind, windows=list(self.windows))
+
+
+class InitialVelocityTable(_Table):
+    """Initial velocity of a node set: the rigid field v = v0 + omega x (x - about), angular velocity omega."""
+
+    nodes: Str = key("all", "node set")
+    v: Vec3 = key((0.0, 0.0, 0.0), "translational velocity v0", "length/time")
+    omega: Vec3 = key((0.0, 0.0, 0.0), "spatial angular velocity", "rad/time")
+    about: Vec3 = key((0.0, 0.0, 0.0), "point of the rigid velocity field", "length")
+
+    def build(self):
+        return InitialVelocity(nodes=self.nodes, v=self.v, omega=self.omega, about=self.about)
 
 
 # ---- analysis --------------------------------------------------------------------------------
-NEWTON = TableSpec("newton", [
-    Key("rtol", FLOAT, NewtonSettings.rtol, "relative residual tolerance", "-", in_open_unit),
-    Key("xtol", FLOAT, NewtonSettings.xtol, "relative increment tolerance (with residual below sqrt(rtol))",
-        "-", in_open_unit),
-    Key("max_iter", INT, NewtonSettings.max_iter, "iterations per step at most", "-", at_least(1)),
-], "Newton-Raphson convergence controls.", build=lambda c, path, ctx: NewtonSettings(**c))
+class NewtonTable(_Table):
+    """Newton-Raphson convergence controls."""
 
-STATIC = TableSpec("static", [
-    Key("n_steps", INT, Static.n_steps, "equal load increments up to 1", "-", at_least(1)),
-    Key("load_factors", _List(FLOAT, min_length=1), None, "explicit load-factor schedule (overrides n_steps)",
-        "-", default_doc="n_steps equal steps"),
-    Key("time", FLOAT, Static.time, "time at which amplitudes are evaluated", "time"),
-], "Static load stepping: loads are factor * F * amplitude(time).",
-    build=lambda c, path, ctx: Static(**c))
+    rtol: Float = key(NewtonSettings.rtol, "relative residual tolerance", gt=0, lt=1)
+    xtol: Float = key(NewtonSettings.xtol, "relative increment tolerance (with residual below sqrt(rtol))",
+                      gt=0, lt=1)
+    max_iter: Int = key(NewtonSettings.max_iter, "iterations per step at most", ge=1)
+
+    def build(self):
+        return NewtonSettings(rtol=self.rtol, xtol=self.xtol, max_iter=self.max_iter)
 
 
-def _spec_for_default(v):
-    if isinstance(v, bool):
-        return BOOL
-    if isinstance(v, int):
-        return INT
-    if isinstance(v, float):
-        return FLOAT
-    if isinstance(v, str):
-        return STR
-    if isinstance(v, (tuple, list)):
-        return _List(FLOAT)
-    return None
+class StaticTable(_Table):
+    """Static load stepping: loads are factor * F * amplitude(time)."""
+
+    n_steps: Int = key(Static.n_steps, "equal load increments up to 1", ge=1)
+    load_factors: tuple[Float, ...] | None = key(None, "explicit load-factor schedule (overrides n_steps)",
+                                                 default_doc="n_steps equal steps", min_length=1)
+    time: Float = key(Static.time, "time at which amplitudes are evaluated", "time")
+
+    def build(self):
+        return Static(n_steps=self.n_steps, load_factors=self.load_factors, time=self.time)
 
 
 def integrator_fields(cls):
-    """(name, spec, default) of the parameters of an integrator dataclass."""
+    """(name, type name, default) of the parameters of an integrator dataclass."""
     out = []
     for f in dataclasses.fields(cls):
         default = f.default if f.default is not dataclasses.MISSING else (
             f.default_factory() if f.default_factory is not dataclasses.MISSING else None)
-        out.append((f.name, _spec_for_default(default) or FLOAT, default))
+        out.append((f.name, _param_type(default), default))
     return out
 
 
-class _IntegratorParams(Spec):
-    doc = "table"
-
-    def convert(self, v, path, ctx):
-        if not isinstance(v, dict):
-            raise _Invalid(path, f"expected a table, got {_kind(v)}")
-        return v  # checked against the chosen integrator in _build_analysis
+def _param_type(default):
+    return ("boolean" if isinstance(default, bool) else "integer" if isinstance(default, int) else
+            "string" if isinstance(default, str) else
+            "array of floats" if isinstance(default, (tuple, list)) else "float")
 
 
-def _build_analysis(c, path, ctx):
-    p = (path + ".") if path else ""
-    cls = INTEGRATORS[c["integrator"]]
-    fields = {n: (s, d) for n, s, d in integrator_fields(cls)}
-    params = {}
-    errors = []
-    for k, x in c["integrator_parameters"].items():
-        if k not in fields:
-            hint = _suggest(k, fields) or (f"; {c['integrator']} takes {', '.join(fields)}" if fields
-                                           else f"; {c['integrator']} takes no parameters")
-            errors.append((f"{p}integrator_parameters.{k}", "unknown parameter" + hint))
-            continue
+def _param_value(kind, v):
+    """An integrator parameter checked against the type of its default, or the reason it is not."""
+    if kind == "boolean":
+        return v if isinstance(v, bool) else _Invalid("", f"expected true or false, got {_kind(v)}")
+    if kind == "integer":
+        return v if isinstance(v, int) and not isinstance(v, bool) else \
+            _Invalid("", f"expected an integer, got {_kind(v)}")
+    if kind == "string":
+        return v if isinstance(v, str) else _Invalid("", f"expected a string, got {_kind(v)}")
+    if kind == "array of floats":
+        if not isinstance(v, list):
+            return _Invalid("", f"expected an array of floats, got {_kind(v)}")
+        out = [_param_value("float", x) for x in v]
+        bad = [x for x in out if isinstance(x, _Invalid)]
+        return bad[0] if bad else tuple(out)
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return _Invalid("", f"expected a number, got {_kind(v)}")
+    return float(v) if math.isfinite(v) else _Invalid("", f"must be a finite number, got {v}")
+
+
+class AnalysisTable(_Table):
+    """What to solve and how."""
+
+    kind: Literal["static", "dynamic"] = key("dynamic", "static load stepping or dynamic time stepping")
+    t_end: Float = key(1.0, "end time (dynamic)", "time", gt=0)
+    dt: Float = key(0.01, "time step (the last one is shortened to land on t_end)", "time", gt=0)
+    integrator: Literal[tuple(INTEGRATORS)] = key("newmark", "time integrator, by name")
+    integrator_parameters: dict[str, Any] = key({}, "parameters of the integrator (see below)",
+                                                default_doc="the integrator's defaults")
+    newton: built(NewtonTable) = key(default_factory=NewtonSettings, doc="Newton-Raphson controls",
+                                     default_doc="see [analysis.newton]")
+    static: built(StaticTable) = key(default_factory=Static, doc="static load stepping",
+                                     default_doc="see [analysis.static]")
+    max_cuts: Int = key(Analysis.max_cuts, "a time step (or static load step) whose Newton iteration fails is "
+                        "halved and retried up to this many times (down to dt / 2**max_cuts); 0: no step cutting",
+                        ge=0, le=MAX_CUTS)
+
+    def build(self):
+        cls = INTEGRATORS[self.integrator]
+        fields = {n: t for n, t, _ in integrator_fields(cls)}
+        params = {}
+        for k, x in self.integrator_parameters.items():
+            where = f"integrator_parameters.{_key(k)}"
+            if k not in fields:
+                hint = _suggest(k, fields) or (f"; {self.integrator} takes {', '.join(fields)}" if fields
+                                               else f"; {self.integrator} takes no parameters")
+                raise _Invalid(where, "unknown parameter" + hint)
+            v = _param_value(fields[k], x)
+            if isinstance(v, _Invalid):
+                raise _Invalid(where, v.what)
+            params[k] = v
         try:
-            params[k] = fields[k][0].convert(x, f"{p}integrator_parameters.{k}", ctx)
-        except _Invalid as e:
-            errors.append((e.path, e.what))
-    if errors:
-        ctx.errors.extend(errors)
-        raise _Skip()
-    try:
-        integrator = cls(**params)
-    except (ValueError, TypeError) as e:
-        raise _Invalid(f"{p}integrator_parameters", str(e)) from None
-    if c["kind"] == "dynamic":
-        n_steps = math.ceil(c["t_end"] / c["dt"] - 1e-9)
-        if n_steps > MAX_STEPS:
-            raise _Invalid(path or "analysis", f"t_end = {c['t_end']:g} with dt = {c['dt']:g} would take "
-                           f"{n_steps:.3g} time steps; at most {MAX_STEPS:.0e} (a larger dt or an earlier t_end)")
-    extra = {"max_cuts": c["max_cuts"]} if "max_cuts" in c else {}
-    return Analysis(kind=c["kind"], t_end=c["t_end"], dt=c["dt"], integrator=integrator, newton=c["newton"],
-                    static=c["static"], **extra)
+            integrator = cls(**params)
+        except (ValueError, TypeError) as e:
+            raise _Invalid("integrator_parameters", str(e)) from None
+        if self.kind == "dynamic":
+            n_steps = math.ceil(self.t_end / self.dt - 1e-9)
+            if n_steps > MAX_STEPS:
+                raise _Invalid("", f"t_end = {self.t_end:g} with dt = {self.dt:g} would take {n_steps:.3g} time "
+                               f"steps; at most {MAX_STEPS:.0e} (a larger dt or an earlier t_end)")
+        return Analysis(kind=self.kind, t_end=self.t_end, dt=self.dt, integrator=integrator, newton=self.newton,
+                        static=self.static, max_cuts=self.max_cuts)
 
 
-_NEWTON_DEFAULT = NewtonSettings()
-_ANALYSIS_DEFAULTS = {f.name: f.default for f in dataclasses.fields(Analysis)}
-_STATIC_DEFAULT = Static()
-ANALYSIS = TableSpec("analysis", [
-    Key("kind", _Str(["static", "dynamic"]), "dynamic", "static load stepping or dynamic time stepping"),
-    Key("t_end", FLOAT, 1.0, "end time (dynamic)", "time", positive),
-    Key("dt", FLOAT, 0.01, "time step (the last one is shortened to land on t_end)", "time", positive),
-    Key("integrator", _Str(lambda: list(INTEGRATORS)), "newmark", "time integrator, by name"),
-    Key("integrator_parameters", _IntegratorParams(), {}, "parameters of the integrator (see below)",
-        default_doc="the integrator's defaults"),
-    Key("newton", NEWTON, _NEWTON_DEFAULT, "Newton-Raphson controls", default_doc="see [analysis.newton]"),
-    Key("static", STATIC, _STATIC_DEFAULT, "static load stepping", default_doc="see [analysis.static]"),
-    *([Key("max_cuts", INT, _ANALYSIS_DEFAULTS["max_cuts"], "a time step (or static load step) whose Newton "
-           "iteration fails is halved and retried up to this many times (down to dt / 2**max_cuts); "
-           "0: no step cutting", "-",
-           in_range(0, MAX_CUTS))] if "max_cuts" in _ANALYSIS_DEFAULTS else []),
-], "What to solve and how.", build=_build_analysis)
+class OutputTable(_Table):
+    """What to store."""
 
-OUTPUT = TableSpec("output", [
-    Key("every", INT, 1, "store every k-th time step (the last step is always stored)", "-", at_least(1)),
-    Key("sections", BOOL, True, "store strains and stress resultants at the Gauss points"),
-], "What to store.")
+    every: Int = key(1, "store every k-th time step (the last step is always stored)", ge=1)
+    sections: Bool = key(True, "store strains and stress resultants at the Gauss points")
+
+    def build(self):
+        return {"every": self.every, "sections": self.sections}
 
 
-def _version_check(v):
-    return None if v == SCHEMA_VERSION else (
-        f"unsupported schema version {v}; this gebeam reads version {SCHEMA_VERSION}")
+class ModelFileTable(_Table):
+    """Keys at the top of the file."""
+
+    model_config = ConfigDict(title="gebeam model file")
+
+    schema_version: Int = key(doc=f"version of this format; must be {SCHEMA_VERSION}",
+                              json_schema_extra={"const": SCHEMA_VERSION})
+    lumped_mass: Bool = key(False, "lump the translational mass (row sums) instead of the consistent mass")
+    sections: dict[str, SectionTable] = key({}, "named sections, `[sections.NAME]`")
+    beams: Annotated[list[Beam], _check(bool, lambda v: "a model needs at least one beam"),
+                     Field(json_schema_extra={"minItems": 1})] = key(doc="the beams, `[[beams]]` (at least one)")
+    node_sets: list[built(NodeSetTable)] = key([], "user node sets, `[[node_sets]]`")
+    supports: list[built(SupportTable)] = key([], "supports, `[[supports]]`")
+    prescribed: list[Prescribed] = key([], "prescribed motions, `[[prescribed]]`")
+    loads: list[Load] = key([], "loads, `[[loads]]`")
+    damping: list[built(DampingTable)] = key([], "velocity damping, `[[damping]]`")
+    initial_velocity: list[built(InitialVelocityTable)] = key([], "initial velocities, `[[initial_velocity]]`")
+    analysis: built(AnalysisTable) = key(default_factory=Analysis, doc="analysis settings, `[analysis]`",
+                                         default_doc="all defaults")
+    output: built(OutputTable) = key(default_factory=lambda: _value(OutputTable()), doc="what to store, `[output]`",
+                                     default_doc="all defaults")
+    schema_: Str | None = key(None, "path or URL of this format's JSON Schema, for editors (ignored by gebeam; "
+                              "see 'Editors' above)", alias="$schema", default_doc="none")
+
+    @field_validator("sections")
+    @classmethod
+    def _named(cls, tables):
+        """A section takes the name of its table unless it has a `name` key."""
+        return {k: _value(t) if t.name is not None else dataclasses.replace(_value(t), name=k)
+                for k, t in tables.items()}
+
+    def build(self):
+        analysis = self.analysis
+        analysis.output_every = self.output["every"]
+        analysis.sections = self.output["sections"]
+        return {name: getattr(self, name) for name in type(self).model_fields if name != "schema_"}
 
 
-TOP = TableSpec("top level", [
-    Key("schema_version", INT, REQUIRED, f"version of this format; must be {SCHEMA_VERSION}", "-",
-        _version_check),
-    Key("lumped_mass", BOOL, False, "lump the translational mass (row sums) instead of the consistent mass"),
-    Key("sections", _SectionsSpec(SECTION), {}, "named sections, `[sections.NAME]`"),
-    Key("beams", ArrayOf(BEAM), REQUIRED, "the beams, `[[beams]]` (at least one)", "-",
-        lambda v: None if v else "a model needs at least one beam"),
-    Key("node_sets", ArrayOf(NODE_SET), [], "user node sets, `[[node_sets]]`"),
-    Key("supports", ArrayOf(SUPPORT), [], "supports, `[[supports]]`"),
-    Key("prescribed", ArrayOf(PRESCRIBED), [], "prescribed motions, `[[prescribed]]`"),
-    Key("loads", ArrayOf(LOAD), [], "loads, `[[loads]]`"),
-    Key("damping", ArrayOf(DAMPING), [], "velocity damping, `[[damping]]`"),
-    Key("initial_velocity", ArrayOf(INITIAL_VELOCITY), [], "initial velocities, `[[initial_velocity]]`"),
-    Key("analysis", ANALYSIS, None, "analysis settings, `[analysis]`", default_doc="all defaults"),
-    Key("output", OUTPUT, None, "what to store, `[output]`", default_doc="all defaults"),
-], "Keys at the top of the file.")
+#: every table, for the documentation and its test
+TABLES = [ModelFileTable, SectionTable, SectionRangeTable, LineBeam, PolylineBeam, ArcBeam, NodeSetTable,
+          SupportTable, DisplacementPrescribed, RotationPrescribed, PointLoadTable, DistributedLoadTable,
+          GravityTable, ConstantAmplitude, RampAmplitude, TableAmplitude, SineAmplitude, RectangularAmplitude,
+          HatAmplitude, ExpressionAmplitude, DampingTable, InitialVelocityTable, AnalysisTable, NewtonTable,
+          StaticTable, OutputTable]
 
-SCHEMA = TOP
+
+# ==============================================================================================
+# error messages: pydantic's errors as "key path: what is wrong"
+# ==============================================================================================
+def _suggest(name, valid):
+    close = difflib.get_close_matches(str(name), [str(v) for v in valid], n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _unwrap(tp, meta):
+    """Strip Annotated (collecting its metadata) and Optional from a type."""
+    while True:
+        origin = typing.get_origin(tp)
+        if origin is Annotated:
+            args = typing.get_args(tp)
+            tp = args[0]
+            for m in args[1:]:
+                meta = meta + [m] + (list(m.metadata) if isinstance(m, FieldInfo) else [])
+            continue
+        if origin in (Union, types.UnionType) and _discriminator(meta) is None:
+            args = [a for a in typing.get_args(tp) if a is not type(None)]
+            if len(args) == 1:
+                tp = args[0]
+                continue
+        return tp, meta
+
+
+def _discriminator(meta):
+    for m in meta:
+        d = getattr(m, "discriminator", None)
+        if d is not None:
+            return d
+    return None
+
+
+def _is_model(tp):
+    return isinstance(tp, type) and issubclass(tp, BaseModel)
+
+
+def _fields_by_alias(model):
+    return {(f.alias or n): f for n, f in model.model_fields.items()}
+
+
+def _variants(tp, meta):
+    """tag -> member type of a discriminated union."""
+    d = _discriminator(meta)
+    out = {}
+    for member in typing.get_args(tp):
+        m_tp, m_meta = _unwrap(member, [])
+        if isinstance(d, str):
+            for tag in typing.get_args(m_tp.model_fields[d].annotation):
+                out[tag] = member
+        else:
+            tag = next((m.tag for m in _unwrap_meta(member) if isinstance(m, Tag)), None)
+            out[tag] = member
+    return out
+
+
+def _unwrap_meta(tp):
+    meta = []
+    while typing.get_origin(tp) is Annotated:
+        args = typing.get_args(tp)
+        tp, meta = args[0], meta + list(args[1:])
+    return meta
+
+
+@dataclasses.dataclass
+class _Node:
+    path: str
+    tp: Any = None
+    meta: list = dataclasses.field(default_factory=list)
+    table: Any = None  # the table class the key (or the last key) belongs to
+    unknown: bool = False
+
+
+def _resolve(loc) -> _Node:
+    """Follow pydantic's location of an error through the tables' types: the TOML key path and the
+    type found there (tags of unions are steps of the location but not of the path)."""
+    tp, meta, table, path = ModelFileTable, [], None, ""
+    for item in loc:
+        tp, meta = _unwrap(tp, meta)
+        if _is_model(tp):
+            table = tp
+            path += f".{item}" if path else str(item)
+            f = _fields_by_alias(tp).get(item)
+            if f is None:
+                return _Node(path, None, [], table, unknown=True)
+            tp, meta = f.annotation, [f, *f.metadata]
+        elif typing.get_origin(tp) in (Union, types.UnionType):
+            member = _variants(tp, meta).get(item)
+            if member is None:
+                return _Node(path, tp, meta, table)
+            tp, meta = member, []
+        elif typing.get_origin(tp) in (list, tuple):
+            path += f"[{item}]"
+            tp, meta = typing.get_args(tp)[0], []
+        elif typing.get_origin(tp) is dict:
+            path += f".{_key(str(item))}"
+            tp, meta = typing.get_args(tp)[1], []
+        else:
+            path += f".{item}" if isinstance(item, str) else f"[{item}]"
+    tp, meta = _unwrap(tp, meta)
+    return _Node(path, tp, meta, table)
+
+
+def _num(x):
+    return str(x) if isinstance(x, int) and not isinstance(x, bool) else f"{x:g}"
+
+
+def _bounds_message(meta, v):
+    lo = hi = None
+    for m in meta:
+        if isinstance(m, at.Gt):
+            lo = (m.gt, ">")
+        elif isinstance(m, at.Ge):
+            lo = (m.ge, ">=")
+        elif isinstance(m, at.Lt):
+            hi = (m.lt, "<")
+        elif isinstance(m, at.Le):
+            hi = (m.le, "<=")
+    got = _num(v) if isinstance(v, (int, float)) else repr(v)
+    if lo and hi:
+        if lo[1] == ">" and hi[1] == "<":
+            return f"must lie in ({_num(lo[0])}, {_num(hi[0])}), got {got}"
+        if lo[1] == ">=" and hi[1] == "<=":
+            return f"must be from {_num(lo[0])} to {_num(hi[0])}, got {got}"
+    b = lo if lo and not (hi and ((hi[1] == "<" and v >= hi[0]) or (hi[1] == "<=" and v > hi[0]))) else hi
+    return f"must be {b[1]} {_num(b[0])}, got {got}"
+
+
+def _length_message(meta, n):
+    lo = next((m.min_length for m in meta if isinstance(m, at.MinLen)), None)
+    hi = next((m.max_length for m in meta if isinstance(m, at.MaxLen)), None)
+    if lo is not None and lo == hi:
+        return f"expected {lo} values, got {n}"
+    if lo is not None and n < lo:
+        return f"expected at least {lo} value{'s' if lo > 1 else ''}, got {n}"
+    return f"expected at most {hi} value{'s' if hi != 1 else ''}, got {n}"
+
+
+def _message(err) -> tuple[str, str]:
+    """(key path, what is wrong) of one pydantic error."""
+    node = _resolve(tuple(err["loc"]))
+    t, v, ctx = err["type"], err.get("input"), err.get("ctx") or {}
+    path = node.path
+    if t == "gebeam":
+        key = ctx.get("key", "")
+        return (f"{path}.{key}" if path and key else key or path), ctx["what"]
+    if t == "extra_forbidden" or node.unknown:
+        valid = [k for k in _fields_by_alias(node.table) if not k.startswith("$")]
+        return path, "unknown key" + (_suggest(path.rsplit(".", 1)[-1], valid) or f"; valid keys: {', '.join(valid)}")
+    if t == "missing":
+        return path, "missing key"
+    if t in ("float_type", "float_parsing"):
+        return path, f"expected a number, got {_kind(v)}"
+    if t == "finite_number":
+        return path, f"must be a finite number, got {v}"
+    if t in ("int_type", "int_parsing", "int_from_float"):
+        return path, f"expected an integer, got {_kind(v)}"
+    if t == "bool_type":
+        return path, f"expected true or false, got {_kind(v)}"
+    if t == "string_type":
+        return path, f"expected a string, got {_kind(v)}"
+    if t == "literal_error":
+        choices = list(typing.get_args(node.tp)) if typing.get_origin(node.tp) is Literal else []
+        if choices and all(isinstance(c, str) for c in choices) and not isinstance(v, str):
+            return path, f"expected a string, got {_kind(v)}"
+        return path, f"{v!r} is not one of {', '.join(map(repr, choices))}{_suggest(v, choices)}"
+    if t in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        return path, _bounds_message(node.meta, v)
+    if t in ("too_short", "too_long"):
+        return path, _length_message(node.meta, ctx.get("actual_length", len(v) if hasattr(v, "__len__") else 0))
+    if t in ("list_type", "tuple_type"):
+        item = _unwrap(typing.get_args(node.tp)[0], [])[0] if typing.get_args(node.tp) else None
+        if _is_model(item) or typing.get_origin(item) in (Union, types.UnionType):
+            return path, f"expected an array of tables ([[{path}]]), got {_kind(v)}"
+        return path, f"expected {_type_doc(node.tp, node.meta)}, got {_kind(v)}"
+    if t in ("model_type", "model_attributes_type", "dict_type"):
+        if typing.get_origin(node.tp) is dict and _is_model(_unwrap(typing.get_args(node.tp)[1], [])[0]):
+            return path, f"expected named tables ([{path}.NAME]), got {_kind(v)}"
+        return path, f"expected a table, got {_kind(v)}"
+    if t in ("union_tag_not_found", "union_tag_invalid"):
+        d = _discriminator(node.meta)
+        if not isinstance(d, str):
+            return path, f"expected {_type_doc(node.tp, node.meta)}, got {_kind(v)}"
+        if not isinstance(v, dict):
+            return path, f"expected a table, got {_kind(v)}"
+        tags = list(_variants(node.tp, node.meta))
+        where = f"{path}.{d}" if path else d
+        if d not in v:
+            return where, f"missing key (one of {', '.join(map(repr, tags))})"
+        tag = v[d]
+        return where, (f"{tag!r} is not one of {', '.join(map(repr, tags))}"
+                       + (_suggest(tag, tags) if isinstance(tag, str) else ""))
+    return path, err["msg"]  # pragma: no cover - every error type the tables can raise is named above
+
+
+def _errors(exc: ValidationError) -> list[tuple[str, str]]:
+    raw = []
+    for e in exc.errors(include_url=False):  # a table's unknown keys first (a typo explains a missing key)
+        loc = tuple(e["loc"])
+        at_ = len(raw)
+        if e["type"] == "extra_forbidden":
+            parent = loc[:-1]
+            at_ = next((j for j, o in enumerate(raw) if o["type"] != "extra_forbidden"
+                        and tuple(o["loc"])[:len(parent)] == parent), len(raw))
+        raw.insert(at_, e)
+    locs = [tuple(e["loc"]) for e in raw]
+    out = []
+    for e, loc in zip(raw, locs):
+        # an array whose entry is wrong is also "too short after validation": the entry says it
+        if e["type"] in ("too_short", "too_long") and any(len(m) > len(loc) and m[:len(loc)] == loc for m in locs):
+            continue
+        out.append(_message(e))
+    return out
 
 
 # ==============================================================================================
 # loading
 # ==============================================================================================
+@dataclasses.dataclass
+class _Context:
+    errors: list = dataclasses.field(default_factory=list)
+
+
 def _validate(data: dict, source: str):
     """Validate ``data`` (a parsed TOML document) and build (Model, Analysis)."""
-    ctx = _Context()
     # the version first: a file of another version is not checked key by key
     if "schema_version" not in data:
         raise ModelFileError(source, [("schema_version", f"missing key (this gebeam reads version "
                                                           f"{SCHEMA_VERSION}; add schema_version = 1)")])
+    v = data["schema_version"]
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ModelFileError(source, [("schema_version", f"expected an integer, got {_kind(v)}")])
+    if v != SCHEMA_VERSION:
+        raise ModelFileError(source, [("schema_version", f"unsupported schema version {v}; this gebeam reads "
+                                                         f"version {SCHEMA_VERSION}")])
     try:
-        v = INT.convert(data["schema_version"], "schema_version", ctx)
-        if _version_check(v):
-            raise _Invalid("schema_version", _version_check(v))
-    except _Invalid as e:
-        raise ModelFileError(source, [(e.path, e.what)]) from None
-    if "analysis" not in data:
-        data = dict(data, analysis={})
-    if "output" not in data:
-        data = dict(data, output={})
-    c = _convert(TOP, data, "", ctx)
-    if c is None or ctx.errors:
-        raise ModelFileError(source, ctx.errors)
+        c = _value(ModelFileTable.model_validate(data))
+    except ValidationError as e:
+        raise ModelFileError(source, _errors(e)) from None
+    ctx = _Context()
     _check_references(c, ctx)
     if ctx.errors:
         raise ModelFileError(source, ctx.errors)
-    analysis = c["analysis"]
-    analysis.output_every = c["output"]["every"]
-    analysis.sections = c["output"]["sections"]
     try:
         model = Model(beams=c["beams"], sections=c["sections"], node_sets=c["node_sets"],
                       supports=c["supports"], loads=c["loads"], damping=c["damping"],
@@ -1026,7 +1155,7 @@ def _validate(data: dict, source: str):
     _check_mesh(model, ctx)
     if ctx.errors:
         raise ModelFileError(source, ctx.errors)
-    return model, analysis
+    return model, c["analysis"]
 
 
 def _check_references(c, ctx):
@@ -1389,12 +1518,16 @@ def _amp_dict(a, path):
         what = ("a Python function amplitude (gebeam.amplitudes.Function) cannot be saved to a model file"
                 if isinstance(a, Amplitude) and a.kind == "function" else
                 f"amplitude of type {type(a).__name__} cannot be saved to a model file")
-        raise _SaveError(path, what + "; use Constant, Ramp, Table, Sine, Rectangular or Hat")
+        raise _SaveError(path, what + "; use Constant, Ramp, Table, Sine, Rectangular, Hat or Expression")
     out = _Inline(type=a.kind)
     for f in dataclasses.fields(a):
         v = getattr(a, f.name)
         if isinstance(a, Sine) and f.name == "t1" and math.isinf(v):
             continue  # no end
+        if isinstance(a, Expression) and f.name == "parameters":
+            if v:
+                out[f.name] = {k: float(x) for k, x in v.items()}
+            continue
         out[f.name] = _tolist(v)
     return out
 
@@ -1529,25 +1662,11 @@ def save_model(model: Model, analysis: Analysis | None, path) -> None:
 
 
 # ==============================================================================================
-# documentation
+# documentation and JSON Schema
 # ==============================================================================================
-def _doc_table(title, spec: TableSpec, heading="###", tag=None):
-    lines = [f"{heading} {title}", ""]
-    if spec.table_doc:
-        lines += [spec.table_doc, ""]
-    lines += ["| key | type | default | units | meaning |", "|---|---|---|---|---|"]
-    if tag is not None:
-        lines.append(f'| `type` | string | required | - | `"{tag}"` |')
-    for k in spec.keys:
-        t = k.spec.doc
-        meaning = k.doc.replace("|", "\\|")
-        lines.append(f"| `{k.name}` | {t.replace('|', '/')} | {k.default_text()} | {k.units} | {meaning} |")
-    return lines + [""]
-
-
 _DOC_HEAD = """# gebeam model file format
 
-<!-- Generated by `python -m gebeam.io.model_file --write-doc docs/model-format.md` from the schema in
+<!-- Generated by `gebeam schema --markdown -o docs/model-format.md` from the typed models in
 src/gebeam/io/model_file.py; do not edit by hand (a test checks that it is up to date). -->
 
 A model file is a [TOML](https://toml.io) document describing one beam model and its analysis. It is
@@ -1635,49 +1754,158 @@ dt = 0.005
 every = 10
 ```
 
+## Editors: checking and completion while typing
+
+`gebeam schema -o gebeam-model.schema.json` writes this format as a JSON Schema (draft 2020-12), made
+from the same typed models that check a file when gebeam reads it. Editors that use Taplo -- VS
+Code's *Even Better TOML* extension, and others through the `taplo` language server -- then underline
+unknown keys, wrong types and out-of-range numbers, complete key names and show each key's meaning.
+Point the editor at the schema in one of these ways:
+
+- a directive on the first line of a model file (a path relative to the file, or a URL):
+
+  ```toml
+  #:schema ./gebeam-model.schema.json
+  schema_version = 1
+  ```
+
+- for every model file of a project, in a `.taplo.toml` at its root:
+
+  ```toml
+  [[rule]]
+  include = ["models/**/*.toml"]
+
+  [rule.schema]
+  path = "gebeam-model.schema.json"
+  ```
+
+- in VS Code's `settings.json` (a regular expression of the files' URIs -> the schema's URI):
+
+  ```json
+  "evenBetterToml.schema.associations": {
+      ".*/models/.*\\\\.toml$": "file:///home/me/project/gebeam-model.schema.json"
+  }
+  ```
+
+A top-level key `"$schema" = "..."` is also accepted (and ignored) by gebeam. The schema checks what
+one key can check; what involves several keys or the mesh (undefined node sets, a zero-length beam,
+two supports on one DOF) is checked by `gebeam run`. `gebeam schema --markdown` prints this page.
+
 ## Keys
 """
 
 
-def format_doc() -> str:
-    """The text of ``docs/model-format.md``, generated from the schema."""
-    lines = [_DOC_HEAD]
-    lines += _doc_table("Top level", TOP)
-    lines += _doc_table("`[sections.NAME]`", SECTION)
-    lines += ["### `[[beams]]`", "", BEAM.table_doc, ""]
-    for t, spec in BEAM.variants.items():
-        lines += _doc_table(f'`[[beams]]` with `type = "{t}"`', spec, "####", t)
-    lines += _doc_table("Section ranges (`section_ranges` entries of a beam)", SECTION_RANGE, "####")
-    lines += _doc_table("`[[node_sets]]`", NODE_SET)
-    lines += _doc_table("`[[supports]]`", SUPPORT)
-    lines += ["### `[[prescribed]]`", "", PRESCRIBED.table_doc, ""]
-    for t, spec in PRESCRIBED.variants.items():
-        lines += _doc_table(f'`[[prescribed]]` with `type = "{t}"`', spec, "####", t)
-    lines += ["### `[[loads]]`", "", LOAD.table_doc, ""]
-    for t, spec in LOAD.variants.items():
-        lines += _doc_table(f'`[[loads]]` with `type = "{t}"`', spec, "####", t)
-    lines += ["### Amplitudes", "", AMPLITUDE_TABLE.table_doc, ""]
-    for t, spec in AMPLITUDE_TABLE.variants.items():
-        lines += _doc_table(f'amplitude `type = "{t}"`', spec, "####", t)
-    lines += _doc_table("`[[damping]]`", DAMPING)
-    lines += _doc_table("`[[initial_velocity]]`", INITIAL_VELOCITY)
-    lines += _doc_table("`[analysis]`", ANALYSIS)
-    lines += _doc_table("`[analysis.newton]`", NEWTON)
-    lines += _doc_table("`[analysis.static]`", STATIC)
-    lines += ["### `[analysis.integrator_parameters]`", "",
-              "Keys are the parameters of the integrator named by `analysis.integrator`; omitted ones take "
-              "the integrator's defaults.", ""]
+def _type_doc(tp, meta=()) -> str:
+    """How the documentation names a type ("float", "array of 3 floats", "table")."""
+    tp, meta = _unwrap(tp, list(meta))
+    doc = next((m for m in reversed(meta) if isinstance(m, _Doc)), None)
+    if doc is not None:
+        return str(doc)
+    simple = {float: "float", int: "integer", bool: "boolean", str: "string"}
+    if tp in simple:
+        return simple[tp]
+    origin = typing.get_origin(tp)
+    if origin is Literal:
+        return "one of " + ", ".join(f'"{c}"' for c in typing.get_args(tp))
+    if origin in (list, tuple):
+        item, item_meta = _unwrap(typing.get_args(tp)[0], [])
+        if _is_model(item) or typing.get_origin(item) in (Union, types.UnionType):
+            return "array of tables"
+        lo = next((m.min_length for m in meta if isinstance(m, at.MinLen)), None)
+        hi = next((m.max_length for m in meta if isinstance(m, at.MaxLen)), None)
+        n = f"{lo} " if lo is not None and lo == hi else ""
+        return f"array of {n}{_type_doc(item, item_meta)}s"
+    if origin is dict:
+        value = _unwrap(typing.get_args(tp)[1], [])[0]
+        return "table of tables" if _is_model(value) else "table" if value is Any else f"table of {_type_doc(value)}s"
+    return "table"
+
+
+def _default_text(f: FieldInfo) -> str:
+    extra = f.json_schema_extra or {}
+    if "x-default" in extra:
+        return extra["x-default"]
+    if f.is_required():
+        return "required"
+    if f.default is None:
+        return "none"
+    return f"`{_emit_value(f.default)}`"
+
+
+def _doc_table(title, table, heading="###"):
+    lines = [f"{heading} {title}", ""]
+    doc = " ".join(inspect.cleandoc(table.__doc__ or "").split())
+    if doc:
+        lines += [doc, ""]
+    lines += ["| key | type | default | units | meaning |", "|---|---|---|---|---|"]
+    fields = table.model_fields
+    if "type" in fields and typing.get_origin(fields["type"].annotation) is Literal:  # the tag first
+        lines.append(f'| `type` | string | required | - | `"{typing.get_args(fields["type"].annotation)[0]}"` |')
+    for name, f in fields.items():
+        extra = f.json_schema_extra or {}
+        if name == "type" and typing.get_origin(f.annotation) is Literal:
+            continue
+        t = _type_doc(f.annotation, [f, *f.metadata]).replace("|", "/")
+        meaning = (f.description or "").replace("|", "\\|")
+        lines.append(f"| `{f.alias or name}` | {t} | {_default_text(f)} | {extra.get('x-units', '-')} | {meaning} |")
+    return lines + [""]
+
+
+def _tagged_doc(title, doc, variants, what):
+    lines = [f"### {title}", "", doc, ""]
+    for v in variants:
+        tag = typing.get_args(v.model_fields["type"].annotation)[0]
+        lines += _doc_table(f'{what} with `type = "{tag}"`', v, "####")
+    return lines
+
+
+def _members(union):
+    return [_unwrap(m, [])[0] for m in typing.get_args(_unwrap(union, [])[0])]
+
+
+#: the sections of docs/model-format.md after its head, in order: (title, table) or a tagged group
+_DOC_SECTIONS = [
+    ("Top level", ModelFileTable), ("`[sections.NAME]`", SectionTable),
+    ("tagged", "`[[beams]]`", BEAM_DOC, Beam, "`[[beams]]`"),
+    ("Section ranges (`section_ranges` entries of a beam)", SectionRangeTable, "####"),
+    ("`[[node_sets]]`", NodeSetTable), ("`[[supports]]`", SupportTable),
+    ("tagged", "`[[prescribed]]`", PRESCRIBED_DOC, Prescribed, "`[[prescribed]]`"),
+    ("tagged", "`[[loads]]`", LOAD_DOC, Load, "`[[loads]]`"),
+    ("tagged", "Amplitudes", AMPLITUDE_DOC, AmplitudeTable, "amplitude"),
+    ("`[[damping]]`", DampingTable), ("`[[initial_velocity]]`", InitialVelocityTable),
+    ("`[analysis]`", AnalysisTable), ("`[analysis.newton]`", NewtonTable), ("`[analysis.static]`", StaticTable),
+    ("integrators",),
+    ("`[output]`", OutputTable),
+]
+
+
+def _integrators_doc():
+    lines = ["### `[analysis.integrator_parameters]`", "",
+             "Keys are the parameters of the integrator named by `analysis.integrator`; omitted ones take "
+             "the integrator's defaults.", ""]
     for name, cls in INTEGRATORS.items():
         doc = " ".join((cls.__doc__ or "").strip().split("\n\n")[0].split())
         lines += [f"#### `integrator = \"{name}\"`", "", doc, ""]
         fields = integrator_fields(cls)
         if fields:
             lines += ["| key | type | default |", "|---|---|---|"]
-            lines += [f"| `{n}` | {s.doc} | `{_fmt(d)}` |" for n, s, d in fields]
+            lines += [f"| `{n}` | {t} | `{_emit_value(d)}` |" for n, t, d in fields]
         else:
             lines += ["No parameters."]
         lines += [""]
-    lines += _doc_table("`[output]`", OUTPUT)
+    return lines
+
+
+def format_doc() -> str:
+    """The text of ``docs/model-format.md``, generated from the tables."""
+    lines = [_DOC_HEAD]
+    for s in _DOC_SECTIONS:
+        if s[0] == "tagged":
+            lines += _tagged_doc(s[1], s[2], _members(s[3]), s[4])
+        elif s[0] == "integrators":
+            lines += _integrators_doc()
+        else:
+            lines += _doc_table(*s)
     return "\n".join(lines).rstrip() + "\n"
 
 
@@ -1685,9 +1913,32 @@ def write_doc(path) -> None:
     Path(path).write_text(format_doc(), encoding="utf-8")
 
 
+def json_schema() -> dict:
+    """The model file format as a JSON Schema (draft 2020-12), for editors (Taplo, Even Better TOML)
+    and other tools; every key's meaning is its ``description``, its units ``x-units``.
+
+    >>> import jsonschema, tomllib  # doctest: +SKIP
+    >>> jsonschema.validate(tomllib.loads(text), json_schema())  # doctest: +SKIP
+    """
+    import warnings
+
+    with warnings.catch_warnings():  # defaults that are gebeam objects (Constant(1.0)) are left out
+        warnings.simplefilter("ignore")
+        schema = ModelFileTable.model_json_schema()
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema",
+            "title": "gebeam model file",
+            "description": f"A gebeam model file (TOML), schema_version {SCHEMA_VERSION}: the keys and their "
+                           "meaning are in docs/model-format.md.",
+            **{k: v for k, v in schema.items() if k not in ("title", "description")}}
+
+
+def dumps_json_schema() -> str:
+    return json.dumps(json_schema(), indent=2) + "\n"
+
+
 if __name__ == "__main__":  # pragma: no cover
     import argparse
 
-    ap = argparse.ArgumentParser(description="Write the model-format documentation from the schema.")
+    ap = argparse.ArgumentParser(description="Write the model-format documentation from the tables.")
     ap.add_argument("--write-doc", metavar="PATH", required=True)
     write_doc(ap.parse_args().write_doc)
