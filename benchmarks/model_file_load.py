@@ -30,9 +30,8 @@ def warm_loads(repeat: int) -> dict[str, float]:
     return out
 
 
-def cold_import() -> float:
-    code = ("import time; t0 = time.perf_counter(); import gebeam.io.model_file; "
-            "print(time.perf_counter() - t0)")
+def cold_import(module: str) -> float:
+    code = f"import time; t0 = time.perf_counter(); import {module}; print(time.perf_counter() - t0)"
     return min(float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                                     check=True).stdout) for _ in range(3))
 
@@ -42,11 +41,13 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=20)
     args = ap.parse_args(argv)
     loads = warm_loads(args.repeat)
-    print("| model file | load (ms, warm, best of %d) |" % args.repeat)
+    print(f"| model file | load (ms, warm, best of {args.repeat}) |")
     print("|---|---|")
     for stem, s in loads.items():
         print(f"| {stem} | {1e3 * s:.2f} |")
-    print(f"\nimport gebeam.io.model_file in a fresh process (cold, best of 3): {1e3 * cold_import():.0f} ms")
+    print()
+    for module in ("gebeam", "gebeam.io.model_file"):
+        print(f"import {module} in a fresh process (cold, best of 3): {1e3 * cold_import(module):.0f} ms")
     return 0
 
 

@@ -293,9 +293,10 @@ def test_spin_up_tip_follows_the_hub(tmp_path_factory):
     (r,) = res.values()
     psi = spin_up_angle(r.t)
     hub = r.history("beam.start", "angle_z")
-    # the hub follows psi(t) (tabulated every 0.05 s: linear interpolation error <= dk^2/8 max psi''
-    # = 0.05^2 / 8 * 2 W / T = 1.7e-4 rad)
-    assert np.max(np.abs(hub - psi)) <= 2e-4
+    # the hub follows psi(t) exactly: the model file gives it as a formula (an expression amplitude);
+    # what is left is the round-off of the angle taken from the hub's quaternion, eps times the angle
+    # (up to 42 rad; measured 1.8e-15)
+    assert np.max(np.abs(hub - psi)) <= 1e-12
     d = rotating_frame_deflection(r, psi)
     L = 10.0
     # while the hub accelerates harder and harder (psi'' grows up to t = T/2) the tip lags (negative
@@ -310,6 +311,35 @@ def test_spin_up_tip_follows_the_hub(tmp_path_factory):
     # after the spin-up the tip follows the hub: the deflection stays small and bounded
     late = r.t >= SPIN_T + 0.5
     assert np.max(np.abs(d[late])) <= 1e-3 * L
+
+
+def test_spin_up_formula_moves_the_beam_as_the_table_did(tmp_path_factory):
+    """The spin-up's hub angle was a table of 301 values every 0.05 s (linear in between); it is now
+    the formula itself.  The motion is the same: the table's hub angle differs from the closed form by
+    its interpolation error, at most dk^2/8 max psi'' = 0.05^2/8 * 2W/T = 1.7e-4 rad (measured 1.6e-4),
+    and the tip, which follows the hub with a small elastic lag, by at most L times that (measured
+    1.2e-3 against 1.7e-3)."""
+    import dataclasses
+
+    from gebeam.amplitudes import Expression, Table
+
+    _, res = _run("spin_up", tmp_path_factory)
+    (new,) = res.values()
+    model, analysis = load_case(EXAMPLES["spin_up"].cases[0], SHORT["spin_up"])
+    psi = model.prescribed[0].amplitude
+    assert isinstance(psi, Expression)
+    tk = np.r_[np.linspace(0.0, SPIN_T, 301), SPIN_T + 1000.0]  # the table the example had
+    table = Table(t=tuple(tk), value=tuple(np.round(spin_up_angle(tk), 12)))
+    bound = 0.05**2 / 8 * 2 * 4.0 / SPIN_T
+    t = np.linspace(0.0, 18.0, 36001)
+    assert np.max(np.abs(np.array([table(x) for x in t]) - psi(t))) <= bound
+    old = gb.run(dataclasses.replace(model, prescribed=[dataclasses.replace(model.prescribed[0], amplitude=table)]),
+                 analysis)
+    assert np.array_equal(old.t, new.t)
+    hub_old = old.history("beam.start", "angle_z")
+    assert np.max(np.abs(hub_old - spin_up_angle(old.t))) <= bound
+    tip = np.hypot(*(new.history("beam.end", q) - old.history("beam.end", q) for q in ("ux", "uy")))
+    assert np.max(tip) <= 10.0 * bound
 
 
 def test_p1_generalized_alpha_case_smooths_the_acceleration(tmp_path_factory):

@@ -373,6 +373,25 @@ def cmd_examples(args) -> int:
     return 0
 
 
+def cmd_schema(args) -> int:
+    from gebeam.io import model_file
+
+    text = model_file.format_doc() if args.markdown else model_file.dumps_json_schema()
+    if not args.output:
+        sys.stdout.write(text)
+        return 0
+    out = Path(args.output)
+    if out.is_dir():
+        raise UserError(f"{out}: is a directory")
+    if out.exists() and not args.overwrite:
+        raise UserError(f"{out}: exists; use --overwrite to replace it")
+    if not out.parent.is_dir():
+        raise UserError(f"{out.parent}: no such directory")
+    out.write_text(text, encoding="utf-8")
+    print(out)
+    return 0
+
+
 def _copy_models(example, directory: Path, overwrite: bool, skip_existing=False) -> list[Path]:
     files = list(getattr(example, "model_files", None) or [example.model_file])
     sources = [_model_source(type("E", (), {"model_file": f})) for f in files]
@@ -528,6 +547,18 @@ def build_parser() -> argparse.ArgumentParser:
                     help="with --run: override a key of the example's model files, e.g. analysis.t_end=1")
     e1.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary: the files only")
     e1.set_defaults(func=cmd_example)
+
+    sc = sub.add_parser("schema", help="the model file format as a JSON Schema (for editors) or as markdown",
+                        description=(
+        "Write the model file format as a JSON Schema (draft 2020-12) to stdout or -o FILE, for editors that "
+        "check and complete TOML files against it (VS Code's Even Better TOML, Taplo): put '#:schema "
+        "./gebeam-model.schema.json' on the first line of a model file, or see docs/model-format.md, "
+        "'Editors'. With --markdown, write the format's documentation instead (docs/model-format.md)."),
+        epilog="Example: gebeam schema -o gebeam-model.schema.json")
+    sc.add_argument("-o", "--output", metavar="FILE", help="write to FILE instead of stdout")
+    sc.add_argument("--markdown", action="store_true", help="the documentation (markdown) instead of the schema")
+    sc.add_argument("--overwrite", action="store_true", help="replace an existing FILE")
+    sc.set_defaults(func=cmd_schema)
 
     co = sub.add_parser("compile", help="make the kernels ready: built ahead of time, or in numba's cache",
                         description=(

@@ -16,13 +16,13 @@ import math
 
 import numpy as np
 
-from ..amplitudes import Hat, Rectangular, Sine, Table
+from ..amplitudes import Expression, Hat, Rectangular, Sine
 from ..analysis import Analysis
 from ..integrators import GeneralizedAlpha, Newmark
 from ..model import Clamped, Damping, Hinge, Line, Model, NodeSet, PointLoad, PrescribedRotation, Support
 from ..section import Section
 
-__all__ = ["BUILDERS", "NOTES", "PLANE_XY", "spin_up_angle", "p1_damped_cantilever", "p2_robot_arm",
+__all__ = ["BUILDERS", "NOTES", "PLANE_XY", "SPIN_FORMULA", "spin_up_angle", "p1_damped_cantilever", "p2_robot_arm",
            "p3_follower", "p3_dead", "p4_flying_beam", "p4_flying_beam_flexible", "flying_spaghetti_3d",
            "spin_up"]
 
@@ -119,7 +119,9 @@ def flying_spaghetti_3d() -> tuple[Model, Analysis]:
 
 SPIN_T = 15.0  # spin-up time
 SPIN_W = 4.0  # final angular speed (rad/s)
-SPIN_KNOT = 0.05  # spacing of the tabulated hub angle
+
+#: the hub angle psi(t) as the model file's formula (1 - cos x written as 2 sin^2(x/2), free of cancellation)
+SPIN_FORMULA = "W/T*(t**2/2 - 2*(T/(2*pi))**2*sin(pi*t/T)**2) if t <= T else W*(t - T/2)"
 
 
 def spin_up_angle(t, T: float = SPIN_T, W: float = SPIN_W):
@@ -140,9 +142,7 @@ def spin_up() -> tuple[Model, Analysis]:
     sec = Section(EA=2.8e7, GA1=1.0e7, GA2=1.0e7, EI1=1.4e4, EI2=1.4e4, GJ=1.4e4, rhoA=1.2,
                   rhoI=(6.0e-4, 6.0e-4, 1.2e-3), name="kane")
     beam = Line("beam", (0, 0, 0), (10, 0, 0), n_elements=10, order=2, section="kane")  # nodes 0..20
-    # psi tabulated every SPIN_KNOT up to T; beyond T it is linear, so one far point makes it exact
-    tk = np.r_[np.linspace(0.0, SPIN_T, int(round(SPIN_T / SPIN_KNOT)) + 1), SPIN_T + 1000.0]
-    psi = Table(t=tuple(tk), value=tuple(np.round(spin_up_angle(tk), 12)))
+    psi = Expression(SPIN_FORMULA, {"T": SPIN_T, "W": SPIN_W})
     model = Model(beams=[beam], sections={"kane": sec},
                   node_sets=[NodeSet("beam_but_hub", nodes=list(range(1, 21)))],
                   supports=[Support("beam.start", ("ux", "uy", "uz")), Support("beam_but_hub", PLANE_XY)],
@@ -214,7 +214,7 @@ Spin-up manoeuvre (Kane, Ryan & Banerjee 1987; Simo & Vu-Quoc 1986).
 L = 10, EA = 2.8e7, GA = 1e7, EI = GJ = 1.4e4, rhoA = 1.2, rhoI = diag(6e-4, 6e-4, 1.2e-3) (6e-4 per bending
 axis, the polar one their sum); root on the hub axis, hub angle prescribed:
 psi(t) = (W/T)(t^2/2 + (T/2pi)^2 (cos(2 pi t/T) - 1)) for t <= T, W (t - T/2) after, T = 15, W = 4 rad/s,
-tabulated every 0.05 s up to T (linear beyond T, exact).  10 quadratic elements, t to 30, h = 0.02.
+given as a formula (an "expression" amplitude).  10 quadratic elements, t to 30, h = 0.02.
 Integrator: Lie-group generalised-alpha, rho_inf = 0.8.  The trapezoidal rule (Newmark 1/4, 1/2) is not
 used here: with this very stiff bar (axial modes near 1e4 rad/s) its energy grows without bound during
 the spin-up (at t = 17 with h = 0.02; without the plane constraint at t = 9).  Plane motion (x-y).""",

@@ -234,9 +234,12 @@ def _one_of(*values):
 def key(default: Any = ..., doc: str = "", units: str = "-", *, default_doc: str | None = None, **kw) -> Any:
     """A key of a table: ``default`` (none: required), meaning, units (the dimension, in the docs'
     terms), and pydantic's constraints (``gt=0``, ``min_length=1``, ...)."""
-    extra = {"x-units": units, **kw.pop("json_schema_extra", {})}
+    extra = {"x-units": units} if units != "-" else {}
+    extra.update(kw.pop("json_schema_extra", {}))
     if default_doc is not None:
         extra["x-default"] = default_doc
+    if isinstance(default, Constant):  # the schema shows the number a file would give
+        extra["default"] = default.value
     if "default_factory" in kw:
         return Field(description=doc, json_schema_extra=extra, **kw)
     return Field(default, description=doc, json_schema_extra=extra, **kw)
@@ -1847,7 +1850,8 @@ def _doc_table(title, table, heading="###"):
             continue
         t = _type_doc(f.annotation, [f, *f.metadata]).replace("|", "/")
         meaning = (f.description or "").replace("|", "\\|")
-        lines.append(f"| `{f.alias or name}` | {t} | {_default_text(f)} | {extra.get('x-units', '-')} | {meaning} |")
+        units = extra.get("x-units", "-")
+        lines.append(f"| `{f.alias or name}` | {t} | {_default_text(f)} | {units} | {meaning} |")
     return lines + [""]
 
 
