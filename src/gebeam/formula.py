@@ -66,11 +66,20 @@ _BINARY = {ast.Add: np.add, ast.Sub: np.subtract, ast.Mult: np.multiply, ast.Div
 _UNARY = {ast.USub: np.negative, ast.UAdd: np.positive, ast.Not: np.logical_not}
 _COMPARE = {ast.Lt: np.less, ast.LtE: np.less_equal, ast.Gt: np.greater, ast.GtE: np.greater_equal,
             ast.Eq: np.equal, ast.NotEq: np.not_equal}
-_NOT_ALLOWED = {ast.BitXor: "'^' (for a power write **)", ast.BitAnd: "'&' (write and)",
-                ast.BitOr: "'|' (write or)", ast.Invert: "'~' (write not)", ast.MatMult: "'@'",
-                ast.LShift: "'<<'", ast.RShift: "'>>'", ast.Attribute: "attribute access (write sin, not np.sin)",
-                ast.Subscript: "indexing", ast.Lambda: "lambda", ast.Is: "'is'", ast.IsNot: "'is not'",
-                ast.In: "'in'", ast.NotIn: "'not in'"}
+#: constructs a formula may not have: what they are called, and what to write instead
+_NOT_ALLOWED = {ast.BitXor: ("'^'", "for a power write **"), ast.BitAnd: ("'&'", "write and"),
+                ast.BitOr: ("'|'", "write or"), ast.Invert: ("'~'", "write not"), ast.MatMult: ("'@'", ""),
+                ast.LShift: ("'<<'", ""), ast.RShift: ("'>>'", ""),
+                ast.Attribute: ("attribute access", "write sin(t), not np.sin(t)"), ast.Subscript: ("indexing", ""),
+                ast.Lambda: ("lambda", ""), ast.Is: ("'is'", "write =="), ast.IsNot: ("'is not'", "write !="),
+                ast.In: ("'in'", ""), ast.NotIn: ("'not in'", ""), ast.JoinedStr: ("a string", ""),
+                ast.NamedExpr: ("':='", "give values in parameters"), ast.Tuple: ("a tuple", ""),
+                ast.List: ("a list", ""), ast.Dict: ("a dict", ""), ast.Set: ("a set", "")}
+
+
+def _not_allowed(thing) -> FormulaError:
+    what, hint = _NOT_ALLOWED.get(type(thing), (type(thing).__name__, ""))
+    return FormulaError(f"{what} is not allowed in a formula" + (f" ({hint})" if hint else ""))
 
 
 class FormulaError(ValueError):
@@ -148,16 +157,16 @@ def _compile(node, params):
         raise _unknown(node.id, params)
     if isinstance(node, ast.BinOp):
         if type(node.op) not in _BINARY:
-            raise FormulaError(f"{_NOT_ALLOWED.get(type(node.op), type(node.op).__name__)} is not allowed in a formula")
+            raise _not_allowed(node.op)
         return _apply(_BINARY[type(node.op)], [node.left, node.right], params)
     if isinstance(node, ast.UnaryOp):
         if type(node.op) not in _UNARY:
-            raise FormulaError(f"{_NOT_ALLOWED.get(type(node.op), type(node.op).__name__)} is not allowed in a formula")
+            raise _not_allowed(node.op)
         return _apply(_UNARY[type(node.op)], [node.operand], params)
     if isinstance(node, ast.Compare):
         for op in node.ops:
             if type(op) not in _COMPARE:
-                raise FormulaError(f"{_NOT_ALLOWED.get(type(op), type(op).__name__)} is not allowed in a formula")
+                raise _not_allowed(op)
         operands = [node.left, *node.comparators]
         pairs = [_apply(_COMPARE[type(op)], [a, b], params) for op, a, b in zip(node.ops, operands, operands[1:])]
         return _combine(np.logical_and, pairs)
@@ -167,6 +176,8 @@ def _compile(node, params):
     if isinstance(node, ast.IfExp):
         return _apply(np.where, [node.test, node.body, node.orelse], params)
     if isinstance(node, ast.Call):
+        if isinstance(node.func, ast.Attribute):
+            raise _not_allowed(node.func)
         if not isinstance(node.func, ast.Name):
             raise FormulaError("only the functions " + ", ".join(FUNCTIONS) + " may be called")
         name = node.func.id
@@ -182,8 +193,7 @@ def _compile(node, params):
             want = str(lo) if lo == hi else f"at least {lo}" if hi is None else f"{lo} to {hi}"
             raise FormulaError(f"{name}() takes {want} argument{'s' if want != '1' else ''}, got {n}")
         return _apply(f, node.args, params)
-    what = _NOT_ALLOWED.get(type(node)) or {ast.JoinedStr: "a string"}.get(type(node)) or type(node).__name__
-    raise FormulaError(f"{what} is not allowed in a formula")
+    raise _not_allowed(node)
 
 
 def _apply(f, args, params):
