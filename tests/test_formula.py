@@ -164,7 +164,8 @@ def test_prescribed_motion_follows_the_formula():
 @pytest.mark.parametrize("old, new, expected", [
     ("W * (t - sin(w*t)/w)", "W * (t - sn(w*t)/w)",
      "prescribed[0].amplitude.formula: unknown function 'sn' (did you mean 'sin'?)"),
-    ("W * (t - sin(w*t)/w)", "W * (t - sin(v*t)/w)", "prescribed[0].amplitude.formula: unknown name 'v'; a formula knows t, W, w, pi, e"),
+    ("W * (t - sin(w*t)/w)", "W * (t - sin(v*t)/w)",
+     "prescribed[0].amplitude.formula: unknown name 'v'; a formula knows t, W, w, pi, e"),
     ("W * (t - sin(w*t)/w)", "W * (t - sin(w*t)/w", "prescribed[0].amplitude.formula: not a formula: '(' was never"),
     ("W * (t - sin(w*t)/w)", "log(t)", "prescribed[0].amplitude.formula: is -inf at t = 0"),
     ("W = 0.5", "t = 0.5", "prescribed[0].amplitude.parameters.t: parameter name 't' is the time"),
