@@ -421,7 +421,7 @@ def cmd_example(args) -> int:
         for p in _copy_models(e, directory, args.overwrite):
             print(p)
         return 0
-    from gebeam.io.model_file import ModelFileError
+    from gebeam.io.errors import ModelFileError
     from gebeam.solver import ConvergenceError
 
     progress = RunProgress(None, None, enabled=not args.quiet)
@@ -606,7 +606,7 @@ def main(argv=None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    from gebeam.io.model_file import ModelFileError
+    from gebeam.io.errors import ModelFileError
 
     try:
         return int(args.func(args) or 0)

@@ -47,7 +47,7 @@ True
 >>> loads_model(text.replace("n_elements = 5", "n_element = 5"))
 Traceback (most recent call last):
 ...
-gebeam.io.model_file.ModelFileError: <string>: beams[0].n_element: unknown key (did you mean 'n_elements'?)
+gebeam.io.errors.ModelFileError: <string>: beams[0].n_element: unknown key (did you mean 'n_elements'?)
 """
 
 # How to add keys (for a new analysis kind, a load, an amplitude, ...)
@@ -129,33 +129,12 @@ from ..model import (
 from ..newton import NewtonSettings
 from ..section import Section
 from ..solver import MAX_CUTS, MAX_STEPS
+from .errors import ModelFileError
 
 __all__ = ["ModelFileError", "SCHEMA_VERSION", "load_model", "loads_model", "save_model", "dumps_model",
            "apply_overrides", "format_doc", "write_doc", "json_schema", "dumps_toml", "ModelFileTable"]
 
 SCHEMA_VERSION = 1
-
-
-class ModelFileError(ValueError):
-    """A model file (or an override, or a model to save) is not valid.
-
-    ``str(error)`` is one line ``<file>: <key path>: <what is wrong>``; ``errors`` holds every problem
-    found as ``(key path, what)`` pairs (the message shows the first and counts the others).
-    """
-
-    def __init__(self, source: str, errors: list[tuple[str, str]]):
-        self.source = source
-        self.errors = list(errors)
-        path, what = self.errors[0]
-        msg = f"{source}: {path}: {what}" if path else f"{source}: {what}"
-        if len(self.errors) > 1:
-            n = len(self.errors) - 1
-            msg += f" (and {n} more error{'s' if n > 1 else ''})"
-        super().__init__(msg)
-
-    @property
-    def path(self) -> str:
-        return self.errors[0][0]
 
 
 class _Invalid(ValueError):
@@ -248,8 +227,7 @@ def key(default: Any = ..., doc: str = "", units: str = "-", *, default_doc: str
 class _Table(BaseModel):
     """A TOML table with known keys (any other is an error) and the gebeam object it describes."""
 
-    model_config = ConfigDict(extra="forbid", field_title_generator=lambda name, info: name,
-                              populate_by_name=False)
+    model_config = ConfigDict(extra="forbid", field_title_generator=lambda name, info: name)
     _value: Any = PrivateAttr(None)
 
     def build(self):
@@ -1317,7 +1295,7 @@ def apply_overrides(data: dict, overrides: list[str], source: str = "<string>") 
     >>> apply_overrides({"analysis": {"dt": 0.1}}, ["analysis.dt=0.005", "beams[0].n_elements=20"])
     Traceback (most recent call last):
     ...
-    gebeam.io.model_file.ModelFileError: <string>: --set beams[0].n_elements=20: the file has no beams
+    gebeam.io.errors.ModelFileError: <string>: --set beams[0].n_elements=20: the file has no beams
     >>> apply_overrides({"analysis": {"dt": 0.1}}, ["analysis.dt=0.005", "analysis.integrator=newmark"])
     {'analysis': {'dt': 0.005, 'integrator': 'newmark'}}
 
@@ -1924,8 +1902,9 @@ def json_schema() -> dict:
     """The model file format as a JSON Schema (draft 2020-12), for editors (Taplo, Even Better TOML)
     and other tools; every key's meaning is its ``description``, its units ``x-units``.
 
-    >>> import jsonschema, tomllib  # doctest: +SKIP
-    >>> jsonschema.validate(tomllib.loads(text), json_schema())  # doctest: +SKIP
+    >>> import jsonschema, tomllib
+    >>> from gebeam.examples import MODEL_DIR
+    >>> jsonschema.validate(tomllib.loads((MODEL_DIR / "spin_up.toml").read_text()), json_schema())
     """
     import warnings
 
