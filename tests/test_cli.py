@@ -89,7 +89,7 @@ def model(tmp_path):
     return p
 
 
-COMMANDS = ["run", "plot", "snapshots", "animate", "export", "examples", "example"]
+COMMANDS = ["run", "plot", "snapshots", "animate", "export", "examples", "example", "schema"]
 
 
 # ----------------------------------------------------------------------------------------------

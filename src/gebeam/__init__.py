@@ -10,7 +10,7 @@
 (6,)
 """
 
-from .amplitudes import Constant, Hat, Ramp, Rectangular, Sine, Table
+from .amplitudes import Constant, Expression, Hat, Ramp, Rectangular, Sine, Table
 from .analysis import Analysis, run
 from .integrators import Newmark, Static
 from .io.hdf5 import load_results  # h5py is imported only when a file is opened
@@ -46,7 +46,8 @@ from .system import State, System
 __version__ = "0.1.0"
 
 __all__ = [
-    "Analysis", "run", "Arc", "Clamped", "Constant", "ConvergenceError", "Damping", "DistributedLoad", "Gravity",
+    "Analysis", "run", "Arc", "Clamped", "Constant", "ConvergenceError", "Damping", "DistributedLoad", "Expression",
+    "Gravity",
     "Hat", "Hinge", "InitialVelocity", "Line", "Model", "Newmark", "NewtonSettings", "NodeSet",
     "Pinned", "Point", "PointLoad", "PointMass", "Tie", "Polyline", "PrescribedDisplacement", "PrescribedRotation",
     "Ramp",

@@ -227,7 +227,9 @@ def key(default: Any = ..., doc: str = "", units: str = "-", *, default_doc: str
 class _Table(BaseModel):
     """A TOML table with known keys (any other is an error) and the gebeam object it describes."""
 
-    model_config = ConfigDict(extra="forbid", field_title_generator=lambda name, info: name)
+    # defer_build: the validators are built once, for the whole file's table, at the first load (15 ms
+    # less than building each table's own at import; benchmarks/model_file_load.py)
+    model_config = ConfigDict(extra="forbid", field_title_generator=lambda name, info: name, defer_build=True)
     _value: Any = PrivateAttr(None)
 
     def build(self):
