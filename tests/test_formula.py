@@ -24,7 +24,7 @@ T = np.linspace(-2.0, 7.0, 901)
 # values: the compiled formula against the same closed form written with NumPy (exact: the same
 # operations in the same order, so equal to the last bit unless stated)
 # ----------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("formula, params, closed", [
+VALUE_CASES = [
     ("3.5", {}, lambda t: np.full_like(t, 3.5)),
     ("t", {}, lambda t: t),
     ("A * sin(omega * t + phi)", {"A": 2.0, "omega": 3.0, "phi": 0.25}, lambda t: 2.0 * np.sin(3.0 * t + 0.25)),
@@ -43,7 +43,10 @@ T = np.linspace(-2.0, 7.0, 901)
                                                                            np.where(t < 2, 2 - t, 0.0))),
     ("where(t > 1 and not t > 3 or t == -1, 1, 0) + step(t - 2) * (t != 5)", {},
      lambda t: np.where(((t > 1) & ~(t > 3)) | (t == -1), 1.0, 0.0) + np.where(t >= 2, 1.0, 0.0) * (t != 5)),
-])
+]
+
+
+@pytest.mark.parametrize("formula, params, closed", VALUE_CASES)
 def test_formula_values_against_closed_forms(formula, params, closed):
     f = compile_formula(formula, params)
     with np.errstate(all="ignore"):
@@ -51,6 +54,34 @@ def test_formula_values_against_closed_forms(formula, params, closed):
         got = f(T)
     assert got.shape == T.shape
     np.testing.assert_array_equal(got, expected)
+
+
+@pytest.mark.parametrize("formula, params, closed", VALUE_CASES)
+def test_one_time_gives_what_an_array_gives(formula, params, closed):
+    """One time is evaluated with Python's floats and math (the fast path a time step takes), an
+    array with NumPy: the same values, up to the last bits of math's and NumPy's transcendental
+    functions (they may round differently by an ulp; the values are O(10), so 1e-14 absolute is a
+    few ulp)."""
+    f = compile_formula(formula, params)
+    with np.errstate(all="ignore"):
+        array = f(T)
+    scalar = np.array([f(float(t)) for t in T])
+    assert all(isinstance(f(float(t)), float) for t in T[:3])
+    np.testing.assert_allclose(scalar, array, rtol=1e-14, atol=1e-14, equal_nan=True)
+
+
+@pytest.mark.parametrize("formula, t, expected", [
+    ("1/t", 0.0, math.inf), ("-1/t", 0.0, -math.inf), ("log(t)", 0.0, -math.inf), ("sqrt(t - 1)", 0.0, math.nan),
+    ("(-8)**(1/3) + t", 0.0, math.nan), ("t**0.5", -1.0, math.nan), ("exp(t)", 1000.0, math.inf),
+    ("1/0 + t", 1.0, math.inf), ("t % 0", 1.0, math.nan), ("asin(t)", 2.0, math.nan), ("floor(t)", math.inf, math.inf),
+])
+def test_one_time_where_python_raises_gives_numpy_values(formula, t, expected):
+    """Where Python's arithmetic raises (a division by zero, a domain error, an overflow, a complex
+    power), the one-time path returns NumPy's value, as for an array."""
+    f = compile_formula(formula)
+    with np.errstate(all="ignore"):
+        assert np.array_equal(f(np.array([t])), [expected], equal_nan=True)
+    assert np.array_equal([f(t)], [expected], equal_nan=True)
 
 
 def test_expression_amplitude_scalar_array_and_equality():

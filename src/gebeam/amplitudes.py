@@ -174,9 +174,7 @@ class Expression(Amplitude):
         object.__setattr__(self, "_f", f)
 
     def __call__(self, t):
-        with np.errstate(all="ignore"):
-            v = self._f(np.asarray(t, dtype=float))
-        return float(v) if np.ndim(t) == 0 else np.broadcast_to(v, np.shape(t)).astype(float)
+        return self._f(t)
 
     def __hash__(self):
         return hash((self.formula, tuple(sorted(self.parameters.items()))))
