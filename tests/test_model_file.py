@@ -178,6 +178,15 @@ def test_function_amplitude_cannot_be_saved():
         dumps_model(model, gb.Analysis())
 
 
+def test_what_the_format_cannot_hold_is_refused_not_dropped():
+    """Points, point masses and ties have no keys in the format yet: saving such a model fails with
+    the attribute named, instead of writing a file that reads back as another model."""
+    model = gb.Model(beams=[gb.Line("b", (0, 0, 0), (1, 0, 0), section=SEC)],
+                     masses=[gb.PointMass("b.end", mass=2.0)])
+    with pytest.raises(ModelFileError, match=r"<model>: masses: a model with masses \(Point, PointMass, Tie\)"):
+        dumps_model(model, gb.Analysis())
+
+
 def test_file_model_means_what_it_says():
     """A static cantilever read from a file deflects like the Timoshenko beam: P L^3/(3 EI) + P L/GA.
     4 quadratic elements reproduce it to ~1e-6 at a load this small (geometric nonlinearity ~(w/L)^2 ~ 1e-8);

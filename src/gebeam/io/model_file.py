@@ -1588,6 +1588,10 @@ def _item_dicts(model, path, items, kinds):
 
 
 def _model_dict(model: Model, analysis: Analysis) -> dict:
+    for name in ("points", "masses", "constraints"):  # not in the format yet: refused, not dropped
+        if getattr(model, name, None):
+            raise _SaveError(name, f"a model with {name} (Point, PointMass, Tie) cannot be saved to a model file "
+                                   "yet: the format has no key for them")
     d = {"schema_version": SCHEMA_VERSION}
     if model.lumped_mass:
         d["lumped_mass"] = True
