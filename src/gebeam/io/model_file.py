@@ -64,7 +64,8 @@ gebeam.io.errors.ModelFileError: <string>: beams[0].n_element: unknown key (did 
 #   Literal; give its settings a table of their own (a class like ``NewtonTable``, used as a key of
 #   ``AnalysisTable`` with ``key(default_factory=..., default_doc="see [analysis.modal]")``) and turn
 #   them into the object its driver takes in ``AnalysisTable.build``; list the new table in
-#   ``_DOC_SECTIONS`` (it then gets its section in docs/model-format.md).  Then regenerate the docs:
+#   ``TABLES`` and ``_DOC_SECTIONS`` (it then gets its section in docs/model-format.md; a test checks
+#   that TABLES has every table).  Then regenerate the docs:
 #   ``gebeam schema --markdown -o docs/model-format.md --overwrite`` (a test fails while they are stale).
 # * A new variant of a tagged table (a load ``type``, an amplitude ``type``, a beam ``type``): a class
 #   with ``type: Literal["name"]``, added to the Union (``Load``, ``AmplitudeTable``, ``Beam``), and its
