@@ -351,3 +351,17 @@ def test_example_run_shortened(tmp_path):
     assert told[1:] == [ln for ln in summary(res).splitlines()[1:] if not ln.startswith("time stepping")]
     assert res.t[-1] == pytest.approx(0.3)
     assert res.linear_momentum[-1, 0] == pytest.approx(2.4, rel=1e-7)
+
+
+def test_a_missing_extra_is_named(tmp_path):
+    """Model files need pydantic, which the `files` extra installs: without it, the command says
+    so in one line (exit 2, no traceback)."""
+    import subprocess
+    import sys
+
+    (tmp_path / "m.toml").write_text("schema_version = 1\n")
+    code = "import sys; sys.modules['pydantic'] = None; from gebeam.cli import main; sys.exit(main(sys.argv[1:]))"
+    out = subprocess.run([sys.executable, "-c", code, "run", str(tmp_path / "m.toml")], capture_output=True,
+                         text=True, cwd=tmp_path)
+    assert out.returncode == 2, out.stderr
+    assert "pip install 'gebeam[files]'" in out.stderr and "Traceback" not in out.stderr

@@ -617,6 +617,18 @@ def main(argv=None) -> int:
     except (FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError, PermissionError) as e:
         print(f"gebeam {args.command}: error: {e}", file=sys.stderr)
         return 2
+    except ModuleNotFoundError as e:  # an optional dependency: say which extra brings it
+        extra = EXTRAS.get((e.name or "").split(".")[0])
+        if extra is None:
+            raise
+        print(f"gebeam {args.command}: error: this command needs the package {e.name}: "
+              f"pip install 'gebeam[{extra}]'", file=sys.stderr)
+        return 2
+
+
+# the optional dependencies and the extras (pyproject.toml) that install them
+EXTRAS = {"pydantic": "files", "pydantic_core": "files", "annotated_types": "files", "h5py": "io",
+          "matplotlib": "plot", "PIL": "plot", "xarray": "xarray", "tqdm": "progress"}
 
 
 if __name__ == "__main__":
