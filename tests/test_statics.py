@@ -112,7 +112,8 @@ def test_curved_cantilever_quarter_circle():
     model = gb.Model(beams=[beam], supports=[gb.Clamped("arc.start")],
                      loads=[gb.PointLoad("arc.end", force=(F, 0, 0))])
     # the reference state is stress free
-    res0 = gb.solve_static(model, load_factors=[0.0])
+    with pytest.warns(gb.solver.NoLoadWarning, match="every load factor is zero"):
+        res0 = gb.solve_static(model, load_factors=[0.0])
     assert np.max(np.abs(res0.stress[-1])) < 1e-14 * 1e7  # round-off of EA * strain
     res = gb.solve_static(model)
     dx, dy = res.history("arc.end", "ux")[-1], res.history("arc.end", "uy")[-1]

@@ -84,6 +84,8 @@ def summary(result, wall_time=None, status="completed", info=None) -> str:
         head += f", wall time {wall_time:.2f} s"
     lines.append(head)
     info = result.info if info is None else info
+    if info.get("no_load"):
+        lines.append(f"warning: no load applied: {info['no_load']}")
     tm, march = info.get("timings"), info.get("wall_time")
     if tm and march:
         rest = max(float(march) - sum(tm.values()), 0.0)

@@ -121,16 +121,37 @@ def predict(system: System, s0: State, h, accelerations: bool = True):
 
 @dataclass
 class Static:
-    """Static analysis under a schedule of load factors.
+    """Static analysis under a schedule of load factors, or through a load history in pseudo-time.
 
-    Loads are ``factor * F * amplitude(time)`` and prescribed motions ``factor * value(time)``;
-    ``load_factors`` defaults to ``n_steps`` equal increments up to 1.
+    Loads are ``factor * F * amplitude(time)`` and prescribed motions ``factor * value(time)``.
+    Load stepping (the default): amplitudes are evaluated at the fixed ``time`` and the factor
+    steps through ``load_factors`` (default ``n_steps`` equal increments up to 1).  Load history:
+    with ``t_end`` (``n_steps`` equal steps from 0) or an explicit list ``times``, the factor is 1
+    and the steps follow pseudo-time, each evaluating every amplitude at its own time -- so a load
+    ramped up, a second one applied, the first removed, is followed step by step (the results'
+    ``t`` is then that pseudo-time).
     """
 
     n_steps: int = 1
     load_factors: tuple | None = None
     time: float = 0.0
+    t_end: float | None = None
+    times: tuple | None = None
     name = "static"
+
+    def __post_init__(self):
+        if self.load_factors is not None and (self.t_end is not None or self.times is not None):
+            raise ValueError("static: give load_factors (load stepping at a fixed time) or t_end / times "
+                             "(a load history in pseudo-time), not both")
+        if self.t_end is not None and self.times is not None:
+            raise ValueError("static: give t_end (with n_steps) or times, not both")
+        if self.t_end is not None and not (np.isfinite(self.t_end) and self.t_end > 0):
+            raise ValueError(f"static t_end must be finite and > 0, got {self.t_end}")
+
+    @property
+    def follows_history(self) -> bool:
+        """Whether the steps follow the amplitudes in pseudo-time (``t_end`` or ``times`` given)."""
+        return self.t_end is not None or self.times is not None
 
     def factors(self):
         if self.load_factors is not None:
@@ -142,21 +163,42 @@ class Static:
             raise ValueError("static n_steps must be an integer >= 1")
         return np.linspace(0.0, 1.0, int(self.n_steps) + 1)[1:]
 
-    def solve_step(self, system: System, state: State, factor: float, settings: NewtonSettings):
+    def schedule(self):
+        """The steps as (times, factors), two arrays of equal length: the time at which each step
+        evaluates the amplitudes and its load factor."""
+        if self.times is not None:
+            ts = np.asarray(self.times, float)
+            if ts.ndim != 1 or ts.size == 0 or not np.all(np.isfinite(ts)) or np.any(np.diff(ts) <= 0) \
+                    or ts[0] < 0:
+                raise ValueError("static times must be a non-empty increasing list of finite times >= 0")
+            return ts, np.ones_like(ts)
+        if self.t_end is not None:
+            if int(self.n_steps) != self.n_steps or self.n_steps < 1:
+                raise ValueError("static n_steps must be an integer >= 1")
+            ts = np.linspace(0.0, float(self.t_end), int(self.n_steps) + 1)[1:]
+            return ts, np.ones_like(ts)
+        lf = self.factors()
+        return np.full_like(lf, float(self.time)), lf
+
+    def solve_step(self, system: System, state: State, factor: float, settings: NewtonSettings,
+                   time: float | None = None):
+        """Equilibrium at ``factor`` times the loads at ``time`` (default: ``self.time``), from
+        ``state``; the new state's ``t`` is the factor (load stepping) or the time (a history)."""
+        time = self.time if time is None else float(time)
         st = state.copy()
         if system.prescribed:  # prescribed values scale with the load factor
-            system.update(st, system.prescribed_increment(st, self.time, factor))
+            system.update(st, system.prescribed_increment(st, time, factor))
 
         def evaluate(want_K=True):
             system.begin(want_K)
             _, ru, rr = system.internal(st, want_K)
-            fu, fr = system.external(st, self.time, factor, want_K)
+            fu, fr = system.external(st, time, factor, want_K)
             system.finish()
             return (system.r, None, *_relative(system, ru + fu, rr + fr))
 
         res = newton(evaluate, lambda K, r: system.solve(), lambda dx: system.update(st, dx),
                      _increment_norm(system), settings)
-        st.t = factor
+        st.t = time if self.follows_history else factor
         return st, res
 
 

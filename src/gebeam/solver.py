@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import inspect
 import time as _time
+import warnings
 
 import numpy as np
 
@@ -26,7 +27,7 @@ from .newton import TIMED, NewtonSettings
 from .results import Result
 from .system import State, System
 
-__all__ = ["ConvergenceError", "solve_static", "solve_dynamic", "continue_dynamic", "Recorder"]
+__all__ = ["ConvergenceError", "NoLoadWarning", "solve_static", "solve_dynamic", "continue_dynamic", "Recorder"]
 
 
 class ConvergenceError(RuntimeError):
@@ -200,42 +201,89 @@ def _system_for(model: Model, system: System | None) -> System:
     return System(model.discretize()) if system is None else system.update_model(model)
 
 
+class NoLoadWarning(UserWarning):
+    """A static analysis whose loads and prescribed motions are all zero at every step."""
+
+
+def applied_load(system: System, times, factors) -> bool:
+    """Whether any load or prescribed motion of ``system`` is nonzero at some step (the load
+    factor times the amplitude at the step's time)."""
+    for t, f in zip(times, factors):
+        if f == 0.0:
+            continue
+        if any(amp(float(t)) != 0.0 for amp, _, _, F in system.loads if np.any(F)):
+            return True
+        if np.any(system.prescribed_rates(float(t))):
+            return True
+    return False
+
+
+def no_load_message(model: Model, analysis: Static) -> str | None:
+    """Why ``analysis`` applies no load to ``model`` (None if it applies some): a run on nothing
+    must say so instead of completing."""
+    system = System(model.discretize())
+    times, factors = analysis.schedule()
+    if applied_load(system, times, factors):
+        return None
+    if not system.loads and not system.prescribed:
+        return "the model has no loads and no prescribed motions: the static solution is the reference state"
+    if analysis.follows_history:
+        return (f"every load and prescribed motion is zero at each of the {times.size} step times from "
+                f"{times[0]:g} to {times[-1]:g}")
+    at = f"{float(analysis.time):g}"
+    if not np.any(factors):
+        return "every load factor is zero"
+    return (f"every load and prescribed motion is zero at time {at}, where load stepping evaluates the "
+            f"amplitudes (a ramp starting at 0 applies nothing there): give analysis.static.t_end (or "
+            f"times) to follow the amplitudes in pseudo-time, or set analysis.static.time")
+
+
 def solve_static(model: Model, analysis: Static | None = None, newton=None, observer=None,
                  max_cuts: int = 8, system: System | None = None, **kwargs) -> Result:
-    """Static equilibrium under the load-factor schedule of ``analysis`` (or ``Static(**kwargs)``).
+    """Static equilibrium under the schedule of ``analysis`` (or ``Static(**kwargs)``): load
+    factors at a fixed time, or a load history in pseudo-time (``t_end`` or ``times``; see
+    :class:`~gebeam.integrators.Static`).
 
     Each load step is solved by Newton-Raphson with the consistent tangent; the Newton history of
     every step is kept in the result (``info["newton_history"]``: of the last sub-step of a cut
     step).  A load step whose Newton iteration fails is cut like a dynamic time step: its load
-    increment is halved and retried, at most ``max_cuts`` times, and grows back after easy
-    sub-steps; results are stored at the schedule's load factors only (``step_cuts``,
-    ``substeps`` and ``min_step``, the smallest load increment used, per load step).  Raises
+    increment (or pseudo-time step) is halved and retried, at most ``max_cuts`` times, and grows
+    back after easy sub-steps; results are stored at the schedule's steps only (``step_cuts``,
+    ``substeps`` and ``min_step``, the smallest increment used, per load step).  Raises
     :class:`ConvergenceError` (with the converged steps in ``.result``) if even the smallest
-    increment fails.
+    increment fails.  A schedule that applies no load at all warns (:class:`NoLoadWarning`) and
+    says so in ``info["no_load"]``.
     """
     analysis = analysis or Static(**kwargs)
     settings = _settings(newton)
     if int(max_cuts) != max_cuts or not 0 <= max_cuts <= MAX_CUTS:
         raise ValueError(f"max_cuts must be an integer from 0 to {MAX_CUTS}, got {max_cuts}")
     system = _system_for(model, system)
-    factors = analysis.factors()
-    rec = Recorder(system, factors.size + 1, factors.size, observer=observer)
+    times, factors = analysis.schedule()
+    history = analysis.follows_history
+    steps = times if history else factors  # what the results' t records
+    rec = Recorder(system, steps.size + 1, steps.size, observer=observer)
     state = system.initial_state()
     rec.store(state, 0.0, 0.0)
     info = {"analysis": "static", "newton_history": [], "newton_increments": [], "max_cuts": int(max_cuts),
-            "step_cuts": 0, "timings": dict.fromkeys(TIMED, 0.0)}
+            "step_cuts": 0, "timings": dict.fromkeys(TIMED, 0.0),
+            "static_mode": "load history" if history else "load factors"}
+    if not applied_load(system, times, factors):
+        info["no_load"] = no_load_message(model, analysis)
+        warnings.warn(f"static analysis applies no load: {info['no_load']}", NoLoadWarning, stacklevel=2)
     w_ext = 0.0
     f_prev = np.zeros((system.n_nodes, 6))
     sub = _SubSteps(max_cuts)
-    lam_prev = 0.0
+    t_prev, lam_prev = (0.0, 1.0) if history else (float(analysis.time), 0.0)
     wall = _time.perf_counter()
-    for k, lam in enumerate(factors):
-        lam = float(lam)
-        sub.begin(lam_prev, lam)
+    for k, (tk, lam) in enumerate(zip(times, factors)):
+        tk, lam = float(tk), float(lam)
+        sub.begin(0.0, 1.0)
         iters, d_min = 0, np.inf
         while not sub.done:
-            lt = sub.end()
-            new, res = analysis.solve_step(system, state, lt, settings)
+            s = sub.end()
+            ts, lt = t_prev + s * (tk - t_prev), lam_prev + s * (lam - lam_prev)
+            new, res = analysis.solve_step(system, state, lt, settings, time=ts)
             _add_timings(info, res)
             if not res.converged or not _finite(new):
                 if not sub.failed():
@@ -243,25 +291,29 @@ def solve_static(model: Model, analysis: Static | None = None, newton=None, obse
                     info["newton_increments"].append(res.increments)
                     rr = res.residuals[-1] if res.residuals else float("nan")
                     why = res.message or "the new state is not finite"
-                    smallest = f" even with the smallest increment {lt - float(state.t):.3g}" if max_cuts else ""
+                    at = f"time {float(state.t):g}" if history else f"load factor {float(state.t):g}"
+                    inc = (ts - float(state.t)) if history else (lt - float(state.t))
+                    smallest = f" even with the smallest increment {inc:.3g}" if max_cuts else ""
+                    goal = f"time {tk:g}" if history else f"load factor {lam:g}"
                     info["wall_time"] = _time.perf_counter() - wall
                     raise ConvergenceError(
-                        f"static step {k + 1} (load factor {lam:g}) failed at load factor {float(state.t):g}"
+                        f"static step {k + 1} ({goal}) failed at {at}"
                         f"{smallest} after {res.iterations} Newton iterations, relative residual {rr:.3e}: {why}",
-                        rec.result(info, state), time=lam, step=k + 1, iteration=res.iterations,
+                        rec.result(info, state), time=tk if history else lam, step=k + 1, iteration=res.iterations,
                         residual=res.residuals[-1] if res.residuals else None)
                 continue
-            f_new = system.external_forces(new, analysis.time, lt).copy()
+            f_new = system.external_forces(new, ts, lt).copy()
             w_ext += float(np.sum(0.5 * (f_prev[:, :3] + f_new[:, :3]) * (new.x - state.x)))
             f_prev = f_new
-            d_min = min(d_min, abs(lt - float(state.t)))
+            d_min = min(d_min, abs((ts if history else lt) - float(state.t)))
             state, iters = new, iters + res.iterations
             sub.converged(res.iterations)
         info["newton_history"].append(res.residuals)
         info["newton_increments"].append(res.increments)
         info["step_cuts"] += sub.cuts
-        rec.step_stats(lam, res, iterations=iters, cuts=sub.cuts, substeps=sub.substeps, min_step=d_min)
-        lam_prev = lam
+        rec.step_stats(tk if history else lam, res, iterations=iters, cuts=sub.cuts, substeps=sub.substeps,
+                       min_step=d_min)
+        t_prev, lam_prev = tk, lam
         rec.store(state, w_ext, 0.0)
     info["wall_time"] = _time.perf_counter() - wall
     final = state.copy()
