@@ -41,6 +41,7 @@ from .newton import NewtonSettings
 from .results import Result
 from .section import Section
 from .solver import ConvergenceError, solve_dynamic, solve_static
+from .stability import PathSettings, solve_path
 from .system import State, System
 
 __version__ = "0.1.0"
@@ -52,6 +53,6 @@ __all__ = [
     "Pinned", "Point", "PointLoad", "PointMass", "Tie", "Polyline", "PrescribedDisplacement", "PrescribedRotation",
     "Ramp",
     "Rectangular", "Result", "Section", "Sine", "Static", "Support", "Table", "discretize",
-    "solve_dynamic", "solve_static", "load_results", "System", "State", "SystemMatrix", "Factorization",
+    "solve_dynamic", "solve_static", "solve_path", "PathSettings", "load_results", "System", "State", "SystemMatrix", "Factorization",
     "__version__",
 ]
