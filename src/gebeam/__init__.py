@@ -53,6 +53,7 @@ __all__ = [
     "Pinned", "Point", "PointLoad", "PointMass", "Tie", "Polyline", "PrescribedDisplacement", "PrescribedRotation",
     "Ramp",
     "Rectangular", "Result", "Section", "Sine", "Static", "Support", "Table", "discretize",
-    "solve_dynamic", "solve_static", "solve_path", "PathSettings", "load_results", "System", "State", "SystemMatrix", "Factorization",
+    "solve_dynamic", "solve_static", "solve_path", "PathSettings", "load_results", "System", "State",
+    "SystemMatrix", "Factorization",
     "__version__",
 ]

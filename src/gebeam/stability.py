@@ -72,7 +72,7 @@ POINT_KINDS = {0: "regular", 1: "limit", 2: "bifurcation", 3: "buckling"}
 _KIND_CODE = {v: k for k, v in POINT_KINDS.items()}
 
 BIFURCATION_TOL = 1e-4  # |phi . q| / (|phi| |q|) below this: the mode does no work on the loads
-BISECTION_TOL = 1e-9  # bisection ends when the bracket is this fraction of the step's arc length
+BISECTION_TOL = 1e-7  # bisection ends when the bracket is this fraction of the step's arc length
 MAX_BISECTIONS = 40
 
 
@@ -90,7 +90,10 @@ class PathSettings:
     or "displacement" (``control_dof = (node set, dof)`` moves by ``ds`` a step, in the model's
     units, sign included).  ``psi``: 0 cylindrical, > 0 spherical (eq. 1).  ``critical_points``:
     detect and locate them; ``branch_switch``: leave the first simple bifurcation along its
-    mode (``branch_direction`` +1 or -1).  ``time``: where the loads' amplitudes are evaluated.
+    mode (``branch_direction`` +1 or -1), its first step ``branch_step`` long (the scaled norm of
+    eq. 1: a rotation of 0.05 rad or a displacement of 5% of the model's size; the primary path's
+    arc length, set by its own stiffness, may be far shorter), the arc length then adapting up to
+    ``max(max_arc_length, 10 branch_step)``.  ``time``: where the loads' amplitudes are evaluated.
     """
 
     initial_increment: float = 0.1
@@ -110,6 +113,7 @@ class PathSettings:
     critical_points: bool = True
     branch_switch: bool = False
     branch_direction: int = 1
+    branch_step: float = 0.05
     time: float = 0.0
 
     def __post_init__(self):
@@ -121,7 +125,7 @@ class PathSettings:
             v = getattr(self, k)
             if not (np.isfinite(v) and v != 0):
                 raise ValueError(f"path {k} must be finite and nonzero, got {v}")
-        for k in ("arc_length", "min_arc_length", "max_arc_length"):
+        for k in ("arc_length", "min_arc_length", "max_arc_length", "branch_step"):
             v = getattr(self, k)
             if v is not None and not (np.isfinite(v) and v > 0):
                 raise ValueError(f"path {k} must be finite and > 0, got {v}")
@@ -415,6 +419,7 @@ def solve_path(model: Model, settings: PathSettings | None = None, newton=None, 
             pass  # a negative control increment moves the DOF the other way
         else:
             raise ValueError("the initial arc length is not positive and finite: the loads do not move the model")
+    ds0 = ds
     ds_min = s.min_arc_length or abs(ds) / 2.0**s.max_cuts
     ds_max = s.max_arc_length or 10.0 * abs(ds)
     first_sign = 1.0 if s.initial_increment > 0 else -1.0
@@ -441,7 +446,7 @@ def solve_path(model: Model, settings: PathSettings | None = None, newton=None, 
                 ok = length <= 1.5 * ds
             if ok:
                 break
-            if cuts >= s.max_cuts or ds / 2 < ds_min:
+            if cuts >= s.max_cuts or abs(ds) / 2 < ds_min:
                 info["wall_time"] = _time.perf_counter() - wall
                 info["stop"] = "failed"
                 rr = res.residuals[-1] if res.residuals else float("nan")
@@ -466,6 +471,8 @@ def solve_path(model: Model, settings: PathSettings | None = None, newton=None, 
             info["critical_points"].append(cp)
             if s.branch_switch and not switched and cp.kind == "bifurcation" and cp.multiplicity == 1:
                 switched = True
+                ds = s.branch_step
+                ds_max = max(ds_max, 10.0 * ds)
                 new, lam_new, D, b_new, det_new, neg_new = _switch(path, cp, ds, s)
                 step_len = ds
                 arc_new = cp.arc_length + step_len
@@ -473,7 +480,7 @@ def solve_path(model: Model, settings: PathSettings | None = None, newton=None, 
                 rec.step_stats(lam_new, res, cuts=cuts)
                 store(new, lam_new, arc_new, det_new, neg_new)
                 state, lam, arc, b, det, n_neg = new, lam_new, arc_new, b_new, det_new, neg_new
-                D_prev, dl_prev, det_prev = D, 0.0, det_new
+                D_prev, dl_prev, det_prev, land = D, lam_new - cp.load_factor, det_new, False
                 continue
         arc += step_len
         rec.step_stats(lam_new, res, cuts=cuts)
@@ -482,7 +489,10 @@ def solve_path(model: Model, settings: PathSettings | None = None, newton=None, 
         state, lam, b, det, n_neg = new, lam_new, b_new, det_new, neg_new
         # adapt the arc length (Ramm): fewer iterations than the target lengthen it
         its = max(res.iterations, 1)
-        ds = min(max(ds * min(max(math.sqrt(s.target_iterations / its), 0.5), 2.0), ds_min), ds_max)
+        if s.control == "displacement":  # the user's increment, back to it after cuts
+            ds = math.copysign(min(abs(ds) * 2.0, abs(ds0)), ds0)
+        else:
+            ds = min(max(ds * min(max(math.sqrt(s.target_iterations / its), 0.5), 2.0), ds_min), ds_max)
         if abs(lam) >= s.max_load_factor * (1 - 1e-12):
             stop = f"maximum load factor {s.max_load_factor:g}"
             break

@@ -1,0 +1,215 @@
+"""Path-following (gebeam.stability): arc-length through limit points and snap-backs, critical
+points, branch switching, against published and exact solutions (issue 17, parts 1, 2, 6)."""
+
+import numpy as np
+import pytest
+from scipy.special import ellipk
+
+import gebeam as gb
+from gebeam import so3
+from gebeam.stability import symmetric_part
+
+PLANE = gb.Support("all", ("uz", "rx", "ry"))  # in-plane problems: no out-of-plane motion
+
+
+# ---------------------------------------------------------------------------- Lee's frame
+def lee_frame(follower=False, ne=(10, 2, 8)):
+    """Lee's frame, the standard data (Lee, Manuel & Rossow 1968; Schweizerhof & Wriggers 1986):
+    two members of L = 120 hinged at both supports, E = 720, A = 6, I = 2 (EI = 1440, EA = 4320),
+    shear rigid; the load P down at 24 from the corner (a fifth of the beam)."""
+    EI, EA = 1440.0, 4320.0
+    sec = gb.Section(EA=EA, GA1=1e3 * EA, GA2=1e3 * EA, EI1=EI, EI2=EI, GJ=EI)
+    frame = gb.Polyline("f", [(0, 0, 0), (0, 120, 0), (24, 120, 0), (120, 120, 0)], n_elements=list(ne),
+                        order=2, section=sec)
+    return gb.Model(beams=[frame], supports=[gb.Hinge("f.start", "z"), gb.Hinge("f.end", "z"), PLANE],
+                    loads=[gb.PointLoad("P", force=(0, -1, 0), follower=follower)],
+                    node_sets=[gb.NodeSet("P", near=(24, 120, 0))])
+
+
+def test_lee_frame_limit_load_and_snap_back():
+    """The limit load of Lee's frame is 18.5 EI/L^2 = 1.85 (Schweizerhof & Wriggers 1986,
+    Comput. Methods Appl. Mech. Engrg. 59, 261-279, fig. 12; the same value in Simo & Vu-Quoc
+    1986 and Battini & Pacoste 2002).  Tolerance 0.5%: the published value has three digits
+    (+-0.27%); this mesh's discretisation error is below 1e-4 (the limit load changes by 2e-5
+    from this mesh to one of twice the elements).  Past it the path snaps back: the load falls
+    while the loaded point's deflection first grows, then shrinks, then grows again -- which
+    load or displacement control cannot follow.  The tangent has no negative eigenvalue before
+    the limit point and one after it."""
+    res = gb.solve_path(lee_frame(), initial_increment=0.3, max_steps=200, stop_dof=("P", "uy"),
+                        stop_value=-62.0)
+    assert res.info["stop"] == "uy of P reached -62"
+    lam, v = res.load_factor, -res.history("P", "uy")
+    cps = res.info["critical_points"]
+    assert [cp.kind for cp in cps] == ["limit", "limit"]
+    top, bottom = cps
+    assert top.load_factor == pytest.approx(18.5 * 1440 / 120**2, rel=5e-3)
+    assert top.load_factor == pytest.approx(lam.max(), rel=1e-9)  # located at the maximum
+    assert bottom.load_factor == pytest.approx(lam.min(), rel=1e-9) and bottom.load_factor < -0.9
+    assert top.work > 0.01 and bottom.work > 0.01  # limit points: the modes do work on the load
+    i, j = top.step, bottom.step  # stored steps of the two limit points
+    assert np.all(res.n_negative[:i + 1] == 0) and np.all(res.n_negative[i + 1:j + 1] == 1)
+    assert np.all(res.n_negative[j + 1:] == 0)
+    assert np.all(np.diff(lam[i:j + 1]) < 0)  # between them the load keeps falling ...
+    # ... while the deflection grows to its largest value, turns back (the snap-back) and grows again
+    k_max = i + int(np.argmax(v[i:j]))
+    k_min = k_max + int(np.argmin(v[k_max:j]))
+    assert v[k_max] > v[i] + 5 and v[k_min] < v[k_max] - 5 and v[j] > v[k_min] + 5
+
+
+def test_lee_frame_mesh_converged():
+    """The limit load's discretisation error (what the tolerance above relies on): halving the
+    elements changes it by less than 1e-4."""
+    lims = []
+    for ne in ((10, 2, 8), (20, 4, 16)):
+        res = gb.solve_path(lee_frame(ne=ne), initial_increment=0.3, max_steps=80, stop_dof=("P", "uy"),
+                            stop_value=-50.0)
+        lims.append(next(cp.load_factor for cp in res.info["critical_points"] if cp.kind == "limit"))
+    assert abs(lims[0] / lims[1] - 1) < 1e-4
+
+
+def test_follower_path_equals_static_solutions():
+    """Under a follower load the path's points are static equilibria: load stepping to each
+    point's load factor gives the same deflection (both to Newton's tolerance, 1e-9 of the
+    forces; 1e-7 of the deflection leaves room for the conditioning of this frame).  The load
+    stiffness is in the bordered system; the determinant's sign is the stability indicator
+    (n_negative is -1: the tangent is not symmetric)."""
+    model = lee_frame(follower=True)
+    res = gb.solve_path(model, initial_increment=0.3, max_steps=4)
+    assert np.all(res.n_negative == -1)
+    for k in (2, 4):
+        st = gb.solve_static(model, load_factors=[res.load_factor[k]], max_cuts=10)
+        np.testing.assert_allclose(res.history("P", "uy")[k], st.history("P", "uy")[-1], rtol=1e-7)
+
+
+# ---------------------------------------------------------------------------- columns
+EI, L = 1.0, 1.0
+COLUMN = gb.Section(EA=1e5, GA1=1e5, GA2=1e5, EI1=EI, EI2=EI, GJ=EI)
+P_EULER = np.pi**2 * EI / (4 * L**2)  # clamped-free column
+
+
+def cantilever_column(ne=8, order=2):
+    col = gb.Line("c", (0, 0, 0), (L, 0, 0), n_elements=ne, order=order, section=COLUMN)
+    return gb.Model(beams=[col], supports=[gb.Clamped("c.start"), PLANE],
+                    loads=[gb.PointLoad("c.end", force=(-P_EULER, 0, 0))])
+
+
+def test_bifurcation_on_the_straight_path_and_the_elastica():
+    """The perfect cantilever column stays straight until its Euler load pi^2 EI / (4 L^2): the
+    bifurcation is found on the straight path (the mode does no work on the axial load) at the
+    load factor 1 within 2e-5 (8 quadratic elements: the error falls as h^4, measured 6.5e-5,
+    4.1e-6, 2.6e-7 with 4, 8, 16 elements).  Branch switching along the mode then follows the
+    elastica: load against tip rotation alpha, exact for the inextensible rod, L sqrt(P / EI) =
+    K(sin(alpha / 2)) (Timoshenko & Gere 1961, sec. 2.7), within 2e-5 up to alpha = 1.9 rad (the
+    same h^4 error; EA = 1e5 EI / L^2 adds ~1e-6); the buckled branch is stable."""
+    res = gb.solve_path(cantilever_column(), initial_increment=0.3, max_steps=40, branch_switch=True,
+                        max_load_factor=1.7)
+    assert res.info["stop"] == "maximum load factor 1.7"
+    (cp,) = res.info["critical_points"]
+    assert cp.kind == "bifurcation" and cp.multiplicity == 1 and cp.work < 1e-8
+    assert cp.load_factor == pytest.approx(1.0, abs=2e-5)
+    # the mode: the first Euler mode of the cantilever, 1 - cos(pi x / 2 L) (lateral uy), to 1e-3
+    X = cp.state.x[:, 0]
+    phi = cp.mode[:, 1] / cp.mode[np.argmax(np.abs(cp.mode[:, 1])), 1]
+    np.testing.assert_allclose(phi, 1 - np.cos(np.pi * X / (2 * L)), atol=1e-3)
+    after = np.arange(res.n_steps) > int(np.nonzero(res.point_kind == 2)[0][0])
+    lam, alpha = res.load_factor[after], np.abs(res.history("c.end", "angle_z")[after])
+    assert alpha.max() > 1.9
+    exact = (2 / np.pi) ** 2 * ellipk(np.sin(alpha / 2) ** 2) ** 2
+    np.testing.assert_allclose(lam, exact, rtol=2e-5)
+    assert np.all(res.n_negative[after] == 0)
+
+
+def test_double_bifurcation_of_a_round_column():
+    """In 3D a column of round section (EI1 = EI2) buckles in any plane: the tangent's negative
+    eigenvalues jump by two at the Euler load, a double bifurcation (counted, not switched)."""
+    col = gb.Line("c", (0, 0, 0), (L, 0, 0), n_elements=6, order=2, section=COLUMN)
+    model = gb.Model(beams=[col], supports=[gb.Clamped("c.start")],
+                     loads=[gb.PointLoad("c.end", force=(-P_EULER, 0, 0))])
+    res = gb.solve_path(model, initial_increment=0.4, max_steps=4, branch_switch=True)
+    (cp,) = res.info["critical_points"]
+    assert cp.kind == "bifurcation" and cp.multiplicity == 2
+    assert cp.load_factor == pytest.approx(1.0, abs=1e-4)  # 6 elements: h^4 error 1.3e-5
+    assert "branch_switch" not in res.info
+
+
+# ---------------------------------------------------------------------------- roll-up
+def test_rollup_beyond_two_turns():
+    """A cantilever under an end moment M rolls up into a circle of radius EI / M (exact): with M0 =
+    2 pi EI / L the load factor is the number of turns.  Arc-length continues through 2.25 turns;
+    at every point the tip rotation is 2 pi lambda (to 1e-6 rad: the moment is constant along the
+    rod, so quadratic elements represent the arc's curvature exactly and only Newton's tolerance
+    remains) and the element end nodes lie on the exact circle of radius R = EI / M to 1e-4 R (the
+    discretisation error of the positions, which grows as the fourth power of the angle an element
+    spans: measured 4e-6 R at 0.31 rad, 5.6e-5 R at 0.59 rad, the last point)."""
+    M0 = 2 * np.pi * EI / L
+    ne = 24
+    beam = gb.Line("b", (0, 0, 0), (L, 0, 0), n_elements=ne, order=2,
+                   section=gb.Section(EA=1e6, GA1=1e6, GA2=1e6, EI1=EI, EI2=EI, GJ=EI))
+    model = gb.Model(beams=[beam], supports=[gb.Clamped("b.start")], loads=[gb.PointLoad("b.end", moment=(0, 0, M0))])
+    res = gb.solve_path(model, initial_increment=0.1, max_steps=200, max_load_factor=2.25)
+    lam = res.load_factor
+    assert lam[-1] == pytest.approx(2.25, abs=1e-12) and np.all(np.diff(lam) > 0)
+    np.testing.assert_allclose(res.history("b.end", "angle_z"), 2 * np.pi * lam, atol=1e-6)
+    for k in range(1, res.n_steps):
+        R = 1 / (2 * np.pi * lam[k])
+        x = res.x[k][::2]  # the element end nodes (the interpolated mid-nodes lie off the arc by O(h^3))
+        np.testing.assert_allclose(np.hypot(x[:, 0], x[:, 1] - R), R, rtol=1e-4)
+
+
+# ---------------------------------------------------------------------------- invariance, control
+def test_rotated_model_gives_the_rotated_path():
+    """Objectivity: a cantilever under a large tip force, and the same model turned by a rotation
+    Q in space, follow the same path -- the same load factors and the turned positions, to 1e-9."""
+    Q = so3.quat_to_matrix(so3.quat_from_rotvec(np.array([0.3, -0.7, 0.5])))
+    sec = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=1.0, EI2=2.0, GJ=1.5)
+
+    def model(R):
+        beam = gb.Line("b", (0, 0, 0), tuple(R @ [L, 0, 0]), n_elements=6, order=2, section=sec,
+                       orientation=tuple(R @ [0, 1, 0]))
+        return gb.Model(beams=[beam], supports=[gb.Clamped("b.start")],
+                        loads=[gb.PointLoad("b.end", force=tuple(R @ [0, -3.0, 1.0]))])
+
+    a = gb.solve_path(model(np.eye(3)), initial_increment=0.25, max_steps=6)
+    b = gb.solve_path(model(Q), initial_increment=0.25, max_steps=6)
+    np.testing.assert_allclose(b.load_factor, a.load_factor, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(b.x, a.x @ Q.T, atol=1e-9)
+
+
+def test_displacement_control():
+    """Displacement control moves the named DOF by the given increment a step; each point is a
+    static equilibrium (load stepping to its load factor lands on the same deflection, 1e-8)."""
+    sec = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=1.0, EI2=1.0, GJ=1.0)
+    model = gb.Model(beams=[gb.Line("b", (0, 0, 0), (L, 0, 0), n_elements=6, order=2, section=sec)],
+                     supports=[gb.Clamped("b.start")], loads=[gb.PointLoad("b.end", force=(0, -1.0, 0))])
+    res = gb.solve_path(model, control="displacement", control_dof=("b.end", "uy"), initial_increment=-0.1,
+                        max_steps=5)
+    np.testing.assert_allclose(res.history("b.end", "uy"), -0.1 * np.arange(6), atol=1e-12)
+    st = gb.solve_static(model, load_factors=[res.load_factor[-1]], max_cuts=10)
+    assert st.history("b.end", "uy")[-1] == pytest.approx(-0.5, rel=1e-8)
+
+
+def test_symmetric_part_and_asymmetry_from_the_band():
+    """The symmetric part and the asymmetry computed in block band storage equal those of the
+    sparse matrix (exactly: the same sums), condensed quadratic elements included."""
+    sec = gb.Section(EA=1e3, GA1=1e3, GA2=1e3, EI1=1.0, EI2=2.0, GJ=1.0)
+    fr = gb.Polyline("f", [(0, 0, 0), (0, 1, 0), (1, 1, 0.5)], n_elements=[20, 20], order=2, section=sec)
+    model = gb.Model(beams=[fr], supports=[gb.Clamped("f.start")],
+                     loads=[gb.PointLoad("f.end", force=(0.3, -1, 0.2), moment=(0.1, 0, 0.2), follower=True)])
+    state = gb.solve_static(model, n_steps=2).final_state
+    system = gb.System(model.discretize(), condense=True)
+    K = system.stiffness(state)
+    A = K.tocsr()
+    assert K.asymmetry() == pytest.approx(abs(A - A.T).max() / abs(A).max(), rel=1e-12)
+    assert K.asymmetry() > 1e-8  # a non-symmetric tangent: the test means something
+    assert abs(symmetric_part(K).tocsr() - 0.5 * (A + A.T)).max() == 0.0
+
+
+def test_bad_settings():
+    with pytest.raises(ValueError, match="control"):
+        gb.PathSettings(control="riks")
+    with pytest.raises(ValueError, match="control_dof"):
+        gb.PathSettings(control="displacement")
+    with pytest.raises(ValueError, match="stop_dof"):
+        gb.PathSettings(stop_dof=("b.end", "uy"))
+    with pytest.raises(ValueError, match="dof ux, uy or uz"):
+        gb.PathSettings(stop_dof=("b.end", "rz"), stop_value=1.0)
