@@ -12,6 +12,7 @@
 
 from .amplitudes import Constant, Expression, Hat, Ramp, Rectangular, Sine, Table
 from .analysis import Analysis, run
+from .buckling import BucklingSettings, solve_buckling
 from .integrators import Newmark, Static
 from .io.hdf5 import load_results  # h5py is imported only when a file is opened
 from .linalg import Factorization, SystemMatrix
@@ -53,7 +54,8 @@ __all__ = [
     "Pinned", "Point", "PointLoad", "PointMass", "Tie", "Polyline", "PrescribedDisplacement", "PrescribedRotation",
     "Ramp",
     "Rectangular", "Result", "Section", "Sine", "Static", "Support", "Table", "discretize",
-    "solve_dynamic", "solve_static", "solve_path", "PathSettings", "load_results", "System", "State",
+    "solve_dynamic", "solve_static", "solve_path", "PathSettings", "solve_buckling", "BucklingSettings",
+    "load_results", "System", "State",
     "SystemMatrix", "Factorization",
     "__version__",
 ]

@@ -1,0 +1,160 @@
+"""Linearised buckling: critical load factors and modes from the stiffness and its change with load.
+
+About a base state ``x0`` in equilibrium under a preload (the reference state if there is none),
+the tangent along the prebuckling path is expanded to first order in the extra load factor:
+
+    K(lambda) ~ K_0 + lambda K_1,      (K_0 + lambda K_1) phi = 0                        (1)
+
+``K_0`` is the tangent at the base state (material, geometric and the preload's load stiffness,
+:meth:`System.stiffness`), ``K_1 = dK/dlambda`` its derivative along the prebuckling path: the
+path's tangent ``u = K_0^-1 q`` (the linear prebuckling solution under the buckling load ``q``)
+and the load factor move together, so ``K_1`` is the central difference
+
+    K_1 = [K(x0 + eps u, lambda0 + eps) - K(x0 - eps u, lambda0 - eps)] / (2 eps)         (2)
+
+with ``eps`` such that ``eps u`` is 1e-4 of the model's size (rotations 1e-4 rad).  It holds the
+geometric stiffness of the stresses the load adds, the change of the material tangent with the
+prebuckling deformation and the load stiffness of follower loads -- the consistent linearisation
+of the path's tangent, which gives the bifurcation exactly where the prebuckling path is linear
+(a straight column: axial strain and force grow in proportion to the load), and the error of (2),
+O(eps^2) of the stiffness's curvature, is far below the discretisation's.  The classical
+alternative, the geometric stiffness of the prebuckling stresses alone (Abaqus' ``*BUCKLE``),
+leaves out the prebuckling deformation's change of the tangent; the two agree where that is small.
+
+(1) is solved as ``K_0 phi = mu (-K_1) phi`` for the ``n`` eigenvalues ``mu`` nearest a shift
+(default 0) by shift-invert Arnoldi through the band factorisation
+(:func:`gebeam.eigen.eigen_pairs`); dead loads give a symmetric problem, follower loads a
+non-symmetric one (complex eigenvalues there mean flutter, which a static analysis cannot see).
+
+>>> import numpy as np, gebeam as gb
+>>> sec = gb.Section(EA=1e7, GA1=1e7, GA2=1e7, EI1=1.0, EI2=1.0, GJ=1.0)
+>>> col = gb.Line("c", (0, 0, 0), (1, 0, 0), n_elements=8, order=2, section=sec)
+>>> model = gb.Model(beams=[col], supports=[gb.Clamped("c.start"), gb.Support("all", ("uz", "rx", "ry"))],
+...                  loads=[gb.PointLoad("c.end", force=(-1.0, 0, 0))])
+>>> res = gb.solve_buckling(model, n_modes=2)
+>>> np.round(res.buckling_factors / (np.pi**2 / 4 * np.array([1, 9])), 3)  # (2n - 1)^2 pi^2 EI / (4 L^2)
+array([1., 1.])
+"""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .eigen import eigen_pairs
+from .model import Model
+from .newton import TIMED
+from .solver import Recorder, _settings, solve_static
+from .stability import CriticalPoint
+from .system import System
+
+__all__ = ["BucklingSettings", "solve_buckling"]
+
+STEP = 1e-4  # eps u of eq. (2), relative to the model size (rotations: radians)
+
+
+@dataclass
+class BucklingSettings:
+    """Controls of :func:`solve_buckling`: ``n_modes`` eigenpairs nearest ``shift`` (a load
+    factor); ``preload_factor``: the base state is the static solution under that factor times
+    the model's own loads (0: the reference state), solved in ``preload_steps`` load steps;
+    ``time``: where the loads' amplitudes are evaluated."""
+
+    n_modes: int = 3
+    shift: float = 0.0
+    preload_factor: float = 0.0
+    preload_steps: int = 1
+    time: float = 0.0
+
+    def __post_init__(self):
+        if int(self.n_modes) != self.n_modes or self.n_modes < 1:
+            raise ValueError(f"buckling n_modes must be an integer >= 1, got {self.n_modes}")
+        if int(self.preload_steps) != self.preload_steps or self.preload_steps < 1:
+            raise ValueError(f"buckling preload_steps must be an integer >= 1, got {self.preload_steps}")
+        for k in ("shift", "preload_factor", "time"):
+            if not np.isfinite(getattr(self, k)):
+                raise ValueError(f"buckling {k} must be finite, got {getattr(self, k)}")
+
+
+def solve_buckling(model: Model, settings: BucklingSettings | None = None, preload: Model | None = None,
+                   newton=None, observer=None, **kwargs):
+    """Critical load factors and buckling modes of ``model``'s loads (eq. 1).
+
+    The base state: the reference state; or, with ``preload_factor``, the static solution under
+    that factor times the model's loads (the critical factors reported are then the total ones,
+    preload included); or the static solution of the model ``preload`` (the same beams and
+    supports, its own loads), kept on while ``model``'s loads grow from zero.
+
+    Returns a :class:`~gebeam.results.Result` whose one stored step is the base state;
+    ``buckling_factors`` (n,) (``res.buckling_factors``, sorted by distance from the shift) and
+    ``buckling_modes`` (n, nodes, 6) in its data, and ``info["critical_points"]``: a
+    :class:`~gebeam.stability.CriticalPoint` of kind "buckling" per mode."""
+    s = settings or BucklingSettings(**kwargs)
+    if settings is not None and kwargs:
+        raise TypeError("give either settings or keywords, not both")
+    wall = _time.perf_counter()
+    system = System(model.discretize())
+    t = float(s.time)
+    if preload is not None and s.preload_factor:
+        raise ValueError("give a preload model or a preload_factor, not both")
+    lam0 = float(s.preload_factor)
+    base_system = system
+    if preload is not None:
+        base_system = System(preload.discretize())
+        if (base_system.disc.X.shape != system.disc.X.shape or not np.array_equal(base_system.disc.X, system.disc.X)
+                or not np.array_equal(base_system.fixed, system.fixed)):
+            raise ValueError("the preload model must have the same beams, mesh and supports as the model")
+        base = solve_static(preload, n_steps=s.preload_steps, newton=newton).final_state
+        base_factor = 1.0
+    elif lam0:
+        base = solve_static(model, load_factors=np.linspace(0, lam0, s.preload_steps + 1)[1:],
+                            newton=newton).final_state
+        base_factor = lam0
+    else:
+        base, base_factor = system.initial_state(), 0.0
+    base.t = t
+    q = system.load_vector(base, t)
+    if not np.any(q):
+        raise ValueError(f"buckling needs loads: every load of the model is zero at time {t:g}")
+
+    def tangent(state, factor):
+        """The tangent at ``state`` with the preload on and the buckling loads at ``factor``."""
+        if preload is None:
+            return system.stiffness(state, t, factor)
+        K = base_system.stiffness(state, t, 1.0)
+        Kq = system.load_stiffness(state, t, factor)
+        return K + type(K)(base_system, Kq.blocks, Kq.couplings)
+
+    K0 = tangent(base, base_factor if preload is None else 0.0)
+    u = K0.factor().solve(q.reshape(-1)).reshape(q.shape)  # the linear prebuckling solution
+    L = system.disc.length
+    size = float(max(np.max(np.abs(u[:, :3])) / L, np.max(np.abs(u[:, 3:]))))
+    if not (np.isfinite(size) and size > 0):
+        raise ValueError("the buckling loads do not deform the model (the prebuckling solution is zero)")
+    eps = STEP / size
+    f0 = base_factor if preload is None else 0.0
+    plus, minus = base.copy(), base.copy()
+    system.update(plus, eps * u)
+    system.update(minus, -eps * u)
+    K1 = (tangent(plus, f0 + eps) - tangent(minus, f0 - eps)) * (0.5 / eps)  # eq. (2)
+    mu, vec = eigen_pairs(K0, -K1, s.n_modes, sigma=float(s.shift) - (lam0 if preload is None else 0.0))
+    factors = mu + (lam0 if preload is None else 0.0)
+    n = system.n_nodes
+    modes = np.real(vec).T.reshape(-1, n, 6)
+    modes[:, system.fixed_by_node] = 0.0
+    info = {"analysis": "buckling", "timings": dict.fromkeys(TIMED, 0.0), "preload_factor": lam0,
+            "preloaded": preload is not None, "derivative_step": eps, "step_cuts": 0}
+    rec = Recorder(system, 1, 0, observer=observer)
+    rec.run_info = {"analysis": "buckling", "buckling_settings": vars(s).copy(),
+                    "newton": vars(_settings(newton)).copy()}
+    rec.critical = [CriticalPoint("buckling", float(np.real(f)), 0.0, 0, base.copy(), m, float(np.real(f)), 0.0, 1)
+                    for f, m in zip(factors, modes)]
+    rec.store(base, 0.0, 0.0)
+    info["critical_points"] = list(rec.critical)
+    info["wall_time"] = _time.perf_counter() - wall
+    res = rec.result(info, base)
+    res.data["buckling_factors"] = factors
+    res.data["buckling_modes"] = modes
+    return res
