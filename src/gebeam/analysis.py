@@ -1,4 +1,4 @@
-"""Analysis settings and the single entry point :func:`run` (static or dynamic).
+"""Analysis settings and the single entry point :func:`run` (static, dynamic, path or buckling).
 
 >>> import gebeam as gb
 >>> a = gb.Analysis(kind="dynamic", t_end=1.0, dt=0.01)
@@ -10,8 +10,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from .buckling import BucklingSettings
 from .integrators import INTEGRATORS, Newmark, Static
 from .newton import NewtonSettings
+from .stability import PathSettings
 
 __all__ = ["Analysis", "run"]
 
@@ -20,8 +22,10 @@ __all__ = ["Analysis", "run"]
 class Analysis:
     """What to solve and how.
 
-    kind: "static" (load stepping, ``static``) or "dynamic" (time stepping from 0 to ``t_end``
-    with step ``dt`` and ``integrator``).  ``output_every``: store every k-th step.
+    kind: "static" (load stepping, ``static``), "dynamic" (time stepping from 0 to ``t_end``
+    with step ``dt`` and ``integrator``), "path" (arc-length continuation with critical points,
+    ``path``: :class:`~gebeam.stability.PathSettings`) or "buckling" (linearised buckling,
+    ``buckling``: :class:`~gebeam.buckling.BucklingSettings`).  ``output_every``: store every k-th step.
     ``max_cuts``: a time step (or static load step) whose Newton iteration fails is halved and
     retried up to this many times (down to ``dt / 2**max_cuts``); 0 disables step cutting.
     """
@@ -35,10 +39,18 @@ class Analysis:
     static: Static = field(default_factory=Static)
     sections: bool = True
     max_cuts: int = 8
+    path: PathSettings = field(default_factory=PathSettings)
+    buckling: BucklingSettings = field(default_factory=BucklingSettings)
+
+    KINDS = ("static", "dynamic", "path", "buckling")
 
     def __post_init__(self):
-        if self.kind not in ("static", "dynamic"):
-            raise ValueError(f"analysis kind must be 'static' or 'dynamic', not {self.kind!r}")
+        if self.kind not in self.KINDS:
+            raise ValueError(f"analysis kind must be one of {', '.join(map(repr, self.KINDS))}, not {self.kind!r}")
+        if isinstance(self.path, dict):
+            self.path = PathSettings(**self.path)
+        if isinstance(self.buckling, dict):
+            self.buckling = BucklingSettings(**self.buckling)
         if isinstance(self.integrator, str):
             if self.integrator not in INTEGRATORS:
                 raise ValueError(f"unknown integrator {self.integrator!r}; choose from {', '.join(INTEGRATORS)}")
@@ -53,8 +65,15 @@ def run(model, analysis: Analysis, *, initial_state=None, progress=None, observe
     """Run ``analysis`` on ``model`` and return the :class:`~gebeam.results.Result`
     (``keep_history=False``: a dynamic run's stored steps go to ``observer`` only, see
     :func:`~gebeam.solver.solve_dynamic`)."""
+    from .buckling import solve_buckling
     from .solver import solve_dynamic, solve_static
+    from .stability import solve_path
 
+    if analysis.kind == "path":
+        return solve_path(model, analysis.path, newton=analysis.newton, observer=observer,
+                          sections=analysis.sections, keep_history=keep_history)
+    if analysis.kind == "buckling":
+        return solve_buckling(model, analysis.buckling, newton=analysis.newton, observer=observer)
     if analysis.kind == "static":
         return solve_static(model, analysis.static, newton=analysis.newton, observer=observer,
                             max_cuts=analysis.max_cuts)

@@ -71,10 +71,10 @@ def summary(result, wall_time=None, status="completed", info=None) -> str:
     t = d["t"]
     kind = result.info.get("analysis", "dynamic")
     lines = []
-    what = "load steps" if kind == "static" else "time steps"
-    head = f"{status}: {n} {what}"
-    if len(t):
-        head += f" to {'load factor' if kind == 'static' else 't ='} {t[-1]:.6g}"
+    what = {"static": "load steps", "path": "path steps", "buckling": "base state"}.get(kind, "time steps")
+    head = f"{status}: {n} {what}" if kind != "buckling" else f"{status}: linearised buckling"
+    if len(t) and kind != "buckling":
+        head += f" to {'t =' if kind == 'dynamic' else 'load factor'} {t[-1]:.6g}"
     if n:
         head += f", {int(its.sum())} Newton iterations (mean {its.mean():.2f}, max {int(its.max())} per step)"
     cuts = int(result.info.get("step_cuts", 0) or 0)
@@ -84,6 +84,15 @@ def summary(result, wall_time=None, status="completed", info=None) -> str:
         head += f", wall time {wall_time:.2f} s"
     lines.append(head)
     info = result.info if info is None else info
+    if kind == "path" and info.get("stop"):
+        lines[-1] += f" (stopped: {info['stop']})"
+    for k, cp in enumerate(result.info.get("critical_points") or info.get("critical_points") or []):
+        cp = cp if isinstance(cp, dict) else cp.as_dict()
+        if kind == "buckling":
+            lines.append(f"buckling mode {k + 1}: critical load factor {cp['load_factor']:.8g}")
+        else:
+            lines.append(f"{cp['kind']} point at load factor {cp['load_factor']:.8g} (arc length "
+                         f"{cp['arc_length']:.6g}, stored step {cp['step']})")
     if info.get("no_load"):
         lines.append(f"warning: no load applied: {info['no_load']}")
     tm, march = info.get("timings"), info.get("wall_time")
@@ -92,7 +101,7 @@ def summary(result, wall_time=None, status="completed", info=None) -> str:
         lines.append(f"time stepping {march:.3g} s: assembly {tm['assembly']:.3g} s, residuals alone "
                      f"{tm['residual']:.3g} s, linear solves {tm['solve']:.3g} s, updates {tm['update']:.3g} s, "
                      f"the rest (predictors, work of the loads, storing results) {rest:.3g} s")
-    if len(t):
+    if len(t) and kind != "buckling":
         E = d["kinetic_energy"] + d["strain_energy"]
         left = float(E[-1] - E[0])
         right = float(d["external_work"][-1] - d["damping_work"][-1])
@@ -101,7 +110,7 @@ def summary(result, wall_time=None, status="completed", info=None) -> str:
         lines.append(f"energy: kinetic + strain - initial = {left:.6g}; external work - damping work = "
                      f"{right:.6g}; difference {left - right:.3g} ({abs(left - right) / scale:.2e} of the "
                      f"largest energy)")
-        if kind != "static":
+        if kind == "dynamic":
             lines.append(f"linear momentum: {_vec(d['linear_momentum'][0])} -> "
                          f"{_vec(d['linear_momentum'][-1])}")
             lines.append(f"angular momentum (about the origin): {_vec(d['angular_momentum'][0])} -> "
@@ -263,6 +272,20 @@ def _writable(path: Path, overwrite: bool):
 def cmd_plot(args) -> int:
     from gebeam.results import QUANTITIES
 
+    result = None
+    if args.modes or not (args.node or args.quantity):
+        result = _load_results(args.results)
+        if args.modes or result.info.get("analysis") == "buckling":
+            if not result.info.get("critical_points"):
+                raise UserError(f"{args.results}: no buckling modes or critical points to draw")
+            out = Path(args.output) if args.output else _default_out(args.results, "_modes.png")
+            _check_ext(out, (".png", ".svg", ".pdf"))
+            _writable(out, args.overwrite)
+            _need("gebeam.plot", "plot").plot_modes(result, out)
+            print(out)
+            return 0
+    if not args.node or not args.quantity:
+        raise UserError("plot needs --node NAME and --quantity Q1,Q2 (or --modes)")
     quantities = [q.strip() for q in args.quantity.split(",") if q.strip()]
     if not quantities:
         raise UserError("--quantity needs at least one name, e.g. ux,uy")
@@ -274,10 +297,15 @@ def cmd_plot(args) -> int:
     out = Path(args.output) if args.output else _default_out(args.results, f"_{args.node}.png")
     _check_ext(out, (".png", ".svg", ".pdf"))
     _writable(out, args.overwrite)
-    result = _load_results(args.results)
+    result = result or _load_results(args.results)
     _check_node(result, args.node)
     plot = _need("gebeam.plot", "plot")
-    plot.plot_history(result, args.node, quantities, out)
+    if result.info.get("analysis") == "path":
+        if result.nodes(args.node).size != 1:
+            raise UserError(f"a path plot needs a single node; {args.node!r} holds {result.nodes(args.node).size}")
+        plot.plot_path(result, args.node, quantities, out)
+    else:
+        plot.plot_history(result, args.node, quantities, out)
     print(out)
     return 0
 
@@ -490,11 +518,15 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary")
     r.set_defaults(func=cmd_run)
 
-    pl = sub.add_parser("plot", help="time histories of node quantities", description=(
-        "Plot time histories of quantities at a node set (PNG, or SVG/PDF by the extension of -o)."))
+    pl = sub.add_parser("plot", help="time histories, equilibrium paths, buckling modes", description=(
+        "Plot time histories of quantities at a node set (PNG, or SVG/PDF by the extension of -o); "
+        "for a path result (analysis kind 'path') the load factor against the quantities, limit "
+        "points and bifurcations marked; for a buckling result the modes (--node and --quantity "
+        "not needed), also with --modes for the critical modes of a path."))
     pl.add_argument("results", metavar="RESULTS.h5")
-    pl.add_argument("--node", required=True, metavar="NAME", help="node set, e.g. beam.end")
-    pl.add_argument("--quantity", required=True, metavar="Q1,Q2",
+    pl.add_argument("--node", metavar="NAME", help="node set, e.g. beam.end")
+    pl.add_argument("--modes", action="store_true", help="draw the buckling or critical modes")
+    pl.add_argument("--quantity", metavar="Q1,Q2",
                     help="comma-separated: x y z ux uy uz vx vy vz ax ay az wx wy wz rx ry rz angle_z")
     pl.add_argument("-o", "--output", metavar="FIG", help="figure file (default: RESULTS_NODE.png)")
     pl.add_argument("--overwrite", action="store_true", help="replace an existing figure")

@@ -9,7 +9,10 @@ matplotlib is imported only when a function here is called, so the core never ne
 * :func:`plot_energy`, :func:`plot_momentum` -- the energy balance and the momenta of a run;
 * :func:`plot_snapshots` -- deformed shapes overlaid every ``every`` seconds, the beam drawn between
   its nodes with the element shape functions;
-* :func:`animate` -- a GIF of the motion (2D for plane problems, 3D with the section triads).
+* :func:`animate` -- a GIF of the motion (2D for plane problems, 3D with the section triads);
+* :func:`plot_path` -- load factor against node quantities along an equilibrium path
+  (:func:`gebeam.solve_path`), limit points and bifurcations marked;
+* :func:`plot_modes` -- buckling or critical modes drawn on the base state.
 
 PNG, SVG or PDF by the extension of the path.
 
@@ -34,7 +37,7 @@ import numpy as np
 
 __all__ = ["plot_history", "plot_series", "plot_energy", "plot_momentum", "plot_snapshots", "animate",
            "plane_of", "beam_curves", "frame_steps", "turn_between", "animation_view", "tidy",
-           "legend_covers_lines", "FIGURE_TYPES"]
+           "legend_covers_lines", "plot_path", "plot_modes", "FIGURE_TYPES"]
 
 FIGURE_TYPES = (".png", ".svg", ".pdf")
 _UNITS_LABEL = {"x": "x", "y": "y", "z": "z", "angle_z": "rotation about z (rad)"}
@@ -179,6 +182,102 @@ def plot_history(result, node, quantities, path, labels: Sequence[str] | None = 
     axes[-1].set_xlabel("time")
     fig.suptitle(title or f"{', '.join(qs)} at {node}")
     return _save(fig, path)
+
+
+_MARKERS = {"limit": ("o", "tab:red", "limit point"), "bifurcation": ("D", "tab:green", "bifurcation")}
+
+
+def plot_path(result, node, quantities, path, labels: Sequence[str] | None = None, title: str | None = None,
+              styles: Sequence[str] | None = None) -> Path:
+    """Equilibrium paths: the load factor against each of ``quantities`` at ``node`` (one panel
+    per quantity), the located limit points and bifurcations marked; ``result`` may be a list of
+    path results drawn over each other (e.g. dead against follower load).  Returns the path."""
+    from .results import QUANTITIES
+
+    results = _as_list(result)
+    qs = _quantities(quantities)
+    for q in qs:
+        if q not in QUANTITIES:
+            raise KeyError(f"unknown quantity {q!r}; choose from {', '.join(QUANTITIES)}")
+    if labels is not None and len(labels) != len(results):
+        raise ValueError(f"{len(labels)} labels for {len(results)} results")
+    styles = list(styles) if styles is not None else ["-", "--", "-.", ":"]
+    fig = _figure((4.2 * len(qs) + 1.0, 4.5))
+    axes = fig.subplots(1, len(qs), sharey=True, squeeze=False)[0]
+    for ax, q in zip(axes, qs):
+        seen = set()
+        for i, res in enumerate(results):
+            if "load_factor" not in res.data:
+                raise ValueError("plot_path needs a path result (analysis kind 'path'); this one is "
+                                 f"{res.info.get('analysis', 'unknown')!r}")
+            lam = np.asarray(res.data["load_factor"])
+            x = np.asarray(res.history(node, q))
+            if x.ndim > 1:
+                raise ValueError(f"plot_path needs a single node; {node!r} holds {x.shape[1]} nodes")
+            lab = labels[i] if labels is not None else None
+            ax.plot(x, lam, styles[i % len(styles)], marker=".", markersize=3, label=lab)
+            kind = np.asarray(res.data["point_kind"])
+            for code, name in ((1, "limit"), (2, "bifurcation")):
+                k = np.nonzero(kind == code)[0]
+                if k.size:
+                    m, c, text = _MARKERS[name]
+                    ax.plot(x[k], lam[k], m, color=c, markersize=8, markerfacecolor="none", markeredgewidth=2,
+                            label=None if name in seen else text)
+                    seen.add(name)
+        ax.set_xlabel(f"{_UNITS_LABEL.get(q, q)} at {node}")
+        ax.grid(True, alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="best", fontsize="small")
+    axes[0].set_ylabel("load factor")
+    fig.suptitle(title or f"equilibrium path at {node}")
+    return _save(fig, path)
+
+
+def plot_modes(result, path, modes: Sequence[int] | None = None, scale: float = 0.15, plane: str | None = "auto",
+               title: str | None = None) -> Path:
+    """The buckling modes of a buckling result, or the critical modes of a path's critical points,
+    drawn on their base states: one panel per mode, the base state dashed and the base plus the
+    mode scaled to ``scale`` times the model's size (largest displacement), its load factor in
+    the panel's title.  ``modes``: which (1-based, default all up to six)."""
+    cps = result.info.get("critical_points") or []
+    cps = [cp if isinstance(cp, dict) else cp.as_dict() for cp in cps]
+    if not cps:
+        raise ValueError("the result has no buckling modes or critical points to draw")
+    idx = list(modes) if modes is not None else list(range(1, min(len(cps), 6) + 1))
+    for k in idx:
+        if not 1 <= k <= len(cps):
+            raise ValueError(f"mode {k} does not exist; the result has {len(cps)}")
+    size = float(np.max(np.ptp(result.X, axis=0))) or 1.0
+    if plane == "auto":  # the plane that holds the base states and the modes' displacements
+        pts = np.concatenate([np.asarray(cp["x"]) + size * np.asarray(cp["mode"])[:, :3] for cp in cps]
+                             + [np.asarray(cp["x"]) for cp in cps])
+        spread = np.ptp(pts, axis=0)
+        plane = next((nm for k, nm in ((2, "xy"), (1, "xz"), (0, "yz")) if spread[k] <= 1e-9 * spread.max()),
+                     ("xy", "xz", "yz")[int(np.argmin(spread))])
+    ax_i = _axes_of(plane) if plane else (0, 1)
+    fig = _figure((3.6 * len(idx) + 0.6, 3.8))
+    axes = fig.subplots(1, len(idx), squeeze=False)[0]
+    for ax, k in zip(axes, idx):
+        cp = cps[k - 1]
+        x0, mode = np.asarray(cp["x"]), np.asarray(cp["mode"])
+        u = mode[:, :3]
+        big = float(np.max(np.linalg.norm(u, axis=1))) or 1.0
+        xm = x0 + scale * size * u / big
+        order = _node_path(result)
+        for seg in order:
+            ax.plot(x0[seg, ax_i[0]], x0[seg, ax_i[1]], "--", color="0.6", linewidth=1)
+            ax.plot(xm[seg, ax_i[0]], xm[seg, ax_i[1]], "-", color="tab:blue", linewidth=2)
+        what = "mode" if cp["kind"] == "buckling" else f"{cp['kind']} point"
+        ax.set_title(f"{what} {k}: load factor {cp['load_factor']:.5g}", fontsize="medium")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, alpha=0.3)
+    fig.suptitle(title or ("buckling modes" if cps[0]["kind"] == "buckling" else "critical modes"))
+    return _save(fig, path)
+
+
+def _node_path(result):
+    """Per element, its nodes in order along the beam (the lines a mode is drawn along)."""
+    return [row for c in result.conn for row in np.asarray(c)]
 
 
 def plot_series(t, curves: dict, path, ylabel: str = "", title: str = "", xlabel: str = "time",

@@ -134,6 +134,45 @@ def _march_arrays(march) -> dict:
                                    march["easy"]], dtype=np.int64)}
 
 
+def CRITICAL_FIELDS(n):
+    """(name, row shape, dtype) of the datasets of ``/critical``: one row per critical point of a
+    path (limit, bifurcation) or buckling mode, ``n`` nodes."""
+    return [("kind", (), "i1"), ("load_factor", (), "f8"), ("arc_length", (), "f8"), ("step", (), "i8"),
+            ("eigenvalue", (), "f8"), ("work", (), "f8"), ("multiplicity", (), "i8"),
+            ("x", (n, 3), "f8"), ("q", (n, 4), "f8"), ("mode", (n, 6), "f8")]
+
+
+def _critical_row(cp) -> dict:
+    from ..stability import POINT_KINDS
+
+    code = {v: k for k, v in POINT_KINDS.items()}[cp.kind]
+    return {"kind": np.int8(code), "load_factor": float(np.real(cp.load_factor)), "arc_length": float(cp.arc_length),
+            "step": np.int64(cp.step), "eigenvalue": float(np.real(cp.eigenvalue)), "work": float(cp.work),
+            "multiplicity": np.int64(cp.multiplicity), "x": cp.state.x, "q": cp.state.q,
+            "mode": np.real(cp.mode)}
+
+
+def read_critical_points(f) -> list:
+    """The critical points stored in the open results file ``f`` (complete ones only), as
+    dicts with the keys of :meth:`gebeam.stability.CriticalPoint.as_dict`."""
+    from ..stability import POINT_KINDS
+
+    if "critical" not in f:
+        return []
+    g = f["critical"]
+    n = int(g["count"][()])
+    cols = {name: g[name][:n] for name in g if name != "count"}
+    out = []
+    for i in range(n):
+        row = {name: v[i] for name, v in cols.items()}
+        row["kind"] = POINT_KINDS[int(row["kind"])]
+        for k in ("load_factor", "arc_length", "eigenvalue", "work"):
+            row[k] = float(row[k])
+        row["step"], row["multiplicity"] = int(row["step"]), int(row["multiplicity"])
+        out.append(row)
+    return out
+
+
 # Stored rows a writer keeps in memory at most before it writes them (besides every flush_interval).
 BUFFER_BYTES = 16 * 2**20
 
@@ -173,6 +212,7 @@ class ResultsWriter:
         self.buffer_bytes = int(buffer_bytes)
         self._slot = -1
         self._last_flush = _time.monotonic()
+        self._n_critical = 0  # critical points written (path-following, buckling)
 
     # ------------------------------------------------------------------ creation
     def _create(self, recorder, state):
@@ -215,6 +255,12 @@ class ResultsWriter:
                         _extendible(st, name, (), arr.dtype)
                     else:
                         _extendible(fl, name, arr.shape[1:], arr.dtype)
+                if getattr(recorder, "critical", None) is not None:
+                    n = d.X.shape[0]
+                    cg = f.create_group("critical")
+                    for name, shape, dtype in CRITICAL_FIELDS(n):
+                        _extendible(cg, name, shape, dtype)
+                    cg.create_dataset("count", data=np.int64(0))
                 cp = f.create_group("checkpoint")
                 arrays = {**_state_arrays(state), **_march_arrays(recorder.march)}
                 for s in ("slot0", "slot1"):
@@ -300,6 +346,16 @@ class ResultsWriter:
                     ds.resize(n, axis=0)
                     ds[self._steps:n] = rec.data[name][lo:rec.n_step]
             self._steps = n
+        crit = getattr(rec, "critical", None) if rec is not None else None
+        if crit is not None and len(crit) > self._n_critical:
+            g = self.f["critical"]
+            lo, hi = self._n_critical, len(crit)
+            rows = [_critical_row(cp) for cp in crit[lo:hi]]
+            for name in rows[0]:
+                ds = g[name]
+                ds.resize(hi, axis=0)
+                ds[lo:hi] = np.stack([r[name] for r in rows])
+            self._n_critical = hi
 
     def flush(self):
         """Write the rows waiting in memory, and make every appended row and the newest state
@@ -314,6 +370,8 @@ class ResultsWriter:
             if name not in sg:
                 raise RuntimeError(f"{self.path}: state array {name!r} appeared during the run")
             sg[name][...] = arr
+        if "critical" in self.f:  # like /progress: the count of complete critical points
+            self.f["critical/count"][()] = np.int64(self._n_critical)
         self.f.flush()  # rows and the slot are on disk before /progress points at them
         self.f["progress"][...] = np.array([rows, steps, slot], dtype=np.int64)
         self.f.flush()
@@ -399,6 +457,7 @@ class ResultsWriter:
         w._step0 = w._steps = steps
         w._latest, w._slot, w._last_flush = None, 0, _time.monotonic()
         w._pending, w._pending_row0, w._pending_bytes, w._recorder = [], rows, 0, None
+        w._n_critical = 0
         w.buffer_bytes = BUFFER_BYTES
         w._open_swmr()
         return w
@@ -562,6 +621,8 @@ def load_results(path) -> StoredResult:
         run_info = json.loads(_text(meta.attrs.get("run_info", "{}")))
         info = dict(run_info)
         info["group_elements"] = [mesh[f"elements_{k}"][()] for k in range(n_groups)]
+        if "critical" in f:
+            info["critical_points"] = read_critical_points(f)
         state, march = _read_state(f["checkpoint"][f"slot{slot}"], n_groups) if slot >= 0 else (None, None)
         data = _LazyData(f, rows, steps)
         res = StoredResult(mesh["X"][()], mesh["Q0"][()], conn, node_sets, data, info, state)

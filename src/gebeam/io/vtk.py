@@ -112,9 +112,15 @@ def export_vtk(result, directory, name: str = "result", overwrite: bool = False,
     cells_xml = ('      <Cells>\n' + _int_array("connectivity", conn) + _int_array("offsets", offsets)
                  + _int_array("types", types, "UInt8") + '      </Cells>\n')
     entries = []
+    # buckling modes and the critical modes of a path: the same arrays on every step, for
+    # ParaView's Warp By Vector (mode_N: displacements, mode_N_rotation: rotation increments)
+    modes = "".join(_array(f"mode_{i + 1}", np.asarray(cp["mode"])[:, :3], 3)
+                    + _array(f"mode_{i + 1}_rotation", np.asarray(cp["mode"])[:, 3:], 3)
+                    for i, cp in enumerate(cp if isinstance(cp, dict) else cp.as_dict()
+                                           for cp in result.info.get("critical_points") or []))
     for k in iterate(range(len(t)), "VTK export", unit="step", enabled=progress):
         R = so3.quat_to_matrix(q[k])
-        point = (_array("displacement", x[k] - X, 3) + _array("velocity", v[k], 3)
+        point = (_array("displacement", x[k] - X, 3) + modes + _array("velocity", v[k], 3)
                  + _array("angular_velocity", omega[k], 3)
                  + "".join(_array(f"t{i + 1}", R[:, :, i], 3) for i in range(3)))
         means = _cell_means(result, k, ids)
