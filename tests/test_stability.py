@@ -213,3 +213,20 @@ def test_bad_settings():
         gb.PathSettings(stop_dof=("b.end", "uy"))
     with pytest.raises(ValueError, match="dof ux, uy or uz"):
         gb.PathSettings(stop_dof=("b.end", "rz"), stop_value=1.0)
+
+
+def test_prescribed_motion_drives_the_path():
+    """A prescribed tip displacement scaled by the load factor (with a dead tip force on as well):
+    the path's tangent holds the load the moving support puts on the free DOFs
+    (System.prescribed_load), and each point equals load stepping to its factor (1e-8)."""
+    sec = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=1.0, EI2=1.0, GJ=1.0)
+    model = gb.Model(beams=[gb.Line("b", (0, 0, 0), (L, 0, 0), n_elements=6, order=2, section=sec)],
+                     supports=[gb.Clamped("b.start")],
+                     prescribed=[gb.PrescribedDisplacement("b.end", "uy", amplitude=0.6)],
+                     loads=[gb.PointLoad("b.end", force=(-1.0, 0, 0))])
+    res = gb.solve_path(model, initial_increment=0.25, max_load_factor=1.0, max_steps=20)
+    assert res.load_factor[-1] == pytest.approx(1.0, abs=1e-12)
+    np.testing.assert_allclose(res.history("b.end", "uy"), 0.6 * res.load_factor, atol=1e-12)
+    for k in (2, res.n_steps - 1):
+        st = gb.solve_static(model, load_factors=[res.load_factor[k]], max_cuts=10)
+        np.testing.assert_allclose(res.x[k], st.x[-1], atol=1e-8)

@@ -233,9 +233,6 @@ class _Path:
         self.conservative = _conservative(system)
         self.psi2 = 0.0  # psi^2 (b0 . b0)_W of eq. (1), set once the first tangent is known
         self.norm = _increment_norm(system)
-        if system.prescribed:
-            raise ValueError("path-following with prescribed motions is not supported: give the loads that "
-                             "drive the path (a prescribed value of zero is a support)")
         self.control = None
         if settings.control == "displacement":
             node, dof = settings.control_dof
@@ -247,14 +244,32 @@ class _Path:
     def dot(self, a, b):
         return float(np.sum(self.w2 * a * b))
 
+    def drive(self, state: State, lam: float):
+        """``-dr/dlambda`` on the free DOFs and the prescribed DOFs' rates: the loads at a unit
+        factor (follower ones as they point at ``state``) plus, where prescribed motions scale
+        with the factor, the load their rates put on the free DOFs (:meth:`System.prescribed_load`).
+        Returns (q (n, 6), rates (n, 6))."""
+        system = self.system
+        q = system.load_vector(state, self.t)
+        if not system.prescribed:
+            return q, None
+        rates = system.prescribed_rates(self.t)
+        return q + system.prescribed_load(state, self.t, lam), rates
+
+    def tangent_of(self, lu, q, rates):
+        """``b = dx/dlambda``: ``K^-1 q`` on the free DOFs, the rates on the prescribed ones."""
+        b = lu.solve(q.reshape(-1)).reshape(q.shape)
+        if rates is not None:
+            b = b + rates
+        return b
+
     # ---------------------------------------------------------------- the tangent at a point
     def tangent(self, state: State, lam: float):
         """Factorise the tangent at a converged point: (b = K^-1 q, det sign, negative count)."""
         system = self.system
         K = system.stiffness(state, self.t, lam)
         lu = K.factor()
-        q = system.load_vector(state, self.t)
-        b = lu.solve(q.reshape(-1)).reshape(q.shape)
+        b = self.tangent_of(lu, *self.drive(state, lam))
         n_neg = -1
         if self.conservative:
             ls = lu if lu.n_negative is not None else symmetric_part(K).factor()
@@ -279,10 +294,12 @@ class _Path:
 
         def solve(K, r):
             lu = system.factor()
-            q = system.load_vector(st, self.t)
-            rhs = np.column_stack([-system.residual_by_node().reshape(-1), q.reshape(-1)])
-            X = lu.solve(rhs)
+            r_node = system.residual_by_node().copy()  # before drive() reassembles
+            q, rates = self.drive(st, box["lam"])
+            X = lu.solve(np.column_stack([-r_node.reshape(-1), q.reshape(-1)]))
             a, b = X[:, 0].reshape(q.shape), X[:, 1].reshape(q.shape)
+            if rates is not None:
+                b = b + rates
             D, Dl = box["D"], box["lam"] - lam0
             if fixed_lam:
                 dlam = 0.0
@@ -393,9 +410,9 @@ def solve_path(model: Model, settings: PathSettings | None = None, newton=None, 
     state.t = 0.0
     lam, arc = 0.0, 0.0
     b, det, n_neg, K = path.tangent(state, lam)
-    q = system.load_vector(state, path.t)
-    if not np.any(q):
-        raise ValueError("path-following needs loads: every load is zero at time "
+    q, rates = path.drive(state, lam)
+    if not np.any(q) and (rates is None or not np.any(rates)):
+        raise ValueError("path-following needs loads or prescribed motions: every one is zero at time "
                          f"{path.t:g} (analysis.path.time sets where the amplitudes are evaluated)")
 
     def store(st, lam_, arc_, det_, neg_, kind=0):
@@ -463,6 +480,7 @@ def solve_path(model: Model, settings: PathSettings | None = None, newton=None, 
         step_len = math.sqrt(path.dot(D, D) + psi2 * (lam_new - lam) ** 2)
         f0 = system.external_forces(state, path.t, lam).copy()
         f1 = system.external_forces(new, path.t, lam_new).copy()
+        f1_x = new.x
         w_ext += float(np.sum(0.5 * (f0[:, :3] + f1[:, :3]) * (new.x - state.x)))
         # critical points between the two points
         changed = (neg_new != n_neg) if (neg_new >= 0 and n_neg >= 0) else (det_new != det)
@@ -474,6 +492,11 @@ def solve_path(model: Model, settings: PathSettings | None = None, newton=None, 
                 ds = s.branch_step
                 ds_max = max(ds_max, 10.0 * ds)
                 new, lam_new, D, b_new, det_new, neg_new = _switch(path, cp, ds, s)
+                fc = system.external_forces(cp.state, path.t, cp.load_factor).copy()
+                fn = system.external_forces(new, path.t, lam_new).copy()
+                w_ext += (-float(np.sum(0.5 * (f0[:, :3] + f1[:, :3]) * (f1_x - state.x)))  # not to new
+                          + float(np.sum(0.5 * (f0[:, :3] + fc[:, :3]) * (cp.state.x - state.x)))  # to cp
+                          + float(np.sum(0.5 * (fc[:, :3] + fn[:, :3]) * (new.x - cp.state.x))))  # on
                 step_len = ds
                 arc_new = cp.arc_length + step_len
                 info["branch_switch"] = {"at_load_factor": cp.load_factor, "step": step}
