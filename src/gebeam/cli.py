@@ -98,7 +98,8 @@ def summary(result, wall_time=None, status="completed", info=None) -> str:
     tm, march = info.get("timings"), info.get("wall_time")
     if tm and march:
         rest = max(float(march) - sum(tm.values()), 0.0)
-        lines.append(f"time stepping {march:.3g} s: assembly {tm['assembly']:.3g} s, residuals alone "
+        stage = {"path": "path-following", "buckling": "buckling analysis"}.get(kind, "time stepping")
+        lines.append(f"{stage} {march:.3g} s: assembly {tm['assembly']:.3g} s, residuals alone "
                      f"{tm['residual']:.3g} s, linear solves {tm['solve']:.3g} s, updates {tm['update']:.3g} s, "
                      f"the rest (predictors, work of the loads, storing results) {rest:.3g} s")
     if len(t) and kind != "buckling":

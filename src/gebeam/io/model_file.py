@@ -109,6 +109,7 @@ from pydantic_core import PydanticCustomError
 
 from ..amplitudes import AMPLITUDES, Amplitude, Constant, Expression, Hat, Ramp, Rectangular, Sine, Table
 from ..analysis import Analysis
+from ..buckling import BucklingSettings
 from ..formula import FormulaError
 from ..integrators import INTEGRATORS, Static
 from ..model import (
@@ -130,6 +131,7 @@ from ..model import (
 from ..newton import NewtonSettings
 from ..section import Section
 from ..solver import MAX_CUTS, MAX_STEPS
+from ..stability import PathSettings
 from .errors import ModelFileError
 
 __all__ = ["ModelFileError", "SCHEMA_VERSION", "load_model", "loads_model", "save_model", "dumps_model",
@@ -742,15 +744,85 @@ class NewtonTable(_Table):
 
 
 class StaticTable(_Table):
-    """Static load stepping: loads are factor * F * amplitude(time)."""
+    """Static analysis: load stepping (loads are factor * F * amplitude(time), the factor through
+    `load_factors` or `n_steps` increments up to 1) or, with `t_end` or `times`, a load history
+    followed in pseudo-time (apply one load, then another, then remove the first, by their
+    amplitudes; docs/stability.md)."""
 
-    n_steps: Int = key(Static.n_steps, "equal load increments up to 1", ge=1)
+    n_steps: Int = key(Static.n_steps, "equal load increments up to 1 (or pseudo-time steps up to t_end)", ge=1)
     load_factors: tuple[Float, ...] | None = key(None, "explicit load-factor schedule (overrides n_steps)",
                                                  default_doc="n_steps equal steps", min_length=1)
-    time: Float = key(Static.time, "time at which amplitudes are evaluated", "time")
+    time: Float = key(Static.time, "time at which amplitudes are evaluated (load stepping)", "time")
+    t_end: Float | None = key(None, "follow the load history in pseudo-time: n_steps equal steps from 0 to t_end, "
+                              "each evaluating every amplitude at its own time (factor 1)", "time",
+                              default_doc="load stepping at `time`", gt=0)
+    times: tuple[Float, ...] | None = key(None, "the load history's step times (instead of t_end)", "time",
+                                          default_doc="none", min_length=1)
 
     def build(self):
-        return Static(n_steps=self.n_steps, load_factors=self.load_factors, time=self.time)
+        st = Static(n_steps=self.n_steps, load_factors=self.load_factors, time=self.time, t_end=self.t_end,
+                    times=self.times)
+        st.schedule()  # an unordered list of times is an error of the file
+        return st
+
+
+_NodeDof = Annotated[tuple[Str, Str],
+                     _check(lambda v: v[1] in DOF_NAMES[:3], lambda v: f"the DOF must be ux, uy or uz, got {v[1]!r}"),
+                     _Doc('array of 2 strings: node set and DOF, e.g. ["beam.end", "uy"]')]
+
+
+class PathTable(_Table):
+    """Arc-length path-following (`kind = "path"`, docs/stability.md): the load factor is an unknown;
+    limit points, snap-backs and bifurcations are followed and located."""
+
+    initial_increment: Float = key(PathSettings.initial_increment, "load-factor increment of the first step "
+                                   "(sets the arc length; negative: load the other way); with displacement "
+                                   "control, the DOF's increment per step")
+    arc_length: Float | None = key(None, "initial arc length in the scaled norm (displacements / model size, "
+                                   "rotations in rad), instead of initial_increment", default_doc="from "
+                                   "initial_increment", gt=0)
+    min_arc_length: Float | None = key(None, "smallest arc length after cuts", default_doc="initial / 2**max_cuts",
+                                       gt=0)
+    max_arc_length: Float | None = key(None, "largest arc length", default_doc="10 x initial", gt=0)
+    target_iterations: Int = key(PathSettings.target_iterations, "Newton iterations a step aims at (the arc length "
+                                 "adapts to them)", ge=1)
+    max_steps: Int = key(PathSettings.max_steps, "path steps at most", ge=1)
+    max_load_factor: Float = key(PathSettings.max_load_factor, "stop when |load factor| reaches this (the last step "
+                                 "lands on it)", default_doc="no limit", gt=0)
+    max_path_length: Float = key(PathSettings.max_path_length, "stop at this path length (scaled norm)",
+                                 default_doc="no limit", gt=0)
+    stop_dof: _NodeDof | None = key(None, "stop when this displacement reaches stop_value", default_doc="none")
+    stop_value: Float | None = key(None, "the displacement of stop_dof at which the path stops", "length",
+                                   default_doc="none")
+    control: Literal["arc-length", "displacement"] = key(PathSettings.control, "the path parameter: Crisfield's "
+                                                         "arc length, or the displacement of control_dof")
+    control_dof: _NodeDof | None = key(None, "the DOF of displacement control", default_doc="none")
+    psi: Float = key(PathSettings.psi, "load term of the constraint: 0 cylindrical, > 0 spherical", ge=0)
+    max_cuts: Int = key(PathSettings.max_cuts, "halvings of a failed step's arc length", ge=0, le=50)
+    critical_points: Bool = key(PathSettings.critical_points, "locate limit points and bifurcations")
+    branch_switch: Bool = key(PathSettings.branch_switch, "leave the first simple bifurcation along its mode")
+    branch_direction: _one_of(1, -1) = key(PathSettings.branch_direction, "+1 or -1: which way along the mode")
+    branch_step: Float = key(PathSettings.branch_step, "arc length of the first step on the secondary branch", gt=0)
+    time: Float = key(PathSettings.time, "time at which the amplitudes are evaluated", "time")
+
+    def build(self):
+        if self.initial_increment == 0:
+            raise _Invalid("initial_increment", "must not be zero")
+        return PathSettings(**{name: getattr(self, name) for name in type(self).model_fields})
+
+
+class BucklingTable(_Table):
+    """Linearised buckling (`kind = "buckling"`, docs/stability.md): (K_0 + lambda K_1) phi = 0."""
+
+    n_modes: Int = key(BucklingSettings.n_modes, "critical load factors and modes wanted", ge=1)
+    shift: Float = key(BucklingSettings.shift, "the modes nearest this load factor")
+    preload_factor: Float = key(BucklingSettings.preload_factor, "buckling about the static solution under this "
+                                "factor times the loads (0: about the reference state)")
+    preload_steps: Int = key(BucklingSettings.preload_steps, "load steps of the preload", ge=1)
+    time: Float = key(BucklingSettings.time, "time at which the amplitudes are evaluated", "time")
+
+    def build(self):
+        return BucklingSettings(**{name: getattr(self, name) for name in type(self).model_fields})
 
 
 def integrator_fields(cls):
@@ -792,7 +864,8 @@ def _param_value(kind, v):
 class AnalysisTable(_Table):
     """What to solve and how."""
 
-    kind: Literal["static", "dynamic"] = key("dynamic", "static load stepping or dynamic time stepping")
+    kind: Literal[Analysis.KINDS] = key("dynamic", "static load stepping, dynamic time stepping, arc-length "
+                                        "path-following (`path`) or linearised buckling (`buckling`)")
     t_end: Float = key(1.0, "end time (dynamic)", "time", gt=0)
     dt: Float = key(0.01, "time step (the last one is shortened to land on t_end)", "time", gt=0)
     integrator: Literal[tuple(INTEGRATORS)] = key("newmark", "time integrator, by name")
@@ -802,6 +875,10 @@ class AnalysisTable(_Table):
                                      default_doc="see [analysis.newton]")
     static: built(StaticTable) = key(default_factory=Static, doc="static load stepping",
                                      default_doc="see [analysis.static]")
+    path: built(PathTable) = key(default_factory=PathSettings, doc="path-following",
+                                 default_doc="see [analysis.path]")
+    buckling: built(BucklingTable) = key(default_factory=BucklingSettings, doc="linearised buckling",
+                                         default_doc="see [analysis.buckling]")
     max_cuts: Int = key(Analysis.max_cuts, "a time step (or static load step) whose Newton iteration fails is "
                         "halved and retried up to this many times (down to dt / 2**max_cuts); 0: no step cutting",
                         ge=0, le=MAX_CUTS)
@@ -830,7 +907,7 @@ class AnalysisTable(_Table):
                 raise _Invalid("", f"t_end = {self.t_end:g} with dt = {self.dt:g} would take {n_steps:.3g} time "
                                f"steps; at most {MAX_STEPS:.0e} (a larger dt or an earlier t_end)")
         return Analysis(kind=self.kind, t_end=self.t_end, dt=self.dt, integrator=integrator, newton=self.newton,
-                        static=self.static, max_cuts=self.max_cuts)
+                        static=self.static, max_cuts=self.max_cuts, path=self.path, buckling=self.buckling)
 
 
 class OutputTable(_Table):
@@ -886,7 +963,7 @@ TABLES = [ModelFileTable, SectionTable, SectionRangeTable, LineBeam, PolylineBea
           SupportTable, DisplacementPrescribed, RotationPrescribed, PointLoadTable, DistributedLoadTable,
           GravityTable, ConstantAmplitude, RampAmplitude, TableAmplitude, SineAmplitude, RectangularAmplitude,
           HatAmplitude, ExpressionAmplitude, DampingTable, InitialVelocityTable, AnalysisTable, NewtonTable,
-          StaticTable, OutputTable]
+          StaticTable, PathTable, BucklingTable, OutputTable]
 
 
 # ==============================================================================================
@@ -1189,6 +1266,12 @@ def _check_references(c, ctx):
     for key, label in (("supports", "nodes"), ("prescribed", "nodes"), ("initial_velocity", "nodes")):
         for i, item in enumerate(c[key]):
             ref(f"{key}[{i}].{label}", item.nodes)
+    an = c.get("analysis")
+    if an is not None and an.kind == "path":
+        for key in ("stop_dof", "control_dof"):
+            v = getattr(an.path, key)
+            if v is not None:
+                ref(f"analysis.path.{key}", v[0])
     bnames = [b.name for b in beams]
     for i, ld in enumerate(c["loads"]):
         if isinstance(ld, PointLoad):
@@ -1627,9 +1710,10 @@ def _model_dict(model: Model, analysis: Analysis) -> dict:
         a["newton"] = {f.name: getattr(analysis.newton, f.name) for f in dataclasses.fields(analysis.newton)}
         if hasattr(analysis, "max_cuts"):
             a["max_cuts"] = int(analysis.max_cuts)
-        st = _nondefault(analysis.static)
-        if st:
-            a["static"] = {k: _tolist(v) for k, v in st.items()}
+        for name in ("static", "path", "buckling"):
+            st = _nondefault(getattr(analysis, name))
+            if st:
+                a[name] = {k: _tolist(v) for k, v in st.items()}
         d["analysis"] = a
         d["output"] = {"every": int(analysis.output_every), "sections": bool(analysis.sections)}
     return d
@@ -1866,6 +1950,7 @@ _DOC_SECTIONS = [
     ("tagged", "Amplitudes", AMPLITUDE_DOC, AmplitudeTable, "amplitude"),
     ("`[[damping]]`", DampingTable), ("`[[initial_velocity]]`", InitialVelocityTable),
     ("`[analysis]`", AnalysisTable), ("`[analysis.newton]`", NewtonTable), ("`[analysis.static]`", StaticTable),
+    ("`[analysis.path]`", PathTable), ("`[analysis.buckling]`", BucklingTable),
     ("integrators",),
     ("`[output]`", OutputTable),
 ]
