@@ -230,3 +230,34 @@ def test_prescribed_motion_drives_the_path():
     for k in (2, res.n_steps - 1):
         st = gb.solve_static(model, load_factors=[res.load_factor[k]], max_cuts=10)
         np.testing.assert_allclose(res.x[k], st.x[-1], atol=1e-8)
+
+
+def test_snap_through_of_the_von_mises_truss():
+    """Snap-through of the shallow two-bar (von Mises) truss, exact: by symmetry one bar from a
+    hinge at (0, 0) to the apex at (a, h), which moves only vertically; the bar stays straight
+    (its Euler load is twenty times the largest axial force), so its axial force is EA (L / L0 -
+    1) exactly (Simo's axial strain is the stretch minus one) and the apex load for a deflection w
+    is P = EA (1 - L / L0) (h - w) / L, L = sqrt(a^2 + (h - w)^2).  The path goes over the limit
+    point, through the flat position (P = 0 at w = h) and the inverted one's (w = 2 h) into
+    tension; every point on the exact curve to 1e-8 of the limit load (Newton's tolerance), the
+    limit load within 1e-8 and its sign changes of the stability indicator there."""
+    a, h, EA = 1.0, 0.1, 1.0
+    L0 = np.hypot(a, h)
+    sec = gb.Section(EA=EA, GA1=1e3, GA2=1e3, EI1=EA * L0**2 / 50, EI2=EA * L0**2 / 50, GJ=1.0)
+    bar = gb.Line("bar", (0, 0, 0), (a, h, 0), n_elements=4, order=2, section=sec)
+    model = gb.Model(beams=[bar], supports=[gb.Hinge("bar.start", "z"), gb.Support("bar.end", ("ux",)), PLANE],
+                     loads=[gb.PointLoad("bar.end", force=(0, -1e-4, 0))])
+    res = gb.solve_path(model, initial_increment=0.2, max_steps=200, stop_dof=("bar.end", "uy"),
+                        stop_value=-2.5 * h)
+    w = -res.history("bar.end", "uy")
+    L = np.hypot(a, h - w)
+    exact = EA * (1 - L / L0) * (h - w) / L / 1e-4
+    ww = np.linspace(0, h, 20001)
+    LL = np.hypot(a, h - ww)
+    p_max = float(np.max(EA * (1 - LL / L0) * (h - ww) / LL)) / 1e-4
+    np.testing.assert_allclose(res.load_factor, exact, atol=1e-8 * p_max)
+    limits = [cp for cp in res.info["critical_points"] if cp.kind == "limit"]
+    assert len(limits) == 2  # over the top, and the lowest point before the inverted branch stiffens
+    assert limits[0].load_factor == pytest.approx(p_max, rel=1e-8)
+    assert limits[1].load_factor == pytest.approx(-p_max, rel=1e-8)  # the curve is odd about w = h
+    assert w.max() > 2 * h and res.load_factor[-1] > 0  # through the inverted position into tension
