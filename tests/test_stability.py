@@ -30,7 +30,7 @@ def test_lee_frame_limit_load_and_snap_back():
     """The limit load of Lee's frame is 18.5 EI/L^2 = 1.85 (Schweizerhof & Wriggers 1986,
     Comput. Methods Appl. Mech. Engrg. 59, 261-279, fig. 12; the same value in Simo & Vu-Quoc
     1986 and Battini & Pacoste 2002).  Tolerance 0.5%: the published value has three digits
-    (+-0.27%); this mesh's discretisation error is below 1e-4 (the limit load changes by 2e-5
+    (+-0.27%); this mesh's discretisation error is below 1e-4 (the limit load changes by 3.4e-5
     from this mesh to one of twice the elements).  Past it the path snaps back: the load falls
     while the loaded point's deflection first grows, then shrinks, then grows again -- which
     load or displacement control cannot follow.  The tangent has no negative eigenvalue before

@@ -22,10 +22,21 @@ name                   shape               meaning
 ``newton_iterations``  (nsteps,)           per computed step (stored or not)
 ``newton_residual``    (nsteps,)           relative residual at convergence, per step
 ``step_time``          (nsteps,)           time reached by each computed step
+``load_factor``        (nt,)               path-following only: the load factor (also in ``t``)
+``arc_length``         (nt,)               path-following only: the path length so far
+``n_negative``         (nt,)               path-following only: negative eigenvalues of the tangent (-1: unknown)
+``det_sign``           (nt,)               path-following only: the sign of the tangent's determinant
+``point_kind``         (nt,)               path-following only: 0 regular, 1 limit point, 2 bifurcation
+``buckling_factors``   (n,)                buckling only: critical load factors, nearest the shift first
+``buckling_modes``     (n, nodes, 6)       buckling only: the modes (ux uy uz rx ry rz per node)
 =====================  ==================  ====================================================
 
 :meth:`Result.to_xarray` gives the same arrays as an :class:`xarray.Dataset` with named dimensions
 (``time``, ``node``, ``element``, ``qp``, components), units and long names (the ``xarray`` extra).
+
+Path-following and buckling results also hold ``info["critical_points"]``: the located limit
+points and bifurcations (or the buckling modes), :class:`gebeam.stability.CriticalPoint` objects
+in a fresh result, dicts with the same keys in a stored one (docs/results-format.md).
 """
 
 from __future__ import annotations
