@@ -25,6 +25,8 @@ SHORT = {
     "p4_flying_beam_flexible": [],  # full run: 20 steps
     "flying_spaghetti_3d": ["analysis.t_end=7"],  # the pulse ends at 5
     "spin_up": ["analysis.t_end=18"],  # spin-up to T = 15 and 3 s at full speed
+    "lees_frame": ["analysis.path.stop_value=-52"],  # just over the first limit point
+    "buckled_column": ["analysis.path.max_load_factor=1.3"],  # the bifurcation and the start of the elastica
 }
 
 # examples whose animation is drawn here too (one plane, one spatial; the others' GIFs are the
@@ -476,3 +478,22 @@ def test_p3_animation_shows_follower_and_dead(tmp_path_factory):
     for colour in ((31, 119, 180), (255, 127, 14)):  # tab:blue (follower), tab:orange (dead)
         near = np.abs(rgb - np.array(colour)).sum(axis=2) < 60  # the GIF's palette is 64 colours
         assert near.sum() > 200, colour
+
+
+def test_lees_frame_example_limit_load(tmp_path_factory):
+    """The example's path over Lee's frame's limit load, 18.5 EI/L^2 = 1.85 published (0.5%: see
+    tests/test_stability.py), located as a limit point."""
+    _, res = _run("lees_frame", tmp_path_factory)
+    (r,) = res.values()
+    (cp,) = r.info["critical_points"]
+    assert cp.kind == "limit" and cp.load_factor == pytest.approx(1.85, rel=5e-3)
+
+
+def test_buckled_column_example_bifurcation(tmp_path_factory):
+    """The example's column bifurcates at its Euler load (2e-5: 8 quadratic elements, see
+    tests/test_stability.py) and leaves the straight path."""
+    _, res = _run("buckled_column", tmp_path_factory)
+    (r,) = res.values()
+    (cp,) = r.info["critical_points"]
+    assert cp.kind == "bifurcation" and cp.load_factor == pytest.approx(1.0, abs=2e-5)
+    assert abs(r.history("column.end", "uy")[-1]) > 0.3  # buckled: the tip has moved sideways

@@ -1,4 +1,5 @@
-"""Built-in examples: the seed's four problems and two spatial classics, as shipped model files.
+"""Built-in examples: the seed's four problems, two spatial classics and two stability problems, as
+shipped model files.
 
 Each :class:`Example` has one or more *cases* -- a model file (``<stem>.toml`` in this package) and
 the overrides that make the case (P1 runs its file at h = 0.05 and at h = 0.25) -- and the code of
@@ -115,6 +116,12 @@ EXAMPLES: dict[str, Example] = {e.name: e for e in (
         "Kane-Ryan-Banerjee spin-up: hub angle prescribed, 0 to 4 rad/s in 15 s",
         [Case("spin-up", "spin_up")], _figures.spin_up_figures, animation_every=0.2,
         animation_options={"t_to": 18.0, "fps": 20}),  # the spin-up and 3 s at full speed, 0.4 rad a frame
+    _ex("lees_frame",
+        "Lee's frame: arc-length through both limit points and the snap-back (limit load 18.5 EI/L^2)",
+        [Case("dead load", "lees_frame")], _figures.lees_frame_figures),
+    _ex("buckled_column",
+        "Perfect cantilever column: bifurcation at the Euler load, branch switching onto the elastica",
+        [Case("Euler column", "buckled_column")], _figures.buckled_column_figures),
 )}
 
 

@@ -19,12 +19,13 @@ import numpy as np
 from ..amplitudes import Expression, Hat, Rectangular, Sine
 from ..analysis import Analysis
 from ..integrators import GeneralizedAlpha, Newmark
-from ..model import Clamped, Damping, Hinge, Line, Model, NodeSet, PointLoad, PrescribedRotation, Support
+from ..model import Clamped, Damping, Hinge, Line, Model, NodeSet, PointLoad, Polyline, PrescribedRotation, Support
 from ..section import Section
+from ..stability import PathSettings
 
 __all__ = ["BUILDERS", "NOTES", "PLANE_XY", "SPIN_FORMULA", "spin_up_angle", "p1_damped_cantilever", "p2_robot_arm",
            "p3_follower", "p3_dead", "p4_flying_beam", "p4_flying_beam_flexible", "flying_spaghetti_3d",
-           "spin_up"]
+           "spin_up", "lees_frame", "buckled_column"]
 
 #: the seed's problems move in the x-y plane: the out-of-plane DOFs of every node are fixed, which
 #: makes the 3D model an exact plane model (and keeps round-off out of the plane)
@@ -150,6 +151,37 @@ def spin_up() -> tuple[Model, Analysis]:
     return model, Analysis(t_end=30.0, dt=0.02, integrator=GeneralizedAlpha(rho_inf=0.8))
 
 
+def lees_frame() -> tuple[Model, Analysis]:
+    """Lee's frame (Lee, Manuel & Rossow 1968), the standard data: arc-length path through both
+    limit points and the snap-back between them."""
+    EI, EA = 1440.0, 4320.0  # E = 720, A = 6, I = 2
+    rhoA = 6.0  # unit density: only a dynamic run of this file would use it
+    sec = Section(EA=EA, GA1=1e3 * EA, GA2=1e3 * EA, EI1=EI, EI2=EI, GJ=EI, rhoA=rhoA, rhoI=(2.0, 2.0, 4.0),
+                  name="lee")
+    frame = Polyline("frame", [(0, 0, 0), (0, 120, 0), (24, 120, 0), (120, 120, 0)], n_elements=[10, 2, 8],
+                     order=2, section="lee")
+    model = Model(beams=[frame], sections={"lee": sec},
+                  supports=[Hinge("frame.start", "z"), Hinge("frame.end", "z"), _plane()],
+                  loads=[PointLoad("load", force=(0.0, -1.0, 0.0))],
+                  node_sets=[NodeSet("load", near=[(24.0, 120.0, 0.0)])])
+    path = PathSettings(initial_increment=0.3, max_steps=300, stop_dof=("load", "uy"), stop_value=-90.0)
+    return model, Analysis(kind="path", path=path)
+
+
+def buckled_column() -> tuple[Model, Analysis]:
+    """A perfect cantilever column under its Euler load times the load factor: the bifurcation on
+    the straight path, then the elastica by branch switching."""
+    EI, L = 1.0, 1.0
+    sec = Section(EA=1e5, GA1=1e5, GA2=1e5, EI1=EI, EI2=EI, GJ=EI, rhoA=1.0, rhoI=(1e-5, 1e-5, 2e-5),
+                  name="column")
+    column = Line("column", (0, 0, 0), (L, 0, 0), n_elements=8, order=2, section="column")
+    P_euler = math.pi**2 * EI / (4 * L**2)
+    model = Model(beams=[column], sections={"column": sec}, supports=[Clamped("column.start"), _plane()],
+                  loads=[PointLoad("column.end", force=(-P_euler, 0.0, 0.0))])
+    path = PathSettings(initial_increment=0.3, max_steps=60, branch_switch=True, max_load_factor=2.5)
+    return model, Analysis(kind="path", path=path)
+
+
 #: name -> builder of the model file ``<name>.toml``
 BUILDERS = {
     "p1_damped_cantilever": p1_damped_cantilever,
@@ -160,6 +192,8 @@ BUILDERS = {
     "p4_flying_beam_flexible": p4_flying_beam_flexible,
     "flying_spaghetti_3d": flying_spaghetti_3d,
     "spin_up": spin_up,
+    "lees_frame": lees_frame,
+    "buckled_column": buckled_column,
 }
 
 #: comment block written at the head of each model file
@@ -218,4 +252,18 @@ given as a formula (an "expression" amplitude).  10 quadratic elements, t to 30,
 Integrator: Lie-group generalised-alpha, rho_inf = 0.8.  The trapezoidal rule (Newmark 1/4, 1/2) is not
 used here: with this very stiff bar (axial modes near 1e4 rad/s) its energy grows without bound during
 the spin-up (at t = 17 with h = 0.02; without the plane constraint at t = 9).  Plane motion (x-y).""",
+    "lees_frame": """\
+Lee's frame (Lee, Manuel & Rossow 1968; Schweizerhof & Wriggers 1986), the standard data: a column and a
+beam of L = 120, hinged at both supports (0, 0) and (120, 120), rigid corner; E = 720, A = 6, I = 2
+(EI = 1440, EA = 4320), shear rigid (GA = 1e3 EA); a dead load P = 1 x the load factor down at 24 from the
+corner.  20 quadratic elements.  Arc-length path-following (Crisfield, docs/stability.md) until the loaded
+point has gone 90 down: over the limit load (published 18.5 EI/L^2 = 1.85; computed 1.8557), the
+snap-back of the deflection, the second limit point (-0.94) and the stiffening branch.  Plane (x-y).
+rhoA, rhoI (unit density) matter only for a dynamic run of this file.""",
+    "buckled_column": """\
+A perfect cantilever column (clamped at x = 0, L = 1, EI = 1, EA = GA = 1e5) under an axial tip load
+equal to its Euler load pi^2 EI / (4 L^2) times the load factor.  8 quadratic elements.  The path
+stays straight until the bifurcation at the load factor 1 (found on the path, with its mode), then
+branch switching follows the elastica (L sqrt(P/EI) = K(sin(alpha/2)), alpha the tip rotation) up to
+2.5 times the Euler load.  Plane (x-y).""",
 }

@@ -189,6 +189,61 @@ def spin_up_figures(cases, directory):
     return out
 
 
+def _path_shapes(result, path, title, n=9):
+    """Deformed shapes at n points spread evenly along the path's arc length (the reference
+    dashed), each labelled with its load factor."""
+    fig = plot._figure((6.5, 5.5))
+    ax = fig.subplots()
+    arc = np.asarray(result.data["arc_length"])
+    idx = np.unique([int(np.argmin(np.abs(arc - s))) for s in np.linspace(0, arc[-1], n)])
+    cmap = plot_colors(len(idx))
+    for c, k in zip(cmap, idx):
+        xy = plot.beam_curves(result, int(k))  # NaN rows between elements
+        ax.plot(xy[:, 0], xy[:, 1], "--" if k == 0 else "-", color=c, linewidth=1.5,
+                label=f"load factor {result.data['load_factor'][k]:.3g}")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="x-small")
+    ax.set_title(title)
+    return plot._save(fig, path)
+
+
+def plot_colors(n):
+    from matplotlib import colormaps
+
+    return [colormaps["viridis"](x) for x in np.linspace(0.0, 0.9, n)]
+
+
+def lees_frame_figures(cases, directory):
+    d = Path(directory)
+    (_, a, r), = cases.values()
+    out = [plot.plot_path(r, "load", "uy,ux", d / "lees_frame_path.png",
+                          title="Lee's frame: load factor against the loaded point's displacements")]
+    out.append(plot.plot_modes(r, d / "lees_frame_critical_modes.png", title="Lee's frame: modes at the limit points"))
+    out.append(_path_shapes(r, d / "lees_frame_shapes.png", "Lee's frame: shapes along the path"))
+    return out
+
+
+def buckled_column_figures(cases, directory):
+    from scipy.special import ellipk
+
+    d = Path(directory)
+    (_, a, r), = cases.values()
+    out = [plot.plot_path(r, "column.end", "uy,angle_z", d / "buckled_column_path.png",
+                          title="Buckled column: load factor (P / P_Euler) against the tip's deflection and rotation")]
+    after = np.arange(r.n_steps) > int(np.argmax(np.asarray(r.data["point_kind"]) == 2))
+    alpha = np.abs(r.history("column.end", "angle_z"))
+    exact = (2 / np.pi) ** 2 * ellipk(np.sin(alpha / 2) ** 2) ** 2
+    out.append(plot.plot_series(alpha[after], {"computed": np.asarray(r.data["load_factor"])[after],
+                                               "elastica (elliptic integrals)": exact[after]},
+                                d / "buckled_column_elastica.png", ylabel="P / P_Euler",
+                                xlabel="tip rotation (rad)", title="Buckled column: post-buckling path",
+                                styles=["o", "-"]))
+    out.append(_path_shapes(r, d / "buckled_column_shapes.png", "Buckled column: shapes along the path"))
+    out.append(plot.plot_modes(r, d / "buckled_column_mode.png", title="Buckled column: the critical mode"))
+    return out
+
+
 FIGURES = {
     "p1_damped_cantilever": p1_figures,
     "p2_robot_arm": p2_figures,
@@ -197,4 +252,6 @@ FIGURES = {
     "p4_flying_beam_flexible": p4_flexible_figures,
     "flying_spaghetti_3d": spaghetti_3d_figures,
     "spin_up": spin_up_figures,
+    "lees_frame": lees_frame_figures,
+    "buckled_column": buckled_column_figures,
 }
