@@ -66,3 +66,15 @@ def test_buckling_needs_loads():
         gb.solve_buckling(column("cantilever", 2, loads=[]))
     with pytest.raises(ValueError, match="n_modes"):
         gb.BucklingSettings(n_modes=0)
+
+
+def test_follower_load_has_no_divergence_load():
+    """Beck's column (a cantilever under a tangential follower load) loses stability by flutter,
+    not by divergence: its static eigenproblem has no real eigenvalue at all (Ziegler 1968;
+    Bolotin 1963).  The follower load stiffness makes (1) non-symmetric, and the eigenvalues nearest
+    zero come in complex-conjugate pairs, none real (|imaginary part| above 10% of the modulus),
+    where the same column under a dead load has Euler's real ones."""
+    follower = column("cantilever", 12, [gb.PointLoad("c.end", force=(-1.0, 0, 0), follower=True)])
+    lam = gb.solve_buckling(follower, n_modes=4).buckling_factors
+    assert np.iscomplexobj(lam) and np.all(np.abs(lam.imag) > 0.1 * np.abs(lam))
+    np.testing.assert_allclose(np.sort_complex(lam), np.sort_complex(np.conj(lam)), rtol=1e-8)  # in pairs

@@ -261,3 +261,16 @@ def test_snap_through_of_the_von_mises_truss():
     assert limits[0].load_factor == pytest.approx(p_max, rel=1e-8)
     assert limits[1].load_factor == pytest.approx(-p_max, rel=1e-8)  # the curve is odd about w = h
     assert w.max() > 2 * h and res.load_factor[-1] > 0  # through the inverted position into tension
+
+
+@pytest.mark.parametrize("order,ne", [(1, 12), (3, 3)])
+def test_other_element_orders(order, ne):
+    """Linear and cubic elements (the cubic ones condensed): the path under a large tip force
+    passes through static equilibria (load stepping to a point's factor, 1e-8)."""
+    sec = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=1.0, EI2=1.0, GJ=1.0)
+    model = gb.Model(beams=[gb.Line("b", (0, 0, 0), (L, 0, 0), n_elements=ne, order=order, section=sec)],
+                     supports=[gb.Clamped("b.start")], loads=[gb.PointLoad("b.end", force=(0, -4.0, 0))])
+    res = gb.solve_path(model, initial_increment=0.3, max_load_factor=1.0, max_steps=30)
+    assert res.load_factor[-1] == pytest.approx(1.0, abs=1e-12)
+    st = gb.solve_static(model, n_steps=4)
+    np.testing.assert_allclose(res.x[-1], st.x[-1], atol=1e-8)

@@ -461,6 +461,9 @@ def solve_path(model: Model, settings: PathSettings | None = None, newton=None, 
             if ok and s.control != "displacement" and not land:
                 length = math.sqrt(path.dot(D, D) + psi2 * (lam_new - lam) ** 2)
                 ok = length <= 1.5 * ds
+            if ok and not land and abs(lam_new) > s.max_load_factor and abs(lam) < s.max_load_factor:
+                land = True  # the step went past the maximum load factor: solve it at that factor
+                continue
             if ok:
                 break
             if cuts >= s.max_cuts or abs(ds) / 2 < ds_min:
