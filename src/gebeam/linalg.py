@@ -166,12 +166,13 @@ class Factorization:
         s = matrix.system
         self.system = s
         self.matrix = matrix
-        self.symmetric = matrix.is_symmetric()
+        self._symmetric = None  # asked for only when the inertia is (see n_negative)
         self._p = s.node_order
         nb, bw = s._n_band_nodes, s.block_bandwidth
         self._nb, self._bw = nb, bw
         band = matrix.blocks[:nb].copy()  # the matrix is left intact
-        sign, logdet, negatives = 1.0, 0.0, 0
+        sign, logdet = 1.0, 0.0
+        self._pivot_blocks = []  # the symmetric inertia's pivots: Kii per condensed group, then P
         # 1. condensation: Kii^-1 per element, the Schur complement into the band
         self._condensed = []
         for g, (Kbi, Kib), c in zip(s.disc.groups, matrix.couplings, s.condensed):
@@ -190,8 +191,7 @@ class Factorization:
                 raise np.linalg.LinAlgError("singular matrix (interior nodes of a condensed element)")
             sign *= float(np.prod(sg))
             logdet += float(np.sum(ld))
-            if self.symmetric:
-                negatives += _sym_negatives(Kii)
+            self._pivot_blocks.append(Kii)
             Kii_inv = np.linalg.inv(Kii)
             S = Kbi @ (Kii_inv @ Kib)  # (ne, 12, 12)
             ends = pos[:, [0, -1]]
@@ -213,7 +213,8 @@ class Factorization:
             sg, ld = np.linalg.slogdet(P)
             self.det_sign = int(sign * np.prod(sg))
             self.log_abs_det = logdet + float(np.sum(ld))
-            self.n_negative = negatives + _sym_negatives(P) if self.symmetric else None
+            self._pivot_blocks.append(P)
+            self._n_negative = ...  # counted on first use (n_negative)
             if check:  # a solve of a right-hand side with every entry of the matrix's scale
                 probe = np.linspace(1.0, 2.0, 6 * nb)
                 ok = self._backward_error(probe, self._band_solve_lu(probe.copy())) <= blockband.BACKWARD_ERROR
@@ -229,9 +230,27 @@ class Factorization:
         swaps = int(np.count_nonzero(piv != np.arange(piv.size)))
         self.det_sign = int(sign * np.prod(np.sign(d)) * (-1) ** swaps)
         self.log_abs_det = logdet + float(np.sum(np.log(np.abs(d))))
-        self.n_negative = None
+        self._n_negative = None
         self.method = "LAPACK gbtrf"
         self._lu, self._lu_piv, self._kl, self._ku = lu, piv, kl, ku
+
+    @property
+    def symmetric(self) -> bool:
+        """Whether the matrix is symmetric (:meth:`SystemMatrix.is_symmetric`)."""
+        if self._symmetric is None:
+            self._symmetric = self.matrix.is_symmetric()
+        return self._symmetric
+
+    @property
+    def n_negative(self):
+        """The number of negative eigenvalues of a symmetric matrix from its block pivots
+        (Sylvester; Haynsworth for the condensed Kii), None for a non-symmetric one or after
+        LAPACK's pivoted LU.  Counted on first use: a factorisation for solves alone (Newton's
+        iterations of a path) does not pay for the symmetry test and the pivots' eigenvalues."""
+        if self._n_negative is ...:
+            self._n_negative = (sum(_sym_negatives(B) for B in self._pivot_blocks) if self.symmetric
+                                else None)
+        return self._n_negative
 
     def _band_solve_lu(self, B):
         nb = self._nb
