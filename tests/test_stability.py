@@ -274,3 +274,17 @@ def test_other_element_orders(order, ne):
     assert res.load_factor[-1] == pytest.approx(1.0, abs=1e-12)
     st = gb.solve_static(model, n_steps=4)
     np.testing.assert_allclose(res.x[-1], st.x[-1], atol=1e-8)
+
+
+def test_spherical_constraint():
+    """psi = 1 (the spherical constraint, the load term in eq. 1) follows the same path: its points
+    are equilibria (load stepping to the last point's factor, 1e-8) and it passes Lee's limit point
+    to the same load factor (1e-9: the same bisection on the same path)."""
+    res = gb.solve_path(lee_frame(), psi=1.0, initial_increment=0.3, max_steps=80, stop_dof=("P", "uy"),
+                        stop_value=-50.0)
+    ref = gb.solve_path(lee_frame(), initial_increment=0.3, max_steps=80, stop_dof=("P", "uy"), stop_value=-50.0)
+    (cp,), (cp0,) = res.info["critical_points"], ref.info["critical_points"]
+    assert cp.load_factor == pytest.approx(cp0.load_factor, rel=1e-9)
+    k = int(np.argmax(res.load_factor)) - 3
+    st = gb.solve_static(lee_frame(), load_factors=[res.load_factor[k]], max_cuts=10)
+    np.testing.assert_allclose(res.x[k], st.x[-1], atol=1e-8 * 120)
