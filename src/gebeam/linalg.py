@@ -175,6 +175,7 @@ class Factorization:
         self._pivot_blocks = []  # the symmetric inertia's pivots: Kii per condensed group, then P
         # 1. condensation: Kii^-1 per element, the Schur complement into the band
         self._condensed = []
+        self._chain = []  # per condensed group: no start node and no end node shared by two elements
         for g, (Kbi, Kib), c in zip(s.disc.groups, matrix.couplings, s.condensed):
             if not c:
                 continue
@@ -196,12 +197,20 @@ class Factorization:
             S = Kbi @ (Kii_inv @ Kib)  # (ne, 12, 12)
             ends = pos[:, [0, -1]]
             for a in range(2):
+                # block (a, b) of every element lands on block row ends[:, a]: where no two elements
+                # share it (a chain of elements), a plain fancy-index update (np.subtract.at, which
+                # handles repeats, cost 3 to 4 times as much)
+                distinct = np.unique(ends[:, a]).size == len(ends)
                 for b in range(2):
-                    np.subtract.at(band, (ends[:, a], bw + ends[:, b] - ends[:, a]),
-                                   S[:, 6 * a:6 * a + 6, 6 * b:6 * b + 6])
+                    at = (ends[:, a], bw + ends[:, b] - ends[:, a])
+                    if distinct:
+                        band[at] -= S[:, 6 * a:6 * a + 6, 6 * b:6 * b + 6]
+                    else:
+                        np.subtract.at(band, at, S[:, 6 * a:6 * a + 6, 6 * b:6 * b + 6])
             dofs = (s.dof0[g.conn[:, 1:-1]][:, :, None] + np.arange(6)).reshape(len(pos), 6 * m)
             edofs = (s.dof0[g.conn[:, [0, -1]]][:, :, None] + np.arange(6)).reshape(len(pos), 12)
             self._condensed.append((dofs, edofs, Kbi, Kib, Kii_inv))
+            self._chain.append(bool(np.unique(ends[:, 0]).size == len(ends) == np.unique(ends[:, 1]).size))
         self._band = band
         # 2. the band: block LU, checked; LAPACK's pivoted LU where it breaks down or is inaccurate
         self.method = "block LU"
@@ -290,9 +299,14 @@ class Factorization:
         B[self._p] = cols  # to the system's ordering
         nb6 = 6 * self._nb
         Z = []
-        for dofs, edofs, Kbi, _, Kii_inv in self._condensed:  # b_e -= Kbi Kii^-1 b_i
+        for (dofs, edofs, Kbi, _, Kii_inv), chain in zip(self._condensed, self._chain):  # b_e -= Kbi Kii^-1 b_i
             z = Kii_inv @ B[dofs]  # (ne, 6m, k)
-            np.subtract.at(B, edofs, Kbi @ z)
+            y = Kbi @ z
+            if chain:  # no two elements share a start (or an end) node: two plain updates
+                B[edofs[:, :6]] -= y[:, :6]
+                B[edofs[:, 6:]] -= y[:, 6:]
+            else:
+                np.subtract.at(B, edofs, y)
             Z.append(z)
         X = np.empty_like(B)
         X[:nb6] = self._band_solve(np.ascontiguousarray(B[:nb6]))
