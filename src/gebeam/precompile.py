@@ -6,7 +6,7 @@ first run on a machine compiles the kernels it needs (8 to 9 s for a Newmark run
 them (``cache=True``): later processes load them in a few tenths of a second.  Jobs started in
 parallel on such an installation would each compile the same kernels; :func:`compile_kernels` does
 it once, by running two small models through every compiled path: the static solver and the
-three integrators, linear and quadratic elements (a group large enough to be condensed), dead and
+three integrators, path-following and buckling (the kept factorisations), linear and quadratic elements (a group large enough to be condensed), dead and
 follower loads, damping, and the stored outputs.  ``tests/test_precompile.py`` checks that the
 built-in examples then compile nothing.
 """
@@ -33,6 +33,9 @@ def compile_kernels() -> float:
                             gb.PointLoad("arm.end", force=(0, 0.01, 0))],
                      damping=[gb.Damping(mu=0.1, kind="linear"), gb.Damping(mu=0.1, kind="angular")])
     gb.solve_static(model, n_steps=1)
+    # path-following and buckling: the kept factorisations (block LU, its solves and checks)
+    gb.solve_path(model, max_steps=2, initial_increment=0.5)
+    gb.solve_buckling(model, n_modes=2)
     for integrator in INTEGRATORS.values():
         gb.solve_dynamic(model, t_end=0.02, dt=0.01, integrator=integrator())
     return time.perf_counter() - t0
