@@ -460,8 +460,11 @@ def test_animation_turns_at_most_0_4_rad_a_frame(name, tmp_path_factory):
     # frames are stored steps: where those are coarser than the bound (P4 flexible, h = 0.5) every
     # stored step is drawn, and no finer motion is made up between them
     assert turn.max() <= 0.4 + 1e-12 or np.all(np.diff(idx) == 1)
-    dt = np.diff(r.t[idx])
-    assert np.ptp(dt[:-1]) <= 1e-9 * max(1.0, r.t[-1])  # a uniform stride (the last may be shorter)
+    if r.info.get("analysis") == "path":  # t is the load factor, not time: a uniform stride of points
+        assert len(set(np.diff(idx)[:-1].tolist())) <= 1
+    else:
+        dt = np.diff(r.t[idx])
+        assert np.ptp(dt[:-1]) <= 1e-9 * max(1.0, r.t[-1])  # a uniform stride (the last may be shorter)
     if name == "spin_up":  # the defect this guards against: every 0.2 s, thinned to 120 frames
         old = plot.frame_steps(r, ex.animation_every, max_turn=None)
         assert plot.turn_between(r, old[:-1], old[1:]).max() > 0.7

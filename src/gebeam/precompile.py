@@ -6,7 +6,8 @@ first run on a machine compiles the kernels it needs (8 to 9 s for a Newmark run
 them (``cache=True``): later processes load them in a few tenths of a second.  Jobs started in
 parallel on such an installation would each compile the same kernels; :func:`compile_kernels` does
 it once, by running two small models through every compiled path: the static solver and the
-three integrators, path-following and buckling (the kept factorisations), linear and quadratic elements (a group large enough to be condensed), dead and
+three integrators, path-following and buckling (the kept factorisations), linear and quadratic
+elements (a group large enough to be condensed), dead and
 follower loads, damping, and the stored outputs.  ``tests/test_precompile.py`` checks that the
 built-in examples then compile nothing.
 """
