@@ -6,8 +6,8 @@ the overrides that make the case (P1 runs its file at h = 0.05 and at h = 0.25) 
 its figures.  :func:`run_example` runs every case, writes its results (HDF5, if h5py is there), the
 figures and an animation into a directory, and returns the paths written.
 
->>> sorted(EXAMPLES)[:3]
-['flying_spaghetti_3d', 'p1_damped_cantilever', 'p2_robot_arm']
+>>> sorted(EXAMPLES)[:4]
+['buckled_column', 'flying_spaghetti_3d', 'lees_frame', 'p1_damped_cantilever']
 >>> EXAMPLES["p2_robot_arm"].model_file.name
 'p2_robot_arm.toml'
 """
