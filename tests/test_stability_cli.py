@@ -68,6 +68,8 @@ def test_path_from_a_model_file(column, tmp_path, capsys):
         assert cp["mode"].shape == (res.X.shape[0], 6)
         assert res.point_kind[cp["step"]] == 2 and res.load_factor[-1] == pytest.approx(1.3, abs=1e-12)
         assert np.all(np.diff(res.arc_length) > 0)
+        ds = res.to_xarray()  # the path's fields under the time dimension
+        assert ds["load_factor"].dims == ("time",) and ds["point_kind"].values[cp["step"]] == 2
     code, out, err = run(capsys, "plot", tmp_path / "column.h5", "--node", "c.end", "--quantity", "uy,angle_z")
     assert code == 0 and (tmp_path / "column_c.end.png").stat().st_size > 1000
     code, out, err = run(capsys, "plot", tmp_path / "column.h5", "--modes")

@@ -83,6 +83,13 @@ XARRAY_VARIABLES = {
     "linear_momentum": ("linear_momentum", ("xyz",), "linear momentum", "F T"),
     "angular_momentum": ("angular_momentum", ("xyz",), "angular momentum about the origin", "F L T"),
 }
+_PATH_VARIABLES = {  # path-following results only (gebeam.stability), on the dimension "time"
+    "load_factor": ("load_factor", (), "load factor of the path's point", "1"),
+    "arc_length": ("arc_length", (), "path length so far (displacements / model size, rotations in rad)", "1"),
+    "n_negative": ("n_negative", (), "negative eigenvalues of the tangent (-1: loads not conservative)", "1"),
+    "det_sign": ("det_sign", (), "sign of the tangent's determinant", "1"),
+    "point_kind": ("point_kind", (), "0 regular, 1 limit point, 2 bifurcation", "1"),
+}
 _PER_STEP = {  # per computed step, on the dimension "step"
     "newton_iterations": ("Newton iterations of the step", "1"),
     "newton_residual": ("relative residual at convergence", "1"),
@@ -214,7 +221,7 @@ class Result:
                                    {"long_name": "node position in the reference configuration", "units": "L"}),
         }
         variables = {}
-        for key, (name, dims, long_name, units) in XARRAY_VARIABLES.items():
+        for key, (name, dims, long_name, units) in {**XARRAY_VARIABLES, **_PATH_VARIABLES}.items():
             if key not in d:
                 continue
             variables[name] = (("time",) + dims, np.asarray(d[key]), {"long_name": long_name, "units": units})
