@@ -289,23 +289,42 @@ def solve_factored(W, piv, m, B):
 
 
 @njit(cache=True, nogil=True)
-def matvec(K, m, X, Y, absolute):
-    """``Y <- A X`` for ``X`` (nn, 6, nc), ``A`` the first nn block rows of the block band ``K``;
-    with ``absolute``, ``Y <- |A| |X|`` (for backward errors)."""
+def backward_error(K, m, B, X):
+    """The normwise backward error ``max|b - A x| / max(|A| |x| + |b|)`` (Oettli & Prager) of each
+    column x of a solution ``X`` (nn, 6, nc) of ``A X = B``, ``A`` the first nn block rows of the
+    block band ``K``, in one sweep; returns the largest (infinite if a residual is NaN)."""
     nn, nc = X.shape[0], X.shape[2]
+    num = np.zeros(nc)
+    den = np.zeros(nc)
+    res = np.empty((6, nc))
+    mag = np.empty((6, nc))
     for k in range(nn):
-        Yk = Y[k]
+        Bk = B[k]
         for r in range(6):
             for c in range(nc):
-                Yk[r, c] = 0.0
+                res[r, c] = Bk[r, c]
+                mag[r, c] = abs(Bk[r, c])
         for d in range(max(-m, -k), min(m, nn - 1 - k) + 1):
             blk = K[k, m + d]
             Xd = X[k + d]
             for r in range(6):
                 for s in range(6):
                     a = blk[r, s]
-                    if absolute:
-                        a = abs(a)
                     for c in range(nc):
-                        x = Xd[s, c]
-                        Yk[r, c] += a * (abs(x) if absolute else x)
+                        t = a * Xd[s, c]
+                        res[r, c] -= t
+                        mag[r, c] += abs(t)
+        for r in range(6):
+            for c in range(nc):
+                v = abs(res[r, c])
+                if not v <= num[c]:
+                    if v != v:
+                        return np.inf
+                    num[c] = v
+                if mag[r, c] > den[c]:
+                    den[c] = mag[r, c]
+    worst = 0.0
+    for c in range(nc):
+        if den[c] > 0.0 and num[c] / den[c] > worst:
+            worst = num[c] / den[c]
+    return worst

@@ -836,3 +836,56 @@ def expand(conn, dof0, X, z, dx):
                 for j in range(6):
                     acc -= X[e, k, 6 * bb + j] * dx[db + j]
             dx[d0 + k] = acc
+
+
+@njit(cache=True, nogil=True)
+def condense_columns(conn, dof0, Kbi, Kii_inv, B):
+    """The condensation of right-hand sides ``B`` (ndof, k) in the system's ordering for a kept
+    factorisation (:class:`gebeam.linalg.Factorization`): per element, ``B_i <- Kii^-1 B_i`` and
+    ``B_b -= Kbi B_i`` (``Kii_inv`` the interior blocks' inverses); :func:`expand_columns`
+    finishes the interior solution after the band solve."""
+    ne, nen = conn.shape
+    m6 = 6 * (nen - 2)
+    nc = B.shape[1]
+    z = np.empty((m6, nc))
+    for e in range(ne):
+        d0 = dof0[conn[e, 1]]
+        Ke = Kii_inv[e]
+        for i in range(m6):
+            for c in range(nc):
+                acc = 0.0
+                for j in range(m6):
+                    acc += Ke[i, j] * B[d0 + j, c]
+                z[i, c] = acc
+        for i in range(m6):
+            for c in range(nc):
+                B[d0 + i, c] = z[i, c]
+        Kb = Kbi[e]
+        for aa in range(2):
+            da = dof0[conn[e, aa * (nen - 1)]]
+            for i in range(6):
+                for c in range(nc):
+                    acc = 0.0
+                    for j in range(m6):
+                        acc += Kb[6 * aa + i, j] * z[j, c]
+                    B[da + i, c] -= acc
+
+
+@njit(cache=True, nogil=True)
+def expand_columns(conn, dof0, X, B):
+    """After the band solve of :func:`condense_columns`' right-hand sides: the interior solution
+    ``x_i = Kii^-1 b_i - X x_b`` (``X = Kii^-1 Kib``), in place in ``B``."""
+    ne, nen = conn.shape
+    m6 = 6 * (nen - 2)
+    nc = B.shape[1]
+    for e in range(ne):
+        d0 = dof0[conn[e, 1]]
+        Xe = X[e]
+        for bb in range(2):
+            db = dof0[conn[e, bb * (nen - 1)]]
+            for i in range(m6):
+                for c in range(nc):
+                    acc = 0.0
+                    for j in range(6):
+                        acc += Xe[i, 6 * bb + j] * B[db + j, c]
+                    B[d0 + i, c] -= acc

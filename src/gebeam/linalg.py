@@ -40,7 +40,7 @@ import numpy as np
 from scipy.linalg import lapack
 from scipy.sparse import csr_matrix
 
-from .compiled import blockband
+from .compiled import blockband, kernels
 
 __all__ = ["SystemMatrix", "Factorization"]
 
@@ -170,47 +170,34 @@ class Factorization:
         self._p = s.node_order
         nb, bw = s._n_band_nodes, s.block_bandwidth
         self._nb, self._bw = nb, bw
-        band = matrix.blocks[:nb].copy()  # the matrix is left intact
+        blocks = matrix.blocks.copy()  # the matrix is left intact; the Schur complements go in here
         sign, logdet = 1.0, 0.0
         self._pivot_blocks = []  # the symmetric inertia's pivots: Kii per condensed group, then P
-        # 1. condensation: Kii^-1 per element, the Schur complement into the band
+        # 1. condensation (kernels.condense, as in Newton's solve: X = Kii^-1 Kib, Kbb -= Kbi X), with
+        # Kii^-1 kept for the right-hand sides (kernels.condense_columns, kernels.expand_columns)
         self._condensed = []
-        self._chain = []  # per condensed group: no start node and no end node shared by two elements
         for g, (Kbi, Kib), c in zip(s.disc.groups, matrix.couplings, s.condensed):
             if not c:
                 continue
-            pos = s.perm[g.conn]  # (ne, nen) node positions
-            inner = pos[:, 1:-1]
-            m = inner.shape[1]
-            Kii = np.empty((len(pos), m, 6, m, 6))
+            inner = s.perm[g.conn[:, 1:-1]]  # (ne, m) node positions
+            ne, m = inner.shape
+            Kii = np.empty((ne, m, 6, m, 6))
             for a in range(m):
                 for b in range(m):
                     Kii[:, a, :, b, :] = matrix.blocks[inner[:, a], bw + inner[:, b] - inner[:, a]]
-            Kii = Kii.reshape(len(pos), 6 * m, 6 * m)
+            Kii = Kii.reshape(ne, 6 * m, 6 * m)
             sg, ld = np.linalg.slogdet(Kii)
             if np.any(sg == 0) or not np.all(np.isfinite(ld)):
                 raise np.linalg.LinAlgError("singular matrix (interior nodes of a condensed element)")
             sign *= float(np.prod(sg))
             logdet += float(np.sum(ld))
             self._pivot_blocks.append(Kii)
-            Kii_inv = np.linalg.inv(Kii)
-            S = Kbi @ (Kii_inv @ Kib)  # (ne, 12, 12)
-            ends = pos[:, [0, -1]]
-            for a in range(2):
-                # block (a, b) of every element lands on block row ends[:, a]: where no two elements
-                # share it (a chain of elements), a plain fancy-index update (np.subtract.at, which
-                # handles repeats, cost 3 to 4 times as much)
-                distinct = np.unique(ends[:, a]).size == len(ends)
-                for b in range(2):
-                    at = (ends[:, a], bw + ends[:, b] - ends[:, a])
-                    if distinct:
-                        band[at] -= S[:, 6 * a:6 * a + 6, 6 * b:6 * b + 6]
-                    else:
-                        np.subtract.at(band, at, S[:, 6 * a:6 * a + 6, 6 * b:6 * b + 6])
-            dofs = (s.dof0[g.conn[:, 1:-1]][:, :, None] + np.arange(6)).reshape(len(pos), 6 * m)
-            edofs = (s.dof0[g.conn[:, [0, -1]]][:, :, None] + np.arange(6)).reshape(len(pos), 12)
-            self._condensed.append((dofs, edofs, Kbi, Kib, Kii_inv))
-            self._chain.append(bool(np.unique(ends[:, 0]).size == len(ends) == np.unique(ends[:, 1]).size))
+            Kbi, X = Kbi.copy(), Kib.copy()
+            if kernels.condense(g.conn, s.dof0, blocks, bw, Kbi, X, np.zeros(s.ndof), X, np.zeros((ne, 6 * m)),
+                                np.zeros(6 * nb)):
+                raise np.linalg.LinAlgError("singular matrix (interior nodes of a condensed element)")
+            self._condensed.append((g.conn, Kbi, np.linalg.inv(Kii), X))
+        band = blocks[:nb]
         self._band = band
         # 2. the band: block LU, checked; LAPACK's pivoted LU where it breaks down or is inaccurate
         self.method = "block LU"
@@ -268,17 +255,9 @@ class Factorization:
         return X.reshape(B.shape)
 
     def _backward_error(self, B, X):
-        nb, bw = self._nb, self._bw
-        X3 = np.ascontiguousarray(X.reshape(nb, 6, -1))
-        AX, AbsX = np.empty_like(X3), np.empty_like(X3)
-        blockband.matvec(self._band, bw, X3, AX, False)
-        blockband.matvec(self._band, bw, X3, AbsX, True)
-        B3 = B.reshape(nb, 6, -1)
-        den = float(np.max(AbsX + np.abs(B3))) if B3.size else 0.0
-        num = float(np.max(np.abs(B3 - AX))) if B3.size else 0.0
-        if not np.isfinite(num):
-            return np.inf
-        return num / den if den > 0 else 0.0
+        nb = self._nb
+        return blockband.backward_error(self._band, self._bw, np.ascontiguousarray(B.reshape(nb, 6, -1)),
+                                        np.ascontiguousarray(X.reshape(nb, 6, -1)))
 
     def _band_solve(self, B):
         if self.method == "block LU":
@@ -297,19 +276,10 @@ class Factorization:
         cols = b.reshape(b.shape[0], -1)
         B = np.empty_like(cols)
         B[self._p] = cols  # to the system's ordering
-        nb6 = 6 * self._nb
-        Z = []
-        for (dofs, edofs, Kbi, _, Kii_inv), chain in zip(self._condensed, self._chain):  # b_e -= Kbi Kii^-1 b_i
-            z = Kii_inv @ B[dofs]  # (ne, 6m, k)
-            y = Kbi @ z
-            if chain:  # no two elements share a start (or an end) node: two plain updates
-                B[edofs[:, :6]] -= y[:, :6]
-                B[edofs[:, 6:]] -= y[:, 6:]
-            else:
-                np.subtract.at(B, edofs, y)
-            Z.append(z)
-        X = np.empty_like(B)
-        X[:nb6] = self._band_solve(np.ascontiguousarray(B[:nb6]))
-        for (dofs, edofs, _, Kib, Kii_inv), z in zip(self._condensed, Z):  # x_i = z - Kii^-1 Kib x_e
-            X[dofs] = z - Kii_inv @ (Kib @ X[edofs])
-        return self.system.expand_ties(X[self._p]).reshape(b.shape)  # tied DOFs: their masters' values
+        dof0, nb6 = self.system.dof0, 6 * self._nb
+        for conn, Kbi, Kii_inv, _ in self._condensed:  # b_i <- Kii^-1 b_i, b_e -= Kbi b_i
+            kernels.condense_columns(conn, dof0, Kbi, Kii_inv, B)
+        B[:nb6] = self._band_solve(np.ascontiguousarray(B[:nb6]))
+        for conn, _, _, X in self._condensed:  # x_i = Kii^-1 b_i - X x_e
+            kernels.expand_columns(conn, dof0, X, B)
+        return self.system.expand_ties(np.take(B, self._p, axis=0)).reshape(b.shape)  # ties: masters' values
