@@ -122,6 +122,9 @@ def test_outputs_are_valid(name, tmp_path_factory):
             if p.suffix == ".gif":
                 assert im.n_frames >= 5
     assert all(r.t[-1] > 0 for r in res.values())
+    # no converged step of a shipped example is taken for a spurious root (gebeam.solver.StepCheck;
+    # the full-length runs: python benchmarks/step_check.py)
+    assert all(r.info["rejected_steps"] == 0 and r.info["step_cuts"] == 0 for r in res.values())
 
 
 def test_run_example_writes_everything(tmp_path):

@@ -119,12 +119,14 @@ def test_never_overwrites_without_permission(tmp_path):
 def test_failed_run_keeps_converged_steps_and_why(tmp_path):
     path = tmp_path / "fail.h5"
     writer = ResultsWriter(path, model_text="", meta={})
-    analysis = gb.Analysis(t_end=30.0, dt=1.0, max_cuts=0)  # P4 at h = 1 fails after some steps (t = 13)
+    # P4 at h = 1 fails after some steps: the step to t = 12 turns a node by 2.1 rad, rejected as a
+    # spurious root (its successor failed to converge at t = 13 when it was taken)
+    analysis = gb.Analysis(t_end=30.0, dt=1.0, max_cuts=0)
     with pytest.raises(gb.ConvergenceError) as err:
         gb.run(p4_model(), analysis, observer=writer)
     writer.close("failed", str(err.value))
     with load_results(path) as r:
-        assert r.status == "failed" and "no convergence" in r.message
+        assert r.status == "failed" and "spurious root" in r.message
         # every converged step is stored (the initial state, then steps 1 .. failed step - 1)
         assert r.n_steps == err.value.result.n_steps == err.value.step >= 2
         assert np.array_equal(r.x, err.value.result.x)

@@ -79,11 +79,14 @@ def test_old_style_progress_still_works():
 
 
 def test_gives_up_with_a_clear_message_and_keeps_the_converged_steps():
+    # at the user's step, the step to t = 17 converges to a root that turns the end node by 1.98 rad
+    # (gebeam.solver.StepCheck rejects it; cut steps get past it, tests/test_step_check.py)
     with pytest.raises(gb.ConvergenceError) as err:
-        gb.solve_dynamic(p4_flexible(), t_end=20.0, dt=H, max_cuts=2, output_every=2)
+        gb.solve_dynamic(p4_flexible(), t_end=20.0, dt=H, max_cuts=0, output_every=2)
     e = err.value
     msg = str(e)
-    assert "\n" not in msg and "smallest step 0.125" in msg and "relative residual" in msg and "t = " in msg
+    assert "\n" not in msg and "smallest step 0.5" in msg and "relative residual" in msg and "t = " in msg
+    assert "rejected" in msg and "spurious root" in msg
     assert e.step >= 23 and e.time > 11.0 and e.residual > 0 and e.iteration >= 1
     res = e.result
     assert _on_grid(res) and _all_finite(res)

@@ -80,10 +80,14 @@ def summary(result, wall_time=None, status="completed", info=None) -> str:
     cuts = int(result.info.get("step_cuts", 0) or 0)
     if cuts:
         head += f", {cuts} step cut{'s' if cuts > 1 else ''}"
+    info = result.info if info is None else info
+    rejected = int(info.get("rejected_steps", 0) or 0)
+    if rejected:
+        head += (f", {rejected} converged step{'s' if rejected > 1 else ''} rejected as spurious roots and "
+                 "cut (first: " + str(info.get("first_rejection", "")) + ")")
     if wall_time is not None:
         head += f", wall time {wall_time:.2f} s"
     lines.append(head)
-    info = result.info if info is None else info
     if kind == "path" and info.get("stop"):
         lines[-1] += f" (stopped: {info['stop']})"
     for k, cp in enumerate(result.info.get("critical_points") or info.get("critical_points") or []):

@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import inspect
+import math
 import time as _time
 import warnings
 
@@ -429,7 +430,7 @@ def solve_dynamic(model: Model, t_end: float, dt: float, integrator=None, newton
     if not keep_history and observer is None:
         raise ValueError("keep_history=False needs an observer that keeps the stored steps")
     march = dict(t0=t0, dt=float(dt), output_every=int(output_every), max_cuts=int(max_cuts),
-                 step0=0, level=0, easy=0, w_ext=0.0, w_damp=0.0)
+                 step0=0, level=0, easy=0, w_ext=0.0, w_damp=0.0, energy_scale=0.0)
     return _march(system, state, float(t_end), integrator, settings, march, sections, progress, observer,
                   store_initial=True, keep_history=keep_history)
 
@@ -478,6 +479,8 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
     tell = progress is not None and _accepts(progress, "cuts") and _accepts(progress, "dt")
     wall = _time.perf_counter()
     sub = _SubSteps(max_cuts, march["level"], march["easy"])
+    check = StepCheck(system, state, march.get("energy_scale", 0.0))
+    info["rejected_steps"] = 0
     for k, t1 in enumerate(times):
         sub.begin(float(state.t), float(t1))
         iters, h_min, res = 0, np.inf, None
@@ -485,41 +488,57 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
             ts = sub.end()
             new, res, th = integrator.step(system, state, ts, settings)
             _add_timings(info, res)
-            if not res.converged or not _finite(new):
-                if not sub.failed():
-                    rr = res.residuals[-1] if res.residuals else float("nan")
-                    if res.converged:
-                        why = "the new state is not finite"
-                    elif res.message.startswith("no convergence"):
-                        why = "no convergence"
-                    else:
-                        why = res.message
-                    if rec.pending is not None:  # keep the last converged user step
-                        rec.store(*rec.pending)
-                        rec.pending = None
-                    t_at = float(state.t)
-                    msg = (f"time step {step0 + k + 1} to t = {float(t1):.6g} failed at t = {t_at:.6g} even "
-                           f"with the smallest step {ts - t_at:.3g} (dt = {dt:g} halved {max_cuts} times): "
-                           f"{why}, Newton iterations {res.iterations}, relative residual {rr:.3e}")
-                    info["wall_time"] = _time.perf_counter() - wall
-                    raise ConvergenceError(msg, rec.result(info, rec.last_state), time=ts,
-                                           step=step0 + k + 1, iteration=res.iterations,
-                                           residual=res.residuals[-1] if res.residuals else None)
-                continue
-            f1 = system.external_forces(new, new.t).copy()
-            fd1 = _damping_force(system, new)
-            inc = np.concatenate([new.x - state.x, th], axis=1)  # the step's displacements, rotations
-            w_ext += 0.5 * float(np.vdot(f0 + f1, inc))  # trapezoidal work of the loads
-            if fd0 is not None or fd1 is not None:
-                w_damp += 0.5 * float(np.vdot(sum(f for f in (fd0, fd1) if f is not None), inc))
-            f0, fd0 = f1, fd1
-            h_min = min(h_min, ts - float(state.t))
-            state = new
-            iters += res.iterations
-            sub.converged(res.iterations)
+            rejected = None
+            if res.converged and _finite(new):
+                f1 = system.external_forces(new, new.t).copy()
+                fd1 = _damping_force(system, new)
+                inc = np.concatenate([new.x - state.x, th], axis=1)  # the step's displacements, rotations
+                dw_ext = 0.5 * float(np.vdot(f0 + f1, inc))  # trapezoidal work of the loads
+                dw_damp = 0.0
+                if fd0 is not None or fd1 is not None:
+                    dw_damp = 0.5 * float(np.vdot(sum(f for f in (fd0, fd1) if f is not None), inc))
+                rejected = check(state, new, dw_ext, dw_damp)
+                if rejected is None:
+                    w_ext += dw_ext
+                    w_damp += dw_damp
+                    check.accept(w_ext, w_damp)
+                    f0, fd0 = f1, fd1
+                    h_min = min(h_min, ts - float(state.t))
+                    state = new
+                    iters += res.iterations
+                    sub.converged(res.iterations)
+                    continue
+                info["rejected_steps"] += 1
+                info.setdefault("first_rejection", f"t = {ts:.6g}: {rejected}")
+            if not sub.failed():
+                rr = res.residuals[-1] if res.residuals else float("nan")
+                if rejected is not None:
+                    why = f"the converged step was rejected: {rejected}"
+                elif res.converged:
+                    why = "the new state is not finite"
+                elif res.message.startswith("no convergence"):
+                    why = "no convergence"
+                else:
+                    why = res.message
+                if rec.pending is not None:  # keep the last converged user step
+                    rec.store(*rec.pending)
+                    rec.pending = None
+                t_at = float(state.t)
+                msg = (f"time step {step0 + k + 1} to t = {float(t1):.6g} failed at t = {t_at:.6g} even "
+                       f"with the smallest step {ts - t_at:.3g} (dt = {dt:g} halved {max_cuts} times): "
+                       f"{why}, Newton iterations {res.iterations}, relative residual {rr:.3e}")
+                if getattr(integrator, "name", "") == "newmark" and getattr(integrator, "gamma", 0) == 0.5:
+                    msg += ("; the trapezoidal rule does not damp the modes a step cannot resolve: "
+                            "integrator generalized_alpha keeps such runs stable (docs/integrators.md)")
+                info["wall_time"] = _time.perf_counter() - wall
+                info["step_check"] = dict(check.largest)
+                raise ConvergenceError(msg, rec.result(info, rec.last_state), time=ts,
+                                       step=step0 + k + 1, iteration=res.iterations,
+                                       residual=res.residuals[-1] if res.residuals else None)
         info["step_cuts"] += sub.cuts
         rec.step_stats(float(t1), res, iterations=iters, cuts=sub.cuts, substeps=sub.substeps, min_step=h_min)
-        march.update(step0=step0 + k + 1, level=sub.level, easy=sub.easy, w_ext=w_ext, w_damp=w_damp)
+        march.update(step0=step0 + k + 1, level=sub.level, easy=sub.easy, w_ext=w_ext, w_damp=w_damp,
+                     energy_scale=check.scale)
         if (step0 + k + 1) % oe == 0 or k == n_steps - 1:
             rec.pending = None
             rec.store(state, w_ext, w_damp)
@@ -532,7 +551,78 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
             else:
                 progress(float(t1), step0 + k + 1, iters)
     info["wall_time"] = _time.perf_counter() - wall
+    info["step_check"] = dict(check.largest)
     return rec.result(info, state)
+
+
+# Acceptance of a converged step (docs/integrators.md, "Spurious roots").  Newton can converge to
+# a root of the step's equations that is no approximation of the motion: in seed P3 run to t = 300
+# a step at t = 38.00 turns a tip node by 2.87 rad in 0.01 s and creates 8.8e7 of energy in a
+# system that never held more than 5e4.  Measured on every step of the built-in examples (their
+# shipped steps, including the deliberately coarse h = 0.25 and 0.5 cases): the largest nodal
+# rotation per step is 1.09 rad (P4 flexible, h = 0.5; all others below 0.26), the largest energy
+# jump 0.24 of the scale below (the same run; all others below 0.035).  The spurious step: 2.87 rad
+# and 1650.
+MAX_STEP_ROTATION = 0.5 * np.pi  # rad per step: below pi, where a rotation increment aliases
+ENERGY_JUMP = 1.0  # a step's energy error may not exceed all the energy the run has held
+
+
+def _energy(system: System, state: State) -> float:
+    """Kinetic + strain energy of ``state`` (as :class:`Recorder` stores it)."""
+    system.begin(want_K=False)
+    strain, _, _ = system.internal(state, want_K=False)
+    p = system._nodal_momenta(state)
+    e_rot = float(np.einsum("ni,nij,nj->", state.W, system.disc.J_node, state.W))
+    return float(strain) + 0.5 * (float(np.vdot(p, state.v)) + e_rot)
+
+
+class StepCheck:
+    """Whether a converged step is an approximation of the motion, or a spurious root of the step's
+    equations, to be rejected and cut like a failed step.  Rejected: a step that turns a node by
+    more than ``MAX_STEP_ROTATION`` (no second-order scheme resolves a rotation of a quarter turn
+    per step, and past pi the increment aliases), or whose energy balance (kinetic + strain energy
+    minus the work of loads and damping) changes by more than ``ENERGY_JUMP`` times the scale of
+    the run's energies (the largest kinetic + strain energy and work so far, and the step's work).
+    A consistent scheme changes the balance by O(h^3) of it per step (energy-momentum: by the
+    Newton tolerance; generalised-alpha: its numerical dissipation, a fraction of the energy of
+    the damped modes).  Models with prescribed motions skip the energy test: the work of their
+    reactions is not in the balance.  ``scale`` carries over through restarts (``march``)."""
+
+    def __init__(self, system: System, state: State, scale: float = 0.0):
+        self.system = system
+        self.energy = not system.prescribed
+        self.E0 = _energy(system, state) if self.energy else 0.0
+        self.scale = max(float(scale), abs(self.E0))
+        self.E1 = self.E0
+        self.rot = self.jump = 0.0  # of the step checked last
+        self.largest = {"rotation": 0.0, "energy_jump": 0.0}  # over the accepted steps
+
+    def __call__(self, s0: State, s1: State, dw_ext: float, dw_damp: float):
+        """None if the step from ``s0`` to ``s1`` (work increments ``dw_ext``, ``dw_damp``) is
+        accepted, else the reason."""
+        # the angle of q1 q0^* is 2 acos(|q1 . q0|) (its scalar part is the 4-vector dot product)
+        dots = np.abs(np.einsum("ni,ni->n", s1.q, s0.q))
+        node = int(np.argmin(dots))
+        rot = self.rot = 2.0 * math.acos(min(float(dots[node]), 1.0))
+        if not rot <= MAX_STEP_ROTATION:
+            return (f"node {node} turns by {rot:.3g} rad in one step of {s1.t - s0.t:.3g} (more than "
+                    f"{MAX_STEP_ROTATION:.3g} rad: a spurious root)")
+        if self.energy:
+            self.E1 = _energy(self.system, s1)
+            jump = abs(self.E1 - self.E0 - dw_ext + dw_damp)
+            scale = max(self.scale, abs(dw_ext) + abs(dw_damp))
+            self.jump = jump / scale if scale > 0 else (0.0 if jump == 0 else np.inf)
+            if not jump <= ENERGY_JUMP * scale:
+                return (f"its energy balance changes by {jump:.3g} in one step of {s1.t - s0.t:.3g}, "
+                        f"more than the largest energy of the run so far ({scale:.3g}): a spurious root")
+        return None
+
+    def accept(self, w_ext: float, w_damp: float):
+        """The step just checked is taken; ``w_ext``, ``w_damp``: the work totals after it."""
+        self.E0 = self.E1
+        self.scale = max(self.scale, abs(self.E1), abs(w_ext), abs(w_damp))
+        self.largest["rotation"] = max(self.largest["rotation"], self.rot)
+        self.largest["energy_jump"] = max(self.largest["energy_jump"], self.jump)
 
 
 def _finite(state: State) -> bool:

@@ -129,7 +129,8 @@ def _state_arrays(state) -> dict:
 def _march_arrays(march) -> dict:
     if march is None:
         return {}
-    return {"march_float": np.array([march["t0"], march["dt"], march["w_ext"], march["w_damp"]]),
+    return {"march_float": np.array([march["t0"], march["dt"], march["w_ext"], march["w_damp"],
+                                     march.get("energy_scale", 0.0)]),
             "march_int": np.array([march["output_every"], march["max_cuts"], march["step0"], march["level"],
                                    march["easy"]], dtype=np.int64)}
 
@@ -441,6 +442,11 @@ class ResultsWriter:
                     cp = f.create_group("checkpoint")
                     for s in ("slot0", "slot1"):
                         src.copy(src["checkpoint"][f"slot{slot}"], cp, name=s)
+                        mf = cp[s].get("march_float")
+                        if mf is not None and mf.shape[0] < 5:  # a file from before the step check
+                            padded = np.concatenate([mf[()], np.zeros(5 - mf.shape[0])])
+                            del cp[s]["march_float"]
+                            cp[s].create_dataset("march_float", data=padded)
                     f.create_dataset("progress", data=np.array([rows, steps, 0], dtype=np.int64))
                 src.close()
                 os.replace(tmp, path)
@@ -597,7 +603,8 @@ def _read_state(group, n_groups):
         mf, mi = g["march_float"], g["march_int"]
         march = {"t0": float(mf[0]), "dt": float(mf[1]), "w_ext": float(mf[2]), "w_damp": float(mf[3]),
                  "output_every": int(mi[0]), "max_cuts": int(mi[1]), "step0": int(mi[2]),
-                 "level": int(mi[3]), "easy": int(mi[4])}
+                 "level": int(mi[3]), "easy": int(mi[4]),
+                 "energy_scale": float(mf[4]) if mf.size > 4 else 0.0}  # files before the step check: 4
     return state, march
 
 
