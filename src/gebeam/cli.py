@@ -26,6 +26,27 @@ from gebeam.progress import RunProgress
 __all__ = ["main", "build_parser", "UserError"]
 
 
+def _print(*args, **kwargs):
+    """``print`` to stdout that a closed pipe does not break (``gebeam run m.toml | head -1``):
+    once the reader has gone, stdout goes to /dev/null (also for the interpreter's last flush) and
+    the command goes on to its own exit status."""
+    try:
+        print(*args, **kwargs)
+        if kwargs.get("flush"):
+            sys.stdout.flush()
+    except BrokenPipeError:
+        _stdout_gone()
+
+
+def _stdout_gone():
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):  # no file descriptor behind sys.stdout (a test's capture)
+        pass
+
+
 class UserError(Exception):
     """A problem with the user's input: reported in one line, exit status 2."""
 
@@ -69,7 +90,7 @@ def summary(result, wall_time=None, status="completed", info=None) -> str:
     its = np.asarray(d.get("newton_iterations", []))
     n = int(its.size)
     t = d["t"]
-    kind = result.info.get("analysis", "dynamic")
+    kind = (info or {}).get("analysis") or result.info.get("analysis", "dynamic")
     lines = []
     what = {"static": "load steps", "path": "path steps", "buckling": "base state"}.get(kind, "time steps")
     head = f"{status}: {n} {what}" if kind != "buckling" else f"{status}: linearised buckling"
@@ -102,11 +123,16 @@ def summary(result, wall_time=None, status="completed", info=None) -> str:
     tm, march = info.get("timings"), info.get("wall_time")
     if tm and march:
         rest = max(float(march) - sum(tm.values()), 0.0)
-        stage = {"path": "path-following", "buckling": "buckling analysis"}.get(kind, "time stepping")
+        stage = {"path": "path-following", "buckling": "buckling analysis", "static": "load stepping"}.get(
+            kind, "time stepping")
         lines.append(f"{stage} {march:.3g} s: assembly {tm['assembly']:.3g} s, residuals alone "
                      f"{tm['residual']:.3g} s, linear solves {tm['solve']:.3g} s, updates {tm['update']:.3g} s, "
                      f"the rest (predictors, work of the loads, storing results) {rest:.3g} s")
-    if len(t) and kind != "buckling":
+    if len(t) and kind == "static":
+        # no energy balance: the work of the loads along a static load path is only approximated by
+        # the load steps (trapezoidal in the load factor, exact for a linear response alone)
+        lines.append(f"strain energy at load factor {t[-1]:.6g}: {float(d['strain_energy'][-1]):.6g}")
+    elif len(t) and kind != "buckling":
         E = d["kinetic_energy"] + d["strain_energy"]
         left = float(E[-1] - E[0])
         right = float(d["external_work"][-1] - d["damping_work"][-1])
@@ -133,7 +159,7 @@ def _fmt_float(x: float) -> str:
 def cmd_run(args) -> int:
     import gebeam as gb
     from gebeam.io.model_file import dumps_model, load_model
-    from gebeam.solver import ConvergenceError
+    from gebeam.solver import ConvergenceError, SingularModelError
 
     if args.resume:
         return _resume(args)
@@ -147,10 +173,12 @@ def cmd_run(args) -> int:
     out = Path(args.output) if args.output else model_path.with_suffix(".h5")
     if out.resolve() == model_path.resolve():
         raise UserError(f"{out}: the results file would replace the model file; choose another -o")
+    if out.is_dir():
+        raise UserError(f"{out}: is a directory; give a results file name (e.g. {out / model_path.stem}.h5)")
+    if not out.parent.is_dir():
+        raise UserError(f"{out.parent}: no such directory (for the results file {out.name})")
     if out.exists() and not args.overwrite:
         raise UserError(f"{out}: results file exists; use --overwrite to replace it or -o for another name")
-    if out.is_dir():
-        raise UserError(f"{out}: is a directory")
     hdf5 = _need("gebeam.io.hdf5", "io")
     meta = {"model_file": str(model_path), "overrides": " ".join(overrides), "gebeam_version": gb.__version__}
     try:
@@ -165,18 +193,31 @@ def cmd_run(args) -> int:
     try:
         # the file keeps the history: memory holds one stored step, however long the run
         run = gb.run(model, analysis, observer=writer, progress=progress, keep_history=False)
+        writer.close("completed")
+    except hdf5.ResultsWriteError as e:
+        progress.clear()
+        _close_quietly(writer, "failed", str(e))
+        return _write_failed(hdf5, out, e)
+    except SingularModelError as e:  # found before anything is written
+        progress.clear()
+        _close_quietly(writer, "failed", str(e))
+        raise UserError(f"{model_path}: {e}") from None
     except ConvergenceError as e:
         progress.clear()
-        writer.close("failed", str(e))
+        try:
+            writer.close("failed", str(e))
+        except hdf5.ResultsWriteError as we:
+            print(f"gebeam: analysis failed: {e}", file=sys.stderr)
+            return _write_failed(hdf5, out, we)
         print(f"gebeam: analysis failed: {e}", file=sys.stderr)
         if e.result is not None and not args.quiet:
             with hdf5.load_results(out) as stored:
-                print(summary(stored, time.perf_counter() - t0, status="failed", info=e.result.info))
+                _print(summary(stored, time.perf_counter() - t0, status="failed", info=e.result.info))
         print(f"results so far: {out}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         progress.clear()
-        writer.close("interrupted", "interrupted by the user")
+        _close_quietly(writer, "interrupted", "interrupted by the user")
         print(f"gebeam: interrupted; results so far: {out}", file=sys.stderr)
         return 130
     except BaseException as e:
@@ -187,12 +228,34 @@ def cmd_run(args) -> int:
             pass
         raise
     progress.clear()
-    writer.close("completed")
     if not args.quiet:
         with hdf5.load_results(out) as stored:
-            print(summary(stored, time.perf_counter() - t0, info=run.info))
-        print(f"results: {out}")
+            _print(summary(stored, time.perf_counter() - t0, info=run.info))
+        _print(f"results: {out}")
     return 0
+
+
+def _close_quietly(writer, status, message):
+    """Close a results writer after another error, which is the one reported."""
+    try:
+        writer.close(status, message)
+    except Exception:  # noqa: BLE001 - already failed: the first error is the one to report
+        pass
+
+
+def _write_failed(hdf5, path, err) -> int:
+    """Report a results file that could not be written (exit 1): what is readable in it and how
+    to go on."""
+    try:
+        with hdf5.load_results(path) as stored:
+            kept = (f"the {stored.n_steps} stored steps up to t = {float(stored.t[-1]):.6g} are in {path} "
+                    f"(status {stored.status!r})")
+            resumable = stored.final_state is not None and stored.info.get("analysis") == "dynamic"
+    except Exception:  # noqa: BLE001 - nothing readable was written
+        kept, resumable = f"{path} holds no complete step", False
+    how = f"; free space, then continue with: gebeam run --resume {path}" if resumable else ""
+    print(f"gebeam run: error: {err}; {kept}{how}", file=sys.stderr)
+    return 1
 
 
 def _resume(args) -> int:
@@ -223,6 +286,12 @@ def _resume(args) -> int:
     t0 = time.perf_counter()
     try:
         result = hdf5.resume(path, t_end=args.t_end, progress=progress)
+    except hdf5.ResultsWriteError as e:
+        progress.clear()
+        if "file is unchanged" in str(e):  # the copy to continue in could not be written
+            print(f"gebeam run: error: {e}", file=sys.stderr)
+            return 1
+        return _write_failed(hdf5, path, e)
     except hdf5.ResultsFileError as e:
         progress.clear()
         raise UserError(str(e)) from None
@@ -236,8 +305,8 @@ def _resume(args) -> int:
         return 1
     progress.clear()
     if not args.quiet:
-        print(summary(result, time.perf_counter() - t0))
-        print(f"results: {path}")
+        _print(summary(result, time.perf_counter() - t0))
+        _print(f"results: {path}")
     return 0
 
 
@@ -311,7 +380,7 @@ def cmd_plot(args) -> int:
         plot.plot_path(result, args.node, quantities, out)
     else:
         plot.plot_history(result, args.node, quantities, out)
-    print(out)
+    _print(out)
     return 0
 
 
@@ -330,7 +399,7 @@ def cmd_snapshots(args) -> int:
     result = _load_results(args.results)
     plot = _need("gebeam.plot", "plot")
     plot.plot_snapshots(result, args.every, out)
-    print(out)
+    _print(out)
     return 0
 
 
@@ -341,7 +410,7 @@ def cmd_animate(args) -> int:
     result = _load_results(args.results)
     plot = _need("gebeam.plot", "plot")
     plot.animate(result, out)
-    print(out)
+    _print(out)
     return 0
 
 
@@ -366,7 +435,7 @@ def cmd_export(args) -> int:
         csv = _need("gebeam.io.csv")
         written = csv.export_csv(result, args.node, out, overwrite=args.overwrite) or out
     for p in written if isinstance(written, (list, tuple)) else [written]:
-        print(p)
+        _print(p)
     return 0
 
 
@@ -404,7 +473,7 @@ def cmd_examples(args) -> int:
     width = max((len(n) for n in ex.EXAMPLES), default=0)
     for name, e in ex.EXAMPLES.items():
         desc = " ".join(str(e.description).split())
-        print(f"{name:<{width}}  {desc}")
+        _print(f"{name:<{width}}  {desc}")
     return 0
 
 
@@ -454,7 +523,7 @@ def cmd_example(args) -> int:
         if args.set:
             raise UserError("--set goes with --run (edit the copied model file otherwise)")
         for p in _copy_models(e, directory, args.overwrite):
-            print(p)
+            _print(p)
         return 0
     from gebeam.io.errors import ModelFileError
     from gebeam.solver import ConvergenceError
@@ -485,7 +554,7 @@ def cmd_example(args) -> int:
     if not args.quiet:
         print("files written:")
     for p in written:
-        print(p)
+        _print(p)
     return 0
 
 
@@ -619,24 +688,48 @@ def cmd_compile(args):
     from gebeam.precompile import compile_kernels
 
     if not (args.jit or os.environ.get("GEBEAM_JIT")):  # JIT runs want numba's cache filled
-        print(f"gebeam's ahead-of-time kernels: {compiled.AOT_STATUS}")
+        _print(f"gebeam's ahead-of-time kernels: {compiled.AOT_STATUS}")
         if compiled.AOT is not None:
             return 0
-        print("building them for this CPU (about 35 s) ...", flush=True)
+        _print("building them for this CPU (about 35 s) ...", flush=True)
         try:
             aot.build(aot.PACKAGE_DIR)
         except Exception as e:  # no C compiler, no setuptools, a read-only installation, ...
-            print(f"the build failed ({type(e).__name__}: {e}); filling numba's cache instead", flush=True)
+            _print(f"the build failed ({type(e).__name__}: {e}); filling numba's cache instead", flush=True)
         else:
-            print(f"built into {aot.PACKAGE_DIR}: in use from the next run on")
+            _print(f"built into {aot.PACKAGE_DIR}: in use from the next run on")
             return 0
-    seconds = compile_kernels()
-    print(f"gebeam's kernels compiled into numba's cache (or loaded from it) in {seconds:.1f} s")
+    if compiled.AOT is not None:  # this process runs the ahead-of-time build: JIT runs are another's
+        import subprocess
+
+        code = "from gebeam.precompile import compile_kernels; print(compile_kernels())"
+        env = {**os.environ, "GEBEAM_JIT": "1"}
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+        if out.returncode != 0:
+            lines = out.stderr.strip().splitlines()
+            print(f"gebeam compile: error: filling numba's cache failed: {lines[-1] if lines else out.returncode}",
+                  file=sys.stderr)
+            return 1
+        seconds = float(out.stdout.split()[-1])
+    else:
+        seconds = compile_kernels()
+    _print(f"gebeam's kernels compiled into numba's cache (or loaded from it) in {seconds:.1f} s")
     return 0
 
 
 def main(argv=None) -> int:
-    """Entry point of the ``gebeam`` command; returns the exit status."""
+    """Entry point of the ``gebeam`` command; returns the exit status.  Output to a pipe whose
+    reader has gone (``| head -1``) ends quietly, with the command's own status."""
+    try:
+        status = _main(argv)
+        sys.stdout.flush()
+    except BrokenPipeError:  # --help or --version into a closed pipe, or the last flush
+        _stdout_gone()
+        return 0
+    return status
+
+
+def _main(argv=None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -653,6 +746,9 @@ def main(argv=None) -> int:
         msg = " ".join(str(e).split("\n"))
         print(f"gebeam {args.command}: error: {msg}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # stdout closed by its reader (a pipe to head): nothing more to say
+        _stdout_gone()
+        return 0
     except (FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError, PermissionError) as e:
         print(f"gebeam {args.command}: error: {e}", file=sys.stderr)
         return 2

@@ -28,7 +28,8 @@ from .newton import TIMED, NewtonSettings
 from .results import Result
 from .system import State, System
 
-__all__ = ["ConvergenceError", "NoLoadWarning", "solve_static", "solve_dynamic", "continue_dynamic", "Recorder"]
+__all__ = ["ConvergenceError", "NoLoadWarning", "SingularModelError", "free_rigid_motions", "solve_static",
+           "solve_dynamic", "continue_dynamic", "Recorder"]
 
 
 class ConvergenceError(RuntimeError):
@@ -239,6 +240,67 @@ def no_load_message(model: Model, analysis: Static) -> str | None:
             f"times) to follow the amplitudes in pseudo-time, or set analysis.static.time")
 
 
+class SingularModelError(ValueError):
+    """A static model whose stiffness is singular whatever the load: it can move as a rigid body
+    (no supports, or too few), so no static equilibrium is defined."""
+
+
+_AXES = "xyz"
+
+
+def free_rigid_motions(system: System) -> list[str]:
+    """The rigid-body motions the supports leave free, one description per independent motion,
+    for each connected part of the mesh: the infinitesimal rigid motions ``u = a + w x (x - c)``,
+    ``theta = w`` that vanish on every fixed or prescribed DOF (the null space of those DOFs'
+    rows, by SVD of a (n_fixed, 6) matrix)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    d = system.disc
+    rows = np.concatenate([np.repeat(g.conn, g.conn.shape[1], axis=1).ravel() for g in d.groups])
+    cols = np.concatenate([np.tile(g.conn, (1, g.conn.shape[1])).ravel() for g in d.groups])
+    graph = coo_matrix((np.ones(rows.size), (rows, cols)), shape=(d.n_nodes, d.n_nodes))
+    n_parts, part = connected_components(graph, directed=False)
+    fixed = system.fixed_by_node
+    out = []
+    for p in range(n_parts):
+        nodes = np.flatnonzero(part == p)
+        X = d.X[nodes]
+        c = X.mean(axis=0)
+        modes = np.zeros((nodes.size, 6, 6))  # node, dof, motion (a_x, a_y, a_z, w_x, w_y, w_z)
+        for k in range(3):
+            modes[:, k, k] = 1.0
+            w = np.zeros(3)
+            w[k] = 1.0
+            modes[:, :3, 3 + k] = np.cross(w, X - c)
+            modes[:, 3 + k, 3 + k] = 1.0
+        B = modes[fixed[nodes]]  # the fixed DOFs' rows
+        L = max(float(np.ptp(X, axis=0).max()), 1e-300)
+        B = B * np.array([1.0] * 3 + [L] * 3)  # rotations in units of the part's size
+        sv = np.linalg.svd(B, compute_uv=True)[1:] if B.shape[0] else (np.zeros(0), np.eye(6))
+        s_vals, Vt = sv
+        rank = int(np.sum(s_vals > 1e-9 * max(float(s_vals.max()) if s_vals.size else 0.0, 1e-300)))
+        where = f" of the part with node {int(nodes[0])}" if n_parts > 1 else ""
+        for v in Vt[rank:]:
+            v = v * np.array([1.0] * 3 + [L] * 3)
+            a, w = v[:3], v[3:]
+            if np.linalg.norm(w) < 1e-9 * max(np.linalg.norm(v), 1e-300):
+                out.append(f"translation{where} along {_direction(a)}")
+            else:
+                # the axis through the point closest to the centroid: u = a + w x (x - c)
+                point = c + np.cross(w, a) / float(w @ w)
+                out.append(f"rotation{where} about {_direction(w)} through ({', '.join(f'{x:.4g}' for x in point)})")
+    return out
+
+
+def _direction(v):
+    v = np.asarray(v, float) / np.linalg.norm(v)
+    k = int(np.argmax(np.abs(v)))
+    if abs(abs(v[k]) - 1.0) < 1e-9:
+        return _AXES[k]
+    return "(" + ", ".join(f"{x:.3g}" for x in v) + ")"
+
+
 def solve_static(model: Model, analysis: Static | None = None, newton=None, observer=None,
                  max_cuts: int = 8, system: System | None = None, **kwargs) -> Result:
     """Static equilibrium under the schedule of ``analysis`` (or ``Static(**kwargs)``): load
@@ -260,10 +322,17 @@ def solve_static(model: Model, analysis: Static | None = None, newton=None, obse
     if int(max_cuts) != max_cuts or not 0 <= max_cuts <= MAX_CUTS:
         raise ValueError(f"max_cuts must be an integer from 0 to {MAX_CUTS}, got {max_cuts}")
     system = _system_for(model, system)
+    free = free_rigid_motions(system)
+    if free:
+        raise SingularModelError(
+            f"the static system is singular: the supports leave {len(free)} rigid-body motion"
+            f"{'s' if len(free) > 1 else ''} free ({'; '.join(free)}); add supports (or run a dynamic analysis)")
     times, factors = analysis.schedule()
     history = analysis.follows_history
     steps = times if history else factors  # what the results' t records
     rec = Recorder(system, steps.size + 1, steps.size, observer=observer)
+    rec.run_info = {"analysis": "static", "max_cuts": int(max_cuts), "load_factors": factors.tolist(),
+                    "newton": {"rtol": settings.rtol, "xtol": settings.xtol, "max_iter": settings.max_iter}}
     state = system.initial_state()
     rec.store(state, 0.0, 0.0)
     info = {"analysis": "static", "newton_history": [], "newton_increments": [], "max_cuts": int(max_cuts),

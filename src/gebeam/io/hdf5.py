@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import tempfile
 import time as _time
 from collections.abc import Mapping
@@ -47,7 +48,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ResultsWriter", "ResultsFileError", "load_results", "resume", "SCHEMA_VERSION", "StoredResult"]
+__all__ = ["ResultsWriter", "ResultsFileError", "ResultsWriteError", "load_results", "resume", "SCHEMA_VERSION",
+           "StoredResult"]
 
 SCHEMA_VERSION = 1
 FORMAT = "gebeam-results"
@@ -59,6 +61,76 @@ _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 class ResultsFileError(Exception):
     """A results file that cannot be used: not HDF5, truncated or damaged, not written by gebeam,
     or from an incompatible schema version."""
+
+
+class ResultsWriteError(OSError):
+    """Writing a results file failed (a full disk, a quota, an I/O error): the rows made durable
+    before the failure stay readable, the status is never "completed", and ``gebeam run --resume``
+    continues the run once the cause is removed."""
+
+
+def _why(exc: BaseException) -> str:
+    """The operating system's reason inside an HDF5 error (``errno = 28, error message = 'No space
+    left on device'``), or the error itself."""
+    import re
+
+    text = str(exc)
+    m = re.search(r"errno = (\d+), error message = '([^']*)'", text)
+    if m:
+        return f"{m.group(2)} (errno {m.group(1)})"
+    if isinstance(exc, OSError) and exc.strerror:
+        return f"{exc.strerror} (errno {exc.errno})"
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+_H5_ERRORS: list = []  # HDF5 errors h5py could only raise in a destructor (see _Unraisable)
+
+
+def _hook(unraisable):
+    exc = unraisable.exc_value
+    if isinstance(exc, (RuntimeError, OSError)) and "h5py" in str(unraisable.object or ""):
+        _H5_ERRORS.append(exc)  # a write that failed while h5py released an object
+        return
+    _previous_hook(unraisable)
+
+
+_previous_hook = sys.unraisablehook
+
+
+class _Unraisable:
+    """Collects the exceptions Python can only report as "Exception ignored in": h5py raises the
+    errors of HDF5 writes done when an object is released in its destructor, where they are
+    otherwise printed and lost (a full disk then goes unnoticed).  The hook that keeps them is
+    installed with the first results writer and stays: objects of a failed file are released at
+    unforeseeable moments (with a traceback's frames, by the garbage collector)."""
+
+    def __enter__(self):
+        global _previous_hook
+        if sys.unraisablehook is not _hook:
+            _previous_hook, sys.unraisablehook = sys.unraisablehook, _hook
+        self._n = len(_H5_ERRORS)
+        self.caught = []
+        return self
+
+    def __exit__(self, *exc):
+        self.caught = _H5_ERRORS[self._n:]
+        del _H5_ERRORS[self._n:]
+        return False
+
+
+def _temporary(path: Path) -> str:
+    """A new empty file next to ``path`` for a results file to be built under, with the mode a
+    file created by ``open`` gets (0666 less the umask; mkstemp's is 0600).  A missing
+    directory is reported by its name, not the temporary file's."""
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise FileNotFoundError(f"{parent}: no such directory (for the results file {path.name})")
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".h5", dir=parent)
+    os.close(fd)
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(tmp, 0o666 & ~mask)
+    return tmp
 
 
 def _h5py():
@@ -214,13 +286,16 @@ class ResultsWriter:
         self._slot = -1
         self._last_flush = _time.monotonic()
         self._n_critical = 0  # critical points written (path-following, buckling)
+        self.failed = None  # why writing failed, once it has
+        self._ds = {}  # datasets kept open (see _dataset)
+        self._durable = (0, 0)  # (rows, steps) that /progress points at
+        self._offsets = {}  # file offsets of meta/status, message, end_time (see _write_in_place)
 
     # ------------------------------------------------------------------ creation
     def _create(self, recorder, state):
         h5py = _h5py()
         d = recorder.system.disc
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".h5", dir=self.path.parent or ".")
-        os.close(fd)
+        tmp = _temporary(self.path)
         try:
             with h5py.File(tmp, "w", libver="latest") as f:
                 f.attrs["format"] = FORMAT
@@ -283,6 +358,26 @@ class ResultsWriter:
                 os.unlink(tmp)
         self._open_swmr()
 
+    def _create_guarded(self, recorder, state):
+        """:meth:`_create`, with a failure to write (a full disk) as :class:`ResultsWriteError`;
+        nothing is left on disk then."""
+        try:
+            with _Unraisable() as u:
+                self._create(recorder, state)
+            if u.caught:
+                raise u.caught[0]
+        except (FileExistsError, ResultsWriteError):
+            raise
+        except (OSError, RuntimeError) as exc:
+            self.failed = f"{self.path}: writing results failed: {_why(exc)}"
+            if self.f is not None:
+                try:
+                    self.f.close()
+                except (OSError, RuntimeError):
+                    pass
+                self.f = None
+            raise ResultsWriteError(self.failed) from None
+
     def _open_swmr(self):
         h5py = _h5py()
         fapl = h5py.h5p.create(h5py.h5p.FILE_ACCESS)
@@ -292,6 +387,7 @@ class ResultsWriter:
         self.f = h5py.File(fid)
         self.f["meta/status"][()] = _fixed("running", STATUS_LEN)
         self.f.flush()
+        self._offsets = {k: self.f[f"meta/{k}"].id.get_offset() for k in ("status", "message", "end_time")}
 
     # ------------------------------------------------------------------ observer
     def store(self, recorder, k, state):
@@ -302,13 +398,15 @@ class ResultsWriter:
         of a small model.  A row is durable only after a flush in either case."""
         if self.closed:
             raise RuntimeError(f"{self.path}: results writer is closed")
+        if self.failed is not None:
+            raise ResultsWriteError(self.failed)
         if self.f is None:
-            self._create(recorder, state)
+            self._create_guarded(recorder, state)
         from ..solver import STEP_FIELDS
 
         row = self._row0 + k
         if self._pending and row != self._pending_row0 + len(self._pending):
-            self._write_rows()  # not the next row (not expected): what waits goes first
+            self._guarded(self._write_rows)  # not the next row (not expected): what waits goes first
         if not self._pending:
             self._pending_row0 = row
         slot = recorder.slot(k)
@@ -322,15 +420,22 @@ class ResultsWriter:
                 or self._pending_bytes >= self.buffer_bytes):
             self.flush()  # at once for the first row, then every flush_interval seconds
 
+    def _dataset(self, name):
+        """The dataset ``name``, opened once and kept open: a dataset released while the run goes
+        would write its cached chunks in h5py's destructor, where a failed write is lost."""
+        ds = self._ds.get(name)
+        if ds is None:
+            ds = self._ds[name] = self.f[name]
+        return ds
+
     def _write_rows(self):
         """Write the rows waiting in memory, and the step statistics up to the newest step."""
         from ..solver import STEP_FIELDS
 
         if self._pending:
             lo, n = self._pending_row0, len(self._pending)
-            fields = self.f["fields"]
             for name in self._pending[0]:
-                ds = fields[name]
+                ds = self._dataset(f"fields/{name}")
                 if ds.shape[0] < lo + n:
                     ds.resize(lo + n, axis=0)
                 ds[lo:lo + n] = np.stack([r[name] for r in self._pending])
@@ -340,10 +445,9 @@ class ResultsWriter:
         n = self._step0 + rec.n_step if rec is not None else self._steps
         if n > self._steps:
             lo = self._steps - self._step0
-            steps = self.f["steps"]
             for name in STEP_FIELDS:
                 if name in rec.data:
-                    ds = steps[name]
+                    ds = self._dataset(f"steps/{name}")
                     ds.resize(n, axis=0)
                     ds[self._steps:n] = rec.data[name][lo:rec.n_step]
             self._steps = n
@@ -358,29 +462,59 @@ class ResultsWriter:
                 ds[lo:hi] = np.stack([r[name] for r in rows])
             self._n_critical = hi
 
+    def _guarded(self, work):
+        """Run ``work()``; any failure to write (an exception, or one h5py could only report from
+        a destructor) marks the writer failed and raises :class:`ResultsWriteError`."""
+        if self.failed is not None:
+            raise ResultsWriteError(self.failed)
+        try:
+            with _Unraisable() as u:
+                work()
+            if u.caught:
+                raise u.caught[0]
+        except (OSError, RuntimeError, ValueError, KeyError) as exc:
+            if isinstance(exc, ResultsWriteError):
+                raise
+            self.failed = f"{self.path}: writing results failed: {_why(exc)}"
+            raise ResultsWriteError(self.failed) from None
+
     def flush(self):
         """Write the rows waiting in memory, and make every appended row and the newest state
-        durable (survives SIGKILL)."""
+        durable (survives SIGKILL).  ``/progress`` moves on only once rows and state are on
+        disk: a write that fails (:class:`ResultsWriteError`, e.g. a full disk) leaves it at the
+        last rows written completely, which stay readable."""
         if self.f is None or self._latest is None:
             return
-        self._write_rows()
         state, march, rows, steps = self._latest
         slot = 1 - self._slot if self._slot >= 0 else 0
-        sg = self.f["checkpoint"][f"slot{slot}"]
-        for name, arr in {**_state_arrays(state), **_march_arrays(march)}.items():
-            if name not in sg:
-                raise RuntimeError(f"{self.path}: state array {name!r} appeared during the run")
-            sg[name][...] = arr
-        if "critical" in self.f:  # like /progress: the count of complete critical points
-            self.f["critical/count"][()] = np.int64(self._n_critical)
-        self.f.flush()  # rows and the slot are on disk before /progress points at them
-        self.f["progress"][...] = np.array([rows, steps, slot], dtype=np.int64)
-        self.f.flush()
+
+        def data():
+            self._write_rows()
+            sg = self.f["checkpoint"][f"slot{slot}"]
+            for name, arr in {**_state_arrays(state), **_march_arrays(march)}.items():
+                if name not in sg:
+                    raise ValueError(f"state array {name!r} appeared during the run")
+                sg[name][...] = arr
+            if "critical" in self.f:  # like /progress: the count of complete critical points
+                self.f["critical/count"][()] = np.int64(self._n_critical)
+            self.f.flush()  # rows and the slot are on disk before /progress points at them
+
+        def progress():
+            self._dataset("progress")[...] = np.array([rows, steps, slot], dtype=np.int64)
+            self.f.flush()
+
+        self._guarded(data)
+        self._guarded(progress)
+        self._durable = (rows, steps)
         self._slot = slot
         self._last_flush = _time.monotonic()
 
     def close(self, status: str, message: str = ""):
-        """Finish the file with ``status`` ("completed", "failed", "interrupted") and a message."""
+        """Finish the file with ``status`` ("completed", "failed", "interrupted") and a message.
+
+        The status is "completed" only if every stored row is on disk; if writing failed (now or
+        during the run) the file is closed as "failed" with the reason, as far as the disk lets
+        it be written, and :class:`ResultsWriteError` is raised."""
         if status not in ("completed", "failed", "interrupted"):
             raise ValueError(f"status must be completed, failed or interrupted, not {status!r}")
         if self.closed:
@@ -388,14 +522,78 @@ class ResultsWriter:
         self.closed = True
         if self.f is None:
             return
-        self.flush()
-        m = self.f["meta"]
-        m["message"][()] = _fixed(message, MESSAGE_LEN)
-        m["end_time"][()] = _fixed(_now(), 32)
-        self.f.flush()
-        m["status"][()] = _fixed(status, STATUS_LEN)
-        self.f.flush()
-        self.f.close()
+        try:
+            self.flush()
+        except ResultsWriteError:
+            pass
+        if self.failed is None and status == "completed" and self._latest is not None:
+            complete = self._durable == self._latest[2:] and not self._pending
+            if not complete:  # not expected: every stored row must be in the file
+                self.failed = f"{self.path}: {self._latest[2] - self._durable[0]} stored rows were not written"
+        if self.failed is not None:
+            if status == "completed" or not message:
+                message = self.failed
+            elif self.failed not in message:
+                message = f"{message}; {self.failed}"
+            status = "failed"
+
+        def finish():
+            m = self.f["meta"]
+            m["message"][()] = _fixed(message, MESSAGE_LEN)
+            m["end_time"][()] = _fixed(_now(), 32)
+            self.f.flush()
+            m["status"][()] = _fixed(status, STATUS_LEN)
+            self.f.flush()
+
+        if self.failed is None:
+            try:
+                self._guarded(finish)
+            except ResultsWriteError:
+                pass
+        failed = self.failed
+        if failed is not None:  # what HDF5 still holds cannot be written: let it go to /dev/null
+            self._detach()
+        with _Unraisable():
+            self._ds.clear()
+            try:
+                self.f.close()
+            except (OSError, RuntimeError):
+                pass
+            self.f = None
+            import gc
+
+            gc.collect()  # objects of a failed file released here, under the hook
+        if failed is not None:
+            self._write_in_place(status, message)
+            raise ResultsWriteError(failed)
+
+    def _detach(self):
+        """Point HDF5's file descriptor at /dev/null, so that closing the file after a failed write
+        (whose dirty cache HDF5 would try to write again, and again fail, and keep the file open
+        into the interpreter's exit, where it crashed) writes nowhere: the file on disk stays as
+        the last successful flush left it, with ``/progress`` at its last complete rows."""
+        try:
+            fd = self.f.id.get_vfd_handle()
+            devnull = os.open(os.devnull, os.O_RDWR)
+            os.dup2(devnull, fd)
+            os.close(devnull)
+        except (OSError, RuntimeError, ValueError, TypeError):
+            pass
+
+    def _write_in_place(self, status, message):
+        """Status, message and end time written straight into their datasets' bytes (contiguous,
+        their space allocated when the file was made, so a full disk takes them)."""
+        try:
+            with open(self.path, "r+b") as fh:
+                for name, text, n in (("message", message, MESSAGE_LEN), ("end_time", _now(), 32),
+                                      ("status", status, STATUS_LEN)):
+                    offset = self._offsets.get(name)
+                    if offset is not None:
+                        os.pwrite(fh.fileno(), bytes(_fixed(text, n)).ljust(n, b"\0"), offset)
+                fh.flush()
+                os.fsync(fh.fileno())
+        except OSError:
+            pass
 
     def __enter__(self):
         return self
@@ -421,10 +619,10 @@ class ResultsWriter:
         src = _open(path)
         try:
             rows, steps, slot = (int(v) for v in src["progress"][()])
-            fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".h5", dir=path.parent or ".")
-            os.close(fd)
+            tmp = _temporary(path)
+            os.chmod(tmp, path.stat().st_mode & 0o777)  # the file keeps its mode
             try:
-                with h5py.File(tmp, "w", libver="latest") as f:
+                with _Unraisable() as u, h5py.File(tmp, "w", libver="latest") as f:
                     for k, v in src.attrs.items():
                         f.attrs[k] = v
                     for name in ("model_text", "meta", "mesh"):
@@ -448,8 +646,14 @@ class ResultsWriter:
                             del cp[s]["march_float"]
                             cp[s].create_dataset("march_float", data=padded)
                     f.create_dataset("progress", data=np.array([rows, steps, 0], dtype=np.int64))
+                if u.caught:
+                    raise u.caught[0]
                 src.close()
                 os.replace(tmp, path)
+            except (OSError, RuntimeError) as exc:
+                raise ResultsWriteError(f"{path}: cannot continue the run: writing its copy failed: {_why(exc)} "
+                                        "(resuming needs free space for a copy of the file; the file is "
+                                        "unchanged)") from None
             finally:
                 if os.path.exists(tmp):
                     os.unlink(tmp)
@@ -465,7 +669,8 @@ class ResultsWriter:
         w._pending, w._pending_row0, w._pending_bytes, w._recorder = [], rows, 0, None
         w._n_critical = 0
         w.buffer_bytes = BUFFER_BYTES
-        w._open_swmr()
+        w.failed, w._ds, w._durable, w._offsets = None, {}, (rows, steps), {}
+        w._guarded(w._open_swmr)
         return w
 
 
@@ -650,6 +855,14 @@ def load_results(path) -> StoredResult:
     return res
 
 
+def _close_quietly(writer, status, message):
+    """Close ``writer`` after another error, which is the one to report."""
+    try:
+        writer.close(status, message)
+    except ResultsWriteError:
+        pass
+
+
 def resume(path, t_end=None, progress=None, *, model=None) -> StoredResult:
     """Continue the dynamic run stored in ``path`` from its last stored state, appending to the
     file, to ``t_end`` (default: the run's own end time; a later one extends a finished run).
@@ -685,14 +898,17 @@ def resume(path, t_end=None, progress=None, *, model=None) -> StoredResult:
             continue_dynamic(model, state, march, t_end, integrator, NewtonSettings(**info["newton"]),
                              sections=info.get("sections", True), progress=progress, observer=writer,
                              keep_history=False)
+        except ResultsWriteError as exc:
+            _close_quietly(writer, "failed", str(exc))
+            raise
         except ConvergenceError as exc:
-            writer.close("failed", str(exc))
+            _close_quietly(writer, "failed", str(exc))  # a write error here: the convergence one first
             raise
         except KeyboardInterrupt:
-            writer.close("interrupted", "interrupted by the user")
+            _close_quietly(writer, "interrupted", "interrupted by the user")
             raise
         except BaseException as exc:
-            writer.close("failed", f"{type(exc).__name__}: {exc}")
+            _close_quietly(writer, "failed", f"{type(exc).__name__}: {exc}")
             raise
     writer.close("completed")
     return load_results(path)
