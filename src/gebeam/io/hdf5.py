@@ -86,15 +86,16 @@ def _why(exc: BaseException) -> str:
 _H5_ERRORS: list = []  # HDF5 errors h5py could only raise in a destructor (see _Unraisable)
 
 
-def _hook(unraisable):
+_PREVIOUS_HOOK = [sys.unraisablehook]
+
+
+def _hook(unraisable, errors=_H5_ERRORS, previous=_PREVIOUS_HOOK):  # bound now: used at shutdown too
     exc = unraisable.exc_value
-    if isinstance(exc, (RuntimeError, OSError)) and "h5py" in str(unraisable.object or ""):
-        _H5_ERRORS.append(exc)  # a write that failed while h5py released an object
+    if isinstance(exc, (RuntimeError, OSError)) and ("h5py" in str(unraisable.object or "")
+                                                     or "write failed" in str(exc)):
+        errors.append(exc)  # a write that failed while h5py released an object
         return
-    _previous_hook(unraisable)
-
-
-_previous_hook = sys.unraisablehook
+    previous[0](unraisable)
 
 
 class _Unraisable:
@@ -105,17 +106,111 @@ class _Unraisable:
     unforeseeable moments (with a traceback's frames, by the garbage collector)."""
 
     def __enter__(self):
-        global _previous_hook
+        import io
+
         if sys.unraisablehook is not _hook:
-            _previous_hook, sys.unraisablehook = sys.unraisablehook, _hook
+            _PREVIOUS_HOOK[0], sys.unraisablehook = sys.unraisablehook, _hook
         self._n = len(_H5_ERRORS)
         self.caught = []
+        # h5py's destructors also print the traceback of such an error to stderr before the hook
+        self._stderr, sys.stderr = sys.stderr, io.StringIO()
         return self
 
     def __exit__(self, *exc):
+        text, sys.stderr = sys.stderr.getvalue(), self._stderr
+        if text and "write failed" not in text:  # not HDF5's noise: pass it on
+            sys.stderr.write(text)
         self.caught = _H5_ERRORS[self._n:]
         del _H5_ERRORS[self._n:]
         return False
+
+
+def _detach(f):
+    """Point the HDF5 file ``f``'s descriptor at /dev/null, so that closing it after a failed write
+    (whose dirty cache HDF5 would try to write again, and again fail, and keep the file open
+    into the interpreter's exit, where it crashed) writes nowhere: the file on disk stays as the
+    last successful flush left it, with ``/progress`` at its last complete rows."""
+    try:
+        fd = f if isinstance(f, int) else f.id.get_vfd_handle()
+        devnull = os.open(os.devnull, os.O_RDWR)
+        os.dup2(devnull, fd)
+        os.close(devnull)
+    except (OSError, RuntimeError, ValueError, TypeError):
+        pass
+
+
+def _copy(src, dst_group, name):
+    """Copy the dataset or group ``src`` into ``dst_group`` as ``name`` through memory (HDF5's
+    own object copy, shared between the two files, left the source file unclosable when the
+    destination's writes failed)."""
+    h5py = _h5py()
+    if isinstance(src, h5py.Dataset):
+        out = dst_group.create_dataset(name, data=src[()], dtype=src.dtype)
+    else:
+        out = dst_group.create_group(name)
+        for key, item in src.items():
+            _copy(item, out, key)
+    for k, v in src.attrs.items():
+        out.attrs[k] = v
+    return out
+
+
+def _room_for(path: Path, nbytes: int):
+    """Refuse (:class:`ResultsWriteError`) to write a file of about ``nbytes`` next to ``path``
+    where the file system has less space free, or the process' file-size limit is lower."""
+    import resource
+
+    free = None
+    try:
+        st = os.statvfs(path.parent if str(path.parent) else ".")
+        free = st.f_bavail * st.f_frsize
+    except OSError:
+        pass
+    limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+    if free is not None and free < nbytes:
+        raise ResultsWriteError(f"{path}: cannot continue the run: its copy needs {nbytes / 2**20:.3g} MiB and the "
+                                f"file system has {free / 2**20:.3g} MiB free (the file is unchanged)")
+    if limit != resource.RLIM_INFINITY and limit < nbytes:
+        raise ResultsWriteError(f"{path}: cannot continue the run: its copy needs {nbytes / 2**20:.3g} MiB and the "
+                                f"file-size limit (ulimit -f) is {limit / 2**20:.3g} MiB (the file is unchanged)")
+
+
+_ABANDONED: list = []  # HDF5 files given up after a failed write (see _closed_even_if_failed)
+
+
+class _closed_even_if_failed:
+    """``with`` for a new HDF5 file: flushed and closed at the end; if writing it failed, it is
+    detached from its descriptor first (:func:`_detach`) and closed once (a second close of a
+    file whose close failed crashes HDF5)."""
+
+    def __init__(self, f):
+        self.f = f
+        self.fd = f.id.get_vfd_handle()
+
+    def __enter__(self):
+        return self.f
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            try:
+                with _Unraisable() as u:
+                    self.f.flush()
+                if u.caught:
+                    raise u.caught[0]
+            except (OSError, RuntimeError):
+                self._abandon()
+                raise
+            self.f.close()
+            return False
+        self._abandon()
+        return False
+
+    def _abandon(self):
+        """Detach the file and leave it open: HDF5's close of a file whose writing failed inside
+        one of its own calls (a dataset copy) crashed the interpreter; held here, it is
+        released with the library at exit, writing nowhere."""
+        _detach(self.fd)
+        _ABANDONED.append(self.f)
 
 
 def _temporary(path: Path) -> str:
@@ -297,7 +392,7 @@ class ResultsWriter:
         d = recorder.system.disc
         tmp = _temporary(self.path)
         try:
-            with h5py.File(tmp, "w", libver="latest") as f:
+            with _closed_even_if_failed(h5py.File(tmp, "w", libver="latest")) as f:
                 f.attrs["format"] = FORMAT
                 f.attrs["schema_version"] = SCHEMA_VERSION
                 f.create_dataset("model_text", data=self.model_text, dtype=h5py.string_dtype("utf-8"))
@@ -568,17 +663,7 @@ class ResultsWriter:
             raise ResultsWriteError(failed)
 
     def _detach(self):
-        """Point HDF5's file descriptor at /dev/null, so that closing the file after a failed write
-        (whose dirty cache HDF5 would try to write again, and again fail, and keep the file open
-        into the interpreter's exit, where it crashed) writes nowhere: the file on disk stays as
-        the last successful flush left it, with ``/progress`` at its last complete rows."""
-        try:
-            fd = self.f.id.get_vfd_handle()
-            devnull = os.open(os.devnull, os.O_RDWR)
-            os.dup2(devnull, fd)
-            os.close(devnull)
-        except (OSError, RuntimeError, ValueError, TypeError):
-            pass
+        _detach(self.f)
 
     def _write_in_place(self, status, message):
         """Status, message and end time written straight into their datasets' bytes (contiguous,
@@ -619,14 +704,15 @@ class ResultsWriter:
         src = _open(path)
         try:
             rows, steps, slot = (int(v) for v in src["progress"][()])
+            _room_for(path, int(1.1 * path.stat().st_size))  # the copy is at most the file, chunk for chunk
             tmp = _temporary(path)
             os.chmod(tmp, path.stat().st_mode & 0o777)  # the file keeps its mode
             try:
-                with _Unraisable() as u, h5py.File(tmp, "w", libver="latest") as f:
+                with _Unraisable() as u, _closed_even_if_failed(h5py.File(tmp, "w", libver="latest")) as f:
                     for k, v in src.attrs.items():
                         f.attrs[k] = v
                     for name in ("model_text", "meta", "mesh"):
-                        src.copy(src[name], f, name=name)
+                        _copy(src[name], f, name)
                     f["meta"].attrs["resumed"] = _json(list(json.loads(f["meta"].attrs.get("resumed", "[]")))
                                                        + [_now()])
                     f["meta/t_end"][()] = float(t_end)
@@ -639,7 +725,7 @@ class ResultsWriter:
                                 new[...] = ds[:n]
                     cp = f.create_group("checkpoint")
                     for s in ("slot0", "slot1"):
-                        src.copy(src["checkpoint"][f"slot{slot}"], cp, name=s)
+                        _copy(src["checkpoint"][f"slot{slot}"], cp, s)
                         mf = cp[s].get("march_float")
                         if mf is not None and mf.shape[0] < 5:  # a file from before the step check
                             padded = np.concatenate([mf[()], np.zeros(5 - mf.shape[0])])
@@ -651,6 +737,9 @@ class ResultsWriter:
                 src.close()
                 os.replace(tmp, path)
             except (OSError, RuntimeError) as exc:
+                # the source too stays open: closing it after the copy's failure crashed HDF5
+                _ABANDONED.append(src)
+                src = None
                 raise ResultsWriteError(f"{path}: cannot continue the run: writing its copy failed: {_why(exc)} "
                                         "(resuming needs free space for a copy of the file; the file is "
                                         "unchanged)") from None
@@ -658,7 +747,7 @@ class ResultsWriter:
                 if os.path.exists(tmp):
                     os.unlink(tmp)
         finally:
-            if src.id.valid:
+            if src is not None and src.id.valid:
                 src.close()
         w = cls.__new__(cls)
         w.path, w.model_text, w.meta, w.overwrite = path, None, {}, True
@@ -690,6 +779,9 @@ def _open(path):
     except OSError as exc:
         first = str(exc)
         if "truncated" in first:
+            f = _failed_write(path)
+            if f is not None:
+                return _checked(f, path)
             raise ResultsFileError(f"{path}: truncated results file (it was cut short: {first})") from None
         if "already open for write" not in first:
             raise ResultsFileError(f"{path}: damaged HDF5 file that cannot be opened ({first})") from None
@@ -699,6 +791,9 @@ def _open(path):
             o = head[9]
             eof = int.from_bytes(head[12 + 2 * o:12 + 3 * o], "little")
             if eof > path.stat().st_size:
+                f = _failed_write(path)
+                if f is not None:
+                    return _checked(f, path)
                 size = path.stat().st_size
                 raise ResultsFileError(f"{path}: truncated results file (it was cut short: {size} bytes, "
                                        f"the file says {eof})") from None
@@ -707,6 +802,29 @@ def _open(path):
         except OSError as exc2:
             raise ResultsFileError(f"{path}: damaged HDF5 file that cannot be opened ({first}; {exc2})"
                                    ) from None
+    return _checked(f, path)
+
+
+def _failed_write(path):
+    """The file, opened for reading, if it is one whose writer stopped at a failed write (its
+    status written in place as "failed: writing results failed"): HDF5 had allocated space the
+    disk refused, so the superblock's end of file lies past the file's end, but every row that
+    ``/progress`` counts was written before.  None for anything else (a file cut short)."""
+    h5py = _h5py()
+    try:
+        f = h5py.File(path, "r", swmr=True)
+    except OSError:
+        return None
+    try:
+        if (_text(f["meta/status"][()]) == "failed" and "writing results failed" in _text(f["meta/message"][()])):
+            return f
+    except Exception:  # noqa: BLE001 - not the file we are looking for
+        pass
+    f.close()
+    return None
+
+
+def _checked(f, path):
     try:
         fmt = _text(f.attrs.get("format", ""))
         if fmt != FORMAT:
