@@ -159,6 +159,7 @@ def _fmt_float(x: float) -> str:
 def cmd_run(args) -> int:
     import gebeam as gb
     from gebeam.io.model_file import dumps_model, load_model
+    from gebeam.resources import ResourceError
     from gebeam.solver import ConvergenceError, SingularModelError
 
     if args.resume:
@@ -198,7 +199,7 @@ def cmd_run(args) -> int:
         progress.clear()
         _close_quietly(writer, "failed", str(e))
         return _write_failed(hdf5, out, e)
-    except SingularModelError as e:  # found before anything is written
+    except (SingularModelError, ResourceError) as e:  # found before anything is written
         progress.clear()
         _close_quietly(writer, "failed", str(e))
         raise UserError(f"{model_path}: {e}") from None

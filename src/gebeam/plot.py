@@ -385,9 +385,22 @@ def _steps_every(result, every, t_from=None, t_to=None):
         return np.arange(t.size)[(t >= t0 - 1e-12) & (t <= t1 + 1e-12)]
     if not (np.isfinite(every) and every > 0):
         raise ValueError(f"every must be a positive time, got {every}")
-    targets = np.arange(t0, t1 + 1e-9 * max(1.0, abs(t1)), every)
-    idx = np.unique([int(np.argmin(np.abs(t - s))) for s in targets])
-    return idx
+    n_targets = int(np.ceil((t1 + 1e-9 * max(1.0, abs(t1)) - t0) / every))  # as np.arange(t0, t1+, every)
+    if n_targets <= 0:
+        return np.zeros(0, dtype=np.int64)
+    if n_targets <= t.size:
+        targets = t0 + every * np.arange(n_targets)
+        return np.unique(np.abs(t[None, :] - targets[:, None]).argmin(axis=1))
+    # more times than stored steps: a stored step is drawn if a time t0 + j every (j < n_targets)
+    # falls in its cell (lo, hi] of the times nearest to it (ties go to the earlier step, as argmin),
+    # so the cost grows with the stored steps, not with (t1 - t0) / every
+    mid = 0.5 * (t[1:] + t[:-1])
+    lo = np.concatenate([[-np.inf], mid])
+    hi = np.concatenate([mid, [np.inf]])
+    j = np.maximum(np.floor((lo - t0) / every) + 1.0, 0.0)  # the first multiple above lo
+    first = t0 + every * j
+    hit = (first <= hi) & (j < n_targets)
+    return np.flatnonzero(hit)
 
 
 def _axes_of(plane):

@@ -321,6 +321,10 @@ def solve_static(model: Model, analysis: Static | None = None, newton=None, obse
     settings = _settings(newton)
     if int(max_cuts) != max_cuts or not 0 <= max_cuts <= MAX_CUTS:
         raise ValueError(f"max_cuts must be an integer from 0 to {MAX_CUTS}, got {max_cuts}")
+    if system is None:
+        from .resources import check
+
+        check(model, stored_steps=len(analysis.factors()) + 1, what="this static analysis")
     system = _system_for(model, system)
     free = free_rigid_motions(system)
     if free:
@@ -482,6 +486,13 @@ def solve_dynamic(model: Model, t_end: float, dt: float, integrator=None, newton
         raise ValueError("output_every must be an integer >= 1")
     if int(max_cuts) != max_cuts or not 0 <= max_cuts <= MAX_CUTS:
         raise ValueError(f"max_cuts must be an integer from 0 to {MAX_CUTS}, got {max_cuts}")
+    if system is None:  # the memory the run needs, before any of it is spent
+        from .resources import check
+
+        t_start = float(getattr(getattr(initial_state, "final_state", initial_state), "t", 0.0) or 0.0)
+        n_steps = max(math.ceil((float(t_end) - t_start) / float(dt) - 1e-9), 1) if np.isfinite(t_end) else 1
+        stored = (n_steps // max(int(output_every), 1) + 2) if keep_history else 1
+        check(model, stored_steps=min(stored, MAX_STEPS + 2), what="this dynamic analysis")
     system = _system_for(model, system)
     if isinstance(initial_state, Result):
         initial_state = initial_state.final_state

@@ -1216,6 +1216,12 @@ def _validate(data: dict, source: str):
                       initial=c["initial_velocity"], prescribed=c["prescribed"], lumped_mass=c["lumped_mass"])
     except (ValueError, TypeError) as e:  # pragma: no cover - the checks above come first
         raise ModelFileError(source, [("", str(e))]) from None
+    from ..resources import ResourceError, check
+
+    try:  # before the mesh is built: one stored step, what any run holds (the CLI streams to its file)
+        check(model, stored_steps=1, what="this model")
+    except ResourceError as e:
+        raise ModelFileError(source, [("beams", str(e))]) from None
     _check_mesh(model, ctx)
     if ctx.errors:
         raise ModelFileError(source, ctx.errors)
