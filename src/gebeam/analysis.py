@@ -28,6 +28,9 @@ class Analysis:
     ``buckling``: :class:`~gebeam.buckling.BucklingSettings`).  ``output_every``: store every k-th step.
     ``max_cuts``: a time step (or static load step) whose Newton iteration fails is halved and
     retried up to this many times (down to ``dt / 2**max_cuts``); 0 disables step cutting.
+    ``tolerance``: error control of a dynamic run (None: fixed steps; see
+    :func:`~gebeam.solver.solve_dynamic`): each step's local error estimate, displacements relative
+    to the model size and rotations in rad, below it; ``dt`` is then the largest step.
     """
 
     kind: str = "dynamic"
@@ -39,6 +42,7 @@ class Analysis:
     static: Static = field(default_factory=Static)
     sections: bool = True
     max_cuts: int = 8
+    tolerance: float | None = None
     path: PathSettings = field(default_factory=PathSettings)
     buckling: BucklingSettings = field(default_factory=BucklingSettings)
 
@@ -80,4 +84,5 @@ def run(model, analysis: Analysis, *, initial_state=None, progress=None, observe
     return solve_dynamic(model, analysis.t_end, analysis.dt, analysis.integrator, analysis.newton,
                          analysis.output_every, initial_state=initial_state,
                          sections=analysis.sections, progress=progress, observer=observer,
-                         max_cuts=analysis.max_cuts, keep_history=keep_history)
+                         max_cuts=analysis.max_cuts, keep_history=keep_history,
+                         tolerance=analysis.tolerance)

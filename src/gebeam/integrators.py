@@ -119,6 +119,30 @@ def predict(system: System, s0: State, h, accelerations: bool = True):
     return dx
 
 
+def taylor_error(system: System, s0: State, s1: State, h: float) -> float:
+    """Local error estimate of a step from ``s0`` to ``s1`` of a scheme whose states carry the
+    accelerations in balance with them (Newmark, generalised-alpha): the step's displacement less
+    its third-order Taylor expansion with the jerk from the two end accelerations,
+    ``e = x1 - x0 - h v0 - h^2 (2 a0 + a1) / 6`` (and the same for the spatial rotation increment
+    with omega and alpha).  For Newmark this is Zienkiewicz & Xie's a posteriori estimate
+    ``e = h^2 (beta - 1/6) (a1 - a0)`` (1991) exactly; for any scheme of order 2 it is its local
+    error plus O(h^4).  Returns the largest nodal error, displacements relative to the model size
+    and rotations in radians (the measure of the Newton increments)."""
+    ex = s1.x - s0.x - h * s0.v - (h * h / 6.0) * (2.0 * s0.a + s1.a)
+    th = so3.rotvec_from_quat(so3.quat_mul(s1.q, so3.quat_conj(s0.q)))
+    w0, al0, al1 = so3.rotate(s0.q, s0.W), so3.rotate(s0.q, s0.A), so3.rotate(s1.q, s1.A)
+    er = th - h * w0 - (h * h / 6.0) * (2.0 * al0 + al1)
+    return _error_norm(system, ex, er)
+
+
+def _error_norm(system: System, ex, er) -> float:
+    """The largest nodal error over the free DOFs: displacements / L, rotations in rad."""
+    free = ~system.fixed_by_node
+    ex, er = ex * free[:, :3], er * free[:, 3:]
+    eu = float(np.sqrt(np.max(np.sum(ex * ex, axis=1)))) / system.disc.length
+    return max(eu, float(np.sqrt(np.max(np.sum(er * er, axis=1)))))
+
+
 @dataclass
 class Static:
     """Static analysis under a schedule of load factors, or through a load history in pseudo-time.
@@ -264,6 +288,10 @@ class Newmark:
 
     SLOW = 8  # Newton iterations above which the other start is tried first at the next step
 
+    def local_error(self, system: System, s0: State, s1: State, h: float) -> float:
+        """Zienkiewicz-Xie's local error estimate of the step (:func:`taylor_error`)."""
+        return taylor_error(system, s0, s1, h)
+
     def predictors(self, system: System, s0: State, h):
         """Newton's two starts, (index, increment), tried in turn until one converges: constant
         accelerations over the step (the better start for resolved motion: fewer iterations) and
@@ -350,6 +378,11 @@ class GeneralizedAlpha:
         state.aux["a_alg"] = state.a.copy()
         state.aux["A_alg"] = state.A.copy()
 
+    def local_error(self, system: System, s0: State, s1: State, h: float) -> float:
+        """Local error estimate of the step from the true accelerations at its ends (the balance
+        holds at both; :func:`taylor_error`)."""
+        return taylor_error(system, s0, s1, h)
+
     def _kinematics(self, st: State, s0: State, h, R0T):
         am, af, g, b = self.parameters()
         a0 = s0.aux.get("a_alg", s0.a)
@@ -427,6 +460,19 @@ class EnergyMomentum:
         # the last step's increment rate, zero before the first step (no increment to repeat); it
         # exists from the start so that a results file's checkpoint has it from its first row
         state.aux["em_last_increment"] = np.zeros((system.n_nodes, 6))
+        state.aux["em_last_step"] = np.zeros(1)  # the last step's size (0: a holds point values)
+
+    def local_error(self, system: System, s0: State, s1: State, h: float) -> float:
+        """Local error estimate of the step: the trapezoidal rule ``x1 - x0 = h (v0 + v1)/2`` that
+        the scheme applies errs by ``-h^3 j / 12`` (j the jerk), and j is the difference of the
+        mean accelerations ``(v1 - v0)/h`` of this step and the last over the distance of their
+        midpoints (at the first step, the initial accelerations at the start: half a step away).
+        Rotations the same with the spatial angular accelerations; units as :func:`taylor_error`."""
+        h0 = float(s0.aux.get("em_last_step", np.zeros(1))[0])
+        gap = 0.5 * (h + h0)
+        ex = (h ** 3 / 12.0) * (s1.a - s0.a) / gap
+        er = (h ** 3 / 12.0) * (so3.rotate(s1.q, s1.A) - so3.rotate(s0.q, s0.A)) / gap
+        return _error_norm(system, ex, er)
 
     def predictors(self, system: System, s0: State, h):
         """Starting increments for Newton, tried in turn until one converges (each root is a
@@ -527,6 +573,7 @@ class EnergyMomentum:
         dx[:, :3] = st.x - s0.x
         dx[:, 3:] = so3.rotvec_from_quat(so3.quat_mul(st.q, so3.quat_conj(s0.q)))
         st.aux["em_last_increment"] = dx / h
+        st.aux["em_last_step"] = np.array([h])
         return st, res, tau.copy()
 
 

@@ -153,6 +153,10 @@ def _settings(newton):
 
 
 GROW_AFTER = 3  # easy sub-steps in a row before a cut step is doubled again
+# Error control (``tolerance``): a second-order scheme's local error grows as h^3, so a step
+# whose estimate is eta times the tolerance is cut ceil(log2(eta) / 3) times, and a doubled step
+# would err 8 eta: a step counts towards growing back only if 8 eta <= GROW_SAFETY.
+GROW_SAFETY = 0.5
 EASY_ITER = 6  # a sub-step is easy if Newton needs at most this many iterations
 
 
@@ -188,10 +192,11 @@ class _SubSteps:
         self.level, self.easy, self.cuts = self.level + 1, 0, self.cuts + 1
         return True
 
-    def converged(self, iterations: int):
+    def converged(self, iterations: int, grow: bool = True):
+        """A sub-step is taken; ``grow``: whether its error leaves room for a doubled one."""
         self.pos, self.substeps = self._target, self.substeps + 1
         if self.level > 0:
-            self.easy = self.easy + 1 if iterations <= EASY_ITER else 0
+            self.easy = self.easy + 1 if iterations <= EASY_ITER and grow else 0
             if self.easy >= GROW_AFTER and self.pos % (self.full >> (self.level - 1)) == 0:
                 self.level, self.easy = self.level - 1, 0
 
@@ -446,7 +451,8 @@ def _accepts(fn, name):
 def solve_dynamic(model: Model, t_end: float, dt: float, integrator=None, newton=None,
                   output_every: int = 1, initial_state: State | Result | None = None,
                   sections: bool = True, progress=None, observer=None, max_cuts: int = 8,
-                  keep_history: bool = True, system: System | None = None) -> Result:
+                  keep_history: bool = True, system: System | None = None,
+                  tolerance: float | None = None) -> Result:
     """Integrate the motion from ``t0`` (0, or the time of ``initial_state``) to ``t_end`` with
     steps ``dt`` (the last one shortened if needed), storing every ``output_every``-th step.
 
@@ -469,6 +475,16 @@ def solve_dynamic(model: Model, t_end: float, dt: float, integrator=None, newton
     its length (the result then holds the last stored step; the history is in the file).
     Raises :class:`ConvergenceError` with the converged part of the run in ``.result`` (its last
     stored step is the last converged user step) if even the smallest step fails.
+
+    Error control: with ``tolerance`` (None: fixed steps), every sub-step's local error estimate
+    (the integrator's ``local_error``: Zienkiewicz-Xie's for Newmark and generalised-alpha, the
+    jerk of the mean accelerations for energy-momentum; displacements relative to the model size,
+    rotations in rad) must stay below it: a larger one is cut ``ceil(log2(eta)/3)`` times (eta:
+    estimate / tolerance, the error going as h^3), and the step grows back, never beyond ``dt``,
+    after ``GROW_AFTER`` sub-steps whose doubling would still err less than ``GROW_SAFETY``
+    times the tolerance.  ``dt`` is then the largest step and the output interval; at the smallest
+    step (``dt / 2**max_cuts``) a larger error is accepted and counted
+    (``info["tolerance_misses"]``).  ``info["error_rejections"]`` counts the sub-steps redone.
 
     >>> import gebeam as gb
     >>> sec = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=100, EI2=100, GJ=100, rhoA=1.0, rhoI=1.0)
@@ -509,8 +525,11 @@ def solve_dynamic(model: Model, t_end: float, dt: float, integrator=None, newton
         state.dynamic = True
     if not keep_history and observer is None:
         raise ValueError("keep_history=False needs an observer that keeps the stored steps")
+    if tolerance is not None and not (np.isfinite(tolerance) and 0.0 < tolerance < 1.0):
+        raise ValueError(f"tolerance must lie in (0, 1) (a local error relative to the model size), got {tolerance}")
     march = dict(t0=t0, dt=float(dt), output_every=int(output_every), max_cuts=int(max_cuts),
-                 step0=0, level=0, easy=0, w_ext=0.0, w_damp=0.0, energy_scale=0.0)
+                 step0=0, level=0, easy=0, w_ext=0.0, w_damp=0.0, energy_scale=0.0,
+                 tolerance=float(tolerance or 0.0))
     return _march(system, state, float(t_end), integrator, settings, march, sections, progress, observer,
                   store_initial=True, keep_history=keep_history)
 
@@ -537,6 +556,7 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
            keep_history=True):
     t0, dt, oe, max_cuts = march["t0"], march["dt"], march["output_every"], march["max_cuts"]
     step0 = march["step0"]
+    tol = float(march.get("tolerance", 0.0)) or None  # error control (see solve_dynamic)
     times = _grid(t0, dt, float(state.t), t_end)
     n_steps = times.size
     n_stored = sum(1 for k in range(n_steps) if (step0 + k + 1) % oe == 0 or k == n_steps - 1)
@@ -547,7 +567,7 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
                                             if not k.startswith("_")},
                     "newton": {"rtol": settings.rtol, "xtol": settings.xtol, "max_iter": settings.max_iter},
                     "t0": t0, "dt": dt, "t_end": t_end, "output_every": oe, "max_cuts": max_cuts,
-                    "sections": bool(sections)}
+                    "sections": bool(sections), "tolerance": tol}
     rec.last_state = state
     if store_initial:
         rec.store(state, march["w_ext"], march["w_damp"])
@@ -561,6 +581,7 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
     sub = _SubSteps(max_cuts, march["level"], march["easy"])
     check = StepCheck(system, state, march.get("energy_scale", 0.0))
     info["rejected_steps"] = 0
+    info.update(tolerance=tol, error_rejections=0, tolerance_misses=0, largest_error=0.0)
     for k, t1 in enumerate(times):
         sub.begin(float(state.t), float(t1))
         iters, h_min, res = 0, np.inf, None
@@ -578,6 +599,17 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
                 if fd0 is not None or fd1 is not None:
                     dw_damp = 0.5 * float(np.vdot(sum(f for f in (fd0, fd1) if f is not None), inc))
                 rejected = check(state, new, dw_ext, dw_damp)
+                grow = True
+                if rejected is None and tol is not None:
+                    eta = integrator.local_error(system, state, new, ts - float(state.t)) / tol
+                    if eta > 1.0 and sub.level < max_cuts:  # redo it shorter: the error goes as h^3
+                        info["error_rejections"] += 1
+                        for _ in range(min(max(math.ceil(math.log2(eta) / 3.0), 1), max_cuts - sub.level)):
+                            sub.failed()
+                        continue
+                    info["tolerance_misses"] += int(eta > 1.0)
+                    info["largest_error"] = max(info["largest_error"], eta * tol)
+                    grow = 8.0 * eta <= GROW_SAFETY
                 if rejected is None:
                     w_ext += dw_ext
                     w_damp += dw_damp
@@ -586,7 +618,7 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
                     h_min = min(h_min, ts - float(state.t))
                     state = new
                     iters += res.iterations
-                    sub.converged(res.iterations)
+                    sub.converged(res.iterations, grow)
                     continue
                 info["rejected_steps"] += 1
                 info.setdefault("first_rejection", f"t = {ts:.6g}: {rejected}")

@@ -297,7 +297,7 @@ def _march_arrays(march) -> dict:
     if march is None:
         return {}
     return {"march_float": np.array([march["t0"], march["dt"], march["w_ext"], march["w_damp"],
-                                     march.get("energy_scale", 0.0)]),
+                                     march.get("energy_scale", 0.0), march.get("tolerance", 0.0)]),
             "march_int": np.array([march["output_every"], march["max_cuts"], march["step0"], march["level"],
                                    march["easy"]], dtype=np.int64)}
 
@@ -727,8 +727,8 @@ class ResultsWriter:
                     for s in ("slot0", "slot1"):
                         _copy(src["checkpoint"][f"slot{slot}"], cp, s)
                         mf = cp[s].get("march_float")
-                        if mf is not None and mf.shape[0] < 5:  # a file from before the step check
-                            padded = np.concatenate([mf[()], np.zeros(5 - mf.shape[0])])
+                        if mf is not None and mf.shape[0] < 6:  # a file from before the step check
+                            padded = np.concatenate([mf[()], np.zeros(6 - mf.shape[0])])
                             del cp[s]["march_float"]
                             cp[s].create_dataset("march_float", data=padded)
                     f.create_dataset("progress", data=np.array([rows, steps, 0], dtype=np.int64))
@@ -927,7 +927,9 @@ def _read_state(group, n_groups):
         march = {"t0": float(mf[0]), "dt": float(mf[1]), "w_ext": float(mf[2]), "w_damp": float(mf[3]),
                  "output_every": int(mi[0]), "max_cuts": int(mi[1]), "step0": int(mi[2]),
                  "level": int(mi[3]), "easy": int(mi[4]),
-                 "energy_scale": float(mf[4]) if mf.size > 4 else 0.0}  # files before the step check: 4
+                 # files from before the step check hold 4 floats, before error control 5
+                 "energy_scale": float(mf[4]) if mf.size > 4 else 0.0,
+                 "tolerance": float(mf[5]) if mf.size > 5 else 0.0}
     return state, march
 
 

@@ -882,6 +882,10 @@ class AnalysisTable(_Table):
     max_cuts: Int = key(Analysis.max_cuts, "a time step (or static load step) whose Newton iteration fails is "
                         "halved and retried up to this many times (down to dt / 2**max_cuts); 0: no step cutting",
                         ge=0, le=MAX_CUTS)
+    tolerance: Float | None = key(None, "error control of a dynamic run: every step's local error estimate "
+                                  "(displacements relative to the model size, rotations in rad) below this; dt "
+                                  "is then the largest step and the output interval (docs/integrators.md, Error "
+                                  "control)", default_doc="fixed steps", gt=0, lt=1)
 
     def build(self):
         cls = INTEGRATORS[self.integrator]
@@ -907,7 +911,8 @@ class AnalysisTable(_Table):
                 raise _Invalid("", f"t_end = {self.t_end:g} with dt = {self.dt:g} would take {n_steps:.3g} time "
                                f"steps; at most {MAX_STEPS:.0e} (a larger dt or an earlier t_end)")
         return Analysis(kind=self.kind, t_end=self.t_end, dt=self.dt, integrator=integrator, newton=self.newton,
-                        static=self.static, max_cuts=self.max_cuts, path=self.path, buckling=self.buckling)
+                        static=self.static, max_cuts=self.max_cuts, path=self.path, buckling=self.buckling,
+                        tolerance=self.tolerance)
 
 
 class OutputTable(_Table):
@@ -1716,6 +1721,8 @@ def _model_dict(model: Model, analysis: Analysis) -> dict:
         a["newton"] = {f.name: getattr(analysis.newton, f.name) for f in dataclasses.fields(analysis.newton)}
         if hasattr(analysis, "max_cuts"):
             a["max_cuts"] = int(analysis.max_cuts)
+        if getattr(analysis, "tolerance", None) is not None:
+            a["tolerance"] = float(analysis.tolerance)
         for name in ("static", "path", "buckling"):
             st = _nondefault(getattr(analysis, name))
             if st:
