@@ -527,7 +527,8 @@ def cmd_example(args) -> int:
             _print(p)
         return 0
     from gebeam.io.errors import ModelFileError
-    from gebeam.solver import ConvergenceError
+    from gebeam.resources import ResourceError
+    from gebeam.solver import ConvergenceError, SingularModelError
 
     progress = RunProgress(None, None, enabled=not args.quiet)
     several = len(e.cases) > 1
@@ -547,13 +548,20 @@ def cmd_example(args) -> int:
     except FileExistsError as err:
         progress.clear()
         raise UserError(f"{err}; use another -o folder") from None
+    except (SingularModelError, ResourceError) as err:
+        progress.clear()
+        raise UserError(str(err)) from None
+    except OSError as err:  # gebeam.io.hdf5.ResultsWriteError: a full disk, an I/O error
+        progress.clear()
+        print(f"gebeam example: error: {err}", file=sys.stderr)
+        return 1
     except ModelFileError:
         progress.clear()
         raise
     progress.clear()
     written = _copy_models(e, directory, False, skip_existing=True) + list(written)
     if not args.quiet:
-        print("files written:")
+        _print("files written:")
     for p in written:
         _print(p)
     return 0
