@@ -257,10 +257,12 @@ def free_rigid_motions(system: System) -> list[str]:
     """The rigid-body motions the supports leave free, one description per independent motion,
     for each connected part of the mesh: the infinitesimal rigid motions ``u = a + w x (x - c)``,
     ``theta = w`` that vanish on every fixed or prescribed DOF (the null space of those DOFs'
-    rows, by SVD of a (n_fixed, 6) matrix)."""
+    rows, by SVD of a (n_fixed, 6) matrix).  Models with ties are not judged (an empty list)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
+    if system.ties[0].size:  # a tie (offset, scaled, or of some DOFs) may or may not hold a part:
+        return []  # not judged here (Newton then reports what it finds)
     d = system.disc
     rows = np.concatenate([np.repeat(g.conn, g.conn.shape[1], axis=1).ravel() for g in d.groups])
     cols = np.concatenate([np.tile(g.conn, (1, g.conn.shape[1])).ravel() for g in d.groups])
@@ -280,7 +282,7 @@ def free_rigid_motions(system: System) -> list[str]:
             modes[:, :3, 3 + k] = np.cross(w, X - c)
             modes[:, 3 + k, 3 + k] = 1.0
         B = modes[fixed[nodes]]  # the fixed DOFs' rows
-        L = max(float(np.ptp(X, axis=0).max()), 1e-300)
+        L = float(np.ptp(X, axis=0).max()) or float(d.length) or 1.0  # a single node: the model's size
         B = B * np.array([1.0] * 3 + [L] * 3)  # rotations in units of the part's size
         sv = np.linalg.svd(B, compute_uv=True)[1:] if B.shape[0] else (np.zeros(0), np.eye(6))
         s_vals, Vt = sv
