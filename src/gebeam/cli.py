@@ -536,7 +536,7 @@ def cmd_example(args) -> int:
     def report(label, result, seconds):  # the summary of `gebeam run`, case by case
         progress.clear()
         if not args.quiet:
-            print((f"{label}: " if several else "") + summary(result, seconds), flush=True)
+            _print((f"{label}: " if several else "") + summary(result, seconds), flush=True)
 
     try:
         written = ex.run_example(args.name, directory, overrides=list(args.set or []), progress=progress,
