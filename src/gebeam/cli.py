@@ -357,7 +357,7 @@ def cmd_plot(args) -> int:
             _check_ext(out, (".png", ".svg", ".pdf"))
             _writable(out, args.overwrite)
             _need("gebeam.plot", "plot").plot_modes(result, out)
-            print(out)
+            _print(out)
             return 0
     if not args.node or not args.quantity:
         raise UserError("plot needs --node NAME and --quantity Q1,Q2 (or --modes)")
@@ -493,7 +493,7 @@ def cmd_schema(args) -> int:
     if not out.parent.is_dir():
         raise UserError(f"{out.parent}: no such directory")
     out.write_text(text, encoding="utf-8")
-    print(out)
+    _print(out)
     return 0
 
 

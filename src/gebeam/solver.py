@@ -331,7 +331,7 @@ def solve_static(model: Model, analysis: Static | None = None, newton=None, obse
     if system is None:
         from .resources import check
 
-        check(model, stored_steps=len(analysis.factors()) + 1, what="this static analysis")
+        check(model, stored_steps=len(analysis.schedule()[0]) + 1, what="this static analysis")
     system = _system_for(model, system)
     free = free_rigid_motions(system)
     if free:
