@@ -17,6 +17,7 @@ from .integrators import Newmark, Static
 from .io.hdf5 import load_results  # h5py is imported only when a file is opened
 from .linalg import Factorization, SystemMatrix
 from .mesh import discretize
+from .modal import ModalResult, solve_modal
 from .model import (
                     Arc,
                     Clamped,
@@ -57,5 +58,6 @@ __all__ = [
     "solve_dynamic", "solve_static", "solve_path", "PathSettings", "solve_buckling", "BucklingSettings",
     "load_results", "System", "State",
     "SystemMatrix", "Factorization",
+    "ModalResult", "solve_modal",
     "__version__",
 ]

@@ -26,20 +26,24 @@ array([1., 1.])
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse.linalg import LinearOperator, eigs
+from scipy.sparse.linalg import LinearOperator, eigs, eigsh
 
 from .linalg import SystemMatrix
 
-__all__ = ["eigen_pairs"]
+__all__ = ["eigen_pairs", "quadratic_pairs"]
 
 
 def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex = 0.0, tol: float = 0.0,
-                seed: int = 0, ncv: int | None = None):
+                seed: int = 0, ncv: int | None = None, symmetric: bool = False):
     """The ``n`` eigenpairs of ``A phi = lambda B phi`` nearest ``sigma``, sorted by distance
     from it: (values (n,), vectors (ndof, n) in node order, each scaled to unit largest entry).
 
     Values and vectors are real where the problem is real-symmetric (imaginary parts below
-    round-off are dropped), complex otherwise.  ``tol`` is ARPACK's relative accuracy of the
+    round-off are dropped), complex otherwise.  ``symmetric=True`` (A and B symmetric, B positive
+    semi-definite: vibration about an equilibrium under dead loads) runs ARPACK's Lanczos in the
+    B inner product instead (``eigsh``, mode 3, the same factorisation): its vectors are
+    B-orthogonal also inside a multiple eigenvalue (a free beam's six rigid-body modes), where
+    Arnoldi may return one vector twice.  ``tol`` is ARPACK's relative accuracy of the
     Ritz values (0: machine precision).  Raises ``ValueError`` if ``n`` is not below the number
     of DOFs, ``numpy.linalg.LinAlgError`` if ``sigma`` is itself an eigenvalue (choose another)."""
     ndof = A.shape[0]
@@ -62,6 +66,17 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
         raise ValueError("B is zero: there is no eigenproblem")
     k = min(n, ndof - 2)
     ncv = ncv or min(ndof - 1, max(2 * k + 1, 20))
+    if symmetric:
+        OPinv = LinearOperator((ndof, ndof), matvec=lu.solve, dtype=float)
+        Bop = LinearOperator((ndof, ndof), matvec=lambda x: Bcsr @ x, dtype=float)
+        lam, vec = eigsh(Bop, k=k, M=Bop, sigma=sigma, which="LM", v0=v0, tol=tol, ncv=ncv, OPinv=OPinv,
+                         mode="normal")
+        # eigsh's A enters only through OPinv = (A - sigma B)^-1 in mode 3; the values it returns
+        # are sigma + 1 / nu of the Lanczos Ritz values nu, whatever the first operand
+        order = np.argsort(np.abs(lam - sigma), kind="stable")
+        lam, vec = lam[order], vec[:, order]
+        big = vec[np.argmax(np.abs(vec), axis=0), np.arange(vec.shape[1])]
+        return lam, vec / big
     mu, vec = eigs(OP, k=k, which="LM", v0=v0, tol=tol, ncv=ncv)
     keep = mu != 0
     mu, vec = mu[keep], vec[:, keep]
@@ -75,3 +90,55 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
         vec = (vec * phase).real
     big = vec[np.argmax(np.abs(vec), axis=0), np.arange(vec.shape[1])]
     return lam, vec / big
+
+
+def quadratic_pairs(K: SystemMatrix, C: SystemMatrix | None, M: SystemMatrix, n: int, sigma: float = 0.0,
+                    tol: float = 0.0, seed: int = 0, ncv: int | None = None):
+    """The ``n`` eigenpairs of the quadratic problem ``(K + s C + s^2 M) phi = 0`` nearest the real
+    shift ``sigma``, sorted by distance from it: (values s (n,) complex, vectors (ndof, n) complex
+    in node order, each scaled to unit largest entry).
+
+    The first-order (state-space) form ``A z = s B z``, ``z = [phi; s phi]``, ``A = [[0, I],
+    [-K, -C]]``, ``B = [[I, 0], [0, M]]`` (Tisseur & Meerbergen 2001, sec. 3.4), by shift-invert
+    as in :func:`eigen_pairs`: ``OP = (A - sigma B)^-1 B`` applied to ``[b1; b2]`` is ``x = -(K +
+    sigma C + sigma^2 M)^-1 (M b2 + (C + sigma M) b1)``, ``y = b1 + sigma x`` -- one kept
+    :class:`~gebeam.linalg.Factorization` of ``K + sigma C + sigma^2 M``, a combination of
+    system matrices, so the band factorisation serves as it does for the linear problem.  The
+    rows of C and M on fixed DOFs are zero, so OP is nilpotent there (``mu = 0``: never among the
+    largest).  ``C = None``: no velocity operator.  A real problem's complex eigenvalues come in
+    conjugate pairs; both are returned."""
+    ndof = K.shape[0]
+    n = int(n)
+    if not 1 <= n < 2 * ndof - 1:
+        raise ValueError(f"the number of eigenpairs must be between 1 and {2 * ndof - 2}, got {n}")
+    sigma = float(sigma)
+    A = K
+    if C is not None and sigma:
+        A = A + sigma * C
+    if sigma:
+        A = A + (sigma * sigma) * M
+    lu = A.factor()
+    Mcsr = M.tocsr()
+    free = np.ones(ndof)
+    free[np.asarray(K.system.fixed_by_node).reshape(-1)] = 0.0
+    Ccsr = C.tocsr() if C is not None else None
+    CsM = (Ccsr + sigma * Mcsr) if Ccsr is not None else sigma * Mcsr
+
+    def op(z):
+        b1, b2 = z[:ndof] * free, z[ndof:]
+        x = -lu.solve(Mcsr @ b2 + CsM @ b1)
+        return np.concatenate([x, b1 + sigma * x])
+
+    OP = LinearOperator((2 * ndof, 2 * ndof), matvec=op, dtype=float)
+    rng = np.random.default_rng(seed)
+    v0 = np.concatenate([free * rng.uniform(0.5, 1.5, ndof), Mcsr @ rng.uniform(0.5, 1.5, ndof)])
+    k = min(n, 2 * ndof - 2)
+    ncv = ncv or min(2 * ndof - 1, max(2 * k + 1, 20))
+    mu, vec = eigs(OP, k=k, which="LM", v0=v0, tol=tol, ncv=ncv)
+    keep = mu != 0
+    mu, vec = mu[keep], vec[:ndof, keep]
+    s = sigma + 1.0 / mu
+    order = np.argsort(np.abs(s - sigma), kind="stable")
+    s, vec = s[order], vec[:, order]
+    big = vec[np.argmax(np.abs(vec), axis=0), np.arange(vec.shape[1])]
+    return s, vec / big

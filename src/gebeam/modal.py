@@ -1,0 +1,382 @@
+"""Modal analysis: natural frequencies, damping ratios and mode shapes about any state.
+
+The equations of motion linearised about a state (the reference, a static -- preloaded, deformed
+-- solution, or the state of a dynamic run at some time) are ``M x'' + C x' + K x = 0`` with the
+operators of :class:`~gebeam.system.System`: the tangent stiffness K (material, geometric,
+follower-load and, in a moving state, the turning of the inertial moments), the mass M
+(consistent translational mass and nodal ``R J R^T``), and the velocity operator C (velocity
+damping of the seed's eq. (25), gyroscopic terms of a spinning state) plus, optionally, Rayleigh
+damping ``alpha M + beta K``.  Supports, hinges and prescribed DOFs are removed (their rows hold
+ones in K and zeros in M, so their eigenvalues are infinite and never come out).
+
+* Without a velocity operator the problem is ``K phi = omega^2 M phi``, solved by shift-invert
+  through the band factorisation (:func:`gebeam.eigen.eigen_pairs`; Lanczos where K is
+  symmetric, so that a free beam's six rigid-body modes, which share the eigenvalue 0, come out
+  M-orthonormal).
+* With one, the quadratic problem ``(K + s C + s^2 M) phi = 0`` in first-order form
+  (:func:`gebeam.eigen.quadratic_pairs`): complex eigenvalues ``s = -zeta omega +- i omega
+  sqrt(1 - zeta^2)``, complex shapes.
+
+Every mode is reported by its eigenvalue s of the first-order system (undamped: ``s = i omega``;
+a divergence, ``omega^2 < 0``: ``s = +sqrt(-omega^2)``), so damped, gyroscopic and unstable modes
+read alike: ``omega = |s|`` (natural frequency, rad/s), ``omega_damped = |Im s|``, ``zeta = -Re s /
+|s|`` (negative: the mode grows -- flutter if ``Im s != 0``, divergence if not).
+
+>>> import numpy as np, gebeam as gb
+>>> sec = gb.Section(EA=1e6, GA1=1e6, GA2=1e6, EI1=1.0, EI2=1.0, GJ=1.0, rhoA=1.0, rhoI=1e-8)
+>>> model = gb.Model(beams=[gb.Line("b", (0, 0, 0), (1, 0, 0), n_elements=16, order=2, section=sec)],
+...                  supports=[gb.Clamped("b.start")])
+>>> modes = gb.solve_modal(model, n_modes=4)
+>>> np.round(modes.omega[:2] / 1.8751**2, 4)  # two bending planes of the Euler-Bernoulli cantilever
+array([1., 1.])
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import so3
+from .eigen import eigen_pairs, quadratic_pairs
+from .linalg import SystemMatrix
+from .system import State, System
+
+__all__ = ["ModalResult", "modes", "modes_of_operators", "solve_modal", "rigid_body_vectors", "mac",
+           "frequency_scale"]
+
+# |s| below ZERO * omega_scale is a rigid-body (zero-frequency) mode (see frequency_scale).  A free
+# beam's rigid-body eigenvalues come out at round-off, eps |K| / m: for a rotation about the axis
+# with a small polar inertia (rhoI = 1e-8 against EI = 1, 20 quadratic elements) |s| = 4e-3
+# omega_scale, 5,000 times below its lowest elastic mode; 1e-2 leaves room above that and is far
+# below any elastic mode of a beam (the lowest, a cantilever's, is 3.5 omega_scale)
+ZERO = 1e-2
+
+
+@dataclass
+class ModalResult:
+    """Modes about one state.  ``m`` modes, ``n`` nodes.
+
+    eigenvalues  (m,) complex   s of the first-order system (undamped: i omega)
+    omega        (m,)           natural frequency |s| in rad/s (0 for rigid-body modes)
+    omega_damped (m,)           damped frequency |Im s| in rad/s
+    damping_ratio (m,)          -Re s / |s| (0 undamped; < 0 unstable; NaN for s = 0)
+    shapes       (m, n, 6)      ux uy uz rx ry rz per node (spatial rotation increments), real where
+                                the problem is real-symmetric and undamped, else complex; mass-
+                                normalised: phi^H M phi = 1
+    effective_mass (m, 6)       |phi^H M r_d|^2 for the rigid-body fields r_d: translations x y z
+                                and rotations about x y z through ``reference_point``
+    total_mass   (6,)           r_d^T M r_d over the free DOFs (mass, moments of inertia)
+    X, Q0, conn, node_sets      the mesh (as in :class:`~gebeam.results.Result`)
+    x, q                        the state the modes are about (node positions, quaternions)
+    info                        what was solved: about, shift, symmetric, damped, ...
+    """
+
+    eigenvalues: np.ndarray
+    shapes: np.ndarray
+    effective_mass: np.ndarray
+    total_mass: np.ndarray
+    reference_point: np.ndarray
+    rigid: np.ndarray
+    X: np.ndarray
+    Q0: np.ndarray
+    conn: list
+    node_sets: dict
+    x: np.ndarray
+    q: np.ndarray
+    info: dict = field(default_factory=dict)
+
+    @property
+    def n_modes(self) -> int:
+        return int(self.eigenvalues.size)
+
+    @property
+    def omega(self) -> np.ndarray:
+        return np.where(self.rigid, 0.0, np.abs(self.eigenvalues))
+
+    @property
+    def omega_damped(self) -> np.ndarray:
+        return np.where(self.rigid, 0.0, np.abs(self.eigenvalues.imag))
+
+    @property
+    def frequency_hz(self) -> np.ndarray:
+        return self.omega / (2 * np.pi)
+
+    @property
+    def damping_ratio(self) -> np.ndarray:
+        s = self.eigenvalues
+        with np.errstate(invalid="ignore", divide="ignore"):
+            z = -s.real / np.abs(s) + 0.0  # + 0.0: no -0 for undamped modes
+        return np.where(self.rigid, np.nan, z)
+
+    @property
+    def stable(self) -> np.ndarray:
+        """Per mode: no growth (Re s <= 0 up to round-off)."""
+        return self.rigid | (self.eigenvalues.real <= 1e-9 * np.abs(self.eigenvalues))
+
+    @property
+    def effective_mass_fraction(self) -> np.ndarray:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return self.effective_mass / self.total_mass
+
+    def shape(self, k: int, part: str = "real") -> np.ndarray:
+        """Mode k's shape (n, 6), its real part (or ``"imag"``, ``"abs"``) scaled so that its largest
+        translation (or rotation, for a mode without translations) is 1."""
+        phi = self.shapes[k]
+        if np.iscomplexobj(phi):
+            j = np.unravel_index(np.argmax(np.abs(phi)), phi.shape)
+            phi = phi * np.exp(-1j * np.angle(phi[j]))  # the largest entry real
+            phi = {"real": phi.real, "imag": phi.imag, "abs": np.abs(phi)}[part]
+        big = np.max(np.abs(phi[:, :3]))
+        if big <= 1e-12 * max(np.max(np.abs(phi)), 1e-300):
+            big = np.max(np.abs(phi))
+        return phi / big if big > 0 else phi
+
+    def animation(self, k: int, amplitude: float | None = None, n_frames: int = 24):
+        """Mode k as a :class:`~gebeam.results.Result` of one period (``t`` the phase in periods,
+        0 to 1): ``x = x0 + a Re(phi e^{i 2 pi t})``, ``q = exp(a Re(theta e^{i 2 pi t})) q0``, for
+        the plots, animations and exports that take results.  ``amplitude`` a: the largest
+        displacement, default a tenth of the model size."""
+        from .results import Result
+
+        L = float(np.ptp(self.X, axis=0).max()) or 1.0
+        a = 0.1 * L if amplitude is None else float(amplitude)
+        phi = self.shapes[k]
+        j = np.unravel_index(np.argmax(np.abs(phi)), phi.shape)
+        phi = phi * np.exp(-1j * np.angle(phi[j])) if np.iscomplexobj(phi) else phi.astype(complex)
+        big = np.max(np.abs(phi[:, :3]))
+        if big <= 1e-12 * max(np.max(np.abs(phi)), 1e-300):
+            big = np.max(np.abs(phi)) * L  # a pure rotation mode: turn by a / L at most
+        phi = phi / big
+        t = np.linspace(0.0, 1.0, int(n_frames) + 1)
+        w = np.exp(2j * np.pi * t)
+        d = a * (phi[None] * w[:, None, None]).real  # (nt, n, 6)
+        x = self.x[None] + d[..., :3]
+        q = so3.quat_mul(so3.quat_from_rotvec(d[..., 3:]), np.broadcast_to(self.q, d[..., 3:].shape[:-1] + (4,)))
+        nt, n = t.size, self.X.shape[0]
+        z = np.zeros((nt, n, 3))
+        data = {"t": t, "x": x, "q": q, "v": z, "a": z, "omega": z, "alpha": z}
+        info = {"analysis": "mode", "mode": int(k), "frequency_hz": float(self.frequency_hz[k]),
+                "amplitude": a}
+        return Result(self.X, self.Q0, self.conn, self.node_sets, data, info)
+
+    def table(self) -> str:
+        """A text table of the modes: frequency in Hz and rad/s, damping ratio, effective masses."""
+        lines = [f"{'mode':>4} {'f [Hz]':>12} {'omega [rad/s]':>14} {'zeta':>9}  effective mass x y z (fractions)"]
+        frac = self.effective_mass_fraction
+        for k in range(self.n_modes):
+            z = self.damping_ratio[k]
+            zs = "rigid" if self.rigid[k] else f"{z:9.4f}"
+            fr = " ".join("    -" if not np.isfinite(f) else f"{f:5.3f}" for f in frac[k, :3])
+            lines.append(f"{k + 1:>4} {self.frequency_hz[k]:12.6g} {self.omega[k]:14.6g} {zs:>9}  {fr}")
+        return "\n".join(lines)
+
+
+def frequency_scale(system: System) -> float:
+    """A frequency of the order of the structure's lowest bending frequency, sqrt(EI / (rhoA L^4))
+    with the smallest bending stiffness, the largest mass per length and the model size L: the
+    scale of shifts and of the zero test."""
+    d = system.disc
+    EI = min(float(np.min(np.minimum(g.C[:, 3, 3], g.C[:, 4, 4]))) for g in d.groups)
+    rhoA = float(np.max(d.rhoA_elem)) if np.max(d.rhoA_elem) > 0 else 1.0
+    EI = EI if EI > 0 else max(float(np.max(g.C)) for g in d.groups)
+    return float(np.sqrt(EI / (rhoA * d.length**4)))
+
+
+def rigid_body_vectors(system: System, state: State, point=None) -> np.ndarray:
+    """The six rigid-body fields (ndof, 6) in node order at ``state``: unit translations along x,
+    y, z and unit rotations about x, y, z through ``point`` (default: the centre of mass), with the
+    fixed DOFs zeroed."""
+    n = system.n_nodes
+    p = np.asarray(point, float) if point is not None else center_of_mass(system, state)
+    r = np.zeros((n, 6, 6))
+    for d in range(3):
+        e = np.eye(3)[d]
+        r[:, d, d] = 1.0
+        r[:, :3, 3 + d] = np.cross(e, state.x - p)
+        r[:, 3 + d, 3 + d] = 1.0
+    r[system.fixed_by_node] = 0.0
+    return r.reshape(6 * n, 6)
+
+
+def center_of_mass(system: System, state: State) -> np.ndarray:
+    m = system.disc.m_node
+    return (m @ state.x) / m.sum() if m.sum() > 0 else state.x.mean(axis=0)
+
+
+def mac(phi_a: np.ndarray, phi_b: np.ndarray) -> np.ndarray:
+    """Modal assurance criterion ``|a^H b|^2 / (a^H a)(b^H b)`` between the columns of a (ndof, p)
+    and b (ndof, q): a (p, q) matrix, 1 for the same shape, 0 for orthogonal ones (Allemang &
+    Brown 1982)."""
+    a = phi_a.reshape(phi_a.shape[0], -1)
+    b = phi_b.reshape(phi_b.shape[0], -1)
+    num = np.abs(a.conj().T @ b) ** 2
+    den = np.outer(np.sum(np.abs(a) ** 2, axis=0), np.sum(np.abs(b) ** 2, axis=0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(den > 0, num / den, 0.0)
+
+
+def _is_zero(A: SystemMatrix) -> bool:
+    return not (np.any(A.blocks) or any(np.any(p) or np.any(q) for p, q in A.couplings))
+
+
+def _without_fixed_diagonal(system: System, K: SystemMatrix) -> SystemMatrix:
+    """K with the ones that finish() put on the fixed DOFs' diagonal taken out (for beta K)."""
+    out = K * 1.0
+    out.blocks.reshape(-1)[system._fixed_diagonal] = 0.0
+    return out
+
+
+def modes(system: System, state: State, n_modes: int = 10, *, target: float | None = None, t: float | None = None,
+          factor: float = 1.0, rayleigh=(0.0, 0.0), reference_point=None, about: str = "state") -> ModalResult:
+    """The modes of ``system`` linearised about ``state`` (see the module's docstring).
+
+    ``target``: the modes with natural frequencies nearest ``target`` Hz instead of the lowest.
+    ``t``, ``factor``: time and load factor of the loads at the state (their follower stiffness;
+    default the state's time and factor 1).  ``rayleigh = (alpha, beta)``: damping ``alpha M +
+    beta K`` beside the model's velocity damping."""
+    t = float(state.t) if t is None else float(t)
+    K = system.stiffness(state, t=t, factor=factor)
+    M = system.mass(state)
+    C = system.damping_gyroscopic(state)
+    alpha, beta = (float(v) for v in rayleigh)
+    if not (np.isfinite(alpha) and np.isfinite(beta) and alpha >= 0 and beta >= 0):
+        raise ValueError(f"Rayleigh damping coefficients must be >= 0 and finite, got {rayleigh!r}")
+    if alpha:
+        C = C + alpha * M
+    if beta:
+        C = C + beta * _without_fixed_diagonal(system, K)
+    info = {"about": about, "time": t, "load_factor": float(factor), "rayleigh": [alpha, beta]}
+    return modes_of_operators(system, state, K, C, M, n_modes, target=target, reference_point=reference_point,
+                              info=info)
+
+
+def modes_of_operators(system: System, state: State, K: SystemMatrix, C: SystemMatrix | None, M: SystemMatrix,
+                       n_modes: int, *, target: float | None = None, reference_point=None,
+                       info: dict | None = None, symmetric: bool | None = None) -> ModalResult:
+    """The modes of ``M x'' + C x' + K x = 0`` (C None or zero: undamped) for operators of
+    ``system`` at ``state``; what :func:`modes` and the rotating-frame analysis share."""
+    n_modes = int(n_modes)
+    if n_modes < 1:
+        raise ValueError(f"the number of modes must be >= 1, got {n_modes}")
+    n_free = int(np.count_nonzero(~system.fixed_by_node))
+    if n_modes > n_free - 2:
+        raise ValueError(f"{n_modes} modes asked for, but the model has only {n_free} free DOFs "
+                         f"(at most {max(n_free - 2, 0)} modes)")
+    if target is not None and not (np.isfinite(target) and target >= 0):
+        raise ValueError(f"the target frequency must be >= 0 and finite (Hz), got {target!r}")
+    w_ref = frequency_scale(system)
+    damped = C is not None and not _is_zero(C)
+    sym = K.is_symmetric() if symmetric is None else symmetric
+    info = dict(info or {})
+    if not damped:
+        # lowest: a shift below zero, of the order of the lowest eigenvalue (a free beam's K is singular)
+        sigma = (2 * np.pi * target) ** 2 if target is not None else -w_ref**2
+        lam, phi = eigen_pairs(K, M, n_modes, sigma=sigma, symmetric=sym)
+        s = _s_of_lambda(np.asarray(lam))
+    else:
+        if target is not None:
+            raise ValueError("modes nearest a target frequency are computed for undamped problems only; "
+                             "with damping or gyroscopic terms give the number of lowest modes")
+        sigma = -w_ref
+        s, phi = quadratic_pairs(K, C, M, 2 * n_modes + 2, sigma=sigma)
+        # one of each conjugate pair (Im s > 0), and the real eigenvalues (overdamped, rigid)
+        keep = s.imag > -1e-9 * np.maximum(np.abs(s), w_ref)
+        s, phi = s[keep], phi[:, keep]
+    # order: lowest (natural frequency), or nearest the target
+    w = np.abs(s)
+    key = w if target is None else np.abs(w - 2 * np.pi * target)
+    order = np.argsort(key, kind="stable")[:n_modes]
+    s, phi = s[order], phi[:, order]
+    rigid = np.abs(s) <= ZERO * w_ref
+    s = np.where(rigid, 0.0, s)
+    phi = _mass_normalise(phi, M)
+    r = rigid_body_vectors(system, state, reference_point)
+    Mcsr = M.tocsr()
+    Mr = Mcsr @ r
+    participation = phi.conj().T @ Mr  # (m, 6)
+    eff = np.abs(participation) ** 2
+    total = np.einsum("ij,ij->j", r, Mr)
+    p = np.asarray(reference_point, float) if reference_point is not None else center_of_mass(system, state)
+    n = system.n_nodes
+    shapes = phi.T.reshape(-1, n, 6)
+    if not np.iscomplexobj(shapes) or (not damped and sym):
+        shapes = np.real(shapes)
+    d = system.disc
+    info.update(shift=float(sigma), symmetric=bool(sym), damped=bool(damped), frequency_scale=w_ref,
+                target_hz=None if target is None else float(target), n_free=n_free)
+    return ModalResult(np.asarray(s, complex), shapes, eff, total, p, rigid, d.X.copy(), d.Q0.copy(),
+                       [g.conn.copy() for g in d.groups], dict(d.node_sets), state.x.copy(), state.q.copy(), info)
+
+
+def _s_of_lambda(lam):
+    """``s = i sqrt(lambda)`` for ``lambda = omega^2``; a real negative lambda (divergence): the
+    growing root ``+sqrt(-lambda)``."""
+    lam = np.asarray(lam, complex)
+    s = 1j * np.sqrt(lam)
+    div = (lam.real < 0) & (np.abs(lam.imag) <= 1e-12 * np.abs(lam))
+    return np.where(div, np.sqrt(np.abs(lam.real)) + 0j, s)
+
+
+def _mass_normalise(phi, M: SystemMatrix):
+    Mc = M.tocsr()
+    m = np.real(np.einsum("ij,ij->j", phi.conj(), Mc @ phi))
+    m = np.where(m > 0, m, np.einsum("ij,ij->j", np.abs(phi), np.abs(phi)))  # M-null shapes: unit length
+    phi = phi / np.sqrt(m)
+    if np.iscomplexobj(phi):  # the largest entry real
+        j = np.argmax(np.abs(phi), axis=0)
+        phi = phi * np.exp(-1j * np.angle(phi[j, np.arange(phi.shape[1])]))
+    return phi
+
+
+def solve_modal(model, n_modes: int = 10, *, about="reference", target: float | None = None, time: float | None = None,
+                rayleigh=(0.0, 0.0), static=None, dynamic=None, newton=None, reference_point=None) -> ModalResult:
+    """Modes of ``model`` about a state:
+
+    * ``about="reference"`` (default): the unloaded reference configuration;
+    * ``about="static"``: the static solution under the model's loads (``static``: a
+      :class:`~gebeam.integrators.Static` schedule, default one step to load factor 1);
+    * ``about="dynamic"``: the state of a dynamic run at ``time`` (``dynamic``: an
+      :class:`~gebeam.analysis.Analysis` or dict of its keys for the run's ``dt``, integrator ...);
+    * ``about`` a :class:`~gebeam.system.State` or a :class:`~gebeam.results.Result` (its final
+      state) of the same model.
+
+    ``n_modes``, ``target`` (Hz), ``rayleigh`` as in :func:`modes`."""
+    from .analysis import Analysis
+    from .integrators import Static
+    from .results import Result
+    from .solver import solve_dynamic, solve_static
+
+    system = System(model.discretize())
+    factor, t = 1.0, 0.0
+    if isinstance(about, Result):
+        state, label = about.final_state, "result"
+        if state is None:
+            raise ValueError("this result holds no final state to linearise about (load it from a run)")
+    elif isinstance(about, State):
+        state, label = about, "state"
+        t = float(state.t)
+    elif about == "reference":
+        state, label = system.initial_state(), "reference"
+        factor = 0.0  # unloaded: no follower-load stiffness
+    elif about == "static":
+        st = static if static is not None else Static()
+        st = Static(**st) if isinstance(st, dict) else st
+        res = solve_static(model, st, newton=newton)
+        state, label = res.final_state, "static"
+        factor, t = float(st.factors()[-1]), float(st.time)
+    elif about == "dynamic":
+        if time is None or not (np.isfinite(time) and time > 0):
+            raise ValueError(f"modes about a dynamic run need the time of its state (> 0), got {time!r}")
+        an = dynamic if dynamic is not None else Analysis(kind="dynamic", t_end=float(time), dt=float(time) / 100)
+        an = Analysis(**{"kind": "dynamic", **an}) if isinstance(an, dict) else an
+        res = solve_dynamic(model, float(time), an.dt, an.integrator, newton or an.newton, output_every=10**9,
+                            sections=False, max_cuts=an.max_cuts)
+        state, label = res.final_state, "dynamic"
+        t = float(state.t)
+    else:
+        raise ValueError(f"modes about {about!r}: give 'reference', 'static', 'dynamic', a State or a Result")
+    state = state.copy()
+    out = modes(system, state, n_modes, target=target, t=t, factor=factor, rayleigh=rayleigh,
+                reference_point=reference_point, about=label)
+    return out
