@@ -18,6 +18,7 @@ from .io.hdf5 import load_results  # h5py is imported only when a file is opened
 from .linalg import Factorization, SystemMatrix
 from .mesh import discretize
 from .modal import ModalResult, solve_modal
+from .sweep import ModalSweep, load_sweep
 from .model import (
                     Arc,
                     Clamped,
@@ -59,5 +60,6 @@ __all__ = [
     "load_results", "System", "State",
     "SystemMatrix", "Factorization",
     "ModalResult", "solve_modal",
+    "ModalSweep", "load_sweep",
     "__version__",
 ]

@@ -127,9 +127,9 @@ class ModalResult:
             j = np.unravel_index(np.argmax(np.abs(phi)), phi.shape)
             phi = phi * np.exp(-1j * np.angle(phi[j]))  # the largest entry real
             phi = {"real": phi.real, "imag": phi.imag, "abs": np.abs(phi)}[part]
-        big = np.max(np.abs(phi[:, :3]))
-        if big <= 1e-12 * max(np.max(np.abs(phi)), 1e-300):
-            big = np.max(np.abs(phi))
+        big = _largest(phi[:, :3])
+        if big <= 1e-12 * max(_largest(phi[:, 3:]), 1e-300):
+            big = _largest(phi[:, 3:])
         return phi / big if big > 0 else phi
 
     def animation(self, k: int, amplitude: float | None = None, n_frames: int = 24):
@@ -144,9 +144,9 @@ class ModalResult:
         phi = self.shapes[k]
         j = np.unravel_index(np.argmax(np.abs(phi)), phi.shape)
         phi = phi * np.exp(-1j * np.angle(phi[j])) if np.iscomplexobj(phi) else phi.astype(complex)
-        big = np.max(np.abs(phi[:, :3]))
-        if big <= 1e-12 * max(np.max(np.abs(phi)), 1e-300):
-            big = np.max(np.abs(phi)) * L  # a pure rotation mode: turn by a / L at most
+        big = _largest(phi[:, :3])
+        if big <= 1e-12 * max(_largest(phi[:, 3:]), 1e-300):
+            big = _largest(phi[:, 3:]) * L  # a pure rotation mode: turn by a / L at most
         phi = phi / big
         t = np.linspace(0.0, 1.0, int(n_frames) + 1)
         w = np.exp(2j * np.pi * t)
@@ -170,6 +170,11 @@ class ModalResult:
             fr = " ".join("    -" if not np.isfinite(f) else f"{f:5.3f}" for f in frac[k, :3])
             lines.append(f"{k + 1:>4} {self.frequency_hz[k]:12.6g} {self.omega[k]:14.6g} {zs:>9}  {fr}")
         return "\n".join(lines)
+
+
+def _largest(v) -> float:
+    """The largest length of the nodes' 3-vectors (n, 3), real or complex."""
+    return float(np.sqrt(np.max(np.sum(np.abs(v) ** 2, axis=-1)))) if v.size else 0.0
 
 
 def frequency_scale(system: System) -> float:
@@ -216,8 +221,14 @@ def mac(phi_a: np.ndarray, phi_b: np.ndarray) -> np.ndarray:
         return np.where(den > 0, num / den, 0.0)
 
 
-def _is_zero(A: SystemMatrix) -> bool:
-    return not (np.any(A.blocks) or any(np.any(p) or np.any(q) for p, q in A.couplings))
+def _size(A: SystemMatrix) -> float:
+    return max([float(np.max(np.abs(A.blocks)))] + [float(np.max(np.abs(p))) for p, _ in A.couplings if p.size])
+
+
+def _is_zero(C: SystemMatrix, KM: float) -> bool:
+    """C negligible against sqrt(|K| |M|), the size of a velocity operator that would matter (a
+    state's round-off angular velocities, 1e-17, give a gyroscopic C of that order)."""
+    return _size(C) <= 1e-12 * np.sqrt(KM)
 
 
 def _without_fixed_diagonal(system: System, K: SystemMatrix) -> SystemMatrix:
@@ -266,7 +277,7 @@ def modes_of_operators(system: System, state: State, K: SystemMatrix, C: SystemM
     if target is not None and not (np.isfinite(target) and target >= 0):
         raise ValueError(f"the target frequency must be >= 0 and finite (Hz), got {target!r}")
     w_ref = frequency_scale(system)
-    damped = C is not None and not _is_zero(C)
+    damped = C is not None and not _is_zero(C, _size(K) * _size(M))
     sym = K.is_symmetric() if symmetric is None else symmetric
     info = dict(info or {})
     if not damped:
@@ -279,10 +290,12 @@ def modes_of_operators(system: System, state: State, K: SystemMatrix, C: SystemM
             raise ValueError("modes nearest a target frequency are computed for undamped problems only; "
                              "with damping or gyroscopic terms give the number of lowest modes")
         sigma = -w_ref
-        s, phi = quadratic_pairs(K, C, M, 2 * n_modes + 2, sigma=sigma)
+        # twice the modes (conjugate pairs), and 12 more: each rigid-body mode is a double zero
+        s, phi = quadratic_pairs(K, C, M, min(2 * n_modes + 14, 2 * n_free - 2), sigma=sigma)
         # one of each conjugate pair (Im s > 0), and the real eigenvalues (overdamped, rigid)
         keep = s.imag > -1e-9 * np.maximum(np.abs(s), w_ref)
         s, phi = s[keep], phi[:, keep]
+        s, phi = _rigid_basis(s, phi, M, ZERO * w_ref)
     # order: lowest (natural frequency), or nearest the target
     w = np.abs(s)
     key = w if target is None else np.abs(w - 2 * np.pi * target)
@@ -316,6 +329,21 @@ def _s_of_lambda(lam):
     s = 1j * np.sqrt(lam)
     div = (lam.real < 0) & (np.abs(lam.imag) <= 1e-12 * np.abs(lam))
     return np.where(div, np.sqrt(np.abs(lam.real)) + 0j, s)
+
+
+def _rigid_basis(s, phi, M: SystemMatrix, zero):
+    """The zero eigenvalues of the quadratic problem, one M-orthonormal basis of their shapes: a
+    rigid-body mode is a double zero of ``K + s C + s^2 M`` (a Jordan chain, ``s^2`` in the first-
+    order form), whose two Ritz vectors have nearly the same displacement part."""
+    z = np.abs(s) <= zero
+    if not np.any(z):
+        return s, phi
+    P = phi[:, z]
+    G = P.conj().T @ (M.tocsr() @ P)
+    lam, V = np.linalg.eigh(0.5 * (G + G.conj().T))
+    ok = lam > 1e-8 * lam.max()
+    B = P @ (V[:, ok] / np.sqrt(lam[ok]))
+    return np.concatenate([np.zeros(B.shape[1], complex), s[~z]]), np.hstack([B, phi[:, ~z]])
 
 
 def _mass_normalise(phi, M: SystemMatrix):
