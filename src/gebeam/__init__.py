@@ -18,7 +18,6 @@ from .io.hdf5 import load_results  # h5py is imported only when a file is opened
 from .linalg import Factorization, SystemMatrix
 from .mesh import discretize
 from .modal import ModalResult, solve_modal
-from .sweep import ModalSweep, load_sweep
 from .model import (
                     Arc,
                     Clamped,
@@ -45,6 +44,7 @@ from .results import Result
 from .section import Section
 from .solver import ConvergenceError, solve_dynamic, solve_static
 from .stability import PathSettings, solve_path
+from .sweep import ModalSweep, load_sweep
 from .system import State, System
 
 __version__ = "0.1.0"
