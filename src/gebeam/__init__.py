@@ -41,6 +41,7 @@ from .model import (
 )
 from .newton import NewtonSettings
 from .results import Result
+from .rotating import Rotation, campbell, rotating_modes
 from .section import Section
 from .solver import ConvergenceError, solve_dynamic, solve_static
 from .stability import PathSettings, solve_path
@@ -61,5 +62,6 @@ __all__ = [
     "SystemMatrix", "Factorization",
     "ModalResult", "solve_modal",
     "ModalSweep", "load_sweep",
+    "Rotation", "campbell", "rotating_modes",
     "__version__",
 ]

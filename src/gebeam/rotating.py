@@ -1,0 +1,333 @@
+"""Beams in a frame rotating at a constant rate: steady state, modes, Campbell diagrams.
+
+A frame turns at the constant angular velocity ``Omega = speed * axis`` about an axis through
+``origin`` (a rotor's hub; blades built by :func:`blade` with a hub radius and a precone).  In
+that frame a material point at ``y = x - origin`` with relative velocity v and acceleration a has
+the absolute acceleration ``a + 2 Omega x v + Omega x (Omega x y)`` (Coriolis and centripetal), so
+the translational inertia of the consistent mass becomes
+
+    f = M (x) [a + 2 skew(Omega) v + skew(Omega)^2 y]                           (Me (x) S: S 3x3)
+
+and a section whose relative rotation is R, with relative material angular velocity W and
+acceleration A, turns absolutely with ``W + Omega_m``, ``Omega_m = R^T Omega``, so its inertial
+moment (seed eq. 14 with the absolute angular velocity, ``d Omega_m / dt = Omega_m x W``) is
+
+    m = R [J (A + Omega_m x W) + (W + Omega_m) x J (W + Omega_m)].
+
+The steady state (``v = a = 0``, ``W = A = 0``) is a static problem: the elastic forces balance
+the centrifugal loads ``-M (x) skew(Omega)^2 y`` and the moments ``-Omega x (J_s Omega)``
+(``J_s = R J R^T``: the propeller moment), with the loads of the model (dead loads are fixed in
+the rotating frame).  Linearised about it in spatial rotation increments theta (``W = R^T
+theta'``, ``A = R^T theta''``):
+
+    K_frame = M (x) skew(Omega)^2                                          spin softening
+              + per node  -skew(m0) - skew(J_s Omega) skew(Omega) + skew(Omega) J_s skew(Omega)
+    C_frame = M (x) 2 skew(Omega)                                          Coriolis
+              + per node  J_s skew(Omega) + skew(Omega) J_s - skew(J_s Omega)   gyroscopic
+
+(``m0 = Omega x J_s Omega``), beside the tangent stiffness of the stretched state, whose
+tension gives the centrifugal stiffening.  The modes are those of the quadratic problem with
+``K + K_frame``, ``C + C_frame`` and M (:func:`gebeam.modal.modes_of_operators`).
+
+Transient runs in the rotating frame are not part of this module (the integrators' inertia knows
+no frame rotation); a rotor's transient can be run in the inertial frame, the hub turned by a
+prescribed rotation.
+
+>>> import numpy as np, gebeam as gb
+>>> sec = gb.Section(EA=1e6, GA1=1e6, GA2=1e6, EI1=1.0, EI2=1.0, GJ=1.0, rhoA=1.0, rhoI=1e-8)
+>>> b = gb.rotating.blade("blade", length=1.0, n_elements=10, order=2, section=sec)
+>>> model = gb.Model(beams=[b], supports=[gb.Clamped("blade.start")])
+>>> m = gb.rotating.rotating_modes(model, gb.rotating.Rotation(speed=6.0), n_modes=2)
+>>> round(float(m.omega[1]), 2)  # flap, against 7.3604 (Hodges & Rutkowski 1981, lambda = 6)
+7.36
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import so3
+from .compiled import kernels
+from .linalg import SystemMatrix
+from .modal import ModalResult, modes_of_operators
+from .model import Line
+from .newton import NewtonSettings, newton
+from .system import State, System
+
+__all__ = ["Rotation", "blade", "RotatingFrame", "steady_state", "rotating_modes", "campbell", "per_rev_lines"]
+
+
+def _unit(v, what):
+    v = np.asarray(v, float).reshape(-1)
+    n = np.linalg.norm(v)
+    if v.shape != (3,) or not np.isfinite(n) or n == 0:
+        raise ValueError(f"{what} must be 3 finite numbers, not all zero, got {v!r}")
+    return v / n
+
+
+@dataclass
+class Rotation:
+    """A frame turning at ``speed`` (rad/s) about ``axis`` through ``origin``."""
+
+    speed: float = 0.0
+    axis: tuple = (0.0, 0.0, 1.0)
+    origin: tuple = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        if not np.isfinite(self.speed):
+            raise ValueError(f"rotation speed must be finite, got {self.speed!r}")
+        self.axis = tuple(_unit(self.axis, "rotation axis"))
+        o = np.asarray(self.origin, float).reshape(-1)
+        if o.shape != (3,) or not np.all(np.isfinite(o)):
+            raise ValueError(f"rotation origin must be 3 finite numbers, got {self.origin!r}")
+        self.origin = tuple(o)
+
+    @property
+    def omega(self) -> np.ndarray:
+        return float(self.speed) * np.asarray(self.axis)
+
+    def at(self, speed: float) -> Rotation:
+        return Rotation(float(speed), self.axis, self.origin)
+
+
+def blade(name, length, hub_radius=0.0, precone=0.0, n_elements=10, order=2, section=None, axis=(0, 0, 1),
+          radial=(1, 0, 0), origin=(0, 0, 0), orientation=None) -> Line:
+    """A straight blade from the hub: it starts at ``hub_radius`` along ``radial`` from ``origin``
+    and leans out of the plane of rotation by the precone angle ``precone`` (radians, towards
+    ``axis``)."""
+    a = _unit(axis, "axis")
+    e = np.asarray(radial, float)
+    e = _unit(e - np.dot(e, a) * a, "radial (normal to the axis)")
+    if not (np.isfinite(length) and length > 0):
+        raise ValueError(f"blade {name!r}: length must be > 0, got {length!r}")
+    start = np.asarray(origin, float) + float(hub_radius) * e
+    d = np.cos(precone) * e + np.sin(precone) * a
+    return Line(name, start, start + float(length) * d, n_elements=n_elements, order=order, section=section,
+                orientation=orientation)
+
+
+class RotatingFrame:
+    """The inertial terms of the rotating frame (see the module) for one :class:`System`."""
+
+    def __init__(self, system: System, rotation: Rotation):
+        self.system = system
+        self.rotation = rotation
+        s = system
+        # the translational mass's node blocks m_ab (a 1x1 per 6x6 block), nothing fixed, once
+        s.begin()
+        s.tangent_for_adding()
+        nofix = np.zeros_like(s.fixed)
+        zero = np.zeros((s.n_nodes, 3))
+        for g, (Kbi, Kib) in zip(s.disc.groups, s.couplings):
+            kernels.mass_apply(g.conn, g.Me, zero, 1.0, s.dof0, nofix, s.r, s.K, s.block_bandwidth, True, Kbi, Kib)
+        self._m_band = s.K[..., 0, 0].copy()
+        self._m_coup = [(Kbi[:, ::6, ::6].copy(), Kib[:, ::6, ::6].copy()) if Kbi.size else None
+                        for Kbi, Kib in s.couplings]
+        s.begin()
+        free = ~s.fixed.reshape(-1, 6)  # by node position
+        bw = s.block_bandwidth
+        J = np.arange(s.n_nodes)[:, None] + np.arange(-bw, bw + 1)[None, :]
+        inside = (J >= 0) & (J < s.n_nodes)
+        self._band_mask = free[:, None, :, None] & np.where(inside[:, :, None], free[np.clip(J, 0, s.n_nodes - 1)],
+                                                             False)[:, :, None, :]
+        self._coup_mask = []
+        for g, c in zip(s.disc.groups, s.condensed):
+            if not c:
+                self._coup_mask.append(None)
+                continue
+            fe = free[s.perm[g.conn[:, [0, -1]]]]  # (ne, 2, 6)
+            fi = free[s.perm[g.conn[:, 1:-1]]]  # (ne, m, 6)
+            self._coup_mask.append(fe[:, :, :, None, None] & fi[:, None, None, :, :])
+
+    @property
+    def Omega(self):
+        return self.rotation.omega
+
+    def translational(self, S) -> SystemMatrix:
+        """``M (x) S`` for a 3x3 S, fixed rows and columns zero."""
+        s = self.system
+        S = np.asarray(S, float)
+        blocks = np.zeros_like(s.K)
+        blocks[..., :3, :3] = self._m_band[..., None, None] * S
+        blocks *= self._band_mask
+        couplings = []
+        for (Kbi, Kib), mc, mask in zip(s.couplings, self._m_coup, self._coup_mask):
+            if mc is None:
+                couplings.append((np.zeros_like(Kbi), np.zeros_like(Kib)))
+                continue
+            mbi, mib = mc  # (ne, 2, m), (ne, m, 2)
+            ne, two, m = mbi.shape
+            bi = np.zeros((ne, 2, 6, m, 6))
+            bi[:, :, :3, :, :3] = mbi[:, :, None, :, None] * S[None, None, :, None, :]
+            ib = np.zeros((ne, m, 6, 2, 6))
+            ib[:, :, :3, :, :3] = mib[:, :, None, :, None] * S[None, None, :, None, :]
+            bi *= mask
+            ib *= np.transpose(mask, (0, 3, 4, 1, 2))
+            couplings.append((bi.reshape(ne, 12, 6 * m), ib.reshape(ne, 6 * m, 12)))
+        return SystemMatrix(s, blocks, couplings)
+
+    def _nodal(self, state: State):
+        R = so3.quat_to_matrix(state.q)
+        Js = np.einsum("nij,njk,nlk->nil", R, self.system.disc.J_node, R)
+        Om = self.Omega
+        JO = Js @ Om  # (n, 3)
+        return Js, JO, np.cross(Om, JO)
+
+    def _node_matrix(self, B) -> SystemMatrix:
+        """A matrix of nodal 3x3 rotational blocks (n, 3, 3)."""
+        s = self.system
+        zero = SystemMatrix(s, np.zeros_like(s.K), [(np.zeros_like(p), np.zeros_like(q)) for p, q in s.couplings])
+        free = ~s.fixed_by_node[:, 3:]
+        zero.blocks[s.perm, s.block_bandwidth, 3:, 3:] = B * (free[:, :, None] & free[:, None, :])
+        return zero
+
+    def forces(self, state: State) -> np.ndarray:
+        """The frame's inertial forces and moments (n, 6) in node order at a steady state (at rest
+        in the frame): ``M (x) skew(Omega)^2 y`` and ``Omega x J_s Omega``; zero on fixed DOFs."""
+        s = self.system
+        W2 = so3.skew(self.Omega) @ so3.skew(self.Omega)
+        y = state.x - np.asarray(self.rotation.origin)
+        f = np.zeros((s.n_nodes, 6))
+        f[:, :3] = (s.mass_matrix @ y) @ W2.T
+        f[:, 3:] = self._nodal(state)[2]
+        f[s.fixed_by_node] = 0.0
+        return f
+
+    def stiffness(self, state: State) -> SystemMatrix:
+        """``d forces / dx`` at a steady state (see the module: spin softening, and the propeller
+        moment's turning)."""
+        Om = so3.skew(self.Omega)
+        Js, JO, m0 = self._nodal(state)
+        nodal = -so3.skew(m0) - so3.skew(JO) @ Om + Om @ Js @ Om
+        return self.translational(Om @ Om) + self._node_matrix(nodal)
+
+    def gyroscopic(self, state: State) -> SystemMatrix:
+        """The frame's velocity operator at a steady state: Coriolis ``M (x) 2 skew(Omega)`` and the
+        sections' gyroscopic blocks."""
+        Om = so3.skew(self.Omega)
+        Js, JO, _ = self._nodal(state)
+        nodal = Js @ Om + Om @ Js - so3.skew(JO)
+        return self.translational(2.0 * Om) + self._node_matrix(nodal)
+
+    def add_to_assembly(self, state: State, want_K=True):
+        """Add the frame's forces to the system's residual (and their stiffness to its tangent),
+        between ``System.begin`` and ``System.finish``; returns the squared sizes of the forces and
+        moments."""
+        s = self.system
+        f = self.forces(state)
+        r = s.r.reshape(-1, 6)
+        r[s.perm] += f
+        if want_K:
+            Kf = self.stiffness(state)
+            couplings = s.tangent_for_adding()
+            s.K += Kf.blocks
+            for (Kbi, Kib), (p, q) in zip(couplings, Kf.couplings):
+                if Kbi.size:
+                    Kbi += p
+                    Kib += q
+        return float(np.sum(f[:, :3] ** 2)), float(np.sum(f[:, 3:] ** 2))
+
+
+def steady_state(system: System, rotation: Rotation, state: State | None = None, *, time: float = 0.0,
+                 factor: float = 1.0, newton_settings: NewtonSettings | None = None, max_cuts: int = 12) -> State:
+    """The steady state of ``system`` in the frame of ``rotation`` under the model's loads at
+    ``factor`` (time ``time``), by Newton from ``state`` (default the reference); the speed is
+    raised from the start state's in steps, halved where Newton fails (``max_cuts`` times)."""
+    from .integrators import _increment_norm, _relative
+    from .solver import ConvergenceError
+
+    settings = newton_settings or NewtonSettings()
+    st0 = (state or system.initial_state()).copy()
+    start = float(st0.aux.get("rotation_speed", 0.0)) if state is not None else 0.0
+    target = float(rotation.speed)
+    done, step, cuts = start, target - start, 0
+    while True:
+        sp = done + step if abs(target - done) > abs(step) else target
+        frame = RotatingFrame(system, rotation.at(sp))
+        st = st0.copy()
+        if system.prescribed:
+            system.update(st, system.prescribed_increment(st, time, factor))
+
+        def evaluate(want_K=True, st=st, frame=frame):
+            system.begin(want_K)
+            _, ru, rr = system.internal(st, want_K)
+            fu, fr = system.external(st, time, factor, want_K)
+            cu, cr = frame.add_to_assembly(st, want_K)
+            system.finish()
+            return (system.r, None, *_relative(system, ru + fu + cu, rr + fr + cr))
+
+        res = newton(evaluate, lambda K, r: system.solve(), lambda dx, st=st: system.update(st, dx),
+                     _increment_norm(system), settings)
+        if res.converged and st.is_finite():
+            st0, done = st, sp
+            st0.aux["rotation_speed"] = np.float64(sp)
+            if sp == target:
+                st0.t = float(time)
+                return st0
+            continue
+        cuts += 1
+        if cuts > max_cuts:
+            raise ConvergenceError(f"the steady state at rotation speed {target:g} rad/s did not converge (reached "
+                                   f"{done:g} rad/s; {res.message or 'no convergence'})")
+        step = 0.5 * (sp - done)
+
+
+def rotating_modes(model, rotation: Rotation, n_modes: int = 10, *, system: System | None = None,
+                   state: State | None = None, rayleigh=(0.0, 0.0), newton_settings=None) -> ModalResult:
+    """The modes of ``model`` spinning with ``rotation`` about its steady state: centrifugal
+    stiffening (the tension of the steady state), spin softening and Coriolis coupling; a
+    :class:`~gebeam.modal.ModalResult` (``info["rotation_speed"]``, ``info["steady_state"]``).
+    ``state``: a start for the steady state's Newton (e.g. the one of a nearby speed)."""
+    system = system or System(model.discretize())
+    st = steady_state(system, rotation, state, newton_settings=newton_settings)
+    frame = RotatingFrame(system, rotation)
+    K = system.stiffness(st) + frame.stiffness(st)
+    M = system.mass(st)
+    C = system.damping_gyroscopic(st) + frame.gyroscopic(st)
+    alpha, beta = (float(v) for v in rayleigh)
+    if alpha:
+        C = C + alpha * M
+    if beta:
+        from .modal import _without_fixed_diagonal
+
+        C = C + beta * _without_fixed_diagonal(system, system.stiffness(st))
+    info = {"about": "rotating steady state", "rotation_speed": float(rotation.speed),
+            "rotation_axis": list(rotation.axis), "rotation_origin": list(rotation.origin),
+            "rayleigh": [alpha, beta]}
+    out = modes_of_operators(system, st, K, C, M, n_modes, info=info)
+    out.info["steady_state"] = st
+    return out
+
+
+def campbell(model, rotation: Rotation, speeds, n_modes: int = 6, rayleigh=(0.0, 0.0), newton_settings=None):
+    """A Campbell diagram: the modes at each rotation speed of ``speeds`` (rad/s, increasing),
+    each steady state solved from the previous one, tracked by MAC; a
+    :class:`~gebeam.sweep.ModalSweep` whose parameter is the rotation speed
+    (:func:`per_rev_lines` gives the 1P, 2P, ... excitation lines)."""
+    from .sweep import track
+
+    speeds = np.asarray(speeds, float)
+    if speeds.ndim != 1 or speeds.size < 1 or not np.all(np.isfinite(speeds)):
+        raise ValueError("speeds must be a non-empty list of finite numbers")
+    if np.any(np.diff(speeds) <= 0):
+        raise ValueError("speeds must increase")
+    system = System(model.discretize())
+    results, state = [], None
+    for w in speeds:
+        r = rotating_modes(model, rotation.at(w), n_modes, system=system, state=state, rayleigh=rayleigh,
+                           newton_settings=newton_settings)
+        state = r.info.pop("steady_state")
+        results.append(r)
+    sw = track(results, speeds, "rotation_speed")
+    sw.info = {"n_modes": int(n_modes), "rotation_axis": list(rotation.axis),
+               "rotation_origin": list(rotation.origin)}
+    return sw
+
+
+def per_rev_lines(speeds, orders=(1, 2, 3, 4, 5, 6)) -> dict:
+    """The excitation lines of a Campbell diagram: ``{"1P": f, "2P": ...}``, frequency in Hz of
+    k times the rotation speed (rad/s) at each speed."""
+    speeds = np.asarray(speeds, float)
+    return {f"{k}P": k * speeds / (2 * np.pi) for k in orders}
