@@ -112,6 +112,8 @@ class RotatingFrame:
     """The inertial terms of the rotating frame (see the module) for one :class:`System`."""
 
     def __init__(self, system: System, rotation: Rotation):
+        if system._tie_c.size:
+            raise ValueError("the rotating frame does not support ties (gb.Tie) yet: share the node instead")
         self.system = system
         self.rotation = rotation
         s = system
@@ -122,6 +124,9 @@ class RotatingFrame:
         zero = np.zeros((s.n_nodes, 3))
         for g, (Kbi, Kib) in zip(s.disc.groups, s.couplings):
             kernels.mass_apply(g.conn, g.Me, zero, 1.0, s.dof0, nofix, s.r, s.K, s.block_bandwidth, True, Kbi, Kib)
+        if s._point_conn.size:  # point masses (gb.PointMass) turn with the frame too
+            kernels.mass_apply(s._point_conn, s._point_Me, zero, 1.0, s.dof0, nofix, s.r, s.K, s.block_bandwidth,
+                               True, s._empty_me, s._empty_me)
         self._m_band = s.K[..., 0, 0].copy()
         self._m_coup = [(Kbi[:, ::6, ::6].copy(), Kib[:, ::6, ::6].copy()) if Kbi.size else None
                         for Kbi, Kib in s.couplings]
