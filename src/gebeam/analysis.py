@@ -24,8 +24,9 @@ class Analysis:
 
     kind: "static" (load stepping, ``static``), "dynamic" (time stepping from 0 to ``t_end``
     with step ``dt`` and ``integrator``), "path" (arc-length continuation with critical points,
-    ``path``: :class:`~gebeam.stability.PathSettings`) or "buckling" (linearised buckling,
-    ``buckling``: :class:`~gebeam.buckling.BucklingSettings`).  ``output_every``: store every k-th step.
+    ``path``: :class:`~gebeam.stability.PathSettings`), "buckling" (linearised buckling,
+    ``buckling``: :class:`~gebeam.buckling.BucklingSettings`) or "modal" (natural frequencies and
+    mode shapes, ``modal``: :class:`~gebeam.modal.ModalSettings`).  ``output_every``: store every k-th step.
     ``max_cuts``: a time step (or static load step) whose Newton iteration fails is halved and
     retried up to this many times (down to ``dt / 2**max_cuts``); 0 disables step cutting.
     ``tolerance``: error control of a dynamic run (None: fixed steps; see
@@ -45,8 +46,9 @@ class Analysis:
     tolerance: float | None = None
     path: PathSettings = field(default_factory=PathSettings)
     buckling: BucklingSettings = field(default_factory=BucklingSettings)
+    modal: object = None  # ModalSettings (gebeam.modal) for kind = "modal"
 
-    KINDS = ("static", "dynamic", "path", "buckling")
+    KINDS = ("static", "dynamic", "path", "buckling", "modal")
 
     def __post_init__(self):
         if self.kind not in self.KINDS:
@@ -55,6 +57,13 @@ class Analysis:
             self.path = PathSettings(**self.path)
         if isinstance(self.buckling, dict):
             self.buckling = BucklingSettings(**self.buckling)
+        if self.kind == "modal" or self.modal is not None:
+            from .modal import ModalSettings
+
+            if self.modal is None:
+                self.modal = ModalSettings()
+            elif isinstance(self.modal, dict):
+                self.modal = ModalSettings(**self.modal)
         if isinstance(self.integrator, str):
             if self.integrator not in INTEGRATORS:
                 raise ValueError(f"unknown integrator {self.integrator!r}; choose from {', '.join(INTEGRATORS)}")
@@ -68,7 +77,8 @@ class Analysis:
 def run(model, analysis: Analysis, *, initial_state=None, progress=None, observer=None, keep_history=True):
     """Run ``analysis`` on ``model`` and return the :class:`~gebeam.results.Result`
     (``keep_history=False``: a dynamic run's stored steps go to ``observer`` only, see
-    :func:`~gebeam.solver.solve_dynamic`)."""
+    :func:`~gebeam.solver.solve_dynamic`); a modal analysis returns a
+    :class:`~gebeam.modal.ModalResult` or, for a sweep, a :class:`~gebeam.sweep.ModalSweep`."""
     from .buckling import solve_buckling
     from .solver import solve_dynamic, solve_static
     from .stability import solve_path
@@ -78,6 +88,10 @@ def run(model, analysis: Analysis, *, initial_state=None, progress=None, observe
                           sections=analysis.sections, keep_history=keep_history)
     if analysis.kind == "buckling":
         return solve_buckling(model, analysis.buckling, newton=analysis.newton, observer=observer)
+    if analysis.kind == "modal":
+        from .modal import run_modal
+
+        return run_modal(model, analysis)
     if analysis.kind == "static":
         return solve_static(model, analysis.static, newton=analysis.newton, observer=observer,
                             max_cuts=analysis.max_cuts)

@@ -182,6 +182,8 @@ def cmd_run(args) -> int:
         raise UserError(f"{out}: results file exists; use --overwrite to replace it or -o for another name")
     hdf5 = _need("gebeam.io.hdf5", "io")
     meta = {"model_file": str(model_path), "overrides": " ".join(overrides), "gebeam_version": gb.__version__}
+    if analysis.kind == "modal":
+        return _run_modal(args, model, analysis, out, meta, dumps_model(model, analysis))
     try:
         writer = hdf5.ResultsWriter(out, model_text=dumps_model(model, analysis), meta=meta,
                                     overwrite=args.overwrite)
@@ -257,6 +259,80 @@ def _write_failed(hdf5, path, err) -> int:
     how = f"; free space, then continue with: gebeam run --resume {path}" if resumable else ""
     print(f"gebeam run: error: {err}; {kept}{how}", file=sys.stderr)
     return 1
+def _run_modal(args, model, analysis, out, meta, model_text) -> int:
+    """``analysis.kind = "modal"``: the modes (or a sweep of them) into a modal results file."""
+    import gebeam as gb
+    from gebeam.io.modes import write_modes
+    from gebeam.solver import ConvergenceError
+
+    t0 = time.perf_counter()
+    try:
+        res = gb.run(model, analysis)
+    except ConvergenceError as e:
+        print(f"gebeam: analysis failed: {e}", file=sys.stderr)
+        return 1
+    try:
+        write_modes(out, res, model_text=model_text, meta=meta, overwrite=args.overwrite)
+    except FileExistsError:
+        raise UserError(f"{out}: results file exists; use --overwrite to replace it") from None
+    except OSError as e:
+        raise UserError(f"{out}: cannot write results: {e}") from None
+    if not args.quiet:
+        print(modal_summary(res, time.perf_counter() - t0))
+        print(f"results: {out}")
+    return 0
+
+
+def modal_summary(res, wall_time=None) -> str:
+    """The text a modal run prints: the table of modes, or of a sweep's tracked frequencies."""
+    from gebeam.sweep import ModalSweep
+
+    if not isinstance(res, ModalSweep):
+        lines = [res.table()]
+    else:
+        name = "rotation speed [rad/s]" if res.parameter_name == "rotation_speed" else "load factor"
+        m = res.eigenvalues.shape[1]
+        lines = [f"{name:>24}  " + " ".join(f"{'f' + str(j + 1) + ' [Hz]':>11}" for j in range(m))]
+        for p, f in zip(res.parameter, res.frequency_hz):
+            lines.append(f"{p:24.6g}  " + " ".join(f"{v:11.5g}" for v in f))
+        if res.instability:
+            i = res.instability
+            lines.append(f"{i['kind']} at {name} {i['parameter']:.6g} (stable at {i['parameter_stable']}), "
+                         f"frequency {i['omega'] / (2 * math.pi):.5g} Hz")
+        elif res.parameter_name == "load_factor":
+            lines.append("no flutter or divergence in the sweep")
+    if wall_time is not None:
+        lines.append(f"wall time {wall_time:.2f} s")
+    return "\n".join(lines)
+
+
+def _load_modes(path):
+    from gebeam.io.hdf5 import ResultsFileError
+    from gebeam.io.modes import load_modes
+
+    try:
+        return load_modes(_existing(path))
+    except ResultsFileError as e:
+        raise UserError(str(e)) from None
+
+
+def _is_modes(path) -> bool:
+    from gebeam.io.modes import is_modes_file
+
+    return Path(path).exists() and is_modes_file(path)
+
+
+def _mode_of(path, k):
+    """Mode k (counted from 1) of a modal results file, as a Result of one period."""
+    from gebeam.sweep import ModalSweep
+
+    res = _load_modes(path)
+    if isinstance(res, ModalSweep):
+        raise UserError(f"{path}: holds a sweep (a Campbell diagram or a load sweep); --mode needs the modes "
+                        "of one state (gebeam plot draws the sweep)")
+    if not 1 <= k <= res.n_modes:
+        raise UserError(f"--mode {k}: {path} holds modes 1 to {res.n_modes}")
+    return res, res.animation(k - 1)
 
 
 def _resume(args) -> int:
@@ -347,6 +423,20 @@ def _writable(path: Path, overwrite: bool):
 def cmd_plot(args) -> int:
     from gebeam.results import QUANTITIES
 
+    if _is_modes(args.results):
+        res = _load_modes(args.results)
+        out = Path(args.output) if args.output else _default_out(args.results, "_modes.png")
+        _check_ext(out, (".png", ".svg", ".pdf"))
+        _writable(out, args.overwrite)
+        plot = _need("gebeam.plot", "plot")
+        from gebeam.sweep import ModalSweep
+
+        if isinstance(res, ModalSweep):
+            plot.plot_campbell(res, out)
+        else:
+            plot.plot_mode_shapes(res, out, range(min(res.n_modes, 6)))
+        print(out)
+        return 0
     result = None
     if args.modes or not (args.node or args.quantity):
         result = _load_results(args.results)
@@ -405,9 +495,22 @@ def cmd_snapshots(args) -> int:
 
 
 def cmd_animate(args) -> int:
+    if args.mode is not None:
+        out = Path(args.output) if args.output else _default_out(args.results, f"_mode{args.mode}.gif")
+        _check_ext(out, (".gif",))
+        _writable(out, args.overwrite)
+        if not _is_modes(args.results):
+            raise UserError(f"{args.results}: --mode needs a modal results file (analysis.kind = \"modal\")")
+        res, result = _mode_of(args.results, args.mode)
+        plot = _need("gebeam.plot", "plot")
+        plot.animate(result, out, fps=12, title=f"mode {args.mode}: {res.frequency_hz[args.mode - 1]:.5g} Hz")
+        print(out)
+        return 0
     out = Path(args.output) if args.output else _default_out(args.results, ".gif")
     _check_ext(out, (".gif", ".mp4"))
     _writable(out, args.overwrite)
+    if _is_modes(args.results):
+        raise UserError(f"{args.results}: a modal results file: choose a mode with --mode K")
     result = _load_results(args.results)
     plot = _need("gebeam.plot", "plot")
     plot.animate(result, out)
@@ -423,9 +526,23 @@ def cmd_export(args) -> int:
         d = Path(args.vtk)
         if d.exists() and not d.is_dir():
             raise UserError(f"{d}: exists and is not a directory")
-        result = _load_results(result_path)
         vtk = _need("gebeam.io.vtk")
-        written = vtk.export_vtk(result, d, overwrite=args.overwrite, progress=True)
+        if _is_modes(result_path):  # one period of each mode asked for (default: all), a series each
+            res = _load_modes(result_path)
+            if not hasattr(res, "animation"):
+                raise UserError(f"{result_path}: a sweep has no single set of modes to export; use --csv")
+            ks = [args.mode] if args.mode is not None else range(1, res.n_modes + 1)
+            written = [vtk.export_vtk(_mode_of(result_path, k)[1], d, name=f"mode{k}", overwrite=args.overwrite)
+                       for k in ks]
+        else:
+            result = _load_results(result_path)
+            written = vtk.export_vtk(result, d, overwrite=args.overwrite, progress=True)
+    elif _is_modes(result_path):  # a sweep's (or the modes') frequencies as CSV
+        out = Path(args.output) if args.output else _default_out(result_path, ".csv")
+        _writable(out, args.overwrite)
+        res = _load_modes(result_path)
+        res.to_csv(out)
+        written = out
     else:
         if not args.node:
             raise UserError("--csv needs --node NAME")
@@ -605,7 +722,8 @@ def build_parser() -> argparse.ArgumentParser:
         "Plot time histories of quantities at a node set (PNG, or SVG/PDF by the extension of -o); "
         "for a path result (analysis kind 'path') the load factor against the quantities, limit "
         "points and bifurcations marked; for a buckling result the modes (--node and --quantity "
-        "not needed), also with --modes for the critical modes of a path."))
+        "not needed), also with --modes for the critical modes of a path; for a modal results file "
+        "(analysis kind 'modal') its mode shapes, or the Campbell diagram or load sweep of a sweep."))
     pl.add_argument("results", metavar="RESULTS.h5")
     pl.add_argument("--node", metavar="NAME", help="node set, e.g. beam.end")
     pl.add_argument("--modes", action="store_true", help="draw the buckling or critical modes")
@@ -631,6 +749,7 @@ def build_parser() -> argparse.ArgumentParser:
         "drawn about its centre."))
     an.add_argument("results", metavar="RESULTS.h5")
     an.add_argument("-o", "--output", metavar="ANIM.gif", help="animation file (default: RESULTS.gif)")
+    an.add_argument("--mode", type=int, metavar="K", help="a modal results file: animate mode K (from 1)")
     an.add_argument("--overwrite", action="store_true", help="replace an existing file")
     an.set_defaults(func=cmd_animate)
 
@@ -642,6 +761,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--vtk", metavar="DIR", help="directory for the VTK files")
     g.add_argument("--csv", action="store_true", help="CSV of a node set's histories")
     ex.add_argument("--node", metavar="NAME", help="node set for --csv")
+    ex.add_argument("--mode", type=int, metavar="K", help="a modal results file: export mode K only (--vtk)")
     ex.add_argument("-o", "--output", metavar="FILE.csv", help="CSV file (default: RESULTS_NODE.csv)")
     ex.add_argument("--overwrite", action="store_true", help="replace existing files")
     ex.set_defaults(func=cmd_export)

@@ -160,6 +160,14 @@ class ModalResult:
                 "amplitude": a}
         return Result(self.X, self.Q0, self.conn, self.node_sets, data, info)
 
+    def to_csv(self, path) -> None:
+        """The modes as CSV: mode, frequency (Hz, rad/s), damping ratio, effective mass fractions
+        (x y z rx ry rz)."""
+        head = "mode,f_hz,omega,omega_damped,zeta," + ",".join(f"meff_{d}" for d in ("x", "y", "z", "rx", "ry", "rz"))
+        rows = np.column_stack([np.arange(1, self.n_modes + 1), self.frequency_hz, self.omega, self.omega_damped,
+                                np.nan_to_num(self.damping_ratio), np.nan_to_num(self.effective_mass_fraction)])
+        np.savetxt(path, rows, delimiter=",", header=head, comments="", fmt="%.10g")
+
     def table(self) -> str:
         """A text table of the modes: frequency in Hz and rad/s, damping ratio, effective masses."""
         lines = [f"{'mode':>4} {'f [Hz]':>12} {'omega [rad/s]':>14} {'zeta':>9}  effective mass x y z (fractions)"]
@@ -408,3 +416,84 @@ def solve_modal(model, n_modes: int = 10, *, about="reference", target: float | 
     out = modes(system, state, n_modes, target=target, t=t, factor=factor, rayleigh=rayleigh,
                 reference_point=reference_point, about=label)
     return out
+
+
+ABOUT = ("reference", "static", "dynamic")
+
+
+@dataclass
+class ModalSettings:
+    """What a modal analysis (``Analysis(kind="modal", modal=ModalSettings(...))``) computes.
+
+    n_modes: how many modes; about: "reference", "static" (the static solution under the
+    analysis' ``static`` schedule) or "dynamic" (the dynamic run's state at ``time``, with the
+    analysis' ``dt`` and integrator); target_hz: the modes nearest this frequency instead of the
+    lowest; rayleigh_alpha, rayleigh_beta: damping ``alpha M + beta K``; rotation_speed (rad/s),
+    rotation_axis, rotation_origin: the modes in a frame rotating about that axis
+    (:mod:`gebeam.rotating`); campbell_speeds: a Campbell diagram over these speeds (rad/s);
+    load_factors: a load sweep with flutter and divergence detection (:mod:`gebeam.sweep`)."""
+
+    n_modes: int = 10
+    about: str = "reference"
+    time: float | None = None
+    target_hz: float | None = None
+    rayleigh_alpha: float = 0.0
+    rayleigh_beta: float = 0.0
+    rotation_speed: float | None = None
+    rotation_axis: tuple = (0.0, 0.0, 1.0)
+    rotation_origin: tuple = (0.0, 0.0, 0.0)
+    campbell_speeds: tuple | None = None
+    load_factors: tuple | None = None
+
+    def __post_init__(self):
+        if isinstance(self.n_modes, bool) or int(self.n_modes) != self.n_modes or self.n_modes < 1:
+            raise ValueError(f"modal n_modes must be an integer >= 1, got {self.n_modes!r}")
+        self.n_modes = int(self.n_modes)
+        if self.about not in ABOUT:
+            raise ValueError(f"modal about must be one of {', '.join(ABOUT)}, not {self.about!r}")
+        if self.about == "dynamic" and (self.time is None or not (np.isfinite(self.time) and self.time > 0)):
+            raise ValueError("modal about = \"dynamic\" needs time > 0: the time of the run's state")
+        for k in ("rayleigh_alpha", "rayleigh_beta"):
+            v = getattr(self, k)
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"modal {k} must be >= 0 and finite, got {v!r}")
+        if self.target_hz is not None and not (np.isfinite(self.target_hz) and self.target_hz >= 0):
+            raise ValueError(f"modal target_hz must be >= 0 and finite, got {self.target_hz!r}")
+        sweeps = [k for k in ("rotation_speed", "campbell_speeds", "load_factors") if getattr(self, k) is not None]
+        if len(sweeps) > 1:
+            raise ValueError(f"modal: give only one of {', '.join(sweeps)}")
+        if sweeps and self.about != "reference":
+            raise ValueError(f"modal {sweeps[0]} solves its own states: leave about = \"reference\"")
+        for k in ("campbell_speeds", "load_factors"):
+            v = getattr(self, k)
+            if v is not None:
+                a = np.asarray(v, float)
+                if a.ndim != 1 or a.size < 1 or not np.all(np.isfinite(a)) or np.any(np.diff(a) <= 0):
+                    raise ValueError(f"modal {k} must be a non-empty increasing list of finite numbers")
+                setattr(self, k, tuple(float(x) for x in a))
+        if self.rotation_speed is not None and not np.isfinite(self.rotation_speed):
+            raise ValueError("modal rotation_speed must be finite")
+
+    @property
+    def rayleigh(self):
+        return (float(self.rayleigh_alpha), float(self.rayleigh_beta))
+
+
+def run_modal(model, analysis):
+    """The modal analysis of ``analysis.modal`` on ``model``: a :class:`ModalResult`, or a
+    :class:`~gebeam.sweep.ModalSweep` for a Campbell diagram or a load sweep."""
+    from .rotating import Rotation, campbell, rotating_modes
+    from .sweep import load_sweep
+
+    ms = analysis.modal
+    if ms.campbell_speeds is not None or ms.rotation_speed is not None:
+        rot = Rotation(ms.rotation_speed or 0.0, ms.rotation_axis, ms.rotation_origin)
+        if ms.campbell_speeds is not None:
+            return campbell(model, rot, ms.campbell_speeds, ms.n_modes, rayleigh=ms.rayleigh,
+                            newton_settings=analysis.newton)
+        return rotating_modes(model, rot, ms.n_modes, rayleigh=ms.rayleigh, newton_settings=analysis.newton)
+    if ms.load_factors is not None:
+        return load_sweep(model, ms.load_factors, ms.n_modes, time=analysis.static.time, newton=analysis.newton,
+                          rayleigh=ms.rayleigh)
+    return solve_modal(model, ms.n_modes, about=ms.about, target=ms.target_hz, time=ms.time, rayleigh=ms.rayleigh,
+                       static=analysis.static, dynamic=analysis, newton=analysis.newton)

@@ -710,3 +710,84 @@ def animate(result, path, fps: int = 15, every: float | None = None, plane: str 
     frames[0].save(path, save_all=True, append_images=frames[1:], duration=max(20, int(round(1000 / fps))),
                    loop=0, optimize=False)
     return path
+
+
+# ----------------------------------------------------------------------------------------------
+# modes: shapes and Campbell diagrams
+# ----------------------------------------------------------------------------------------------
+def plot_mode_shapes(modes, path, which=None, amplitude: float | None = None, title: str | None = None) -> Path:
+    """Mode shapes of a :class:`~gebeam.modal.ModalResult`, one panel each: the state the modes are
+    about (grey) and the mode at its extremes (+- amplitude; complex modes: their real part at
+    the phase of the largest entry), in the view of the model's two largest extents.  ``which``:
+    mode indices from 0 (default the first six)."""
+    ks = list(which if which is not None else range(min(modes.n_modes, 6)))
+    ncol = min(3, len(ks))
+    nrow = -(-len(ks) // ncol)
+    fig = _figure((4.0 * ncol, 3.2 * nrow))
+    for i, k in enumerate(ks):
+        ax = fig.add_subplot(nrow, ncol, i + 1)
+        anim = modes.animation(k, amplitude)
+        base = beam_curves(anim, 0)
+        ext = np.nanmax(base, axis=0) - np.nanmin(base, axis=0)
+        a, b = sorted(np.argsort(ext)[-2:])
+        mid = anim.x.shape[0] // 2  # phase 1/2: the other extreme
+        for step, style in ((0, "C0-"), (mid, "C3-")):
+            c = beam_curves(anim, step)
+            ax.plot(c[:, a], c[:, b], style, lw=1.5)
+        anim.data["x"] = np.concatenate([modes.x[None], anim.data["x"]])  # the state itself first
+        c = beam_curves(anim, 0)
+        ax.plot(c[:, a], c[:, b], "-", color="0.6", lw=1)
+        ax.set_aspect("equal", adjustable="datalim")
+        f = modes.frequency_hz[k]
+        z = modes.damping_ratio[k]
+        label = "rigid body" if modes.rigid[k] else f"{f:.5g} Hz" + (f", zeta {z:.3g}" if abs(z) > 1e-9 else "")
+        ax.set_title(f"mode {k + 1}: {label}", fontsize=9)
+        ax.set_xlabel("xyz"[a])
+        ax.set_ylabel("xyz"[b])
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_campbell(sweep, path, orders=(1, 2, 3, 4, 5, 6), title: str | None = None) -> Path:
+    """A Campbell diagram of a :class:`~gebeam.sweep.ModalSweep` over the rotation speed: the
+    tracked frequencies (Hz) against the speed (rpm), with the 1P, 2P, ... lines; for a load sweep
+    the frequencies and the damping ratios against the load factor, the instability marked."""
+    p = np.asarray(sweep.parameter)
+    f = sweep.frequency_hz
+    if sweep.parameter_name == "rotation_speed":
+        fig = _figure((7.0, 5.0))
+        ax = fig.add_subplot(1, 1, 1)
+        rpm = p * 60 / (2 * np.pi)
+        for j in range(f.shape[1]):
+            ax.plot(rpm, f[:, j], "o-", ms=3, label=f"mode {j + 1}")
+        top = float(np.nanmax(f)) * 1.05 if f.size else 1.0
+        for k in orders:
+            line = k * p / (2 * np.pi)
+            ax.plot(rpm, line, "--", color="0.5", lw=0.8)
+            inside = line <= top
+            if np.any(inside):
+                i = int(np.nonzero(inside)[0][-1])
+                ax.annotate(f"{k}P", (rpm[i], line[i]), fontsize=8, color="0.4")
+        ax.set_ylim(0, top)
+        ax.set_xlabel("rotation speed [rpm]")
+        ax.set_ylabel("frequency [Hz]")
+        ax.legend(fontsize=8)
+        ax.set_title(title or "Campbell diagram")
+        return _save(fig, path)
+    fig = _figure((7.0, 6.0))
+    ax, az = fig.add_subplot(2, 1, 1), fig.add_subplot(2, 1, 2)
+    for j in range(f.shape[1]):
+        ax.plot(p, f[:, j], "o-", ms=3, label=f"mode {j + 1}")
+        az.plot(p, sweep.damping_ratio[:, j], "o-", ms=3)
+    if sweep.instability:
+        for a in (ax, az):
+            a.axvline(sweep.instability["parameter"], color="C3", lw=1)
+        ax.annotate(f"{sweep.instability['kind']} at {sweep.instability['parameter']:.4g}",
+                    (sweep.instability["parameter"], 0), color="C3", fontsize=9)
+    ax.set_ylabel("frequency [Hz]")
+    az.set_ylabel("damping ratio")
+    az.set_xlabel("load factor")
+    ax.legend(fontsize=8)
+    ax.set_title(title or "modes along the load")
+    return _save(fig, path)

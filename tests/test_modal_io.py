@@ -1,0 +1,82 @@
+"""Modal results in files and tools: HDF5 round trip, CSV, figures, animation, ParaView export."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import gebeam as gb
+from gebeam.cli import main
+from gebeam.io.modes import load_modes, write_modes
+from gebeam.rotating import Rotation, blade, campbell
+
+h5py = pytest.importorskip("h5py")
+pytest.importorskip("matplotlib")
+
+
+def cantilever(n=6):
+    sec = gb.Section(EA=1e5, GA1=1e5, GA2=1e5, EI1=1.0, EI2=2.0, GJ=1.0, rhoA=1.0, rhoI=(1e-4, 1e-4, 2e-4))
+    return gb.Model(beams=[gb.Line("b", (0, 0, 0), (1, 0, 0), n_elements=n, order=2, section=sec)],
+                    supports=[gb.Clamped("b.start")])
+
+
+def test_modes_round_trip_and_tools(tmp_path, capsys):
+    m = gb.solve_modal(cantilever(), n_modes=4, rayleigh=(0.1, 0.0))  # complex shapes
+    path = write_modes(tmp_path / "modes.h5", m, model_text="# test", meta={"case": "test"})
+    back = load_modes(path)
+    assert np.array_equal(back.eigenvalues, m.eigenvalues) and np.array_equal(back.shapes, m.shapes)
+    assert np.array_equal(back.effective_mass, m.effective_mass) and np.array_equal(back.rigid, m.rigid)
+    assert np.allclose(back.damping_ratio, 0.1 / (2 * back.omega), rtol=1e-7)
+    with h5py.File(path) as f:  # the layout of docs/results-format.md
+        assert f.attrs["format"] == "gebeam-modes" and f.attrs["kind"] == "modes"
+        assert f["modes/frequency_hz"].shape == (4,) and f["modes/shapes"].shape == (4, 13, 6)
+        assert "shapes_imag" in f["modes"]
+    with pytest.raises(FileExistsError):
+        write_modes(path, m)
+    # the command line: animation of a mode, mode-shape figure, ParaView series, CSV
+    assert main(["animate", str(path), "--mode", "2", "-o", str(tmp_path / "m2.gif")]) == 0
+    assert (tmp_path / "m2.gif").stat().st_size > 1000
+    assert main(["plot", str(path), "-o", str(tmp_path / "shapes.png")]) == 0
+    assert main(["export", str(path), "--vtk", str(tmp_path / "vtk"), "--mode", "1"]) == 0
+    pvd = (tmp_path / "vtk" / "mode1.pvd").read_text()
+    assert pvd.count("<DataSet") == 25  # one period in 24 frames, both ends
+    assert main(["export", str(path), "--csv", "-o", str(tmp_path / "modes.csv")]) == 0
+    table = np.loadtxt(tmp_path / "modes.csv", delimiter=",", skiprows=1)
+    assert np.allclose(table[:, 1], m.frequency_hz)
+    capsys.readouterr()
+    # bad input: exit 2 and a clear message
+    assert main(["animate", str(path), "--mode", "9"]) == 2
+    assert "holds modes 1 to 4" in capsys.readouterr().err
+    assert main(["animate", str(path)]) == 2
+    assert "choose a mode with --mode K" in capsys.readouterr().err
+
+
+def test_campbell_file_csv_and_figure(tmp_path):
+    sec = gb.Section(EA=1e6, GA1=1e6, GA2=1e6, EI1=1.0, EI2=1.0, GJ=1.0, rhoA=1.0, rhoI=1e-8)
+    model = gb.Model(beams=[blade("blade", 1.0, hub_radius=0.1, n_elements=6, section=sec)],
+                     supports=[gb.Clamped("blade.start")])
+    sw = campbell(model, Rotation(), np.linspace(0.0, 8.0, 5), n_modes=3)
+    path = write_modes(tmp_path / "campbell.h5", sw)
+    back = load_modes(path)
+    assert back.parameter_name == "rotation_speed"
+    assert np.array_equal(back.eigenvalues, sw.eigenvalues) and np.array_equal(back.mac, sw.mac)
+    with h5py.File(path) as f:
+        assert f["sweep/per_rev"].shape == (6, 5)
+        assert np.allclose(f["sweep/per_rev"][1], 2 * np.linspace(0, 8, 5) / (2 * np.pi))
+    sw.to_csv(tmp_path / "campbell.csv")
+    data = np.loadtxt(tmp_path / "campbell.csv", delimiter=",", skiprows=1)
+    assert data.shape == (5, 1 + 3 * 3) and np.allclose(data[:, 0], sw.parameter)
+    assert main(["plot", str(path), "-o", str(tmp_path / "campbell.png")]) == 0
+    assert (tmp_path / "campbell.png").stat().st_size > 5000
+
+
+def test_analysis_kind_modal_through_run():
+    model = cantilever()
+    res = gb.run(model, gb.Analysis(kind="modal", modal={"n_modes": 3}))
+    assert isinstance(res, gb.ModalResult) and res.n_modes == 3
+    with pytest.raises(ValueError, match="n_modes"):
+        gb.Analysis(kind="modal", modal={"n_modes": 0})
+    with pytest.raises(ValueError, match="needs time"):
+        gb.Analysis(kind="modal", modal={"about": "dynamic"})
+    with pytest.raises(ValueError, match="only one of"):
+        gb.Analysis(kind="modal", modal={"rotation_speed": 1.0, "load_factors": [1, 2]})
