@@ -57,8 +57,15 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
     lu = (A - sigma * B).factor() if sigma else A.factor()
     Bcsr = B.tocsr()
 
+    checked = []
+
+    def solve(x):  # the first solve checked (backward error), the others trust it
+        out = lu.solve(x, check=not checked)
+        checked.append(True)
+        return out
+
     def op(x):
-        return lu.solve(Bcsr @ x)
+        return solve(Bcsr @ x)
 
     OP = LinearOperator((ndof, ndof), matvec=op, dtype=float)
     v0 = Bcsr @ np.random.default_rng(seed).uniform(0.5, 1.5, ndof)  # nothing on fixed DOFs
@@ -67,7 +74,7 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
     k = min(n, ndof - 2)
     ncv = ncv or min(ndof - 1, max(2 * k + 1, 20))
     if symmetric:
-        OPinv = LinearOperator((ndof, ndof), matvec=lu.solve, dtype=float)
+        OPinv = LinearOperator((ndof, ndof), matvec=solve, dtype=float)
         Bop = LinearOperator((ndof, ndof), matvec=lambda x: Bcsr @ x, dtype=float)
         lam, vec = eigsh(Bop, k=k, M=Bop, sigma=sigma, which="LM", v0=v0, tol=tol, ncv=ncv, OPinv=OPinv,
                          mode="normal")
@@ -93,7 +100,7 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
 
 
 def quadratic_pairs(K: SystemMatrix, C: SystemMatrix | None, M: SystemMatrix, n: int, sigma: float = 0.0,
-                    tol: float = 0.0, seed: int = 0, ncv: int | None = None):
+                    tol: float = 0.0, seed: int = 0, ncv: int | None = None, start=None):
     """The ``n`` eigenpairs of the quadratic problem ``(K + s C + s^2 M) phi = 0`` nearest the real
     shift ``sigma``, sorted by distance from it: (values s (n,) complex, vectors (ndof, n) complex
     in node order, each scaled to unit largest entry).
@@ -106,7 +113,8 @@ def quadratic_pairs(K: SystemMatrix, C: SystemMatrix | None, M: SystemMatrix, n:
     system matrices, so the band factorisation serves as it does for the linear problem.  The
     rows of C and M on fixed DOFs are zero, so OP is nilpotent there (``mu = 0``: never among the
     largest).  ``C = None``: no velocity operator.  A real problem's complex eigenvalues come in
-    conjugate pairs; both are returned."""
+    conjugate pairs; both are returned.  ``start``: displacement shapes (ndof, k) to start the
+    Arnoldi iteration from (their sum), e.g. the modes of a nearby problem in a sweep."""
     ndof = K.shape[0]
     n = int(n)
     if not 1 <= n < 2 * ndof - 1:
@@ -124,14 +132,21 @@ def quadratic_pairs(K: SystemMatrix, C: SystemMatrix | None, M: SystemMatrix, n:
     Ccsr = C.tocsr() if C is not None else None
     CsM = (Ccsr + sigma * Mcsr) if Ccsr is not None else sigma * Mcsr
 
+    checked = []
+
     def op(z):
         b1, b2 = z[:ndof] * free, z[ndof:]
-        x = -lu.solve(Mcsr @ b2 + CsM @ b1)
+        x = -lu.solve(Mcsr @ b2 + CsM @ b1, check=not checked)  # the first solve checked
+        checked.append(True)
         return np.concatenate([x, b1 + sigma * x])
 
     OP = LinearOperator((2 * ndof, 2 * ndof), matvec=op, dtype=float)
     rng = np.random.default_rng(seed)
     v0 = np.concatenate([free * rng.uniform(0.5, 1.5, ndof), Mcsr @ rng.uniform(0.5, 1.5, ndof)])
+    if start is not None:  # the nearby modes' displacements, the velocities of a random start
+        x0 = np.real(np.asarray(start).reshape(ndof, -1)).sum(axis=1) * free
+        if np.any(x0):
+            v0[:ndof] = x0 / np.abs(x0).max()
     k = min(n, 2 * ndof - 2)
     ncv = ncv or min(2 * ndof - 1, max(2 * k + 1, 20))
     mu, vec = eigs(OP, k=k, which="LM", v0=v0, tol=tol, ncv=ncv)

@@ -259,10 +259,10 @@ class Factorization:
         return blockband.backward_error(self._band, self._bw, np.ascontiguousarray(B.reshape(nb, 6, -1)),
                                         np.ascontiguousarray(X.reshape(nb, 6, -1)))
 
-    def _band_solve(self, B):
+    def _band_solve(self, B, check=True):
         if self.method == "block LU":
             X = self._band_solve_lu(B.copy())
-            if self._backward_error(B, X) <= blockband.BACKWARD_ERROR:
+            if not check or self._backward_error(B, X) <= blockband.BACKWARD_ERROR:
                 return X
             self._lapack(self.det_sign, self.log_abs_det)  # the block LU lost accuracy: pivot
         X, info = lapack.dgbtrs(self._lu, self._kl, self._ku, B, self._lu_piv)
@@ -270,8 +270,11 @@ class Factorization:
             raise np.linalg.LinAlgError(f"LAPACK gbtrs info={info}")
         return X
 
-    def solve(self, b):
-        """``A^-1 b`` for b (ndof,) or (ndof, k) in node order."""
+    def solve(self, b, check: bool = True):
+        """``A^-1 b`` for b (ndof,) or (ndof, k) in node order.  ``check=False`` skips the
+        backward-error check of this solve (two band products, more than the solve itself),
+        trusting the factorisation's check at construction: for the many solves of an iterative
+        eigensolver, whose first solve is checked."""
         b = np.asarray(b, dtype=float)
         cols = b.reshape(b.shape[0], -1)
         B = np.empty_like(cols)
@@ -279,7 +282,7 @@ class Factorization:
         dof0, nb6 = self.system.dof0, 6 * self._nb
         for conn, Kbi, Kii_inv, _ in self._condensed:  # b_i <- Kii^-1 b_i, b_e -= Kbi b_i
             kernels.condense_columns(conn, dof0, Kbi, Kii_inv, B)
-        B[:nb6] = self._band_solve(np.ascontiguousarray(B[:nb6]))
+        B[:nb6] = self._band_solve(np.ascontiguousarray(B[:nb6]), check)
         for conn, _, _, X in self._condensed:  # x_i = Kii^-1 b_i - X x_e
             kernels.expand_columns(conn, dof0, X, B)
         return self.system.expand_ties(np.take(B, self._p, axis=0)).reshape(b.shape)  # ties: masters' values

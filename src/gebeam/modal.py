@@ -229,6 +229,30 @@ def mac(phi_a: np.ndarray, phi_b: np.ndarray) -> np.ndarray:
         return np.where(den > 0, num / den, 0.0)
 
 
+def _symmetric(A: SystemMatrix, rtol: float = 1e-10) -> bool:
+    """``A.is_symmetric(rtol)`` from the block band storage directly (block (I, J) against the
+    transpose of block (J, I), and the condensed couplings Kbi against Kib^T), without the sparse
+    matrix (for 10,000 quadratic elements 0.05 s against 0.4 s)."""
+    B = A.blocks
+    n, w = B.shape[0], B.shape[1]
+    bw = (w - 1) // 2
+    big = max(float(np.max(np.abs(B))), max([float(np.max(np.abs(p))) for p, _ in A.couplings if p.size],
+                                            default=0.0))
+    if big == 0.0:
+        return True
+    worst = 0.0
+    for d in range(1, bw + 1):  # block (I, I + d) against (I + d, I)^T
+        upper = B[: n - d, bw + d]
+        lower = B[d:, bw - d]
+        worst = max(worst, float(np.max(np.abs(upper - np.swapaxes(lower, -1, -2)), initial=0.0)))
+    diag = B[:, bw]
+    worst = max(worst, float(np.max(np.abs(diag - np.swapaxes(diag, -1, -2)))))
+    for p, q in A.couplings:
+        if p.size:
+            worst = max(worst, float(np.max(np.abs(p - np.swapaxes(q, -1, -2)))))
+    return worst <= rtol * big
+
+
 def _size(A: SystemMatrix) -> float:
     return max([float(np.max(np.abs(A.blocks)))] + [float(np.max(np.abs(p))) for p, _ in A.couplings if p.size])
 
@@ -267,14 +291,26 @@ def modes(system: System, state: State, n_modes: int = 10, *, target: float | No
         C = C + beta * _without_fixed_diagonal(system, K)
     info = {"about": about, "time": t, "load_factor": float(factor), "rayleigh": [alpha, beta]}
     return modes_of_operators(system, state, K, C, M, n_modes, target=target, reference_point=reference_point,
-                              info=info)
+                              info=info, symmetric=False if _nonsymmetric_loading(system, state, t, factor) else None)
+
+
+def _nonsymmetric_loading(system: System, state: State, t: float, factor: float) -> bool:
+    """Whether K is non-symmetric by its physics, however small the asymmetry: active follower
+    loads (eq. 24), applied moments (their work depends on the rotation's path) or a moving state
+    (the inertial moments' turning).  Otherwise K is symmetric up to the residual's size (at an
+    equilibrium) and is tested numerically."""
+    for amp, follower, _, F in system.loads:
+        if factor * amp(t) != 0.0 and (follower or np.any(F[:, 3:])):
+            return True
+    return bool(np.any(state.W) or np.any(state.A))
 
 
 def modes_of_operators(system: System, state: State, K: SystemMatrix, C: SystemMatrix | None, M: SystemMatrix,
                        n_modes: int, *, target: float | None = None, reference_point=None,
-                       info: dict | None = None, symmetric: bool | None = None) -> ModalResult:
+                       info: dict | None = None, symmetric: bool | None = None, start=None) -> ModalResult:
     """The modes of ``M x'' + C x' + K x = 0`` (C None or zero: undamped) for operators of
-    ``system`` at ``state``; what :func:`modes` and the rotating-frame analysis share."""
+    ``system`` at ``state``; what :func:`modes` and the rotating-frame analysis share.  ``start``:
+    shapes (n_modes, n, 6) of a nearby problem to start the damped eigensolver from."""
     n_modes = int(n_modes)
     if n_modes < 1:
         raise ValueError(f"the number of modes must be >= 1, got {n_modes}")
@@ -286,7 +322,10 @@ def modes_of_operators(system: System, state: State, K: SystemMatrix, C: SystemM
         raise ValueError(f"the target frequency must be >= 0 and finite (Hz), got {target!r}")
     w_ref = frequency_scale(system)
     damped = C is not None and not _is_zero(C, _size(K) * _size(M))
-    sym = K.is_symmetric() if symmetric is None else symmetric
+    # numerically: an equilibrium's K is symmetric up to the residual's size (relative 4e-9 at a
+    # converged static state), 1e-6 leaves room; Lanczos then sees the symmetric part, whose
+    # eigenvalues differ from the whole's by the square of the skew part
+    sym = _symmetric(K, 1e-6) if symmetric is None else symmetric
     info = dict(info or {})
     if not damped:
         # lowest: a shift below zero, of the order of the lowest eigenvalue (a free beam's K is singular)
@@ -298,8 +337,12 @@ def modes_of_operators(system: System, state: State, K: SystemMatrix, C: SystemM
             raise ValueError("modes nearest a target frequency are computed for undamped problems only; "
                              "with damping or gyroscopic terms give the number of lowest modes")
         sigma = -w_ref
-        # twice the modes (conjugate pairs), and 12 more: each rigid-body mode is a double zero
-        s, phi = quadratic_pairs(K, C, M, min(2 * n_modes + 14, 2 * n_free - 2), sigma=sigma)
+        # twice the modes (conjugate pairs) and two more; where rigid-body modes show up (each a
+        # double zero), again with 12 more
+        for extra in (2, 14):
+            s, phi = quadratic_pairs(K, C, M, min(2 * n_modes + extra, 2 * n_free - 2), sigma=sigma, start=start)
+            if extra == 14 or not np.any(np.abs(s) <= ZERO * w_ref):
+                break
         # one of each conjugate pair (Im s > 0), and the real eigenvalues (overdamped, rigid)
         keep = s.imag > -1e-9 * np.maximum(np.abs(s), w_ref)
         s, phi = s[keep], phi[:, keep]

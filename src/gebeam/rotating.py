@@ -280,7 +280,7 @@ def steady_state(system: System, rotation: Rotation, state: State | None = None,
 
 
 def rotating_modes(model, rotation: Rotation, n_modes: int = 10, *, system: System | None = None,
-                   state: State | None = None, rayleigh=(0.0, 0.0), newton_settings=None) -> ModalResult:
+                   state: State | None = None, rayleigh=(0.0, 0.0), newton_settings=None, start=None) -> ModalResult:
     """The modes of ``model`` spinning with ``rotation`` about its steady state: centrifugal
     stiffening (the tension of the steady state), spin softening and Coriolis coupling; a
     :class:`~gebeam.modal.ModalResult` (``info["rotation_speed"]``, ``info["steady_state"]``).
@@ -301,7 +301,8 @@ def rotating_modes(model, rotation: Rotation, n_modes: int = 10, *, system: Syst
     info = {"about": "rotating steady state", "rotation_speed": float(rotation.speed),
             "rotation_axis": list(rotation.axis), "rotation_origin": list(rotation.origin),
             "rayleigh": [alpha, beta]}
-    out = modes_of_operators(system, st, K, C, M, n_modes, info=info)
+    start = None if start is None else np.asarray(start).reshape(len(start), -1).T
+    out = modes_of_operators(system, st, K, C, M, n_modes, info=info, start=start)
     out.info["steady_state"] = st
     return out
 
@@ -322,7 +323,7 @@ def campbell(model, rotation: Rotation, speeds, n_modes: int = 6, rayleigh=(0.0,
     results, state = [], None
     for w in speeds:
         r = rotating_modes(model, rotation.at(w), n_modes, system=system, state=state, rayleigh=rayleigh,
-                           newton_settings=newton_settings)
+                           newton_settings=newton_settings, start=None if not results else results[-1].shapes)
         state = r.info.pop("steady_state")
         results.append(r)
     sw = track(results, speeds, "rotation_speed")
