@@ -233,3 +233,37 @@ def test_mode_animation_is_a_result():
     res = m.animation(0, amplitude=0.05, n_frames=8)
     tip = res.history("b.end", "uy") ** 2 + res.history("b.end", "uz") ** 2
     assert res.t[0] == 0.0 and res.t[-1] == 1.0 and np.isclose(np.sqrt(tip.max()), 0.05, rtol=1e-9)
+
+
+def _column(follower, n=12):
+    sec = gb.Section(EA=1e6, GA1=1e6, GA2=1e6, EI1=1.0, EI2=1.0, GJ=1.0, rhoA=1.0, rhoI=(1e-8, 1e-8, 2e-8))
+    return beam(sec, n=n, supports=[gb.Clamped("b.start"), gb.Support("b", ("uz", "rx", "ry"))],
+                loads=[gb.PointLoad("b.end", force=(-1.0, 0, 0), follower=follower)])
+
+
+def test_becks_column_flutters_at_its_critical_load():
+    """A cantilever under a tangential (follower) compressive tip force P: the first two
+    frequencies coalesce at P = 20.051 EI / L^2 and the pair leaves the imaginary axis (Beck
+    1952; the value of the continuum, e.g. Bolotin 1963)."""
+    sw = gb.load_sweep(_column(True), np.arange(0.0, 26.0, 5.0), n_modes=3, rtol=1e-6)
+    ins = sw.instability
+    assert ins["kind"] == "flutter" and ins["parameter_stable"] < ins["parameter"]
+    # 12 quadratic elements: the coalescence is a square-root branch point, sensitive to the
+    # discretisation (16 elements: 20.049): 1e-3
+    assert abs(ins["parameter"] - 20.051) < 1e-3 * 20.051
+    # below it the modes are undamped (real omega^2), the first frequency rising, the second falling
+    s = sw.eigenvalues[sw.parameter < 20.0]
+    assert np.allclose(s.real, 0.0, atol=1e-9 * np.abs(s).max())
+    assert np.all(np.diff(sw.omega[sw.parameter < 20.0, 0]) > 0)
+    grown = sw.points[-1]  # at 25: one growing, one decaying mode of the same frequency
+    assert grown.damping_ratio.min() < -0.01 and not grown.stable.all()
+
+
+def test_dead_compression_diverges_at_eulers_load():
+    """The same column under a dead compressive force: divergence (omega^2 -> 0, then < 0) at
+    pi^2 EI / (4 L^2) = 2.4674; the static state stays straight, so the load steps pass it."""
+    sw = gb.load_sweep(_column(False), [0.0, 1.0, 2.0, 3.0], n_modes=2, rtol=1e-7)
+    ins = sw.instability
+    assert ins["kind"] == "divergence" and ins["omega"] == 0.0
+    # the mesh's error on the buckling load is that of the first mode, 1e-6
+    assert abs(ins["parameter"] - np.pi**2 / 4) < 1e-5 * np.pi**2 / 4
