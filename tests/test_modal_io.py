@@ -80,3 +80,15 @@ def test_analysis_kind_modal_through_run():
         gb.Analysis(kind="modal", modal={"about": "dynamic"})
     with pytest.raises(ValueError, match="only one of"):
         gb.Analysis(kind="modal", modal={"rotation_speed": 1.0, "load_factors": [1, 2]})
+
+
+def test_readme_modal_snippet_runs():
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    code = re.findall(r"```python\n(.*?)```", readme, re.S)
+    ns = {}
+    exec(compile(code[0] + code[1], "README.md", "exec"), ns)
+    m = ns["modes"]
+    assert m.info["about"] == "static" and m.n_modes == 6 and not m.rigid.any()
