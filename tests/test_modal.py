@@ -267,3 +267,27 @@ def test_dead_compression_diverges_at_eulers_load():
     assert ins["kind"] == "divergence" and ins["omega"] == 0.0
     # the mesh's error on the buckling load is that of the first mode, 1e-6
     assert abs(ins["parameter"] - np.pi**2 / 4) < 1e-5 * np.pi**2 / 4
+
+
+def test_free_circular_ring_against_the_classical_frequencies():
+    """A free thin circular ring (one closed Arc, its ends merged): in-plane flexural modes
+    omega_n = n (n^2 - 1) / sqrt(n^2 + 1) sqrt(EI / (rhoA R^4)) (Hoppe 1871) and out-of-plane
+    bending-torsion modes omega_n = n (n^2 - 1) / sqrt(n^2 + EI / GJ) sqrt(EI / (rhoA R^4))
+    (Michell 1890; Love, Treatise on the Mathematical Theory of Elasticity, 4th ed. 1927,
+    sec. 294), n = 2, 3, each a pair (the ring's symmetry), after the six rigid-body modes."""
+    EI, GJ = 1.0, 1.0 / 1.3
+    sec = gb.Section(EA=1e6, GA1=1e6, GA2=1e6, EI1=EI, EI2=EI, GJ=GJ, rhoA=1.0, rhoI=(1e-8, 1e-8, 2e-8))
+    ring = gb.Model(beams=[gb.Arc("r", start=(1, 0, 0), center=(0, 0, 0), angle=2 * np.pi, n_elements=48,
+                                  order=2, section=sec)])
+    m = gb.solve_modal(ring, n_modes=14)
+    assert m.rigid.sum() == 6
+    w = m.omega[6:]
+    shapes = m.shapes[6:]
+    out_of_plane = np.abs(shapes[:, :, 2]).max(axis=1) > np.abs(shapes[:, :, :2]).max(axis=(1, 2))
+    n = np.array([2, 3])
+    in_plane_exact = n * (n**2 - 1) / np.sqrt(n**2 + 1)
+    out_exact = n * (n**2 - 1) / np.sqrt(n**2 + EI / GJ)
+    # the formulas are those of the inextensible ring (EI / (EA R^2) = 1e-6 here); 48 quadratic
+    # elements leave 4e-5 on n = 3 (h^4)
+    assert np.allclose(w[~out_of_plane].reshape(2, 2), in_plane_exact[:, None], rtol=1e-4)
+    assert np.allclose(w[out_of_plane].reshape(2, 2), out_exact[:, None], rtol=1e-4)
