@@ -140,7 +140,9 @@ def _to_csr(system, blocks, couplings) -> csr_matrix:
         rows += [np.repeat(ends, inner.shape[1], axis=1).ravel(), np.repeat(inner, 12, axis=1).ravel()]
         cols += [np.tile(inner, (1, 12)).ravel(), np.tile(ends, (1, inner.shape[1])).ravel()]
         vals += [Kbi.ravel(), Kib.ravel()]
-    K = csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+    vals, rows, cols = np.concatenate(vals), np.concatenate(rows), np.concatenate(cols)
+    keep = vals != 0.0  # the blocks' structural zeros (most of a mass matrix's) stay out
+    K = csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(n, n))
     p = system.node_order  # node-order dof -> position
     return K[p][:, p]
 

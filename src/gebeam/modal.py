@@ -229,30 +229,6 @@ def mac(phi_a: np.ndarray, phi_b: np.ndarray) -> np.ndarray:
         return np.where(den > 0, num / den, 0.0)
 
 
-def _symmetric(A: SystemMatrix, rtol: float = 1e-10) -> bool:
-    """``A.is_symmetric(rtol)`` from the block band storage directly (block (I, J) against the
-    transpose of block (J, I), and the condensed couplings Kbi against Kib^T), without the sparse
-    matrix (for 10,000 quadratic elements 0.05 s against 0.4 s)."""
-    B = A.blocks
-    n, w = B.shape[0], B.shape[1]
-    bw = (w - 1) // 2
-    big = max(float(np.max(np.abs(B))), max([float(np.max(np.abs(p))) for p, _ in A.couplings if p.size],
-                                            default=0.0))
-    if big == 0.0:
-        return True
-    worst = 0.0
-    for d in range(1, bw + 1):  # block (I, I + d) against (I + d, I)^T
-        upper = B[: n - d, bw + d]
-        lower = B[d:, bw - d]
-        worst = max(worst, float(np.max(np.abs(upper - np.swapaxes(lower, -1, -2)), initial=0.0)))
-    diag = B[:, bw]
-    worst = max(worst, float(np.max(np.abs(diag - np.swapaxes(diag, -1, -2)))))
-    for p, q in A.couplings:
-        if p.size:
-            worst = max(worst, float(np.max(np.abs(p - np.swapaxes(q, -1, -2)))))
-    return worst <= rtol * big
-
-
 def _size(A: SystemMatrix) -> float:
     return max([float(np.max(np.abs(A.blocks)))] + [float(np.max(np.abs(p))) for p, _ in A.couplings if p.size])
 
@@ -325,7 +301,7 @@ def modes_of_operators(system: System, state: State, K: SystemMatrix, C: SystemM
     # numerically: an equilibrium's K is symmetric up to the residual's size (relative 4e-9 at a
     # converged static state), 1e-6 leaves room; Lanczos then sees the symmetric part, whose
     # eigenvalues differ from the whole's by the square of the skew part
-    sym = _symmetric(K, 1e-6) if symmetric is None else symmetric
+    sym = K.is_symmetric(1e-6) if symmetric is None else symmetric
     info = dict(info or {})
     if not damped:
         # lowest: a shift below zero, of the order of the lowest eigenvalue (a free beam's K is singular)
