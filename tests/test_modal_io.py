@@ -92,3 +92,68 @@ def test_readme_modal_snippet_runs():
     exec(compile(code[0] + code[1], "README.md", "exec"), ns)
     m = ns["modes"]
     assert m.info["about"] == "static" and m.n_modes == 6 and not m.rigid.any()
+
+
+MODAL_FILE = """
+schema_version = 1
+
+[sections.s]
+EA = 1e6
+GA1 = 1e6
+GA2 = 1e6
+EI1 = 1.0
+EI2 = 1.0
+GJ = 1.0
+rhoA = 1.0
+rhoI = 1e-8
+
+[[beams]]
+name = "blade"
+type = "line"
+start = [0.0, 0.0, 0.0]
+end = [1.0, 0.0, 0.0]
+n_elements = 8
+order = 2
+section = "s"
+
+[[supports]]
+nodes = "blade.start"
+dofs = "all"
+
+[analysis]
+kind = "modal"
+
+[analysis.modal]
+n_modes = 4
+campbell_speeds = [0.0, 3.0, 6.0]
+"""
+
+
+def test_model_file_modal_keys_run_and_round_trip(tmp_path, capsys):
+    from gebeam.io.model_file import dumps_model, loads_model
+
+    model, analysis = loads_model(MODAL_FILE)
+    assert analysis.kind == "modal" and analysis.modal.campbell_speeds == (0.0, 3.0, 6.0)
+    again = loads_model(dumps_model(model, analysis))[1]
+    assert again.modal == analysis.modal
+    path = tmp_path / "blade.toml"
+    path.write_text(MODAL_FILE)
+    assert main(["run", str(path), "-q"]) == 0
+    sw = load_modes(tmp_path / "blade.h5")
+    # the flap mode at lambda = 6 (Hodges & Rutkowski 1981: 7.3604), 8 elements
+    assert sw.parameter_name == "rotation_speed" and np.isclose(sw.omega[-1].max(), 26.81, rtol=1e-3) \
+        and np.any(np.isclose(sw.omega[-1], 7.3604, rtol=1e-4))
+    capsys.readouterr()
+    bad = {
+        "analysis.modal.n_modes=0": "analysis.modal.n_modes: must be >= 1",
+        'analysis.modal.about="moving"': "analysis.modal.about: 'moving' is not one of",
+        "analysis.modal.campbell_speeds=[0, 2, 1]": "increasing",
+        "analysis.modal.rayleigh_beta=-1.0": "analysis.modal.rayleigh_beta: must be >= 0",
+        "analysis.modal.rotation_axis=[0, 0, 0]": "analysis.modal.rotation_axis: must not be the zero vector",
+        'analysis.kind="static"': "[analysis.modal] is for kind = \"modal\"",
+        "analysis.modal.n_mode=3": "unknown key (did you mean 'n_modes'?)",
+    }
+    for override, message in bad.items():
+        assert main(["run", str(path), "--overwrite", "--set", override]) == 2, override
+        err = capsys.readouterr().err
+        assert message in err and "Traceback" not in err, (override, err)

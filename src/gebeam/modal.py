@@ -174,6 +174,7 @@ class ModalResult:
         frac = self.effective_mass_fraction
         for k in range(self.n_modes):
             z = self.damping_ratio[k]
+            z = 0.0 if abs(z) < 1e-12 else z  # round-off of an undamped (gyroscopic) mode
             zs = "rigid" if self.rigid[k] else f"{z:9.4f}"
             fr = " ".join("    -" if not np.isfinite(f) else f"{f:5.3f}" for f in frac[k, :3])
             lines.append(f"{k + 1:>4} {self.frequency_hz[k]:12.6g} {self.omega[k]:14.6g} {zs:>9}  {fr}")

@@ -112,6 +112,7 @@ from ..analysis import Analysis
 from ..buckling import BucklingSettings
 from ..formula import FormulaError
 from ..integrators import INTEGRATORS, Static
+from ..modal import ABOUT, ModalSettings
 from ..model import (
     DOF_NAMES,
     Arc,
@@ -825,6 +826,34 @@ class BucklingTable(_Table):
         return BucklingSettings(**{name: getattr(self, name) for name in type(self).model_fields})
 
 
+class ModalTable(_Table):
+    """Modal analysis (`kind = "modal"`): natural frequencies, damping ratios and mode shapes
+    (docs/modal.md)."""
+
+    n_modes: Int = key(ModalSettings.n_modes, "how many modes (the lowest, or those nearest target_hz)", ge=1)
+    about: Literal[ABOUT] = key(ModalSettings.about, "the state the modes are about: the unloaded reference, "
+                                "the static solution ([analysis.static] schedule) or a dynamic run's state at "
+                                "`time`")
+    time: Float | None = key(None, "about = \"dynamic\": the time of the run's state (analysis.dt and integrator)",
+                             "time", gt=0)
+    target_hz: Float | None = key(None, "the modes nearest this frequency instead of the lowest", "1/time", ge=0,
+                                  default_doc="the lowest")
+    rayleigh_alpha: Float = key(0.0, "Rayleigh damping alpha M + beta K: alpha", "1/time", ge=0)
+    rayleigh_beta: Float = key(0.0, "Rayleigh damping: beta", "time", ge=0)
+    rotation_speed: Float | None = key(None, "modes in a frame rotating at this rate (centrifugal stiffening, "
+                                       "spin softening, Coriolis; docs/modal.md)", "rad/time")
+    rotation_axis: NonzeroVec3 = key(ModalSettings.rotation_axis, "the rotation's axis")
+    rotation_origin: Vec3 = key(ModalSettings.rotation_origin, "a point of the rotation's axis (the hub)", "length")
+    campbell_speeds: tuple[Float, ...] | None = key(None, "a Campbell diagram: the modes at these rotation speeds "
+                                                    "(increasing), tracked by MAC", "rad/time", min_length=1)
+    load_factors: tuple[Float, ...] | None = key(None, "a load sweep (increasing factors): the modes about the "
+                                                 "static state at each, flutter and divergence detected",
+                                                 min_length=1)
+
+    def build(self):
+        return ModalSettings(**{f.name: getattr(self, f.name) for f in dataclasses.fields(ModalSettings)})
+
+
 def integrator_fields(cls):
     """(name, type name, default) of the parameters of an integrator dataclass."""
     out = []
@@ -865,7 +894,8 @@ class AnalysisTable(_Table):
     """What to solve and how."""
 
     kind: Literal[Analysis.KINDS] = key("dynamic", "static load stepping, dynamic time stepping, arc-length "
-                                        "path-following (`path`) or linearised buckling (`buckling`)")
+                                        "path-following (`path`), linearised buckling (`buckling`) or modal analysis "
+                                        "(`modal`, docs/modal.md)")
     t_end: Float = key(1.0, "end time (dynamic)", "time", gt=0)
     dt: Float = key(0.01, "time step (the last one is shortened to land on t_end)", "time", gt=0)
     integrator: Literal[tuple(INTEGRATORS)] = key("newmark", "time integrator, by name")
@@ -879,6 +909,8 @@ class AnalysisTable(_Table):
                                  default_doc="see [analysis.path]")
     buckling: built(BucklingTable) = key(default_factory=BucklingSettings, doc="linearised buckling",
                                          default_doc="see [analysis.buckling]")
+    modal: built(ModalTable) | None = key(None, "modal analysis (kind = \"modal\")",
+                                          default_doc="see [analysis.modal]")
     max_cuts: Int = key(Analysis.max_cuts, "a time step (or static load step) whose Newton iteration fails is "
                         "halved and retried up to this many times (down to dt / 2**max_cuts); 0: no step cutting",
                         ge=0, le=MAX_CUTS)
@@ -910,9 +942,11 @@ class AnalysisTable(_Table):
             if n_steps > MAX_STEPS:
                 raise _Invalid("", f"t_end = {self.t_end:g} with dt = {self.dt:g} would take {n_steps:.3g} time "
                                f"steps; at most {MAX_STEPS:.0e} (a larger dt or an earlier t_end)")
+        if self.modal is not None and self.kind != "modal":
+            raise _Invalid("modal", f"[analysis.modal] is for kind = \"modal\" (kind is {self.kind!r})")
         return Analysis(kind=self.kind, t_end=self.t_end, dt=self.dt, integrator=integrator, newton=self.newton,
                         static=self.static, max_cuts=self.max_cuts, path=self.path, buckling=self.buckling,
-                        tolerance=self.tolerance)
+                        tolerance=self.tolerance, modal=self.modal)
 
 
 class OutputTable(_Table):
@@ -968,7 +1002,7 @@ TABLES = [ModelFileTable, SectionTable, SectionRangeTable, LineBeam, PolylineBea
           SupportTable, DisplacementPrescribed, RotationPrescribed, PointLoadTable, DistributedLoadTable,
           GravityTable, ConstantAmplitude, RampAmplitude, TableAmplitude, SineAmplitude, RectangularAmplitude,
           HatAmplitude, ExpressionAmplitude, DampingTable, InitialVelocityTable, AnalysisTable, NewtonTable,
-          StaticTable, PathTable, BucklingTable, OutputTable]
+          StaticTable, PathTable, BucklingTable, ModalTable, OutputTable]
 
 
 # ==============================================================================================
@@ -1727,6 +1761,8 @@ def _model_dict(model: Model, analysis: Analysis) -> dict:
             st = _nondefault(getattr(analysis, name))
             if st:
                 a[name] = {k: _tolist(v) for k, v in st.items()}
+        if getattr(analysis, "modal", None) is not None and analysis.kind == "modal":
+            a["modal"] = {k: _tolist(v) for k, v in _nondefault(analysis.modal).items()}
         d["analysis"] = a
         d["output"] = {"every": int(analysis.output_every), "sections": bool(analysis.sections)}
     return d
@@ -1964,6 +2000,7 @@ _DOC_SECTIONS = [
     ("`[[damping]]`", DampingTable), ("`[[initial_velocity]]`", InitialVelocityTable),
     ("`[analysis]`", AnalysisTable), ("`[analysis.newton]`", NewtonTable), ("`[analysis.static]`", StaticTable),
     ("`[analysis.path]`", PathTable), ("`[analysis.buckling]`", BucklingTable),
+    ("`[analysis.modal]`", ModalTable),
     ("integrators",),
     ("`[output]`", OutputTable),
 ]
