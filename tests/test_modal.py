@@ -291,3 +291,28 @@ def test_free_circular_ring_against_the_classical_frequencies():
     # elements leave 4e-5 on n = 3 (h^4)
     assert np.allclose(w[~out_of_plane].reshape(2, 2), in_plane_exact[:, None], rtol=1e-4)
     assert np.allclose(w[out_of_plane].reshape(2, 2), out_exact[:, None], rtol=1e-4)
+
+
+def test_nafems_fv1_pin_ended_double_cross():
+    """NAFEMS FV1 (Abbassian, Dawswell & Knowles 1987, "Selected benchmarks for natural frequency
+    analysis", test 1): a frame of eight 5 m arms at 45 degrees meeting at one node, their ends
+    pinned, in-plane vibration; square section 0.125 m, E = 200 GPa, rho = 8000 kg/m^3, Euler-
+    Bernoulli.  Reference: 11.336 Hz (mode 1: each arm pinned-pinned), 17.709 Hz (modes 4-8: each
+    arm clamped-pinned at the unmoving centre), 45.345 Hz (mode 9); modes 2-3 (the centre
+    translating) a little below 17.709."""
+    E, rho, a = 200e9, 8000.0, 0.125
+    A, I = a * a, a**4 / 12
+    GA = 1e3 * E / 2.6 * A * 5 / 6  # shear made stiff: Euler-Bernoulli (EI / (GA L^2) = 2e-7)
+    sec = gb.Section(EA=E * A, GA1=GA, GA2=GA, EI1=E * I, EI2=E * I, GJ=E * I, rhoA=rho * A, rhoI=(1e-6, 1e-6, 2e-6))
+    arms = [gb.Line(f"arm{k}", (0, 0, 0), (5 * np.cos(k * np.pi / 4), 5 * np.sin(k * np.pi / 4), 0), n_elements=8,
+                    order=2, section=sec) for k in range(8)]
+    supports = ([gb.Support(f"arm{k}.end", ("ux", "uy")) for k in range(8)]
+                + [gb.Support(f"arm{k}", ("uz", "rx", "ry")) for k in range(8)])  # in plane
+    m = gb.solve_modal(gb.Model(beams=arms, supports=supports), n_modes=9)
+    assert m.X.shape[0] == 8 * 16 + 1  # the arms share one centre node
+    f = m.frequency_hz
+    # 8 quadratic elements per arm: 1e-4 on mode 1 and modes 4-8, 8e-4 on mode 9 (16 elements: 5e-5)
+    assert abs(f[0] - 11.336) < 2e-4 * 11.336
+    assert np.allclose(f[3:8], 17.709, rtol=2e-4)
+    assert abs(f[8] - 45.345) < 1e-3 * 45.345
+    assert np.isclose(f[1], f[2], rtol=1e-9) and 0.995 * 17.709 < f[1] < f[3]
