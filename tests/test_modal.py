@@ -316,3 +316,13 @@ def test_nafems_fv1_pin_ended_double_cross():
     assert np.allclose(f[3:8], 17.709, rtol=2e-4)
     assert abs(f[8] - 45.345) < 1e-3 * 45.345
     assert np.isclose(f[1], f[2], rtol=1e-9) and 0.995 * 17.709 < f[1] < f[3]
+
+
+def test_damped_modes_nearest_a_target_frequency():
+    """With damping the target is a complex shift i omega_t: the modes found there are those of
+    the lowest-modes solve (damped frequencies and ratios)."""
+    model = beam(slender(), n=10, supports=[gb.Clamped("b.start")])
+    low = gb.solve_modal(model, n_modes=8, rayleigh=(0.3, 1e-3))
+    near = gb.solve_modal(model, n_modes=2, rayleigh=(0.3, 1e-3), target=low.frequency_hz[6] * 0.98)
+    assert near.info["damped"] and near.info["shift"][1] > 0
+    assert np.allclose(near.eigenvalues, low.eigenvalues[6:8], rtol=1e-7)

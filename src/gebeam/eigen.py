@@ -99,7 +99,7 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
     return lam, vec / big
 
 
-def quadratic_pairs(K: SystemMatrix, C: SystemMatrix | None, M: SystemMatrix, n: int, sigma: float = 0.0,
+def quadratic_pairs(K: SystemMatrix, C: SystemMatrix | None, M: SystemMatrix, n: int, sigma: float | complex = 0.0,
                     tol: float = 0.0, seed: int = 0, ncv: int | None = None, start=None):
     """The ``n`` eigenpairs of the quadratic problem ``(K + s C + s^2 M) phi = 0`` nearest the real
     shift ``sigma``, sorted by distance from it: (values s (n,) complex, vectors (ndof, n) complex
@@ -113,34 +113,52 @@ def quadratic_pairs(K: SystemMatrix, C: SystemMatrix | None, M: SystemMatrix, n:
     system matrices, so the band factorisation serves as it does for the linear problem.  The
     rows of C and M on fixed DOFs are zero, so OP is nilpotent there (``mu = 0``: never among the
     largest).  ``C = None``: no velocity operator.  A real problem's complex eigenvalues come in
-    conjugate pairs; both are returned.  ``start``: displacement shapes (ndof, k) to start the
+    conjugate pairs; both are returned.  A complex ``sigma`` (the modes near a frequency omega:
+    ``sigma = i omega``) is factorised by SuperLU instead (the band factorisation is real).
+    ``start``: displacement shapes (ndof, k) to start the
     Arnoldi iteration from (their sum), e.g. the modes of a nearby problem in a sweep."""
     ndof = K.shape[0]
     n = int(n)
     if not 1 <= n < 2 * ndof - 1:
         raise ValueError(f"the number of eigenpairs must be between 1 and {2 * ndof - 2}, got {n}")
-    sigma = float(sigma)
-    A = K
-    if C is not None and sigma:
-        A = A + sigma * C
-    if sigma:
-        A = A + (sigma * sigma) * M
-    lu = A.factor()
+    complex_shift = np.iscomplexobj(sigma) and np.imag(sigma) != 0.0
+    sigma = complex(sigma) if complex_shift else float(np.real(sigma))
     Mcsr = M.tocsr()
     free = np.ones(ndof)
     free[np.asarray(K.system.fixed_by_node).reshape(-1)] = 0.0
     Ccsr = C.tocsr() if C is not None else None
     CsM = (Ccsr + sigma * Mcsr) if Ccsr is not None else sigma * Mcsr
+    if complex_shift:
+        # a complex shift (modes near a frequency, s = i omega): K + sigma C + sigma^2 M is complex,
+        # which the band factorisation does not hold; SuperLU factorises it (node order)
+        from scipy.sparse.linalg import splu
+
+        Kc = K.tocsr()
+        A = (Kc + (sigma * Ccsr if Ccsr is not None else 0 * Kc) + (sigma * sigma) * Mcsr).tocsc()
+        slu = splu(A)
+
+        def solve(b, check):
+            return slu.solve(b.astype(complex))
+    else:
+        A = K
+        if C is not None and sigma:
+            A = A + sigma * C
+        if sigma:
+            A = A + (sigma * sigma) * M
+        lu = A.factor()
+
+        def solve(b, check):
+            return lu.solve(b, check=check)
 
     checked = []
 
     def op(z):
         b1, b2 = z[:ndof] * free, z[ndof:]
-        x = -lu.solve(Mcsr @ b2 + CsM @ b1, check=not checked)  # the first solve checked
+        x = -solve(Mcsr @ b2 + CsM @ b1, not checked)  # the first solve checked
         checked.append(True)
         return np.concatenate([x, b1 + sigma * x])
 
-    OP = LinearOperator((2 * ndof, 2 * ndof), matvec=op, dtype=float)
+    OP = LinearOperator((2 * ndof, 2 * ndof), matvec=op, dtype=complex if complex_shift else float)
     rng = np.random.default_rng(seed)
     v0 = np.concatenate([free * rng.uniform(0.5, 1.5, ndof), Mcsr @ rng.uniform(0.5, 1.5, ndof)])
     if start is not None:  # the nearby modes' displacements, the velocities of a random start

@@ -310,10 +310,8 @@ def modes_of_operators(system: System, state: State, K: SystemMatrix, C: SystemM
         lam, phi = eigen_pairs(K, M, n_modes, sigma=sigma, symmetric=sym)
         s = _s_of_lambda(np.asarray(lam))
     else:
-        if target is not None:
-            raise ValueError("modes nearest a target frequency are computed for undamped problems only; "
-                             "with damping or gyroscopic terms give the number of lowest modes")
-        sigma = -w_ref
+        # lowest: a real shift below zero; near a target frequency: the complex shift i omega_t
+        sigma = -w_ref if target is None else 2j * np.pi * target
         # twice the modes (conjugate pairs) and two more; where rigid-body modes show up (each a
         # double zero), again with 12 more
         for extra in (2, 14):
@@ -344,7 +342,8 @@ def modes_of_operators(system: System, state: State, K: SystemMatrix, C: SystemM
     if not np.iscomplexobj(shapes) or (not damped and sym):
         shapes = np.real(shapes)
     d = system.disc
-    info.update(shift=float(sigma), symmetric=bool(sym), damped=bool(damped), frequency_scale=w_ref,
+    shift = float(sigma) if not isinstance(sigma, complex) else [float(sigma.real), float(sigma.imag)]
+    info.update(shift=shift, symmetric=bool(sym), damped=bool(damped), frequency_scale=w_ref,
                 target_hz=None if target is None else float(target), n_free=n_free)
     return ModalResult(np.asarray(s, complex), shapes, eff, total, p, rigid, d.X.copy(), d.Q0.copy(),
                        [g.conn.copy() for g in d.groups], dict(d.node_sets), state.x.copy(), state.q.copy(), info)
