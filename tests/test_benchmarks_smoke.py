@@ -36,3 +36,14 @@ def test_quick_benchmark_suite_runs_and_reports_every_part(tmp_path):
     assert 0 < m["peak_rss_mib"] < 4096
     acc = r["accuracy"]["gebeam"]
     assert acc["error"] <= 0.01  # the accuracy the fastest run was chosen for
+
+
+def test_modal_benchmark_runs(tmp_path):
+    out = tmp_path / "modal.json"
+    p = subprocess.run([sys.executable, "-m", "benchmarks.modal", "--quick", "--json", str(out)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    r = json.loads(out.read_text())
+    assert [m["order"] for m in r["modes"]] == [2, 1]
+    assert all(m["modal_time"] > 0 and m["newton_iteration_time"] > 0 for m in r["modes"])
+    assert r["campbell"]["points"] == 5 and r["campbell"]["wall"] > 0
