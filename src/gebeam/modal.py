@@ -55,21 +55,27 @@ ZERO = 1e-2
 
 @dataclass
 class ModalResult:
-    """Modes about one state.  ``m`` modes, ``n`` nodes.
+    """Modes about one state (``m`` modes, ``n`` nodes).
 
-    eigenvalues  (m,) complex   s of the first-order system (undamped: i omega)
-    omega        (m,)           natural frequency |s| in rad/s (0 for rigid-body modes)
-    omega_damped (m,)           damped frequency |Im s| in rad/s
-    damping_ratio (m,)          -Re s / |s| (0 undamped; < 0 unstable; NaN for s = 0)
-    shapes       (m, n, 6)      ux uy uz rx ry rz per node (spatial rotation increments), real where
-                                the problem is real-symmetric and undamped, else complex; mass-
-                                normalised: phi^H M phi = 1
-    effective_mass (m, 6)       |phi^H M r_d|^2 for the rigid-body fields r_d: translations x y z
-                                and rotations about x y z through ``reference_point``
-    total_mass   (6,)           r_d^T M r_d over the free DOFs (mass, moments of inertia)
-    X, Q0, conn, node_sets      the mesh (as in :class:`~gebeam.results.Result`)
-    x, q                        the state the modes are about (node positions, quaternions)
-    info                        what was solved: about, shift, symmetric, damped, ...
+    ============================  ==========  ==========================================================
+    field                         shape       meaning
+    ============================  ==========  ==========================================================
+    ``eigenvalues``               (m,)        s of the first-order system, complex (undamped: i omega)
+    ``omega``                     (m,)        natural frequency ``abs(s)``, rad/s (0: rigid-body modes)
+    ``omega_damped``              (m,)        damped frequency ``abs(Im s)``, rad/s
+    ``damping_ratio``             (m,)        ``-Re s / abs(s)`` (0 undamped; < 0 unstable; NaN rigid)
+    ``shapes``                    (m, n, 6)   ux uy uz rx ry rz per node (spatial rotation increments):
+                                              real for undamped symmetric problems, else complex;
+                                              mass-normalised, ``phi^H M phi = 1``
+    ``effective_mass``            (m, 6)      ``abs(phi^H M r_d)^2`` for the rigid-body fields r_d:
+                                              translations x y z, rotations about x y z through
+                                              ``reference_point``
+    ``total_mass``                (6,)        ``r_d^T M r_d`` over the free DOFs (mass, inertias)
+    ``rigid``                     (m,)        zero-frequency modes
+    ``X, Q0, conn, node_sets``                the mesh (as in :class:`~gebeam.results.Result`)
+    ``x, q``                                  the state the modes are about
+    ``info``                                  what was solved: about, shift, symmetric, damped, ...
+    ============================  ==========  ==========================================================
     """
 
     eigenvalues: np.ndarray

@@ -41,16 +41,21 @@ __all__ = ["ModalSweep", "track", "load_sweep"]
 
 @dataclass
 class ModalSweep:
-    """Modes at each point of a sweep, tracked.  ``p`` points, ``m`` modes, ``n`` nodes.
+    """Modes at each point of a sweep, tracked (``p`` points, ``m`` modes, ``n`` nodes).
 
-    parameter   (p,)            the swept value (``parameter_name``: "load_factor",
-                                "rotation_speed" in rad/s)
-    eigenvalues (p, m) complex  s per point and tracked mode (see :mod:`gebeam.modal`)
-    shapes      (p, m, n, 6)    the tracked modes' shapes (complex)
-    mac         (p, m)          MAC of each tracked mode with itself at the previous point (1 at
-                                the first point)
-    instability                 None, or {"kind", "parameter", "mode", "omega", "growth_rate"}
-    points                      the ModalResult of each point (in their own order)
+    ===================  ============  ========================================================
+    field                shape         meaning
+    ===================  ============  ========================================================
+    ``parameter``        (p,)          the swept value (``parameter_name``: "load_factor" or
+                                       "rotation_speed", rad/s)
+    ``eigenvalues``      (p, m)        s per point and tracked mode (see :mod:`gebeam.modal`)
+    ``shapes``           (p, m, n, 6)  the tracked modes' shapes (complex)
+    ``mac``              (p, m)        MAC of each tracked mode with itself at the previous
+                                       point (1 at the first point)
+    ``instability``                    None, or {"kind", "parameter", "parameter_stable",
+                                       "mode", "omega", "growth_rate"}
+    ``points``                         the ModalResult of each point (in their own order)
+    ===================  ============  ========================================================
     """
 
     parameter_name: str
