@@ -18,6 +18,7 @@ from .io.hdf5 import load_results  # h5py is imported only when a file is opened
 from .linalg import Factorization, SystemMatrix
 from .mesh import discretize
 from .modal import ModalResult, solve_modal
+from .modal_sweep import ModalSweep, load_sweep
 from .model import (
                     Arc,
                     Clamped,
@@ -45,7 +46,6 @@ from .rotating import Rotation, campbell, rotating_modes
 from .section import Section
 from .solver import ConvergenceError, solve_dynamic, solve_static
 from .stability import PathSettings, solve_path
-from .sweep import ModalSweep, load_sweep
 from .system import State, System
 
 __version__ = "0.1.0"

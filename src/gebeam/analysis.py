@@ -78,7 +78,7 @@ def run(model, analysis: Analysis, *, initial_state=None, progress=None, observe
     """Run ``analysis`` on ``model`` and return the :class:`~gebeam.results.Result`
     (``keep_history=False``: a dynamic run's stored steps go to ``observer`` only, see
     :func:`~gebeam.solver.solve_dynamic`); a modal analysis returns a
-    :class:`~gebeam.modal.ModalResult` or, for a sweep, a :class:`~gebeam.sweep.ModalSweep`."""
+    :class:`~gebeam.modal.ModalResult` or, for a sweep, a :class:`~gebeam.modal_sweep.ModalSweep`."""
     from .buckling import solve_buckling
     from .solver import solve_dynamic, solve_static
     from .stability import solve_path

@@ -285,7 +285,7 @@ def _run_modal(args, model, analysis, out, meta, model_text) -> int:
 
 def modal_summary(res, wall_time=None) -> str:
     """The text a modal run prints: the table of modes, or of a sweep's tracked frequencies."""
-    from gebeam.sweep import ModalSweep
+    from gebeam.modal_sweep import ModalSweep
 
     if not isinstance(res, ModalSweep):
         lines = [res.table()]
@@ -324,7 +324,7 @@ def _is_modes(path) -> bool:
 
 def _mode_of(path, k):
     """Mode k (counted from 1) of a modal results file, as a Result of one period."""
-    from gebeam.sweep import ModalSweep
+    from gebeam.modal_sweep import ModalSweep
 
     res = _load_modes(path)
     if isinstance(res, ModalSweep):
@@ -429,7 +429,7 @@ def cmd_plot(args) -> int:
         _check_ext(out, (".png", ".svg", ".pdf"))
         _writable(out, args.overwrite)
         plot = _need("gebeam.plot", "plot")
-        from gebeam.sweep import ModalSweep
+        from gebeam.modal_sweep import ModalSweep
 
         if isinstance(res, ModalSweep):
             plot.plot_campbell(res, out)

@@ -456,7 +456,7 @@ class ModalSettings:
     lowest; rayleigh_alpha, rayleigh_beta: damping ``alpha M + beta K``; rotation_speed (rad/s),
     rotation_axis, rotation_origin: the modes in a frame rotating about that axis
     (:mod:`gebeam.rotating`); campbell_speeds: a Campbell diagram over these speeds (rad/s);
-    load_factors: a load sweep with flutter and divergence detection (:mod:`gebeam.sweep`)."""
+    load_factors: a load sweep with flutter and divergence detection (:mod:`gebeam.modal_sweep`)."""
 
     n_modes: int = 10
     about: str = "reference"
@@ -506,9 +506,9 @@ class ModalSettings:
 
 def run_modal(model, analysis):
     """The modal analysis of ``analysis.modal`` on ``model``: a :class:`ModalResult`, or a
-    :class:`~gebeam.sweep.ModalSweep` for a Campbell diagram or a load sweep."""
+    :class:`~gebeam.modal_sweep.ModalSweep` for a Campbell diagram or a load sweep."""
+    from .modal_sweep import load_sweep
     from .rotating import Rotation, campbell, rotating_modes
-    from .sweep import load_sweep
 
     ms = analysis.modal
     if ms.campbell_speeds is not None or ms.rotation_speed is not None:

@@ -750,7 +750,7 @@ def plot_mode_shapes(modes, path, which=None, amplitude: float | None = None, ti
 
 
 def plot_campbell(sweep, path, orders=(1, 2, 3, 4, 5, 6), title: str | None = None) -> Path:
-    """A Campbell diagram of a :class:`~gebeam.sweep.ModalSweep` over the rotation speed: the
+    """A Campbell diagram of a :class:`~gebeam.modal_sweep.ModalSweep` over the rotation speed: the
     tracked frequencies (Hz) against the speed (rpm), with the 1P, 2P, ... lines; for a load sweep
     the frequencies and the damping ratios against the load factor, the instability marked."""
     p = np.asarray(sweep.parameter)

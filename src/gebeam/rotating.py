@@ -310,9 +310,9 @@ def rotating_modes(model, rotation: Rotation, n_modes: int = 10, *, system: Syst
 def campbell(model, rotation: Rotation, speeds, n_modes: int = 6, rayleigh=(0.0, 0.0), newton_settings=None):
     """A Campbell diagram: the modes at each rotation speed of ``speeds`` (rad/s, increasing),
     each steady state solved from the previous one, tracked by MAC; a
-    :class:`~gebeam.sweep.ModalSweep` whose parameter is the rotation speed
+    :class:`~gebeam.modal_sweep.ModalSweep` whose parameter is the rotation speed
     (:func:`per_rev_lines` gives the 1P, 2P, ... excitation lines)."""
-    from .sweep import track
+    from .modal_sweep import track
 
     speeds = np.asarray(speeds, float)
     if speeds.ndim != 1 or speeds.size < 1 or not np.all(np.isfinite(speeds)):

@@ -69,9 +69,9 @@ def _complex(g, name, a):
 
 
 def write_modes(path, result, *, model_text: str = "", meta: dict | None = None, overwrite: bool = False) -> Path:
-    """Write a :class:`~gebeam.modal.ModalResult` or :class:`~gebeam.sweep.ModalSweep` to
+    """Write a :class:`~gebeam.modal.ModalResult` or :class:`~gebeam.modal_sweep.ModalSweep` to
     ``path``; ``FileExistsError`` if it exists and not ``overwrite``."""
-    from ..sweep import ModalSweep
+    from ..modal_sweep import ModalSweep
 
     h5py = _h5py()
     path = Path(path)
@@ -150,9 +150,9 @@ def is_modes_file(path) -> bool:
 
 def load_modes(path):
     """Read a file of :func:`write_modes` back: a :class:`~gebeam.modal.ModalResult` or a
-    :class:`~gebeam.sweep.ModalSweep` (its ``points`` are not stored: empty)."""
+    :class:`~gebeam.modal_sweep.ModalSweep` (its ``points`` are not stored: empty)."""
     from ..modal import ModalResult
-    from ..sweep import ModalSweep
+    from ..modal_sweep import ModalSweep
     from .hdf5 import ResultsFileError, _unkey
 
     path = Path(path)
