@@ -1,0 +1,463 @@
+"""Parameter studies on Dask: every case of a :class:`~gebeam.study.Study` run on a cluster and
+written, as it completes, into one resumable xarray/zarr store (needs the ``sweep`` extra).
+
+* Execution: an embedded ``dask.distributed.LocalCluster`` of worker processes (one per core, one
+  thread each) by default; an existing cluster by its scheduler address (``scheduler=`` or
+  ``DASK_SCHEDULER_ADDRESS``); ``workers=0`` runs the cases serially in this process, with the
+  same results.  Cases are batched per task so that a task lasts about :data:`TASK_SECONDS`
+  (scheduling costs a few ms per task): the first tasks hold one case each, later ones as many as
+  the cases measured so far say fit.
+* The store: the design's dimensions (the grid's parameters, or ``case`` with the parameters as
+  coordinates), one variable per output, ``status`` (CF flags: pending, completed, failed,
+  invalid), ``message``, ``seconds`` and ``newton_iterations`` per case; attributes: the study
+  file, the base model, gebeam's version.  Only this process writes it (the workers return their
+  cases), a batch's outputs before its status, so a case marked completed is in the store whole;
+  a case is written once (a batch a lost worker had started is run again by Dask, and a result
+  for a case already written is dropped); ``resume=True`` runs the cases still pending.
+
+>>> # report = gb.sweep("study.toml")          # -> study.zarr, on this machine's cores
+>>> # report.dataset["x_final"].sel(EI=500.0)
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import sys
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .study import STATUS, Study, load_study, run_case
+
+__all__ = ["sweep", "SweepReport", "SweepProgress", "StoreError", "open_study_store", "run_batch",
+           "TASK_SECONDS"]
+
+TASK_SECONDS = 0.25  # aimed length of a task: scheduling costs (a few ms) stay under 5% of it
+MESSAGE_LENGTH = 2000  # a failed case's message is kept up to this many characters
+
+
+class StoreError(ValueError):
+    """The results store cannot be written or resumed (exists, belongs to another study, ...)."""
+
+
+def _modules():
+    try:
+        import xarray as xr
+        import zarr
+    except ModuleNotFoundError as e:
+        raise ModuleNotFoundError(f"gebeam.sweep needs {e.name}: pip install 'gebeam[sweep]'", name=e.name) from None
+    return xr, zarr
+
+
+# ----------------------------------------------------------------------------------------------
+# what a worker runs
+# ----------------------------------------------------------------------------------------------
+def run_batch(parts, cases: list[int], overrides: list[list[str]]) -> dict:
+    """Run the cases ``cases`` (flat indices; their ``--set`` strings in ``overrides``) one after
+    the other; returns their results stacked: ``case``, ``status`` (codes of :data:`STATUS`),
+    ``message``, ``seconds``, ``newton_iterations`` and ``outputs`` (name -> array)."""
+    model_text, model_source, outputs, time_grid = parts
+    rows = [run_case(parts, ov) for ov in overrides]
+    return {
+        "case": np.asarray(cases, dtype=np.int64),
+        "status": np.array([STATUS[r["status"]] for r in rows], dtype=np.int8),
+        "message": [r["message"][:MESSAGE_LENGTH] for r in rows],
+        "seconds": np.array([r["seconds"] for r in rows]),
+        "newton_iterations": np.array([r["newton_iterations"] for r in rows], dtype=np.int64),
+        "outputs": {o.name: np.array([r["outputs"][o.name] for r in rows], dtype=float) for o in outputs},
+    }
+
+
+# ----------------------------------------------------------------------------------------------
+# the store
+# ----------------------------------------------------------------------------------------------
+def _chunks(shape, extra=()):
+    """Chunks of about 2**16 values: the trailing design dimensions whole, the leading ones cut."""
+    budget = max(1, 65536 // max(1, int(np.prod(extra, dtype=np.int64))))
+    out = []
+    for n in reversed(shape):
+        c = max(1, min(n, budget))
+        out.append(c)
+        budget = max(1, budget // c)
+    return tuple(reversed(out)) + tuple(extra)
+
+
+def _empty_dataset(study: Study):
+    xr, _ = _modules()
+    from . import __version__
+
+    dims, shape = study.dims, study.shape
+    data_vars = {}
+    for o in study.outputs:
+        if o.stat == "history":
+            data_vars[o.name] = (dims + ("time",), np.full(shape + (len(study.time_grid),), np.nan),
+                                 {"quantity": o.quantity, "stat": o.stat, "node": o.node or ""})
+        else:
+            attrs = {"quantity": o.quantity, "stat": o.stat, "node": o.node or ""}
+            if o.stat == "at":
+                attrs["time"] = o.time
+            data_vars[o.name] = (dims, np.full(shape, np.nan), attrs)
+    data_vars["status"] = (dims, np.zeros(shape, dtype=np.int8), {
+        "flag_values": np.array(list(STATUS.values()), dtype=np.int8), "flag_meanings": " ".join(STATUS)})
+    data_vars["message"] = (dims, np.full(shape, "", dtype=object), {"long_name": "why a case failed"})
+    data_vars["seconds"] = (dims, np.full(shape, np.nan), {"long_name": "wall time of the case", "units": "s"})
+    data_vars["newton_iterations"] = (dims, np.zeros(shape, dtype=np.int64),
+                                      {"long_name": "Newton iterations of the case"})
+    coords = {}
+    for p in study.parameters:
+        attrs = {"key": ", ".join(p.keys), "design": p.describe()}
+        col = study.columns[p.name]
+        vals = np.asarray(col, dtype=float) if isinstance(col, np.ndarray) else np.asarray(col, dtype=object)
+        coords[p.name] = ((p.name,) if study.design == "grid" else ("case",), vals, attrs)
+    if study.design != "grid":
+        coords["case"] = ("case", np.arange(study.n_cases))
+    if any(o.stat == "history" for o in study.outputs):
+        coords["time"] = ("time", study.time_grid)
+    ds = xr.Dataset(data_vars, coords=coords)
+    ds.attrs.update({
+        "title": study.title or f"gebeam sweep of {study.model_label}", "study_file": study.source,
+        "study": study.text, "model_file": study.model_label, "model": study.model_text,
+        "set": list(study.fixed) or "", "design": study.design, "n_cases": study.n_cases,
+        "gebeam_version": __version__, "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "Conventions": "CF-1.8"})
+    if study.seed is not None:
+        ds.attrs["seed"] = study.seed
+    return ds
+
+
+def _create_store(path: Path, study: Study, overwrite: bool):
+    xr, _ = _modules()
+    ds = _empty_dataset(study)
+    encoding = {}
+    for name, var in ds.data_vars.items():
+        extra = var.shape[len(study.dims):]
+        encoding[name] = {"chunks": _chunks(study.shape, extra)}
+    tmp = path.with_name(path.name + ".partial")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    ds.to_zarr(tmp, mode="w-", encoding=encoding, consolidated=False)
+    if path.exists():
+        if not overwrite:  # checked before; another process made it meanwhile
+            shutil.rmtree(tmp)
+            raise StoreError(f"{path}: exists; use --resume to complete it or --overwrite to replace it")
+        shutil.rmtree(path)
+    tmp.rename(path)  # the store appears whole, or not at all
+
+
+def open_study_store(path):
+    """The store of a sweep as an xarray Dataset (lazily read)."""
+    xr, _ = _modules()
+    return xr.open_zarr(path, consolidated=False)
+
+
+def _check_resumable(path: Path, study: Study) -> np.ndarray:
+    """The status of every case in the store at ``path``, after checking it is ``study``'s."""
+    try:
+        ds = open_study_store(path)
+    except Exception as e:  # noqa: BLE001 - not a zarr store, or a damaged one
+        raise StoreError(f"{path}: not a gebeam sweep store ({type(e).__name__}: {e})") from None
+    with ds:
+        if "study" not in ds.attrs or "status" not in ds:
+            raise StoreError(f"{path}: not a gebeam sweep store")
+        for key, what in (("study", "study file"), ("model", "base model")):
+            if ds.attrs[key] != getattr(study, "text" if key == "study" else "model_text"):
+                raise StoreError(f"{path}: was made by another {what}; --resume continues the same study (use "
+                                 "--overwrite or another -o for a new one)")
+        if list(ds.attrs.get("set") or []) != list(study.fixed):
+            raise StoreError(f"{path}: was made with other --set values ({ds.attrs.get('set') or 'none'})")
+        return ds["status"].values.reshape(-1)
+
+
+class _Writer:
+    """Writes batches of cases into the store (zarr, coordinate selection; outputs, then status)."""
+
+    def __init__(self, path: Path, study: Study):
+        _, zarr = _modules()
+        self.group = zarr.open_group(str(path), mode="r+")
+        self.study = study
+        self.written = np.zeros(study.n_cases, dtype=np.int64)
+
+    def write(self, batch: dict) -> np.ndarray:
+        cases = batch["case"]
+        new = self.written[cases] == 0  # a case is written once
+        if not new.all():
+            batch = _select(batch, new)
+            cases = batch["case"]
+        if cases.size == 0:
+            return cases
+        idx = np.unravel_index(cases, self.study.shape)
+        g = self.group
+        for o in self.study.outputs:
+            vals = batch["outputs"][o.name]
+            if o.stat == "history":
+                nt = vals.shape[1]
+                full = tuple(np.repeat(i, nt) for i in idx) + (np.tile(np.arange(nt), cases.size),)
+                g[o.name].vindex[full] = vals.reshape(-1)
+            else:
+                g[o.name].vindex[idx] = vals
+        g["seconds"].vindex[idx] = batch["seconds"]
+        g["newton_iterations"].vindex[idx] = batch["newton_iterations"]
+        failed = batch["status"] != STATUS["completed"]
+        if failed.any():
+            sub = tuple(i[failed] for i in idx)
+            g["message"].vindex[sub] = np.array([m for m, f in zip(batch["message"], failed) if f], dtype=object)
+        g["status"].vindex[idx] = batch["status"]  # last: a completed status means the case is all there
+        self.written[cases] += 1
+        return cases
+
+
+def _select(batch, mask):
+    return {"case": batch["case"][mask], "status": batch["status"][mask],
+            "message": [m for m, k in zip(batch["message"], mask) if k], "seconds": batch["seconds"][mask],
+            "newton_iterations": batch["newton_iterations"][mask],
+            "outputs": {k: v[mask] for k, v in batch["outputs"].items()}}
+
+
+# ----------------------------------------------------------------------------------------------
+# progress and report
+# ----------------------------------------------------------------------------------------------
+class SweepProgress:
+    """A progress line on ``stream`` (stderr) when it is a terminal: cases done and failed, rate,
+    ETA; redrawn at most ten times a second, erased at the end."""
+
+    def __init__(self, stream=None, enabled=True):
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.start = time.perf_counter()
+        self.last = 0.0
+        self.width = 0
+
+    def __call__(self, done, failed, total):
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if now - self.last < 0.1 and done < total:
+            return
+        self.last = now
+        elapsed = now - self.start
+        frac = done / total if total else 1.0
+        rate = done / elapsed if elapsed > 0 else 0.0
+        eta = (total - done) / rate if rate > 0 else math.nan
+        bar = "#" * int(24 * frac)
+        line = (f"[{bar:<24}] {done}/{total} cases, {failed} failed, {rate:.3g} cases/s, "
+                f"ETA {eta:.0f} s" if done < total else f"[{bar:<24}] {done}/{total} cases, {failed} failed")
+        pad = max(self.width - len(line), 0)
+        self.width = len(line)
+        self.stream.write("\r" + line + " " * pad)
+        self.stream.flush()
+
+    def clear(self):
+        if self.enabled and self.width:
+            self.stream.write("\r" + " " * self.width + "\r")
+            self.stream.flush()
+            self.width = 0
+
+
+@dataclass
+class SweepReport:
+    """What a sweep did: the store, the cases run in this call (``ran``), how they ended, the time."""
+
+    store: Path
+    n_cases: int
+    ran: int
+    completed: int
+    failed: int
+    invalid: int
+    wall_time: float
+    workers: int
+    where: str
+    tasks: int
+    written: np.ndarray = field(repr=False)
+    failures: list = field(default_factory=list, repr=False)  # (case, values, message), the first ones
+
+    @property
+    def dataset(self):
+        """The whole store, as an xarray Dataset."""
+        return open_study_store(self.store)
+
+    def summary(self) -> str:
+        rate = self.ran / self.wall_time if self.wall_time > 0 else math.nan
+        lines = [f"sweep: {self.ran} cases run ({self.completed} completed, {self.failed} failed, {self.invalid} "
+                 f"rejected by the model) of {self.n_cases} in {self.wall_time:.2f} s, {rate:.3g} cases/s on "
+                 f"{self.where} ({self.tasks} tasks)"]
+        for case, values, msg in self.failures[:5]:
+            vals = ", ".join(f"{k} = {v!r}" for k, v in values.items())
+            lines.append(f"  case {case} ({vals}): {' '.join(msg.split())[:300]}")
+        if len(self.failures) > 5:
+            lines.append(f"  ... and {len(self.failures) - 5} more (the store's message variable has them all)")
+        lines.append(f"store: {self.store}")
+        return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------------------------
+# the driver
+# ----------------------------------------------------------------------------------------------
+def sweep(study, store=None, *, workers: int | None = None, scheduler: str | None = None, client=None,
+          resume: bool = False, overwrite: bool = False, batch_size: int | None = None, progress=None,
+          extra_set=None) -> SweepReport:
+    """Run every case of ``study`` (a study file's path, or a :class:`~gebeam.study.Study`) and
+    write the outputs into the zarr store ``store`` (default: the study file with ``.zarr``).
+
+    ``workers``: worker processes of the embedded LocalCluster (default: one per core); 0 runs the
+    cases serially in this process.  ``scheduler`` (or the environment's
+    ``DASK_SCHEDULER_ADDRESS``) or ``client`` (a ``distributed.Client``): use that cluster.
+    ``resume``: the store exists; run only its pending cases.  ``batch_size``: cases per task
+    (default: adaptive, tasks of about :data:`TASK_SECONDS`).  ``progress(done, failed, total)``
+    is called as cases complete.  Raises :class:`StoreError` (nothing written) for a store that
+    exists without ``resume``/``overwrite``, or that belongs to another study.
+    """
+    _modules()
+    if not isinstance(study, Study):
+        study = load_study(study, extra_set)
+    elif extra_set:
+        raise ValueError("extra_set goes with a study file's path")
+    if store is None:
+        if study.source.startswith("<"):
+            raise ValueError("give the store's path for a study that is not read from a file")
+        store = Path(study.source).with_suffix(".zarr")
+    store = Path(store)
+    if resume and overwrite:
+        raise StoreError("--resume continues a store, --overwrite replaces it: give one of them")
+    if resume:
+        if not store.exists():
+            raise StoreError(f"{store}: no such store to resume")
+        status = _check_resumable(store, study)
+        todo = np.flatnonzero(status == STATUS["pending"])
+    else:
+        if store.exists() and not overwrite:
+            raise StoreError(f"{store}: exists; use --resume to complete it or --overwrite to replace it")
+        if not store.parent.exists():
+            raise StoreError(f"{store.parent}: no such directory")
+        _create_store(store, study, overwrite)
+        todo = np.arange(study.n_cases)
+    if batch_size is not None and int(batch_size) < 1:
+        raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+    writer = _Writer(store, study)
+    parts = (study.model_text, study.model_source, study.outputs, study.time_grid)
+    counts = {"completed": 0, "failed": 0, "invalid": 0, "tasks": 0}
+    failures = []
+
+    def record(batch):
+        cases = writer.write(batch)
+        keep = np.isin(batch["case"], cases)
+        for c, s, m in zip(batch["case"][keep], batch["status"][keep],
+                           [m for m, k in zip(batch["message"], keep) if k]):
+            name = next(k for k, v in STATUS.items() if v == s)
+            counts[name] += 1
+            if name != "completed":
+                failures.append((int(c), study.case_values(int(c)), m))
+        if progress is not None:
+            done = counts["completed"] + counts["failed"] + counts["invalid"]
+            progress(done, counts["failed"] + counts["invalid"], todo.size)
+
+    t0 = time.perf_counter()
+    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")
+    if client is None and not address and workers == 0:
+        where, n_workers = "this process (serial)", 0
+        for chunk in _batches_serial(todo, batch_size):
+            counts["tasks"] += 1
+            record(run_batch(parts, chunk.tolist(), [study.overrides(int(c)) for c in chunk]))
+    else:
+        where, n_workers = _run_distributed(study, parts, todo, record, counts, workers, address, client,
+                                            batch_size)
+    wall = time.perf_counter() - t0
+    return SweepReport(store, study.n_cases, int(todo.size), counts["completed"], counts["failed"],
+                       counts["invalid"], wall, n_workers, where, counts["tasks"], writer.written, failures)
+
+
+def _batches_serial(todo, batch_size):
+    n = int(batch_size or 1)
+    for i in range(0, todo.size, n):
+        yield todo[i:i + n]
+
+
+def _run_distributed(study, parts, todo, record, counts, workers, address, client, batch_size):
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ModuleNotFoundError as e:
+        raise ModuleNotFoundError(f"gebeam.sweep needs {e.name}: pip install 'gebeam[sweep]'", name=e.name) from None
+    own_cluster = own_client = None
+    try:
+        if client is None:
+            if address:
+                own_client = client = Client(address)
+            else:
+                n = int(workers) if workers else (os.cpu_count() or 1)
+                import logging
+
+                own_cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                           dashboard_address=None, silence_logs=logging.ERROR,
+                                           env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+                                                "MKL_NUM_THREADS": "1"})
+                own_client = client = Client(own_cluster)
+        n_workers = max(1, len(client.scheduler_info(n_workers=-1)["workers"]) if _takes_n_workers(client)
+                        else len(client.scheduler_info()["workers"]))
+        where = (f"{n_workers} local worker processes" if own_cluster is not None
+                 else f"the cluster at {client.scheduler.address} ({n_workers} workers)")
+        parts_f = client.scatter(parts, broadcast=True)
+        queue = deque(int(c) for c in todo)
+        seconds = []  # per completed case, for the batch size
+        pending = as_completed()
+        in_flight = {}
+
+        def submit():
+            if not queue:
+                return False
+            if batch_size:
+                n = int(batch_size)
+            elif not seconds:
+                n = 1
+            else:
+                per_case = float(np.median(seconds[-200:]))
+                n = max(1, int(TASK_SECONDS / max(per_case, 1e-6)))
+                n = min(n, max(1, math.ceil(len(queue) / (2 * n_workers))))  # the last tasks spread over all
+            chunk = [queue.popleft() for _ in range(min(n, len(queue)))]
+            fut = client.submit(run_batch, parts_f, chunk, [study.overrides(c) for c in chunk], pure=False,
+                                retries=2)
+            in_flight[fut.key] = chunk
+            pending.add(fut)
+            counts["tasks"] += 1
+            return True
+
+        for _ in range(2 * n_workers):
+            if not submit():
+                break
+        for fut in pending:
+            chunk = in_flight.pop(fut.key)
+            try:
+                batch = fut.result()
+            except Exception as e:  # noqa: BLE001 - e.g. KilledWorker: the batch's cases fail, the sweep goes on
+                batch = _lost_batch(study, chunk, f"{type(e).__name__}: {e}")
+            fut.release()
+            seconds.extend(batch["seconds"].tolist())
+            record(batch)
+            submit()
+        return where, n_workers
+    finally:
+        if own_client is not None:
+            own_client.close()
+        if own_cluster is not None:
+            own_cluster.close()
+
+
+def _takes_n_workers(client):
+    import inspect
+
+    try:
+        return "n_workers" in inspect.signature(client.scheduler_info).parameters
+    except (TypeError, ValueError):  # pragma: no cover
+        return False
+
+
+def _lost_batch(study, chunk, message):
+    n = len(chunk)
+    return {"case": np.asarray(chunk, dtype=np.int64), "status": np.full(n, STATUS["failed"], dtype=np.int8),
+            "message": [message[:MESSAGE_LENGTH]] * n, "seconds": np.full(n, np.nan),
+            "newton_iterations": np.zeros(n, dtype=np.int64),
+            "outputs": {o.name: (np.full((n, len(study.time_grid)), np.nan) if o.stat == "history"
+                                 else np.full(n, np.nan)) for o in study.outputs}}
