@@ -39,6 +39,7 @@ from .model import (
                     Tie,
 )
 from .newton import NewtonSettings
+from .parameter_sweep import sweep  # dask, xarray and zarr are imported only when a sweep runs
 from .results import Result
 from .section import Section
 from .solver import ConvergenceError, solve_dynamic, solve_static
@@ -57,5 +58,5 @@ __all__ = [
     "solve_dynamic", "solve_static", "solve_path", "PathSettings", "solve_buckling", "BucklingSettings",
     "load_results", "System", "State",
     "SystemMatrix", "Factorization",
-    "__version__",
+    "sweep", "__version__",
 ]

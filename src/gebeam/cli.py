@@ -347,6 +347,10 @@ def _writable(path: Path, overwrite: bool):
 def cmd_plot(args) -> int:
     from gebeam.results import QUANTITIES
 
+    if Path(args.results).suffix.lower() == ".zarr":
+        if args.modes:
+            raise UserError("--modes goes with a path or buckling results file (.h5), not a study store")
+        return _plot_study(args)
     result = None
     if args.modes or not (args.node or args.quantity):
         result = _load_results(args.results)
@@ -382,6 +386,81 @@ def cmd_plot(args) -> int:
     else:
         plot.plot_history(result, args.node, quantities, out)
     _print(out)
+    return 0
+
+
+def _plot_study(args) -> int:
+    if args.node:
+        raise UserError("--node goes with a results file (.h5); a study store's outputs are chosen by --quantity")
+    path = _existing(args.results, "study store")
+    out = Path(args.output) if args.output else _default_out(args.results, ".png")
+    _check_ext(out, (".png", ".svg", ".pdf"))
+    _writable(out, args.overwrite)
+    ps = _need("gebeam.parameter_sweep", "sweep")
+    _need("gebeam.plot", "plot")
+    from gebeam.sweep_plot import plot_study, study_outputs
+
+    try:
+        ds = ps.open_study_store(path)
+    except Exception as e:  # noqa: BLE001 - not a zarr store
+        raise UserError(f"{path}: not a gebeam study store ({type(e).__name__}: {e})") from None
+    with ds:
+        if "status" not in ds or "study" not in ds.attrs:
+            raise UserError(f"{path}: not a gebeam study store")
+        names = [q.strip() for q in (args.quantity or "").split(",") if q.strip()] or None
+        for n in names or []:
+            if n not in study_outputs(ds):
+                known = study_outputs(ds)
+                close = difflib.get_close_matches(n, known, n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else f"; the store has {', '.join(known)}"
+                raise UserError(f"unknown output {n!r}{hint}")
+        plot_study(ds.load(), out, names)
+    print(out)
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from gebeam.study import StudyFileError, load_study
+
+    ps = _need("gebeam.parameter_sweep", "sweep")
+    for mod in ("xarray", "zarr", "distributed") if args.workers != 0 or args.scheduler else ("xarray", "zarr"):
+        _need(mod, "sweep")
+    if args.workers is not None and args.workers < 0:
+        raise UserError(f"--workers must be >= 0 (0: serially in this process), got {args.workers}")
+    if args.batch_size is not None and args.batch_size < 1:
+        raise UserError(f"--batch-size must be >= 1, got {args.batch_size}")
+    if args.resume and args.overwrite:
+        raise UserError("--resume continues a store, --overwrite replaces it: give one of them")
+    try:
+        study = load_study(_existing(args.study), args.set)
+    except StudyFileError as e:
+        raise UserError(str(e)) from None
+    store = Path(args.output) if args.output else Path(args.study).with_suffix(".zarr")
+    if store.suffix.lower() != ".zarr":
+        raise UserError(f"{store}: a study store's name ends in .zarr")
+    if store.exists() and not (args.resume or args.overwrite or args.dry_run):
+        raise UserError(f"{store}: exists; use --resume to complete it or --overwrite to replace it")
+    if args.dry_run:
+        print(study.describe())
+        print(f"store: {store} (not written: --dry-run)")
+        return 0
+    if not args.quiet:
+        print(study.describe().splitlines()[0], file=sys.stderr)
+    progress = ps.SweepProgress(enabled=not args.quiet)
+    try:
+        report = ps.sweep(study, store, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                          overwrite=args.overwrite, batch_size=args.batch_size, progress=progress)
+    except ps.StoreError as e:
+        progress.clear()
+        raise UserError(str(e)) from None
+    except KeyboardInterrupt:
+        progress.clear()
+        print(f"gebeam sweep: interrupted; the cases done are in {store} (gebeam sweep {args.study} --resume "
+              "runs the rest)", file=sys.stderr)
+        return 130
+    progress.clear()
+    if not args.quiet:
+        print(report.summary())
     return 0
 
 
@@ -601,17 +680,22 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary")
     r.set_defaults(func=cmd_run)
 
-    pl = sub.add_parser("plot", help="time histories, equilibrium paths, buckling modes", description=(
+    pl = sub.add_parser("plot", help="time histories, equilibrium paths, buckling modes, a study's outputs",
+                        description=(
         "Plot time histories of quantities at a node set (PNG, or SVG/PDF by the extension of -o); "
         "for a path result (analysis kind 'path') the load factor against the quantities, limit "
         "points and bifurcations marked; for a buckling result the modes (--node and --quantity "
-        "not needed), also with --modes for the critical modes of a path."))
-    pl.add_argument("results", metavar="RESULTS.h5")
-    pl.add_argument("--node", metavar="NAME", help="node set, e.g. beam.end")
+        "not needed), also with --modes for the critical modes of a path. Given a study store (STUDY.zarr, "
+        "from gebeam sweep): its outputs against one grid parameter (lines), two (heat maps), or a scatter "
+        "matrix of parameters and outputs for sampled designs."))
+    pl.add_argument("results", metavar="RESULTS.h5|STUDY.zarr")
+    pl.add_argument("--node", metavar="NAME", help="node set, e.g. beam.end (results files)")
     pl.add_argument("--modes", action="store_true", help="draw the buckling or critical modes")
     pl.add_argument("--quantity", metavar="Q1,Q2",
-                    help="comma-separated: x y z ux uy uz vx vy vz ax ay az wx wy wz rx ry rz angle_z")
-    pl.add_argument("-o", "--output", metavar="FIG", help="figure file (default: RESULTS_NODE.png)")
+                    help="comma-separated: x y z ux uy uz vx vy vz ax ay az wx wy wz rx ry rz angle_z; for a study "
+                         "store, its outputs (default: all)")
+    pl.add_argument("-o", "--output", metavar="FIG",
+                    help="figure file (default: RESULTS_NODE.png, or STUDY.png for a study store)")
     pl.add_argument("--overwrite", action="store_true", help="replace an existing figure")
     pl.set_defaults(func=cmd_plot)
 
@@ -645,6 +729,33 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("-o", "--output", metavar="FILE.csv", help="CSV file (default: RESULTS_NODE.csv)")
     ex.add_argument("--overwrite", action="store_true", help="replace existing files")
     ex.set_defaults(func=cmd_export)
+
+    sw = sub.add_parser("sweep", help="parameter study: many runs of a model, on Dask", description=(
+        "Run every case of a study file (a base model, parameters on key paths that --set accepts, a design: "
+        "grid, zip, random, latin_hypercube or sobol; outputs per case; docs/sweeps.md) and write the outputs "
+        "into one zarr store (STUDY.zarr next to the study file, or -o) as cases complete. By default on a "
+        "LocalCluster of worker processes, one per core; --scheduler (or DASK_SCHEDULER_ADDRESS) uses an "
+        "existing Dask cluster; --workers 0 runs serially in this process with the same results. A case that "
+        "fails is stored with NaN outputs, its status and message, and the sweep goes on. Needs the sweep "
+        "extra: pip install 'gebeam[sweep]'."),
+        epilog="Examples: gebeam sweep study.toml; gebeam sweep study.toml --resume; gebeam sweep study.toml "
+               "--scheduler tcp://host:8786; gebeam plot study.zarr.  Exit status 0 done (failed cases are "
+               "in the store), 2 bad input (nothing written).")
+    sw.add_argument("study", metavar="STUDY.toml", help="the study file")
+    sw.add_argument("-o", "--output", metavar="STUDY.zarr", help="the store (default: STUDY.zarr next to the file)")
+    sw.add_argument("--workers", type=int, metavar="N",
+                    help="worker processes of the local cluster (default: one per core; 0: serially here)")
+    sw.add_argument("--scheduler", metavar="ADDRESS",
+                    help="an existing Dask scheduler, e.g. tcp://10.0.0.1:8786 (default: $DASK_SCHEDULER_ADDRESS)")
+    sw.add_argument("--resume", action="store_true", help="complete an existing store: run its pending cases")
+    sw.add_argument("--overwrite", action="store_true", help="replace an existing store")
+    sw.add_argument("--batch-size", type=int, metavar="N",
+                    help="cases per task (default: adaptive, tasks of about a quarter of a second)")
+    sw.add_argument("--set", action="append", metavar="KEY=VALUE", default=[],
+                    help="override a key of the base model for every case (after the study's set)")
+    sw.add_argument("--dry-run", action="store_true", help="validate the study and describe it; run nothing")
+    sw.add_argument("-q", "--quiet", action="store_true", help="no progress line and no summary")
+    sw.set_defaults(func=cmd_sweep)
 
     ls = sub.add_parser("examples", help="list the built-in examples", description="List the built-in "
                         "examples, one line each.")

@@ -3,7 +3,7 @@
 A study names a base model (a model file or a built-in example), parameters -- each any key path
 that ``gebeam run --set`` accepts -- a design that turns them into cases, and the outputs computed
 from each case's :class:`~gebeam.results.Result`.  This module is pure NumPy/SciPy: it knows what
-to compute, :mod:`gebeam.sweep` runs it (Dask) and stores it (xarray/zarr).  The format is in
+to compute, :mod:`gebeam.parameter_sweep` runs it (Dask) and stores it (xarray/zarr).  The format is in
 docs/sweeps.md.
 
 >>> study = loads_study('''

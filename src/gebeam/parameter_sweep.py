@@ -50,7 +50,7 @@ def _modules():
         import xarray as xr
         import zarr
     except ModuleNotFoundError as e:
-        raise ModuleNotFoundError(f"gebeam.sweep needs {e.name}: pip install 'gebeam[sweep]'", name=e.name) from None
+        raise ModuleNotFoundError(f"gebeam sweep needs {e.name}: pip install 'gebeam[sweep]'", name=e.name) from None
     return xr, zarr
 
 
@@ -380,7 +380,7 @@ def _run_distributed(study, parts, todo, record, counts, workers, address, clien
     try:
         from distributed import Client, LocalCluster, as_completed
     except ModuleNotFoundError as e:
-        raise ModuleNotFoundError(f"gebeam.sweep needs {e.name}: pip install 'gebeam[sweep]'", name=e.name) from None
+        raise ModuleNotFoundError(f"gebeam sweep needs {e.name}: pip install 'gebeam[sweep]'", name=e.name) from None
     own_cluster = own_client = None
     try:
         if client is None:
