@@ -112,7 +112,7 @@ def _empty_dataset(study: Study):
     for p in study.parameters:
         attrs = {"key": ", ".join(p.keys), "design": p.describe()}
         col = study.columns[p.name]
-        vals = np.asarray(col, dtype=float) if isinstance(col, np.ndarray) else np.asarray(col, dtype=object)
+        vals = col if isinstance(col, np.ndarray) else np.asarray(col, dtype=object)
         coords[p.name] = ((p.name,) if study.design == "grid" else ("case",), vals, attrs)
     if study.design != "grid":
         coords["case"] = ("case", np.arange(study.n_cases))

@@ -122,6 +122,8 @@ class Parameter:
         """The parameter's values on a grid (explicit values, or the range's points)."""
         if self.values is not None:
             vals = list(self.values)
+            if all(isinstance(v, int) and not isinstance(v, bool) for v in vals):
+                return np.asarray(vals, dtype=np.int64)  # integers stay integers (n_elements, max_iter)
             return np.asarray(vals, dtype=float) if all(_is_number(v) for v in vals) else vals
         r = self.range
         if r["scale"] == "log":
@@ -547,8 +549,13 @@ class _Checker:
         if "time_grid" not in data:
             if analysis.kind == "static":
                 return None
-            n = math.ceil(analysis.t_end / (analysis.dt * analysis.output_every) - 1e-9)
-            return np.linspace(0.0, analysis.t_end, n + 1)  # the base model's stored times
+            from .solver import _grid
+
+            # the base model's stored times, computed as its run computes them (so they match to the bit)
+            steps = _grid(0.0, analysis.dt, 0.0, analysis.t_end)
+            k = np.arange(1, steps.size + 1)
+            stored = steps[(k % analysis.output_every == 0) | (k == steps.size)]
+            return np.concatenate([[0.0], stored])
         g = self.table(data["time_grid"], "time_grid")
         self.keys(g, ("start", "stop", "num"), "time_grid")
         for k in ("start", "stop", "num"):
