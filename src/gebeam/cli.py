@@ -527,7 +527,7 @@ def _examples():
 def _example(name):
     ex = _examples()
     if name not in ex.EXAMPLES:
-        close = difflib.get_close_matches(name, list(ex.EXAMPLES), n=1)
+        close = difflib.get_close_matches(name, list(ex.EXAMPLES) + list(ex.STUDIES), n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else "; see 'gebeam examples'"
         raise UserError(f"unknown example {name!r}{hint}")
     return ex, ex.EXAMPLES[name]
@@ -551,8 +551,11 @@ def _model_source(example):
 def cmd_examples(args) -> int:
     ex = _examples()
     width = max((len(n) for n in ex.EXAMPLES), default=0)
+    width = max([width] + [len(n) for n in ex.STUDIES])
     for name, e in ex.EXAMPLES.items():
         desc = " ".join(str(e.description).split())
+        _print(f"{name:<{width}}  {desc}")
+    for name, (desc, _) in ex.STUDIES.items():
         _print(f"{name:<{width}}  {desc}")
     return 0
 
@@ -593,7 +596,43 @@ def _copy_models(example, directory: Path, overwrite: bool, skip_existing=False)
     return out
 
 
+def _study_example(args, ex) -> int:
+    """``gebeam example STUDY``: copy the study file; with --run, sweep it there and plot its store."""
+    directory = Path(args.directory)
+    if not directory.is_dir():
+        raise UserError(f"{directory}: no such directory")
+    src = ex.STUDIES[args.name][1]
+    dest = directory / src.name
+    store, figure = dest.with_suffix(".zarr"), dest.with_suffix(".png")
+    if not args.run:
+        _writable(dest, args.overwrite)
+        shutil.copyfile(src, dest)
+        print(dest)
+        return 0
+    for p in (store, figure):
+        if p.exists():
+            raise UserError(f"{p}: exists (results are never overwritten); use another -C directory")
+    if not dest.exists():
+        shutil.copyfile(src, dest)
+    ps = _need("gebeam.parameter_sweep", "sweep")
+    _need("gebeam.plot", "plot")
+    from gebeam.sweep_plot import plot_study
+
+    progress = ps.SweepProgress(enabled=not args.quiet)
+    report = ps.sweep(dest, store, extra_set=list(args.set or []), progress=progress)
+    progress.clear()
+    if not args.quiet:
+        print(report.summary())
+    with report.dataset as ds:
+        plot_study(ds.load(), figure)
+    for p in (dest, store, figure):
+        print(p)
+    return 0
+
+
 def cmd_example(args) -> int:
+    if args.name in _examples().STUDIES:
+        return _study_example(args, _examples())
     ex, e = _example(args.name)
     directory = Path(args.directory)
     if directory.exists() and not directory.is_dir():

@@ -123,6 +123,7 @@ def _empty_dataset(study: Study):
         "title": study.title or f"gebeam sweep of {study.model_label}", "study_file": study.source,
         "study": study.text, "model_file": study.model_label, "model": study.model_text,
         "set": list(study.fixed) or "", "design": study.design, "n_cases": study.n_cases,
+        "parameters": [p.name for p in study.parameters], "outputs": [o.name for o in study.outputs],
         "gebeam_version": __version__, "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "Conventions": "CF-1.8"})
     if study.seed is not None:

@@ -18,6 +18,8 @@ __all__ = ["plot_study", "study_outputs"]
 
 def study_outputs(ds) -> list[str]:
     """The output variables of a study store, in the order of the study file."""
+    if "outputs" in ds.attrs:
+        return [k for k in list(ds.attrs["outputs"]) if k in ds.data_vars]
     skip = {"status", "message", "seconds", "newton_iterations"}
     return [k for k in ds.data_vars if k not in skip]
 
@@ -43,11 +45,12 @@ def plot_study(ds, path, outputs=None, title: str | None = None) -> Path:
     unknown = [n for n in names if n not in ds.data_vars]
     if unknown:
         raise KeyError(f"unknown output {unknown[0]!r}; the store has {', '.join(study_outputs(ds))}")
+    attrs = dict(ds.attrs)
     ds = ds[names].where(ds["status"] == 1).assign(status=ds["status"])  # completed cases only
+    ds.attrs.update(attrs)
     hist = [n for n in names if "time" in ds[n].dims]
     scalars = [n for n in names if n not in hist]
-    params = [d for d in ds["status"].dims if d != "case"] if "case" not in ds["status"].dims else \
-        [c for c in ds.coords if ds[c].dims == ("case",) and c != "case"]
+    params = list(ds.attrs.get("parameters") or [])
     grid = "case" not in ds["status"].dims
     title = title or ds.attrs.get("title", "")
     if scalars and grid and len(params) == 1:

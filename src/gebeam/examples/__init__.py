@@ -22,7 +22,7 @@ from pathlib import Path
 from . import figures as _figures
 from .builders import BUILDERS
 
-__all__ = ["Example", "Case", "EXAMPLES", "run_example", "run_cases", "load_case", "MODEL_DIR"]
+__all__ = ["Example", "Case", "EXAMPLES", "STUDIES", "run_example", "run_cases", "load_case", "MODEL_DIR"]
 
 MODEL_DIR = Path(__file__).resolve().parent
 
@@ -123,6 +123,15 @@ EXAMPLES: dict[str, Example] = {e.name: e for e in (
         "Perfect cantilever column: bifurcation at the Euler load, branch switching onto the elastica",
         [Case("Euler column", "buckled_column")], _figures.buckled_column_figures),
 )}
+
+
+# parameter studies of the examples (gebeam sweep; docs/sweeps.md): name -> (description, study file)
+STUDIES: dict[str, tuple[str, Path]] = {
+    "p4_ei_pulse": ("Study: P4's final position and energy against EI and pulse length (5 x 5 grid)",
+                    MODEL_DIR / "studies" / "p4_ei_pulse.toml"),
+    "p1_monte_carlo": ("Study: Monte Carlo of P1's peak tip deflection, random section properties (Latin "
+                       "hypercube, 64 cases)", MODEL_DIR / "studies" / "p1_monte_carlo.toml"),
+}
 
 
 def _get(name) -> Example:
