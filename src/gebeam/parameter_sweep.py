@@ -392,7 +392,7 @@ def _run_distributed(study, parts, todo, record, counts, workers, address, clien
                 import logging
 
                 own_cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                           dashboard_address=None, silence_logs=logging.ERROR,
+                                           dashboard_address=":0", silence_logs=logging.ERROR,
                                            env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
                                                 "MKL_NUM_THREADS": "1"})
                 own_client = client = Client(own_cluster)

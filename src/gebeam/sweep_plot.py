@@ -35,7 +35,10 @@ def _label(ds, name):
         what = a["quantity"] + (f" at {a['node']}" if a.get("node") else "")
         stat = a["stat"] + (f" t = {a['time']:g}" if a["stat"] == "at" else "")
         return f"{name}\n({stat} of {what})"
-    return f"{name}\n({a['key']})" if "key" in a else name
+    if "key" not in a:
+        return name
+    keys = str(a["key"]).split(", ")
+    return f"{name}\n({keys[0]}" + (f" and {len(keys) - 1} more)" if len(keys) > 1 else ")")
 
 
 def plot_study(ds, path, outputs=None, title: str | None = None) -> Path:
