@@ -64,13 +64,13 @@ stat = "final"
 
 def serial_loop(n: int, t_end: float) -> dict:
     eis = [float(x) for x in np.linspace(250.0, 1000.0, n)]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for ei in eis:
         model, analysis = load_model(P4, [f"analysis.t_end={t_end!r}", f"sections.spaghetti.EI1={ei!r}",
                                           f"sections.spaghetti.EI2={ei!r}"])
         gb.run(model, analysis)
-    wall = time.perf_counter() - t0
-    return {"cases": n, "wall": wall, "rate": n / wall, "per_case_ms": 1e3 * wall / n}
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return {"cases": n, "wall": wall, "rate": n / wall, "per_case_ms": 1e3 * wall / n, "cpu_per_case_ms": 1e3 * cpu / n}
 
 
 def sweep_rate(study: Path, store: Path, **kw) -> dict:
@@ -138,7 +138,8 @@ def main(argv=None) -> int:
                        ("sweep_1", "gebeam sweep, 1 worker"), ("sweep_2", "gebeam sweep, 2 workers")):
         x = r[key]
         print(f"| {label} | {x['rate']:.1f} | {x['per_case_ms']:.1f} | {x.get('tasks', '-')} |")
-    print(f"\nparallel efficiency at 2 workers: {100 * r['parallel_efficiency_2']:.0f}%; cluster start-up "
+    print(f"\nserial loop: {r['serial_loop']['cpu_per_case_ms']:.1f} ms of CPU time per case (this process)")
+    print(f"parallel efficiency at 2 workers: {100 * r['parallel_efficiency_2']:.0f}%; cluster start-up "
           f"{r['sweep_2']['startup']:.1f} s, warm-up {r['sweep_2']['warmup']:.1f} s (not in the rates)")
     for k, v in r["p3_10_elements"].items():
         print(f"P3, 10 elements, {k}: {v['per_step_ms']:.3f} ms per step ({v['iterations_per_step']:.2f} Newton "

@@ -385,3 +385,23 @@ def test_plot_of_study_stores(study_dir, capsys):
     gb.sweep(study_dir / "mc.toml", workers=0)
     assert main(["plot", str(study_dir / "mc.zarr")]) == 0
     assert (study_dir / "mc.png").stat().st_size > 10_000
+
+
+def test_shipped_studies_validate_and_are_listed(tmp_path, capsys):
+    from gebeam.examples import STUDIES
+    from gebeam.study import load_study
+
+    assert main(["examples"]) == 0
+    listing = capsys.readouterr().out
+    for name, (_, path) in STUDIES.items():
+        assert name in listing
+        assert main(["example", name, "-C", str(tmp_path)]) == 0
+        copied = tmp_path / path.name
+        assert copied.read_text() == path.read_text()
+        s = load_study(copied)
+        assert s.n_cases == (25 if name == "p4_ei_pulse" else 64)
+        assert main(["sweep", str(copied), "--dry-run"]) == 0
+        assert not copied.with_suffix(".zarr").exists()
+    capsys.readouterr()
+    assert main(["sweep", str(tmp_path / "p1_monte_carlo.toml"), "--workers", "2", "--scheduler", "tcp://x:1"]) == 2
+    assert "--workers sets up a local cluster" in capsys.readouterr().err

@@ -425,6 +425,9 @@ def cmd_sweep(args) -> int:
     ps = _need("gebeam.parameter_sweep", "sweep")
     for mod in ("xarray", "zarr", "distributed") if args.workers != 0 or args.scheduler else ("xarray", "zarr"):
         _need(mod, "sweep")
+    if args.workers is not None and (args.scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")):
+        raise UserError("--workers sets up a local cluster; with --scheduler (or DASK_SCHEDULER_ADDRESS) the "
+                        "cluster's workers run the cases")
     if args.workers is not None and args.workers < 0:
         raise UserError(f"--workers must be >= 0 (0: serially in this process), got {args.workers}")
     if args.batch_size is not None and args.batch_size < 1:

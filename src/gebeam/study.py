@@ -633,6 +633,7 @@ def run_case(study_or_parts, overrides) -> dict:
     except Exception as e:  # noqa: BLE001 - a case's problem is stored, the sweep goes on
         status, message = "invalid", f"{type(e).__name__}: {e}"
     else:
+        analysis.sections = False  # no output reads strains or stresses: not stored (the motion is the same)
         try:
             result = run(model, analysis)
             iterations = int(np.sum(result.data["newton_iterations"]))
