@@ -405,3 +405,22 @@ def test_shipped_studies_validate_and_are_listed(tmp_path, capsys):
     capsys.readouterr()
     assert main(["sweep", str(tmp_path / "p1_monte_carlo.toml"), "--workers", "2", "--scheduler", "tcp://x:1"]) == 2
     assert "--workers sets up a local cluster" in capsys.readouterr().err
+
+
+def test_cases_reuse_a_system_only_where_the_mesh_allows(study_dir):
+    """Consecutive cases of one process re-use its System (System.update_model); a parameter that
+    changes the mesh gets a new one. Either way a case is the fresh run's, to the bit."""
+    text = STUDY.replace('range = {start = 0.2, stop = 0.4, num = 3}', 'values = [5, 4, 5]').replace(
+        'key = "loads[0].amplitude.t1"', 'key = "beams[0].n_elements"').replace('name = "t1"', 'name = "n"')
+    (study_dir / "study.toml").write_text(text.replace("values = [250.0, 500.0, 1000.0]", "values = [250.0, 500.0]"))
+    ds = gb.sweep(study_dir / "study.toml", workers=0, batch_size=6).dataset
+    from gebeam.io.model_file import load_model
+    from gebeam.study import load_study
+
+    s = load_study(study_dir / "study.toml")
+    for case in range(s.n_cases):
+        model, analysis = load_model(study_dir / "p4.toml", s.overrides(case))
+        res = gb.run(model, analysis)
+        i, j = np.unravel_index(case, s.shape)
+        assert ds["x_final"].values[i, j] == res.history("beam.end", "x")[-1]
+        assert same_bits(ds["energy"].values[i, j], res.total_energy)

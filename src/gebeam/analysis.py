@@ -65,10 +65,13 @@ class Analysis:
             self.static = Static(**self.static)
 
 
-def run(model, analysis: Analysis, *, initial_state=None, progress=None, observer=None, keep_history=True):
+def run(model, analysis: Analysis, *, initial_state=None, progress=None, observer=None, keep_history=True,
+        system=None):
     """Run ``analysis`` on ``model`` and return the :class:`~gebeam.results.Result`
     (``keep_history=False``: a dynamic run's stored steps go to ``observer`` only, see
-    :func:`~gebeam.solver.solve_dynamic`)."""
+    :func:`~gebeam.solver.solve_dynamic`; ``system``: a :class:`~gebeam.system.System` of a
+    variant of ``model`` to re-use in a static or dynamic analysis, see
+    :meth:`~gebeam.system.System.update_model`)."""
     from .buckling import solve_buckling
     from .solver import solve_dynamic, solve_static
     from .stability import solve_path
@@ -80,9 +83,9 @@ def run(model, analysis: Analysis, *, initial_state=None, progress=None, observe
         return solve_buckling(model, analysis.buckling, newton=analysis.newton, observer=observer)
     if analysis.kind == "static":
         return solve_static(model, analysis.static, newton=analysis.newton, observer=observer,
-                            max_cuts=analysis.max_cuts)
+                            max_cuts=analysis.max_cuts, system=system)
     return solve_dynamic(model, analysis.t_end, analysis.dt, analysis.integrator, analysis.newton,
                          analysis.output_every, initial_state=initial_state,
                          sections=analysis.sections, progress=progress, observer=observer,
                          max_cuts=analysis.max_cuts, keep_history=keep_history,
-                         tolerance=analysis.tolerance)
+                         tolerance=analysis.tolerance, system=system)

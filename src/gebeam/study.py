@@ -613,6 +613,28 @@ def _scalar(v):
 # ----------------------------------------------------------------------------------------------
 # one case
 # ----------------------------------------------------------------------------------------------
+_SYSTEMS: dict = {}  # this process's last System per base model, re-used by the cases of a study
+
+
+def _run_reusing(run, model_source, model, analysis):
+    """Run with the System of this process's previous case of the same base model, which the solver
+    updates to ``model`` (:meth:`~gebeam.system.System.update_model`: no new ordering, band or work
+    arrays; the same motion to the bit), or with a new one where the mesh or the supports differ (a
+    parameter like ``beams[0].n_elements``)."""
+    from .system import System
+
+    old = _SYSTEMS.get(model_source)
+    if old is not None:
+        try:
+            return run(model, analysis, system=old)
+        except ValueError as e:
+            if not str(e).startswith("update_model needs"):
+                raise
+    _SYSTEMS.clear()
+    system = _SYSTEMS[model_source] = System(model.discretize())
+    return run(model, analysis, system=system)
+
+
 def run_case(study_or_parts, overrides) -> dict:
     """Run one case: load the base model with ``overrides`` (``--set`` strings), run its analysis,
     compute the outputs.  Never raises for the case's own problems: returns ``{"status", "message",
@@ -635,14 +657,16 @@ def run_case(study_or_parts, overrides) -> dict:
     else:
         analysis.sections = False  # no output reads strains or stresses: not stored (the motion is the same)
         try:
-            result = run(model, analysis)
+            result = _run_reusing(run, model_source, model, analysis)
             iterations = int(np.sum(result.data["newton_iterations"]))
             values = {o.name: o.evaluate(result, time_grid) for o in outputs}
         except ConvergenceError as e:
+            _SYSTEMS.clear()  # a fresh system for the next case
             status, message = "failed", str(e)
             if e.result is not None:
                 iterations = int(np.sum(e.result.data["newton_iterations"]))
         except Exception as e:  # noqa: BLE001
+            _SYSTEMS.clear()
             status, message = "failed", f"{type(e).__name__}: {e}"
     if status != "completed":
         values = {o.name: (np.full(len(time_grid), np.nan) if o.stat == "history" else math.nan) for o in outputs}
