@@ -424,3 +424,46 @@ def test_cases_reuse_a_system_only_where_the_mesh_allows(study_dir):
         i, j = np.unravel_index(case, s.shape)
         assert ds["x_final"].values[i, j] == res.history("beam.end", "x")[-1]
         assert same_bits(ds["energy"].values[i, j], res.total_energy)
+
+
+def test_zip_design_pairs_values_and_checks_lengths(study_dir):
+    text = STUDY.replace('type = "grid"', 'type = "zip"').replace(
+        'range = {start = 0.2, stop = 0.4, num = 3}', 'values = [0.2, 0.3, 0.4]')
+    s = loads_study(text, "study.toml", base_dir=study_dir)
+    assert s.dims == ("case",) and s.points == [(250.0, 0.2), (500.0, 0.3), (1000.0, 0.4)]
+    with pytest.raises(StudyFileError, match="parameters\\[1\\]: a zip design needs parameters of equal length"):
+        loads_study(text.replace("[0.2, 0.3, 0.4]", "[0.2, 0.3]"), "study.toml", base_dir=study_dir)
+
+
+class _Terminal:
+    def __init__(self):
+        self.text = ""
+
+    def isatty(self):
+        return True
+
+    def write(self, s):
+        self.text += s
+
+    def flush(self):
+        pass
+
+
+def test_progress_line_shows_cases_failures_rate_and_eta():
+    from gebeam.parameter_sweep import SweepProgress
+
+    term = _Terminal()
+    p = SweepProgress(stream=term)
+    p.start -= 2.0  # two seconds into the sweep
+    p(4, 1, 10)
+    line = term.text.split("\r")[-1]
+    assert "4/10 cases, 1 failed" in line and "cases/s" in line and "ETA" in line
+    rate = float(line.split("failed, ")[1].split(" cases/s")[0])
+    assert 1.5 < rate <= 2.0  # 4 cases in a little over 2 s
+    p(10, 1, 10)
+    p.clear()
+    assert term.text.endswith("\r")
+    quiet = _Terminal()
+    quiet.isatty = lambda: False
+    SweepProgress(stream=quiet)(1, 0, 2)
+    assert quiet.text == ""  # not a terminal: no progress line
