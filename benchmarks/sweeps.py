@@ -9,6 +9,7 @@ Measured in one run, one process (and its workers):
   sweep k       the same cases on a LocalCluster of k = 1 and 2 worker processes, started (and warmed
                 up by a sweep of its own) before the clock starts; the cluster's start-up is reported apart.
                 Parallel efficiency at 2 workers = rate(2) / (2 rate(1)).
+  small cases   P4 to t = 1 (10 steps) through one worker against the serial loop: batching at work
   P3 step       the 10-element P3 cantilever (benchmarks.cases.gebeam_p3, orders 1 and 2): time per step
 
 Targets (issue 19): >= 200 P4 cases/s through the sweep on 2 cores, parallel efficiency >= 90% at 2
@@ -126,6 +127,12 @@ def main(argv=None) -> int:
         r = {"quick": args.quick, "cpu_count": os.cpu_count(), "load_average": os.getloadavg(),
              "model": f"P4, 5 quadratic elements, h = 0.1, t_end = {t_end:g}",
              "serial_loop": serial_loop(n, t_end), "sweep_serial": sweep_rate(study, d / "s.zarr", workers=0)}
+        # small cases (P4 to t = 1: 10 steps), where batching matters: the loop against one worker
+        n_small = 12 if args.quick else 300
+        small = _study(d, n_small, 1.0)
+        r["small_serial_loop"] = serial_loop(n_small, 1.0)
+        r["small_sweep_1"] = on_cluster(1, small, warm, d / "small.zarr")
+        r["small_overhead"] = 1.0 - r["small_sweep_1"]["rate"] / r["small_serial_loop"]["rate"]
         r["sweep_1"] = on_cluster(1, study, warm, d / "c1.zarr")
         r["sweep_2"] = on_cluster(2, study, warm, d / "c2.zarr")
         r["parallel_efficiency_2"] = r["sweep_2"]["rate"] / (2 * r["sweep_1"]["rate"])
@@ -139,6 +146,10 @@ def main(argv=None) -> int:
         x = r[key]
         print(f"| {label} | {x['rate']:.1f} | {x['per_case_ms']:.1f} | {x.get('tasks', '-')} |")
     print(f"\nserial loop: {r['serial_loop']['cpu_per_case_ms']:.1f} ms of CPU time per case (this process)")
+    sm = r["small_sweep_1"]
+    print(f"small cases (P4 to t = 1, {n_small} of them): serial loop {r['small_serial_loop']['per_case_ms']:.1f} ms a "
+          f"case, 1 worker {sm['per_case_ms']:.1f} ms a case in {sm['tasks']} tasks: the sweep's overhead "
+          f"{100 * r['small_overhead']:.1f}%")
     print(f"parallel efficiency at 2 workers: {100 * r['parallel_efficiency_2']:.0f}%; cluster start-up "
           f"{r['sweep_2']['startup']:.1f} s, warm-up {r['sweep_2']['warmup']:.1f} s (not in the rates)")
     for k, v in r["p3_10_elements"].items():

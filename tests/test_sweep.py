@@ -294,12 +294,20 @@ FAILING = STUDY.replace('values = [250.0, 500.0, 1000.0]', 'values = [250.0, -1.
     'set = ["analysis.t_end=0.6"]', 'set = ["analysis.t_end=0.6", "analysis.max_cuts=0"]')
 
 
-def test_failing_cases_on_the_cluster(study_dir, cluster):
+def test_failing_cases_on_the_cluster(study_dir, cluster, monkeypatch, capsys):
     """A case the model rejects (EI < 0) and one that does not converge (2 Newton iterations allowed,
-    no step cuts) are stored with NaN outputs, their status and message; the others complete."""
+    no step cuts) are stored with NaN outputs, their status and message; the others complete. The
+    cluster is an existing one, found by DASK_SCHEDULER_ADDRESS as on a user's machine."""
     (study_dir / "study.toml").write_text(FAILING)
     c, client = cluster
-    report = gb.sweep(study_dir / "study.toml", scheduler=c.scheduler_address)
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", c.scheduler_address)
+    capsys.readouterr()
+    assert main(["sweep", str(study_dir / "study.toml")]) == 0  # failed cases are results, not an error
+    out = capsys.readouterr().out
+    assert f"the cluster at {c.scheduler_address} (2 workers)" in out
+    assert "4 cases run (1 completed, 1 failed, 2 rejected by the model)" in out
+    monkeypatch.delenv("DASK_SCHEDULER_ADDRESS")
+    report = gb.sweep(study_dir / "study.toml", scheduler=c.scheduler_address, overwrite=True)
     assert "the cluster at" in report.where and report.workers == 2
     ds = report.dataset
     status = values(ds, "status")
