@@ -11,7 +11,8 @@ written, as it completes, into one resumable xarray/zarr store (needs the ``swee
   coordinates), one variable per output, ``status`` (CF flags: pending, completed, failed,
   invalid), ``message``, ``seconds`` and ``newton_iterations`` per case; attributes: the study
   file, the base model, gebeam's version.  Only this process writes it (the workers return their
-  cases), a batch's outputs before its status, so a case marked completed is in the store whole;
+  cases; completed cases are written together every :data:`FLUSH_SECONDS`), the outputs before
+  the status, so a case marked completed is in the store whole;
   a case is written once (a batch a lost worker had started is run again by Dask, and a result
   for a case already written is dropped); ``resume=True`` runs the cases still pending.
 
@@ -39,6 +40,7 @@ __all__ = ["sweep", "SweepReport", "SweepProgress", "StoreError", "open_study_st
 
 TASK_SECONDS = 0.25  # aimed length of a task: scheduling costs (a few ms) stay under 5% of it
 MESSAGE_LENGTH = 2000  # a failed case's message is kept up to this many characters
+FLUSH_SECONDS = 0.5  # completed cases reach the store within this time (or at the end, or on an interrupt)
 
 
 class StoreError(ValueError):
@@ -175,41 +177,66 @@ def _check_resumable(path: Path, study: Study) -> np.ndarray:
 
 
 class _Writer:
-    """Writes batches of cases into the store (zarr, coordinate selection; outputs, then status)."""
+    """Writes completed cases into the store (zarr coordinate selection; the outputs, then the
+    status).  Batches are collected and written together at most every :data:`FLUSH_SECONDS`
+    (and at the end, and when the sweep is interrupted): a write costs a few milliseconds per
+    variable, whatever the number of cases in it."""
 
     def __init__(self, path: Path, study: Study):
         _, zarr = _modules()
-        self.group = zarr.open_group(str(path), mode="r+")
+        group = zarr.open_group(str(path), mode="r+")
+        names = [o.name for o in study.outputs] + ["seconds", "newton_iterations", "message", "status"]
+        self.arrays = {n: group[n] for n in names}
         self.study = study
         self.written = np.zeros(study.n_cases, dtype=np.int64)
+        self.buffer = []
+        self.last = time.perf_counter()
 
-    def write(self, batch: dict) -> np.ndarray:
-        cases = batch["case"]
-        new = self.written[cases] == 0  # a case is written once
+    def add(self, batch: dict) -> np.ndarray:
+        """Take a batch's cases (those not taken before: a case is written once); returns them."""
+        new = self.written[batch["case"]] == 0
         if not new.all():
             batch = _select(batch, new)
-            cases = batch["case"]
-        if cases.size == 0:
-            return cases
+        if batch["case"].size:
+            self.written[batch["case"]] += 1
+            self.buffer.append(batch)
+        if time.perf_counter() - self.last >= FLUSH_SECONDS:
+            self.flush()
+        return batch["case"]
+
+    def flush(self):
+        self.last = time.perf_counter()
+        if not self.buffer:
+            return
+        batch = _concat(self.buffer)
+        self.buffer = []
+        cases = batch["case"]
         idx = np.unravel_index(cases, self.study.shape)
-        g = self.group
+        a = self.arrays
         for o in self.study.outputs:
             vals = batch["outputs"][o.name]
             if o.stat == "history":
                 nt = vals.shape[1]
                 full = tuple(np.repeat(i, nt) for i in idx) + (np.tile(np.arange(nt), cases.size),)
-                g[o.name].vindex[full] = vals.reshape(-1)
+                a[o.name].vindex[full] = vals.reshape(-1)
             else:
-                g[o.name].vindex[idx] = vals
-        g["seconds"].vindex[idx] = batch["seconds"]
-        g["newton_iterations"].vindex[idx] = batch["newton_iterations"]
+                a[o.name].vindex[idx] = vals
+        a["seconds"].vindex[idx] = batch["seconds"]
+        a["newton_iterations"].vindex[idx] = batch["newton_iterations"]
         failed = batch["status"] != STATUS["completed"]
         if failed.any():
             sub = tuple(i[failed] for i in idx)
-            g["message"].vindex[sub] = np.array([m for m, f in zip(batch["message"], failed) if f], dtype=object)
-        g["status"].vindex[idx] = batch["status"]  # last: a completed status means the case is all there
-        self.written[cases] += 1
-        return cases
+            a["message"].vindex[sub] = np.array([m for m, f in zip(batch["message"], failed) if f], dtype=object)
+        a["status"].vindex[idx] = batch["status"]  # last: a completed status means the case is all there
+
+
+def _concat(batches):
+    return {"case": np.concatenate([b["case"] for b in batches]),
+            "status": np.concatenate([b["status"] for b in batches]),
+            "message": [m for b in batches for m in b["message"]],
+            "seconds": np.concatenate([b["seconds"] for b in batches]),
+            "newton_iterations": np.concatenate([b["newton_iterations"] for b in batches]),
+            "outputs": {k: np.concatenate([b["outputs"][k] for b in batches]) for k in batches[0]["outputs"]}}
 
 
 def _select(batch, mask):
@@ -344,7 +371,7 @@ def sweep(study, store=None, *, workers: int | None = None, scheduler: str | Non
     failures = []
 
     def record(batch):
-        cases = writer.write(batch)
+        cases = writer.add(batch)
         keep = np.isin(batch["case"], cases)
         for c, s, m in zip(batch["case"][keep], batch["status"][keep],
                            [m for m, k in zip(batch["message"], keep) if k]):
@@ -358,14 +385,17 @@ def sweep(study, store=None, *, workers: int | None = None, scheduler: str | Non
 
     t0 = time.perf_counter()
     address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")
-    if client is None and not address and workers == 0:
-        where, n_workers = "this process (serial)", 0
-        for chunk in _batches_serial(todo, batch_size):
-            counts["tasks"] += 1
-            record(run_batch(parts, chunk.tolist(), [study.overrides(int(c)) for c in chunk]))
-    else:
-        where, n_workers = _run_distributed(study, parts, todo, record, counts, workers, address, client,
-                                            batch_size)
+    try:
+        if client is None and not address and workers == 0:
+            where, n_workers = "this process (serial)", 0
+            for chunk in _batches_serial(todo, batch_size):
+                counts["tasks"] += 1
+                record(run_batch(parts, chunk.tolist(), [study.overrides(int(c)) for c in chunk]))
+        else:
+            where, n_workers = _run_distributed(study, parts, todo, record, counts, workers, address, client,
+                                                batch_size)
+    finally:  # what completed is in the store, also when interrupted
+        writer.flush()
     wall = time.perf_counter() - t0
     return SweepReport(store, study.n_cases, int(todo.size), counts["completed"], counts["failed"],
                        counts["invalid"], wall, n_workers, where, counts["tasks"], writer.written, failures)
