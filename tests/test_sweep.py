@@ -457,21 +457,22 @@ class _Terminal:
         pass
 
 
-def test_progress_line_shows_cases_failures_rate_and_eta():
+def test_progress_bar_shows_cases_failures_rate_and_eta():
     from gebeam.parameter_sweep import SweepProgress
 
     term = _Terminal()
-    p = SweepProgress(stream=term)
-    p.start -= 2.0  # two seconds into the sweep
+    p = SweepProgress(stream=term, delay=0)
+    p(0, 0, 10)
+    time.sleep(0.3)
     p(4, 1, 10)
-    line = term.text.split("\r")[-1]
-    assert "4/10 cases, 1 failed" in line and "cases/s" in line and "ETA" in line
-    rate = float(line.split("failed, ")[1].split(" cases/s")[0])
-    assert 1.5 < rate <= 2.0  # 4 cases in a little over 2 s
+    p.bar.refresh()
+    line = term.text.replace("\r", "\n").strip().splitlines()[-1]
+    assert "4/10" in line and "1 failed" in line and "case/s" in line and "<" in line, line  # ETA: <mm:ss
     p(10, 1, 10)
     p.clear()
-    assert term.text.endswith("\r")
     quiet = _Terminal()
     quiet.isatty = lambda: False
-    SweepProgress(stream=quiet)(1, 0, 2)
-    assert quiet.text == ""  # not a terminal: no progress line
+    q = SweepProgress(stream=quiet, delay=0)
+    q(1, 0, 2)
+    q.clear()
+    assert quiet.text == ""  # not a terminal: no progress bar

@@ -602,8 +602,9 @@ def _copy_models(example, directory: Path, overwrite: bool, skip_existing=False)
 def _study_example(args, ex) -> int:
     """``gebeam example STUDY``: copy the study file; with --run, sweep it there and plot its store."""
     directory = Path(args.directory)
-    if not directory.is_dir():
-        raise UserError(f"{directory}: no such directory")
+    if directory.exists() and not directory.is_dir():
+        raise UserError(f"{directory}: exists and is not a directory")
+    directory.mkdir(parents=True, exist_ok=True)
     src = ex.STUDIES[args.name][1]
     dest = directory / src.name
     store, figure = dest.with_suffix(".zarr"), dest.with_suffix(".png")
@@ -614,7 +615,7 @@ def _study_example(args, ex) -> int:
         return 0
     for p in (store, figure):
         if p.exists():
-            raise UserError(f"{p}: exists (results are never overwritten); use another -C directory")
+            raise UserError(f"{p}: exists (results are never overwritten); use another -o folder")
     if not dest.exists():
         shutil.copyfile(src, dest)
     ps = _need("gebeam.parameter_sweep", "sweep")

@@ -25,7 +25,6 @@ from __future__ import annotations
 import math
 import os
 import shutil
-import sys
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -250,40 +249,28 @@ def _select(batch, mask):
 # progress and report
 # ----------------------------------------------------------------------------------------------
 class SweepProgress:
-    """A progress line on ``stream`` (stderr) when it is a terminal: cases done and failed, rate,
-    ETA; redrawn at most ten times a second, erased at the end."""
+    """The sweep's progress bar (:func:`gebeam.progress.bar`, tqdm's: on stderr when it is a
+    terminal, after a second): cases done of the total, the rate and the ETA, and how many failed."""
 
-    def __init__(self, stream=None, enabled=True):
-        self.stream = stream if stream is not None else sys.stderr
-        self.enabled = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.start = time.perf_counter()
-        self.last = 0.0
-        self.width = 0
+    def __init__(self, stream=None, enabled=True, delay=None):
+        self.stream, self.enabled, self.delay = stream, enabled, delay
+        self.bar = None
+        self.failed = 0
 
     def __call__(self, done, failed, total):
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if now - self.last < 0.1 and done < total:
-            return
-        self.last = now
-        elapsed = now - self.start
-        frac = done / total if total else 1.0
-        rate = done / elapsed if elapsed > 0 else 0.0
-        eta = (total - done) / rate if rate > 0 else math.nan
-        bar = "#" * int(24 * frac)
-        line = (f"[{bar:<24}] {done}/{total} cases, {failed} failed, {rate:.3g} cases/s, "
-                f"ETA {eta:.0f} s" if done < total else f"[{bar:<24}] {done}/{total} cases, {failed} failed")
-        pad = max(self.width - len(line), 0)
-        self.width = len(line)
-        self.stream.write("\r" + line + " " * pad)
-        self.stream.flush()
+        from .progress import bar
+
+        if self.bar is None:
+            self.bar = bar(total, "cases", unit="case", enabled=self.enabled, stream=self.stream, delay=self.delay)
+        if failed != self.failed:
+            self.failed = failed
+            self.bar.set_postfix_str(f"{failed} failed", refresh=False)
+        self.bar.update(done - self.bar.n)
 
     def clear(self):
-        if self.enabled and self.width:
-            self.stream.write("\r" + " " * self.width + "\r")
-            self.stream.flush()
-            self.width = 0
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
 
 
 @dataclass
