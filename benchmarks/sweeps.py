@@ -79,8 +79,13 @@ def sweep_rate(study: Path, store: Path, **kw) -> dict:
     rep = gb.sweep(study, store, overwrite=True, **kw)
     wall = time.perf_counter() - t0
     assert rep.completed == rep.n_cases, rep.summary()
+    sec = rep.dataset["seconds"].values
+    # the workers' time in cases (each case's own wall time, measured where it ran) over what they had:
+    # 1 - busy is what scheduling, transfers and the store's writes cost
+    n_workers = max(rep.workers, 1)
     return {"cases": rep.n_cases, "wall": wall, "rate": rep.n_cases / wall, "per_case_ms": 1e3 * wall / rep.n_cases,
-            "tasks": rep.tasks, "case_seconds_median_ms": 1e3 * float(np.median(rep.dataset["seconds"].values))}
+            "tasks": rep.tasks, "case_seconds_median_ms": 1e3 * float(np.median(sec)),
+            "busy": float(np.sum(sec)) / (n_workers * wall)}
 
 
 def on_cluster(k: int, study: Path, warm: Path, store: Path) -> dict:
@@ -140,16 +145,17 @@ def main(argv=None) -> int:
         r["load_average_end"] = os.getloadavg()
     print(f"P4 cases ({r['model']}), {n} per row; load average {r['load_average'][0]:.1f} at the start, "
           f"{r['load_average_end'][0]:.1f} at the end on {r['cpu_count']} cores\n")
-    print("| how | cases/s | ms per case | tasks |\n|---|---|---|---|")
+    print("| how | cases/s | ms per case | tasks | time in cases |\n|---|---|---|---|---|")
     for key, label in (("serial_loop", "serial loop (load_model + run)"), ("sweep_serial", "gebeam sweep --workers 0"),
                        ("sweep_1", "gebeam sweep, 1 worker"), ("sweep_2", "gebeam sweep, 2 workers")):
         x = r[key]
-        print(f"| {label} | {x['rate']:.1f} | {x['per_case_ms']:.1f} | {x.get('tasks', '-')} |")
+        busy = f"{100 * x['busy']:.0f}%" if "busy" in x else "-"
+        print(f"| {label} | {x['rate']:.1f} | {x['per_case_ms']:.1f} | {x.get('tasks', '-')} | {busy} |")
     print(f"\nserial loop: {r['serial_loop']['cpu_per_case_ms']:.1f} ms of CPU time per case (this process)")
     sm = r["small_sweep_1"]
     print(f"small cases (P4 to t = 1, {n_small} of them): serial loop {r['small_serial_loop']['per_case_ms']:.1f} ms a "
           f"case, 1 worker {sm['per_case_ms']:.1f} ms a case in {sm['tasks']} tasks: the sweep's overhead "
-          f"{100 * r['small_overhead']:.1f}%")
+          f"{100 * r['small_overhead']:.1f}%; the worker spent {100 * sm['busy']:.0f}% of the sweep's time in cases")
     print(f"parallel efficiency at 2 workers: {100 * r['parallel_efficiency_2']:.0f}%; cluster start-up "
           f"{r['sweep_2']['startup']:.1f} s, warm-up {r['sweep_2']['warmup']:.1f} s (not in the rates)")
     for k, v in r["p3_10_elements"].items():
