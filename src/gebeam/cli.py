@@ -415,7 +415,7 @@ def _plot_study(args) -> int:
                 hint = f" (did you mean {close[0]!r}?)" if close else f"; the store has {', '.join(known)}"
                 raise UserError(f"unknown output {n!r}{hint}")
         plot_study(ds.load(), out, names)
-    print(out)
+    _print(out)
     return 0
 
 
@@ -444,8 +444,8 @@ def cmd_sweep(args) -> int:
     if store.exists() and not (args.resume or args.overwrite or args.dry_run):
         raise UserError(f"{store}: exists; use --resume to complete it or --overwrite to replace it")
     if args.dry_run:
-        print(study.describe())
-        print(f"store: {store} (not written: --dry-run)")
+        _print(study.describe())
+        _print(f"store: {store} (not written: --dry-run)")
         return 0
     if not args.quiet:
         print(study.describe().splitlines()[0], file=sys.stderr)
@@ -458,12 +458,12 @@ def cmd_sweep(args) -> int:
         raise UserError(str(e)) from None
     except KeyboardInterrupt:
         progress.clear()
-        print(f"gebeam sweep: interrupted; the cases done are in {store} (gebeam sweep {args.study} --resume "
+        _print(f"gebeam sweep: interrupted; the cases done are in {store} (gebeam sweep {args.study} --resume "
               "runs the rest)", file=sys.stderr)
         return 130
     progress.clear()
     if not args.quiet:
-        print(report.summary())
+        _print(report.summary())
     return 0
 
 
@@ -611,7 +611,7 @@ def _study_example(args, ex) -> int:
     if not args.run:
         _writable(dest, args.overwrite)
         shutil.copyfile(src, dest)
-        print(dest)
+        _print(dest)
         return 0
     for p in (store, figure):
         if p.exists():
@@ -626,11 +626,11 @@ def _study_example(args, ex) -> int:
     report = ps.sweep(dest, store, extra_set=list(args.set or []), progress=progress)
     progress.clear()
     if not args.quiet:
-        print(report.summary())
+        _print(report.summary())
     with report.dataset as ds:
         plot_study(ds.load(), figure)
     for p in (dest, store, figure):
-        print(p)
+        _print(p)
     return 0
 
 
