@@ -41,6 +41,7 @@ from .model import (
                     Tie,
 )
 from .newton import NewtonSettings
+from .parameter_sweep import sweep  # dask, xarray and zarr are imported only when a sweep runs
 from .results import Result
 from .rotating import Rotation, campbell, rotating_modes
 from .section import Section
@@ -63,5 +64,5 @@ __all__ = [
     "ModalResult", "solve_modal",
     "ModalSweep", "load_sweep",
     "Rotation", "campbell", "rotating_modes",
-    "__version__",
+    "sweep", "__version__",
 ]

@@ -423,6 +423,10 @@ def _writable(path: Path, overwrite: bool):
 def cmd_plot(args) -> int:
     from gebeam.results import QUANTITIES
 
+    if Path(args.results).suffix.lower() == ".zarr":
+        if args.modes:
+            raise UserError("--modes goes with a path or buckling results file (.h5), not a study store")
+        return _plot_study(args)
     if _is_modes(args.results):
         res = _load_modes(args.results)
         out = Path(args.output) if args.output else _default_out(args.results, "_modes.png")
@@ -472,6 +476,84 @@ def cmd_plot(args) -> int:
     else:
         plot.plot_history(result, args.node, quantities, out)
     _print(out)
+    return 0
+
+
+def _plot_study(args) -> int:
+    if args.node:
+        raise UserError("--node goes with a results file (.h5); a study store's outputs are chosen by --quantity")
+    path = _existing(args.results, "study store")
+    out = Path(args.output) if args.output else _default_out(args.results, ".png")
+    _check_ext(out, (".png", ".svg", ".pdf"))
+    _writable(out, args.overwrite)
+    ps = _need("gebeam.parameter_sweep", "sweep")
+    _need("gebeam.plot", "plot")
+    from gebeam.sweep_plot import plot_study, study_outputs
+
+    try:
+        ds = ps.open_study_store(path)
+    except Exception as e:  # noqa: BLE001 - not a zarr store
+        raise UserError(f"{path}: not a gebeam study store ({type(e).__name__}: {e})") from None
+    with ds:
+        if "status" not in ds or "study" not in ds.attrs:
+            raise UserError(f"{path}: not a gebeam study store")
+        names = [q.strip() for q in (args.quantity or "").split(",") if q.strip()] or None
+        for n in names or []:
+            if n not in study_outputs(ds):
+                known = study_outputs(ds)
+                close = difflib.get_close_matches(n, known, n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else f"; the store has {', '.join(known)}"
+                raise UserError(f"unknown output {n!r}{hint}")
+        plot_study(ds.load(), out, names)
+    _print(out)
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from gebeam.study import StudyFileError, load_study
+
+    ps = _need("gebeam.parameter_sweep", "sweep")
+    for mod in ("xarray", "zarr", "distributed") if args.workers != 0 or args.scheduler else ("xarray", "zarr"):
+        _need(mod, "sweep")
+    if args.workers is not None and (args.scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")):
+        raise UserError("--workers sets up a local cluster; with --scheduler (or DASK_SCHEDULER_ADDRESS) the "
+                        "cluster's workers run the cases")
+    if args.workers is not None and args.workers < 0:
+        raise UserError(f"--workers must be >= 0 (0: serially in this process), got {args.workers}")
+    if args.batch_size is not None and args.batch_size < 1:
+        raise UserError(f"--batch-size must be >= 1, got {args.batch_size}")
+    if args.resume and args.overwrite:
+        raise UserError("--resume continues a store, --overwrite replaces it: give one of them")
+    try:
+        study = load_study(_existing(args.study), args.set)
+    except StudyFileError as e:
+        raise UserError(str(e)) from None
+    store = Path(args.output) if args.output else Path(args.study).with_suffix(".zarr")
+    if store.suffix.lower() != ".zarr":
+        raise UserError(f"{store}: a study store's name ends in .zarr")
+    if store.exists() and not (args.resume or args.overwrite or args.dry_run):
+        raise UserError(f"{store}: exists; use --resume to complete it or --overwrite to replace it")
+    if args.dry_run:
+        _print(study.describe())
+        _print(f"store: {store} (not written: --dry-run)")
+        return 0
+    if not args.quiet:
+        print(study.describe().splitlines()[0], file=sys.stderr)
+    progress = ps.SweepProgress(enabled=not args.quiet)
+    try:
+        report = ps.sweep(study, store, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                          overwrite=args.overwrite, batch_size=args.batch_size, progress=progress)
+    except ps.StoreError as e:
+        progress.clear()
+        raise UserError(str(e)) from None
+    except KeyboardInterrupt:
+        progress.clear()
+        _print(f"gebeam sweep: interrupted; the cases done are in {store} (gebeam sweep {args.study} --resume "
+              "runs the rest)", file=sys.stderr)
+        return 130
+    progress.clear()
+    if not args.quiet:
+        _print(report.summary())
     return 0
 
 
@@ -565,7 +647,7 @@ def _examples():
 def _example(name):
     ex = _examples()
     if name not in ex.EXAMPLES:
-        close = difflib.get_close_matches(name, list(ex.EXAMPLES), n=1)
+        close = difflib.get_close_matches(name, list(ex.EXAMPLES) + list(ex.STUDIES), n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else "; see 'gebeam examples'"
         raise UserError(f"unknown example {name!r}{hint}")
     return ex, ex.EXAMPLES[name]
@@ -589,8 +671,11 @@ def _model_source(example):
 def cmd_examples(args) -> int:
     ex = _examples()
     width = max((len(n) for n in ex.EXAMPLES), default=0)
+    width = max([width] + [len(n) for n in ex.STUDIES])
     for name, e in ex.EXAMPLES.items():
         desc = " ".join(str(e.description).split())
+        _print(f"{name:<{width}}  {desc}")
+    for name, (desc, _) in ex.STUDIES.items():
         _print(f"{name:<{width}}  {desc}")
     return 0
 
@@ -631,7 +716,44 @@ def _copy_models(example, directory: Path, overwrite: bool, skip_existing=False)
     return out
 
 
+def _study_example(args, ex) -> int:
+    """``gebeam example STUDY``: copy the study file; with --run, sweep it there and plot its store."""
+    directory = Path(args.directory)
+    if directory.exists() and not directory.is_dir():
+        raise UserError(f"{directory}: exists and is not a directory")
+    directory.mkdir(parents=True, exist_ok=True)
+    src = ex.STUDIES[args.name][1]
+    dest = directory / src.name
+    store, figure = dest.with_suffix(".zarr"), dest.with_suffix(".png")
+    if not args.run:
+        _writable(dest, args.overwrite)
+        shutil.copyfile(src, dest)
+        _print(dest)
+        return 0
+    for p in (store, figure):
+        if p.exists():
+            raise UserError(f"{p}: exists (results are never overwritten); use another -o folder")
+    if not dest.exists():
+        shutil.copyfile(src, dest)
+    ps = _need("gebeam.parameter_sweep", "sweep")
+    _need("gebeam.plot", "plot")
+    from gebeam.sweep_plot import plot_study
+
+    progress = ps.SweepProgress(enabled=not args.quiet)
+    report = ps.sweep(dest, store, extra_set=list(args.set or []), progress=progress)
+    progress.clear()
+    if not args.quiet:
+        _print(report.summary())
+    with report.dataset as ds:
+        plot_study(ds.load(), figure)
+    for p in (dest, store, figure):
+        _print(p)
+    return 0
+
+
 def cmd_example(args) -> int:
+    if args.name in _examples().STUDIES:
+        return _study_example(args, _examples())
     ex, e = _example(args.name)
     directory = Path(args.directory)
     if directory.exists() and not directory.is_dir():
@@ -718,18 +840,23 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no summary")
     r.set_defaults(func=cmd_run)
 
-    pl = sub.add_parser("plot", help="time histories, equilibrium paths, buckling modes", description=(
+    pl = sub.add_parser("plot", help="time histories, equilibrium paths, buckling modes, a study's outputs",
+                        description=(
         "Plot time histories of quantities at a node set (PNG, or SVG/PDF by the extension of -o); "
         "for a path result (analysis kind 'path') the load factor against the quantities, limit "
         "points and bifurcations marked; for a buckling result the modes (--node and --quantity "
         "not needed), also with --modes for the critical modes of a path; for a modal results file "
-        "(analysis kind 'modal') its mode shapes, or the Campbell diagram or load sweep of a sweep."))
-    pl.add_argument("results", metavar="RESULTS.h5")
-    pl.add_argument("--node", metavar="NAME", help="node set, e.g. beam.end")
+        "(analysis kind 'modal') its mode shapes, or the Campbell diagram or load sweep of a sweep. Given a "
+        "study store (STUDY.zarr, from gebeam sweep): its outputs against one grid parameter (lines), two "
+        "(heat maps), or a scatter matrix of parameters and outputs for sampled designs."))
+    pl.add_argument("results", metavar="RESULTS.h5|STUDY.zarr")
+    pl.add_argument("--node", metavar="NAME", help="node set, e.g. beam.end (results files)")
     pl.add_argument("--modes", action="store_true", help="draw the buckling or critical modes")
     pl.add_argument("--quantity", metavar="Q1,Q2",
-                    help="comma-separated: x y z ux uy uz vx vy vz ax ay az wx wy wz rx ry rz angle_z")
-    pl.add_argument("-o", "--output", metavar="FIG", help="figure file (default: RESULTS_NODE.png)")
+                    help="comma-separated: x y z ux uy uz vx vy vz ax ay az wx wy wz rx ry rz angle_z; for a study "
+                         "store, its outputs (default: all)")
+    pl.add_argument("-o", "--output", metavar="FIG",
+                    help="figure file (default: RESULTS_NODE.png, or STUDY.png for a study store)")
     pl.add_argument("--overwrite", action="store_true", help="replace an existing figure")
     pl.set_defaults(func=cmd_plot)
 
@@ -765,6 +892,33 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("-o", "--output", metavar="FILE.csv", help="CSV file (default: RESULTS_NODE.csv)")
     ex.add_argument("--overwrite", action="store_true", help="replace existing files")
     ex.set_defaults(func=cmd_export)
+
+    sw = sub.add_parser("sweep", help="parameter study: many runs of a model, on Dask", description=(
+        "Run every case of a study file (a base model, parameters on key paths that --set accepts, a design: "
+        "grid, zip, random, latin_hypercube or sobol; outputs per case; docs/sweeps.md) and write the outputs "
+        "into one zarr store (STUDY.zarr next to the study file, or -o) as cases complete. By default on a "
+        "LocalCluster of worker processes, one per core; --scheduler (or DASK_SCHEDULER_ADDRESS) uses an "
+        "existing Dask cluster; --workers 0 runs serially in this process with the same results. A case that "
+        "fails is stored with NaN outputs, its status and message, and the sweep goes on. Needs the sweep "
+        "extra: pip install 'gebeam[sweep]'."),
+        epilog="Examples: gebeam sweep study.toml; gebeam sweep study.toml --resume; gebeam sweep study.toml "
+               "--scheduler tcp://host:8786; gebeam plot study.zarr.  Exit status 0 done (failed cases are "
+               "in the store), 2 bad input (nothing written).")
+    sw.add_argument("study", metavar="STUDY.toml", help="the study file")
+    sw.add_argument("-o", "--output", metavar="STUDY.zarr", help="the store (default: STUDY.zarr next to the file)")
+    sw.add_argument("--workers", type=int, metavar="N",
+                    help="worker processes of the local cluster (default: one per core; 0: serially here)")
+    sw.add_argument("--scheduler", metavar="ADDRESS",
+                    help="an existing Dask scheduler, e.g. tcp://10.0.0.1:8786 (default: $DASK_SCHEDULER_ADDRESS)")
+    sw.add_argument("--resume", action="store_true", help="complete an existing store: run its pending cases")
+    sw.add_argument("--overwrite", action="store_true", help="replace an existing store")
+    sw.add_argument("--batch-size", type=int, metavar="N",
+                    help="cases per task (default: adaptive, tasks of about a quarter of a second)")
+    sw.add_argument("--set", action="append", metavar="KEY=VALUE", default=[],
+                    help="override a key of the base model for every case (after the study's set)")
+    sw.add_argument("--dry-run", action="store_true", help="validate the study and describe it; run nothing")
+    sw.add_argument("-q", "--quiet", action="store_true", help="no progress line and no summary")
+    sw.set_defaults(func=cmd_sweep)
 
     ls = sub.add_parser("examples", help="list the built-in examples", description="List the built-in "
                         "examples, one line each.")
