@@ -124,7 +124,9 @@ def test_outputs_are_valid(name, tmp_path_factory):
     assert all(r.t[-1] > 0 for r in res.values())
     # no converged step of a shipped example is taken for a spurious root (gebeam.solver.StepCheck;
     # the full-length runs: python benchmarks/step_check.py)
-    assert all(r.info["rejected_steps"] == 0 and r.info["step_cuts"] == 0 for r in res.values())
+    # (time stepping only: the path-following examples adapt their arc length by design)
+    assert all(r.info["rejected_steps"] == 0 and r.info["step_cuts"] == 0 for r in res.values()
+               if r.info["analysis"] == "dynamic")
 
 
 def test_run_example_writes_everything(tmp_path):

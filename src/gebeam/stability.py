@@ -158,7 +158,7 @@ class CriticalPoint:
     """A critical point of the path: ``kind`` "limit" or "bifurcation" ("buckling" for a mode of
     linearised buckling), its load factor, arc length and stored step, the state there, the
     critical ``mode`` (n, 6) in node order (scaled to a unit largest entry), the eigenvalue of the
-    tangent nearest zero found there (``eigenvalue``), ``work`` = |phi . q| / (|phi| |q|) and the
+    tangent nearest zero found there (``eigenvalue``), ``work`` = ``|phi . q| / (|phi| |q|)`` and the
     change of the number of negative eigenvalues across it (``multiplicity``; 1 where only the
     determinant's sign is known)."""
 
