@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import gebeam as gb
@@ -178,13 +179,30 @@ def test_function_amplitude_cannot_be_saved():
         dumps_model(model, gb.Analysis())
 
 
-def test_what_the_format_cannot_hold_is_refused_not_dropped():
-    """Points, point masses and ties have no keys in the format yet: saving such a model fails with
-    the attribute named, instead of writing a file that reads back as another model."""
-    model = gb.Model(beams=[gb.Line("b", (0, 0, 0), (1, 0, 0), section=SEC)],
-                     masses=[gb.PointMass("b.end", mass=2.0)])
-    with pytest.raises(ModelFileError, match=r"<model>: masses: a model with masses \(Point, PointMass, Tie\)"):
-        dumps_model(model, gb.Analysis())
+def test_points_masses_and_ties_in_a_model_file(tmp_path):
+    """`[[points]]`, `[[masses]]` and `[[ties]]`: read, written back to the same model, and run to the
+    same motion as the same model built in Python; a full inertia matrix, which the format cannot
+    hold, is refused when saving instead of being dropped; bad references and values name their key."""
+    beam = gb.Line("b", (0, 0, 0), (1, 0, 0), n_elements=4, order=2, section=SEC)
+    model = gb.Model(beams=[beam], supports=[gb.Clamped("b.start")], points=[gb.Point("tip", (1, 0, 0))],
+                     masses=[gb.PointMass("tip", mass=2.0, J=(0.1, 0.2, 0.3))],
+                     constraints=[gb.Tie("tip", "b.end")], loads=[gb.PointLoad("tip", force=(0, -0.01, 0))])
+    analysis = gb.Analysis(t_end=0.05, dt=0.01)
+    text = dumps_model(model, analysis)
+    assert "[[points]]" in text and "[[masses]]" in text and "[[ties]]" in text
+    back, a2 = loads_model(text)
+    assert back == model
+    assert np.array_equal(gb.run(back, a2).x, gb.run(model, analysis).x)
+    full = gb.Model(beams=[beam], masses=[gb.PointMass("b.end", mass=1.0, J=[[1, 0.1, 0], [0.1, 1, 0], [0, 0, 1]])])
+    with pytest.raises(ModelFileError, match=r"masses: a point mass with a full inertia matrix"):
+        dumps_model(full, gb.Analysis())
+    for old, new, message in [('to = "b.end"', 'to = "b.ends"', r"ties\[0\]\.to: undefined node set 'b.ends' "
+                                                                  r"\(did you mean 'b.end'\?\)"),
+                              ("mass = 2.0", "mass = -2.0", r"masses\[0\]\.mass: must be >= 0"),
+                              ('name = "tip"', 'name = "b"', r"points\[0\]\.name: duplicate node set name 'b'")]:
+        assert old in text
+        with pytest.raises(ModelFileError, match=message):
+            loads_model(text.replace(old, new))
 
 
 def test_file_model_means_what_it_says():

@@ -336,7 +336,7 @@ def discretize(model: Model) -> Discretization:
             raise KeyError(f"point mass on unknown node set {pm.nodes!r}; defined: {', '.join(sorted(sets))}") from None
         point_mass[idx] += pm.mass
         m_node[idx] += pm.mass
-        J_node[idx] += pm.J
+        J_node[idx] += np.asarray(pm.J)
     total_length = sum(g.length.sum() for g in groups)
     size = max(np.linalg.norm(np.ptp(X, axis=0)), total_length / max(len(model.beams), 1))
     return Discretization(

@@ -283,7 +283,7 @@ class Point:
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
             raise ValueError("a point needs a name")
-        self.position = tuple(_vec3(self.position, "point position"))
+        self.position = tuple(float(v) for v in _vec3(self.position, "point position"))
 
 
 @dataclass
@@ -305,7 +305,7 @@ class PointMass:
             raise ValueError("point mass J must be three values or a symmetric 3x3 matrix")
         if np.linalg.eigvalsh(J).min() < -1e-12 * max(np.abs(J).max(), 1e-300):
             raise ValueError("point mass J must be positive semi-definite")
-        self.J = J
+        self.J = tuple(tuple(float(v) for v in row) for row in J)  # a value (models compare equal)
 
 
 @dataclass

@@ -123,11 +123,14 @@ from ..model import (
     Line,
     Model,
     NodeSet,
+    Point,
     PointLoad,
+    PointMass,
     Polyline,
     PrescribedDisplacement,
     PrescribedRotation,
     Support,
+    Tie,
 )
 from ..newton import NewtonSettings
 from ..section import Section
@@ -646,6 +649,47 @@ Prescribed = Annotated[Union[DisplacementPrescribed, RotationPrescribed], Field(
                        AfterValidator(_value)]
 PRESCRIBED_DOC = "Prescribed motion of a node set; the DOFs it drives must not also be fixed by a support."
 
+# ---- points, point masses, ties (the open DOF model) -----------------------------------------
+class PointTable(_Table):
+    """A node of its own, outside every element, with the node set `name`: it carries a point mass or,
+    tied to a beam's node, the node of a joint."""
+
+    name: Str = key(doc="its node set's name, different from the beams' and the other node sets'")
+    position: Vec3 = key(doc="position", units="length")
+
+    def build(self):
+        return Point(name=self.name, position=self.position)
+
+
+class PointMassTable(_Table):
+    """A rigid point mass on each node of a node set (a beam's node or a point); gravity acts on it."""
+
+    nodes: Str = key(doc="node set")
+    mass: Float = key(0.0, "mass", "mass", ge=0)
+    J: Annotated[list[Float], Field(min_length=3, max_length=3), _Doc("[Jxx, Jyy, Jzz]")] = key(
+        [0.0, 0.0, 0.0], "principal rotational inertias about the global axes x, y, z", "mass*length^2")
+
+    def build(self):
+        if min(self.J) < 0:
+            raise _Invalid("J", f"inertias must be >= 0, got {list(self.J)}")
+        return PointMass(nodes=self.nodes, mass=self.mass, J=tuple(self.J))
+
+
+class TieTable(_Table):
+    """A linear constraint: the DOFs `dofs` of each node of `nodes` equal those of the node of `to` in the
+    same place of its set (sets of one size), eliminated from the system. Tying all DOFs of two coincident
+    nodes joins them rigidly; tying the translations alone is a ball joint."""
+
+    nodes: Str = key(doc="node set whose DOFs follow (each node tied to one node, tied to none itself)")
+    to: Str = key(doc="node set they follow")
+    dofs: Dofs = key("all", "tied DOFs: \"all\" or an array of DOF names")
+
+    def build(self):
+        if self.nodes == self.to:
+            raise _Invalid("to", "must name another node set than nodes")
+        return Tie(nodes=self.nodes, to=self.to, dofs=DOF_NAMES if self.dofs == "all" else self.dofs)
+
+
 # ---- loads -----------------------------------------------------------------------------------
 _FOLLOWER = "false: fixed spatial directions (dead); true: given in the reference configuration, turning " \
             "with the nodes (follower)"
@@ -976,6 +1020,9 @@ class ModelFileTable(_Table):
     loads: list[Load] = key([], "loads, `[[loads]]`")
     damping: list[built(DampingTable)] = key([], "velocity damping, `[[damping]]`")
     initial_velocity: list[built(InitialVelocityTable)] = key([], "initial velocities, `[[initial_velocity]]`")
+    points: list[built(PointTable)] = key([], "nodes outside the elements, `[[points]]`")
+    masses: list[built(PointMassTable)] = key([], "point masses, `[[masses]]`")
+    ties: list[built(TieTable)] = key([], "ties between node sets, `[[ties]]`")
     analysis: built(AnalysisTable) = key(default_factory=Analysis, doc="analysis settings, `[analysis]`",
                                          default_doc="all defaults")
     output: built(OutputTable) = key(default_factory=lambda: _value(OutputTable()), doc="what to store, `[output]`",
@@ -1002,7 +1049,7 @@ TABLES = [ModelFileTable, SectionTable, SectionRangeTable, LineBeam, PolylineBea
           SupportTable, DisplacementPrescribed, RotationPrescribed, PointLoadTable, DistributedLoadTable,
           GravityTable, ConstantAmplitude, RampAmplitude, TableAmplitude, SineAmplitude, RectangularAmplitude,
           HatAmplitude, ExpressionAmplitude, DampingTable, InitialVelocityTable, AnalysisTable, NewtonTable,
-          StaticTable, PathTable, BucklingTable, ModalTable, OutputTable]
+          StaticTable, PathTable, BucklingTable, ModalTable, OutputTable, PointTable, PointMassTable, TieTable]
 
 
 # ==============================================================================================
@@ -1252,7 +1299,8 @@ def _validate(data: dict, source: str):
     try:
         model = Model(beams=c["beams"], sections=c["sections"], node_sets=c["node_sets"],
                       supports=c["supports"], loads=c["loads"], damping=c["damping"],
-                      initial=c["initial_velocity"], prescribed=c["prescribed"], lumped_mass=c["lumped_mass"])
+                      initial=c["initial_velocity"], prescribed=c["prescribed"], lumped_mass=c["lumped_mass"],
+                      points=c["points"], masses=c["masses"], constraints=c["ties"])
     except (ValueError, TypeError) as e:  # pragma: no cover - the checks above come first
         raise ModelFileError(source, [("", str(e))]) from None
     from ..resources import ResourceError, check
@@ -1297,6 +1345,10 @@ def _check_references(c, ctx):
     if len(beams) == 1:
         auto += ["start", "end"]
     names = list(auto)
+    for i, pt in enumerate(c["points"]):
+        if pt.name in names:
+            err((f"points[{i}].name", f"duplicate node set name {pt.name!r}"))
+        names.append(pt.name)
     for i, ns in enumerate(c["node_sets"]):
         if ns.name in names:
             what = "an automatic node set" if ns.name in auto else "a node set defined before"
@@ -1308,9 +1360,10 @@ def _check_references(c, ctx):
             err((path, f"undefined node set {name!r}" + (_suggest(name, names)
                                                          or f"; defined: {', '.join(names)}")))
 
-    for key, label in (("supports", "nodes"), ("prescribed", "nodes"), ("initial_velocity", "nodes")):
+    for key, label in (("supports", "nodes"), ("prescribed", "nodes"), ("initial_velocity", "nodes"),
+                       ("masses", "nodes"), ("ties", "nodes"), ("ties", "to")):
         for i, item in enumerate(c[key]):
-            ref(f"{key}[{i}].{label}", item.nodes)
+            ref(f"{key}[{i}].{label}", getattr(item, label))
     an = c.get("analysis")
     if an is not None and an.kind == "path":
         for key in ("stop_dof", "control_dof"):
@@ -1716,11 +1769,22 @@ def _item_dicts(model, path, items, kinds):
     return out
 
 
+@dataclasses.dataclass
+class _MassItem:  # a PointMass as its table writes it: J as the three principal values
+    nodes: str
+    mass: float
+    J: tuple
+
+
+def _mass_item(m):
+    J = np.asarray(m.J, float)
+    if np.any(J != np.diag(np.diag(J))):
+        raise _SaveError("masses", "a point mass with a full inertia matrix cannot be saved: the format takes "
+                                   "principal inertias about x, y, z")
+    return _MassItem(m.nodes, float(m.mass), tuple(float(v) for v in np.diag(J)))
+
+
 def _model_dict(model: Model, analysis: Analysis) -> dict:
-    for name in ("points", "masses", "constraints"):  # not in the format yet: refused, not dropped
-        if getattr(model, name, None):
-            raise _SaveError(name, f"a model with {name} (Point, PointMass, Tie) cannot be saved to a model file "
-                                   "yet: the format has no key for them")
     d = {"schema_version": SCHEMA_VERSION}
     if model.lumped_mass:
         d["lumped_mass"] = True
@@ -1737,6 +1801,9 @@ def _model_dict(model: Model, analysis: Analysis) -> dict:
                                 (Gravity, "gravity")]),
         ("damping", model.damping, [(Damping, None)]),
         ("initial_velocity", model.initial, [(InitialVelocity, None)]),
+        ("points", model.points, [(Point, None)]),
+        ("masses", [_mass_item(m) for m in model.masses], [(_MassItem, None)]),
+        ("ties", model.constraints, [(Tie, None)]),
     ]
     for key, items, kinds in lists:
         if items:
@@ -1998,6 +2065,7 @@ _DOC_SECTIONS = [
     ("tagged", "`[[loads]]`", LOAD_DOC, Load, "`[[loads]]`"),
     ("tagged", "Amplitudes", AMPLITUDE_DOC, AmplitudeTable, "amplitude"),
     ("`[[damping]]`", DampingTable), ("`[[initial_velocity]]`", InitialVelocityTable),
+    ("`[[points]]`", PointTable), ("`[[masses]]`", PointMassTable), ("`[[ties]]`", TieTable),
     ("`[analysis]`", AnalysisTable), ("`[analysis.newton]`", NewtonTable), ("`[analysis.static]`", StaticTable),
     ("`[analysis.path]`", PathTable), ("`[analysis.buckling]`", BucklingTable),
     ("`[analysis.modal]`", ModalTable),
