@@ -309,9 +309,18 @@ def test_export_csv_matches_the_results_and_vtk(cli, stored):
     assert np.array_equal(table[:, header.index("t")], res.t)
     assert np.allclose(table[:, header.index("ux")], res.history("bar.end", "ux"), rtol=1e-15, atol=0)
     assert_user_error(cli("export", stored, "--csv"), "--csv needs --node NAME")
-    p = cli("export", stored, "--vtk", stored.with_name("vtk"))
+    vtk = stored.with_name("vtk")
+    p = cli("export", stored, "--vtk", vtk)  # XDMF by default, named after the results file
     assert p.returncode == 0, p.stderr
-    assert any(f.suffix == ".pvd" for f in stored.with_name("vtk").iterdir())
+    assert p.stdout.split() == [str(vtk / "free.xmf")]
+    assert sorted(f.name for f in vtk.iterdir()) == ["free.xdmf.h5", "free.xmf"]
+    assert_user_error(cli("export", stored, "--vtk", vtk), "free.xmf: exists (use --overwrite to replace it)")
+    p = cli("export", stored, "--vtk", vtk, "--format", "vtu")
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split() == [str(vtk / "free.pvd")]
+    assert len(list(vtk.glob("free_*.vtu"))) == res.n_steps
+    assert_user_error(cli("export", stored, "--csv", "--node", "bar.end", "--format", "vtu"),
+                      "--format goes with --vtk")
 
 
 def test_examples_list_and_copy(cli, tmp_path):

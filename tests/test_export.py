@@ -1,6 +1,9 @@
-"""ParaView (.pvd/.vtu) and CSV export, read back with independent readers (meshio, xml, csv).
+"""ParaView (XDMF, .pvd/.vtu binary and ASCII) and CSV export, read back with independent readers
+(VTK's XDMF reader, the one ParaView's "XDMF Reader" is; meshio; xml; csv).
 
-Values are written with 17 significant digits, so the comparisons with the Result are exact.
+The comparisons with the Result are exact: binary .vtu and XDMF hold the float64 arrays themselves
+(XDMF the results file's own datasets), ASCII writes 17 significant digits; the XDMF triads are
+float32 by design and compared with the float32 of the computed triads, bit for bit.
 Physics check of the cell data: a cantilever of linear elements in static equilibrium under a dead
 tip force P carries the spatial section force n = P in every element (n' = 0 without distributed
 loads; one Gauss point per linear element samples it exactly), to the Newton tolerance (1e-9).
@@ -9,6 +12,8 @@ loads; one Gauss point per linear element samples it exactly), to the Newton tol
 from __future__ import annotations
 
 import csv
+import os
+import shutil
 import xml.etree.ElementTree as ET
 
 import meshio
@@ -80,30 +85,129 @@ def _check_vtk_against(result, pvd):
             assert np.array_equal(mesh.cell_data["element"][b], e)
 
 
-def test_vtk_series_reads_back(dynamic, tmp_path):
-    pvd = export_vtk(dynamic, tmp_path / "vtk")
+@pytest.mark.parametrize("fmt", ["vtu", "ascii"])
+def test_vtk_series_reads_back(dynamic, tmp_path, fmt):
+    pvd = export_vtk(dynamic, tmp_path / "vtk", format=fmt)
     assert pvd == tmp_path / "vtk" / "result.pvd" and len(list(pvd.parent.glob("*.vtu"))) == 4
     _check_vtk_against(dynamic, pvd)
+    head = (pvd.parent / "result_00001.vtu").read_bytes()[:400]
+    assert (b'compressor="vtkZLibDataCompressor"' in head) == (fmt == "vtu")
+    assert (b'format="ascii"' in head) == (fmt == "ascii")
     with pytest.raises(FileExistsError):
-        export_vtk(dynamic, tmp_path / "vtk")
-    assert export_vtk(dynamic, tmp_path / "vtk", overwrite=True) == pvd
+        export_vtk(dynamic, tmp_path / "vtk", format=fmt)
+    assert export_vtk(dynamic, tmp_path / "vtk", overwrite=True, format=fmt) == pvd
 
 
-def test_vtk_from_a_results_file(tmp_path):
-    path = tmp_path / "r.h5"
+@pytest.fixture(scope="module")
+def stored_run(tmp_path_factory):
+    path = tmp_path_factory.mktemp("run") / "r.h5"
     writer = ResultsWriter(path, model_text="", meta={})
     fresh = gb.run(three_cantilevers(), gb.Analysis(t_end=0.2, dt=0.1), observer=writer)
     writer.close("completed")
+    return path, fresh
+
+
+def test_vtk_from_a_results_file(stored_run, tmp_path):
+    path, fresh = stored_run
     with load_results(path) as stored:
-        pvd = export_vtk(stored, tmp_path / "from_file")
+        pvd = export_vtk(stored, tmp_path / "from_file", format="vtu")
         _check_vtk_against(fresh, pvd)
 
 
-def test_section_force_of_a_static_cantilever(tmp_path):
+def _read_xdmf(xmf):
+    """Every step of an XDMF file through VTK's XDMF reader: [(t, points, point data, cell data,
+    cell types)], read in a shuffled order (the reader caches geometry between steps)."""
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline
+    from vtkmodules.vtkIOXdmf2 import vtkXdmfReader
+
+    reader = vtkXdmfReader()
+    reader.SetFileName(str(xmf))
+    reader.UpdateInformation()
+    times = reader.GetOutputInformation(0).Get(vtkStreamingDemandDrivenPipeline.TIME_STEPS())
+    out = [None] * len(times)
+    for k in np.random.default_rng(0).permutation(len(times)):
+        reader.UpdateTimeStep(times[k])
+        d = reader.GetOutputDataObject(0)
+        pd, cd = d.GetPointData(), d.GetCellData()
+        out[k] = (times[k], vtk_to_numpy(d.GetPoints().GetData()).copy(),
+                  {pd.GetArrayName(i): vtk_to_numpy(pd.GetArray(i)).copy() for i in range(pd.GetNumberOfArrays())},
+                  {cd.GetArrayName(i): vtk_to_numpy(cd.GetArray(i)).copy() for i in range(cd.GetNumberOfArrays())},
+                  [d.GetCellType(i) for i in range(d.GetNumberOfCells())],
+                  [[d.GetCell(i).GetPointId(j) for j in range(d.GetCell(i).GetNumberOfPoints())]
+                   for i in range(d.GetNumberOfCells())])
+    return out
+
+
+def _check_xdmf_against(result, xmf):
+    series = _read_xdmf(xmf)
+    assert [s[0] for s in series] == list(result.t)
+    ne = sum(c.shape[0] for c in result.conn)
+    vtk_types = {1: 4, 2: 21, 3: 4}  # VTK_POLY_LINE, VTK_QUADRATIC_EDGE, VTK_POLY_LINE
+    for k, (_, points, pd, cd, types, cells) in enumerate(series):
+        x = np.asarray(result.data["x"][k])
+        assert np.array_equal(points, x)
+        for conn, e in zip(result.conn, result.info["group_elements"]):  # cells in element order
+            p = conn.shape[1] - 1
+            order = np.r_[0, p, np.arange(1, p)] if p == 2 else np.arange(p + 1)
+            assert [types[i] for i in e] == [vtk_types[p]] * len(e)
+            assert np.array_equal(np.array([cells[i] for i in e]), conn[:, order])
+        assert np.array_equal(pd["displacement"], x - result.X)
+        assert np.array_equal(pd["velocity"], result.data["v"][k])
+        assert np.array_equal(pd["angular_velocity"], result.data["omega"][k])
+        R = result.rotation_matrices[k]
+        for i in range(3):  # float32 as written
+            ti = pd[f"t{i + 1}"]
+            assert ti.dtype == np.float32 and np.array_equal(ti, R[:, :, i].astype(np.float32))
+        assert np.array_equal(cd["element"], np.arange(ne))
+        nq = result.data["strain"].shape[2]
+        for g in range(nq):
+            for name, key, sl in CELL_FIELDS:
+                assert np.array_equal(cd[f"{name}_gp{g + 1}"], result.data[key][k][:, g, sl], equal_nan=True)
+
+
+def test_xdmf_points_into_the_results_file(stored_run, tmp_path):
+    path, fresh = stored_run
+    with load_results(path) as stored:
+        xmf = export_vtk(stored, tmp_path / "xdmf")
+    assert xmf == tmp_path / "xdmf" / "result.xmf"
+    assert sorted(f.name for f in xmf.parent.iterdir()) == ["result.xdmf.h5", "result.xmf"]
+    text = xmf.read_text()
+    assert f"{os.path.relpath(path, xmf.parent)}:/fields/x" in text  # relative to the .xmf
+    import h5py
+
+    with h5py.File(xmf.parent / "result.xdmf.h5") as side:  # nothing of the results file is copied
+        assert sorted(side) == ["X", "element", "topology", "triads"]
+    _check_xdmf_against(fresh, xmf)
+    with pytest.raises(FileExistsError):
+        export_vtk(load_results(path), tmp_path / "xdmf")
+
+
+def test_xdmf_of_a_result_in_memory(dynamic, tmp_path):
+    xmf = export_vtk(dynamic, tmp_path)
+    assert "result.xdmf.h5:/fields/x" in xmf.read_text()
+    _check_xdmf_against(dynamic, xmf)
+
+
+def test_xdmf_never_replaces_the_results_file(stored_run, tmp_path):
+    path, _ = stored_run
+    results = tmp_path / "run.xdmf.h5"  # the name the sidecar of name="run" would take
+    shutil.copyfile(path, results)
+    with load_results(results) as stored, pytest.raises(ValueError, match="is the results file"):
+        export_vtk(stored, tmp_path, name="run")
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["run.xdmf.h5"]
+    with load_results(results) as stored:  # untouched
+        assert stored.n_steps == 3
+
+
+@pytest.mark.parametrize("fmt", ["vtu", "xdmf"])
+def test_section_force_of_a_static_cantilever(tmp_path, fmt):
     res = gb.solve_static(three_cantilevers(), n_steps=2)
-    pvd = export_vtk(res, tmp_path)
-    mesh = meshio.read(_read_pvd(pvd)[-1][1])
-    force = mesh.cell_data["force"][0]  # the linear elements
+    out = export_vtk(res, tmp_path, format=fmt)
+    if fmt == "vtu":
+        force = meshio.read(_read_pvd(out)[-1][1]).cell_data["force"][0]  # the linear elements
+    else:
+        force = _read_xdmf(out)[-1][3]["force_gp1"][res.info["group_elements"][0]]
     assert np.allclose(force, P, rtol=0, atol=1e-9 * np.linalg.norm(P))
 
 

@@ -609,16 +609,22 @@ def cmd_export(args) -> int:
         if d.exists() and not d.is_dir():
             raise UserError(f"{d}: exists and is not a directory")
         vtk = _need("gebeam.io.vtk")
-        if _is_modes(result_path):  # one period of each mode asked for (default: all), a series each
-            res = _load_modes(result_path)
-            if not hasattr(res, "animation"):
-                raise UserError(f"{result_path}: a sweep has no single set of modes to export; use --csv")
-            ks = [args.mode] if args.mode is not None else range(1, res.n_modes + 1)
-            written = [vtk.export_vtk(_mode_of(result_path, k)[1], d, name=f"mode{k}", overwrite=args.overwrite)
-                       for k in ks]
-        else:
-            result = _load_results(result_path)
-            written = vtk.export_vtk(result, d, overwrite=args.overwrite, progress=True)
+        try:
+            if _is_modes(result_path):  # one period of each mode asked for (default: all), a series each
+                res = _load_modes(result_path)
+                if not hasattr(res, "animation"):
+                    raise UserError(f"{result_path}: a sweep has no single set of modes to export; use --csv")
+                ks = [args.mode] if args.mode is not None else range(1, res.n_modes + 1)
+                written = [vtk.export_vtk(_mode_of(result_path, k)[1], d, name=f"mode{k}", overwrite=args.overwrite,
+                                          format=args.format) for k in ks]
+            else:
+                result = _load_results(result_path)
+                written = vtk.export_vtk(result, d, name=Path(result_path).stem, overwrite=args.overwrite,
+                                         format=args.format, progress=True)
+        except FileExistsError as e:
+            raise UserError(str(e).replace("use overwrite", "use --overwrite")) from None
+        except ValueError as e:
+            raise UserError(str(e)) from None
     elif _is_modes(result_path):  # a sweep's (or the modes') frequencies as CSV
         out = Path(args.output) if args.output else _default_out(result_path, ".csv")
         _writable(out, args.overwrite)
@@ -626,6 +632,8 @@ def cmd_export(args) -> int:
         res.to_csv(out)
         written = out
     else:
+        if args.format != "xdmf":
+            raise UserError("--format goes with --vtk")
         if not args.node:
             raise UserError("--csv needs --node NAME")
         out = Path(args.output) if args.output else _default_out(result_path, f"_{args.node}.csv")
@@ -881,12 +889,19 @@ def build_parser() -> argparse.ArgumentParser:
     an.set_defaults(func=cmd_animate)
 
     ex = sub.add_parser("export", help="export results to VTK or CSV", description=(
-        "Export results: --vtk DIR writes a VTK series for ParaView; --csv --node NAME writes the node's "
-        "time histories as CSV."))
+        "Export results: --vtk DIR writes a time series for ParaView into DIR, named after RESULTS: "
+        "by default (--format xdmf) RESULTS.xmf, which reads the arrays straight from RESULTS.h5 (nothing "
+        "is copied; keep RESULTS.h5 where it is) and a small RESULTS.xdmf.h5 with the cells and section "
+        "triads; open it with ParaView's XDMF Reader. --format vtu writes RESULTS.pvd and one binary, "
+        "zlib-compressed .vtu per stored step (self-contained, slower); --format ascii the same in ASCII. "
+        "--csv --node NAME writes the node's time histories as CSV."))
     ex.add_argument("results", metavar="RESULTS.h5")
     g = ex.add_mutually_exclusive_group(required=True)
     g.add_argument("--vtk", metavar="DIR", help="directory for the VTK files")
     g.add_argument("--csv", action="store_true", help="CSV of a node set's histories")
+    ex.add_argument("--format", choices=("xdmf", "vtu", "ascii"), default="xdmf",
+                    help="with --vtk: xdmf (default: points into RESULTS.h5), vtu (binary, compressed .pvd "
+                         "series) or ascii (.pvd series in ASCII)")
     ex.add_argument("--node", metavar="NAME", help="node set for --csv")
     ex.add_argument("--mode", type=int, metavar="K", help="a modal results file: export mode K only (--vtk)")
     ex.add_argument("-o", "--output", metavar="FILE.csv", help="CSV file (default: RESULTS_NODE.csv)")
