@@ -1,4 +1,4 @@
-"""gebeam's benchmark suite: ``python -m benchmarks [scaling|solvers|examples|memory|accuracy|all]``.
+"""gebeam's benchmark suite: ``python -m benchmarks [scaling|solvers|examples|memory|accuracy|export|all]``.
 
 Prints markdown tables and writes every number to a JSON file (``--json``, default
 ``benchmarks/results.json``).  Peers (Exudyn, PyElastica) run in the same process when the ``bench``
@@ -16,6 +16,9 @@ suite runs, not how fast).  Not timed tests: nothing here asserts a time.
             peak resident set size)
   accuracy  P3 dead load to t = 10, tip deflection within 0.01 of a converged reference: the
             fastest gebeam run against PyElastica's fastest run of equal accuracy
+  export    ParaView export of 1,000 stored steps of a 10,000-element P3 run against the run that
+            made them (measured in the same process, written to HDF5 as ``gebeam run`` does):
+            XDMF (all steps), binary .vtu and ASCII .vtu (the first steps, per step)
 """
 
 from __future__ import annotations
@@ -342,6 +345,54 @@ def accuracy(quick: bool, peers) -> dict:
     return out
 
 
+# ------------------------------------------------------------------------------------------ export
+def export(quick: bool) -> dict:
+    """The run (``gebeam.run`` with a ``ResultsWriter``, every step stored with its section
+    results, as ``gebeam run`` does) and the exports of its results file, timed in one process.
+    XDMF exports every step; the .vtu formats cost the same for every step, so they export the
+    first ``n_vtu`` steps and are given per step and extrapolated to all of them."""
+    import gebeam as gb
+    from gebeam.io.hdf5 import ResultsWriter, load_results
+    from gebeam.io.vtk import export_vtk
+    from gebeam.results import Result
+
+    n, steps, n_vtu = (100, 20, 5) if quick else (10000, 1000, 20)
+    print(f"\n## ParaView export: {steps} stored steps of a {n}-element beam (P3, order 1, sections)\n")
+    model = cases.p3_model(n)
+    gb.run(model, gb.Analysis(t_end=0.02, dt=0.01))  # compile (or load) the kernels first
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "run.h5"
+        writer = ResultsWriter(path, model_text="# benchmark", meta={})
+        t0 = time.perf_counter()
+        gb.run(model, gb.Analysis(t_end=0.01 * steps, dt=0.01), observer=writer, keep_history=False)
+        writer.close("completed")
+        run = time.perf_counter() - t0
+        out = {"n_elements": n, "n_steps": steps, "run": run, "results_mib": path.stat().st_size / 2**20}
+        with load_results(path) as stored:
+            assert stored.n_steps == steps + 1
+            t0 = time.perf_counter()
+            xmf = export_vtk(stored, Path(tmp) / "xdmf")
+            out["xdmf"] = time.perf_counter() - t0
+            out["xdmf_mib"] = sum(f.stat().st_size for f in xmf.parent.iterdir()) / 2**20
+            first = Result(stored.X, stored.Q0, stored.conn, stored.node_sets,
+                           {k: stored.data[k][:n_vtu] for k in ("t", "x", "q", "v", "omega", "strain", "stress",
+                                                                 "stress_spatial")}, stored.info)
+            for fmt in ("vtu", "ascii"):
+                t0 = time.perf_counter()
+                pvd = export_vtk(first, Path(tmp) / fmt, format=fmt)
+                per_step = (time.perf_counter() - t0) / n_vtu
+                out[fmt] = per_step * (steps + 1)
+                written = sum(f.stat().st_size for f in pvd.parent.glob("*.vtu"))
+                out[f"{fmt}_mib"] = written / n_vtu * (steps + 1) / 2**20
+    print(f"the run: {run:.1f} s ({run / steps * 1e3:.1f} ms per step), results file {out['results_mib']:.0f} MiB\n")
+    print("| format | export (s) | share of the run | written (MiB) |\n|---|---|---|---|")
+    for fmt, how in (("xdmf", "all steps"), ("vtu", f"{n_vtu} steps, extrapolated"),
+                     ("ascii", f"{n_vtu} steps, extrapolated")):
+        out[f"{fmt}_share"] = out[fmt] / run
+        print(f"| {fmt} ({how}) | {out[fmt]:.2f} | {100 * out[fmt] / run:.1f}% | {out[f'{fmt}_mib']:.0f} |")
+    return out
+
+
 # ------------------------------------------------------------------------------------------ main
 def _jsonable(x):
     if isinstance(x, dict):
@@ -358,12 +409,12 @@ def _jsonable(x):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.split("\n\n")[0])
     parser.add_argument("what", nargs="*", default="all",
-                        choices=["scaling", "solvers", "examples", "memory", "accuracy", "all"])
+                        choices=["scaling", "solvers", "examples", "memory", "accuracy", "export", "all"])
     parser.add_argument("--quick", action="store_true", help="tiny sizes only (smoke run)")
     parser.add_argument("--no-peers", action="store_true", help="do not run Exudyn and PyElastica")
     parser.add_argument("--json", default=str(HERE / "results.json"), help="where to write the numbers")
     args = parser.parse_args(argv)
-    what = ["scaling", "solvers", "examples", "memory", "accuracy"] if "all" in args.what else args.what
+    what = ["scaling", "solvers", "examples", "memory", "accuracy", "export"] if "all" in args.what else args.what
     peers = _peers(not args.no_peers)
     import gebeam
 
@@ -385,6 +436,8 @@ def main(argv=None) -> int:
             report["memory"] = memory(args.quick)
         elif w == "accuracy":
             report["accuracy"] = accuracy(args.quick, peers)
+        elif w == "export":
+            report["export"] = export(args.quick)
         Path(args.json).write_text(json.dumps(_jsonable(report), indent=1))  # after each part
     print(f"\nnumbers written to {args.json}")
     return 0

@@ -600,6 +600,34 @@ def cmd_animate(args) -> int:
     return 0
 
 
+def cmd_view(args) -> int:
+    out = Path(args.output) if args.output else _default_out(args.results, ".html")
+    _check_ext(out, (".html", ".htm"))
+    _writable(out, args.overwrite)
+    for opt, value in (("--frames", args.frames), ("--nodes", args.nodes)):
+        if value is not None and value < 2:
+            raise UserError(f"{opt} must be at least 2, got {value}")
+    result = _load_results(args.results)
+    if args.node is not None:
+        _check_node(result, args.node)
+    view = _need("gebeam.view", "view")
+    if args.color not in view.COLOR_QUANTITIES:
+        close = difflib.get_close_matches(args.color, list(view.COLOR_QUANTITIES), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else f"; choose from {', '.join(view.COLOR_QUANTITIES)}"
+        raise UserError(f"unknown colour quantity {args.color!r}{hint}")
+    kw = {k: v for k, v in (("max_frames", args.frames), ("max_nodes", args.nodes)) if v is not None}
+    try:
+        page = view.write_view(result, out, node=args.node, color=args.color, title=Path(args.results).name, **kw)
+    except ValueError as e:  # e.g. a section quantity of a run without section results
+        raise UserError(f"{args.results}: {e}") from None
+    print(page)
+    if args.open:
+        import webbrowser
+
+        webbrowser.open(page.resolve().as_uri())
+    return 0
+
+
 def cmd_export(args) -> int:
     result_path = args.results
     if args.vtk:
@@ -887,6 +915,23 @@ def build_parser() -> argparse.ArgumentParser:
     an.add_argument("--mode", type=int, metavar="K", help="a modal results file: animate mode K (from 1)")
     an.add_argument("--overwrite", action="store_true", help="replace an existing file")
     an.set_defaults(func=cmd_animate)
+
+    vw = sub.add_parser("view", help="interactive 3D viewer in the browser (one HTML file)", description=(
+        "Write one self-contained HTML file (works offline: plotly's JavaScript is inside) showing the "
+        "motion in 3D with the section triads, a time slider, play/pause, playback speed, the beam coloured "
+        "by a chosen quantity and a node's history of it beside. Big results are subsampled (at most "
+        "--frames stored steps and --nodes nodes; the page says so)."),
+        epilog="Colour quantities: speed, angular_speed, displacement; with section results N1 N2 N3 (forces), "
+               "M1 M2 M3 (moments), Gamma1 Gamma2 Gamma3 (strains), K1 K2 K3 (curvatures, twist).")
+    vw.add_argument("results", metavar="RESULTS.h5")
+    vw.add_argument("-o", "--output", metavar="FILE.html", help="page to write (default: RESULTS.html)")
+    vw.add_argument("--open", action="store_true", help="open it in the web browser")
+    vw.add_argument("--node", metavar="NAME", help="node set whose history is shown first")
+    vw.add_argument("--color", default="speed", metavar="Q", help="colour quantity shown first (default speed)")
+    vw.add_argument("--frames", type=int, metavar="N", help="at most N stored steps in the page (default 200)")
+    vw.add_argument("--nodes", type=int, metavar="N", help="at most N nodes drawn (default 400)")
+    vw.add_argument("--overwrite", action="store_true", help="replace an existing page")
+    vw.set_defaults(func=cmd_view)
 
     ex = sub.add_parser("export", help="export results to VTK or CSV", description=(
         "Export results: --vtk DIR writes a time series for ParaView into DIR, named after RESULTS: "
