@@ -156,9 +156,9 @@ def _check_xdmf_against(result, xmf):
         assert np.array_equal(pd["velocity"], result.data["v"][k])
         assert np.array_equal(pd["angular_velocity"], result.data["omega"][k])
         R = result.rotation_matrices[k]
-        for i in range(3):  # float32 as written
+        for i in range(3):  # float32 as written: to a float32 rounding (2**-24 of 1, the norm of t_i)
             ti = pd[f"t{i + 1}"]
-            assert ti.dtype == np.float32 and np.array_equal(ti, R[:, :, i].astype(np.float32))
+            assert ti.dtype == np.float32 and np.allclose(ti, R[:, :, i], rtol=0, atol=2.0**-24 + 1e-15)
         assert np.array_equal(cd["element"], np.arange(ne))
         nq = result.data["strain"].shape[2]
         for g in range(nq):

@@ -861,6 +861,9 @@ class _LazyData(Mapping):
             self._cache[name] = self._f[grp][name][: self._rows if grp == "fields" else self._steps]
         return self._cache[name]
 
+    def __contains__(self, name):  # Mapping's own would read the dataset to find out
+        return name in self._names
+
     def loaded(self, name):
         return name in self._cache
 

@@ -308,6 +308,20 @@ def _slab(start, count, shape, source, label=""):
             f'<DataItem Dimensions="3 {len(start)}" Format="XML">{sel}</DataItem>{source}</DataItem>')
 
 
+def _triads(q):
+    """Section triads t1, t2, t3 (..., 9) as float32 of unit quaternions q = (w, x, y, z) (..., 4):
+    the columns of R(q) (as :func:`gebeam.so3.quat_to_matrix`, term by term, in float64)."""
+    w, x, y, z = (q[..., i] for i in range(4))
+    out = np.empty(q.shape[:-1] + (9,), dtype=np.float32)
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+    for i, v in enumerate((1 - 2 * (yy + zz), 2 * (xy + wz), 2 * (xz - wy),    # t1
+                           2 * (xy - wz), 1 - 2 * (xx + zz), 2 * (yz + wx),    # t2
+                           2 * (xz + wy), 2 * (yz - wx), 1 - 2 * (xx + yy))):  # t3
+        out[..., i] = v
+    return out
+
+
 def _export_xdmf(result, directory, name, overwrite, progress):
     h5py = __import__("h5py")
     xmf = directory / f"{name}.xmf"
@@ -333,8 +347,7 @@ def _export_xdmf(result, directory, name, overwrite, progress):
             block = max(1, (1 << 22) // (32 * n))  # steps of quaternions read at once: about 4 MiB
             for k0 in range(0, nt, block):
                 k1 = min(k0 + block, nt)
-                R = so3.quat_to_matrix(_rows(result, stored, "q", k0, k1))  # (b, n, 3, 3), columns t_i
-                T[k0:k1] = R.transpose(0, 1, 3, 2).reshape(k1 - k0, n, 9)
+                T[k0:k1] = _triads(_rows(result, stored, "q", k0, k1))
             if stored is None:  # a result in memory: its fields go here, compressed
                 for key in ("x", "v", "omega") + (SECTION_KEYS if sections else ()):
                     arr = np.asarray(result.data[key][:nt], dtype=np.float64)
