@@ -205,7 +205,13 @@ def view_data(result, *, node=None, color="speed", max_frames=MAX_FRAMES, max_no
     R = so3.quat_to_matrix(_rows(result, "q", frames)[:, triad_nodes])  # (F, T, 3, 3), columns t_i
     lo = np.nanmin(x.reshape(-1, 3), axis=0)
     hi = np.nanmax(x.reshape(-1, 3), axis=0)
-    size = float(np.max(hi - lo)) or 1.0
+    # the beam's own box, frame by frame (a view that follows a flying beam), and its largest size
+    frame_lo, frame_hi = np.nanmin(x, axis=1), np.nanmax(x, axis=1)  # (F, 3)
+    extent = np.max(frame_hi - frame_lo, axis=0)  # per axis, over the frames
+    size = float(np.max(extent)) or float(np.max(hi - lo)) or 1.0
+    # triads: half the spacing between triad nodes along the beam, at most a tenth of its size
+    length = sum(float(np.linalg.norm(np.diff(X[p], axis=0), axis=1).sum()) for p in paths)
+    triad_length = min(0.5 * length / max(triad_nodes.size - 1, 1), 0.1 * size) or 0.05 * size
     # histories of every quantity at the single-node sets (and the chosen node)
     singles = {name: int(nodes[0]) for name, nodes in sorted(result.node_sets.items()) if np.size(nodes) == 1}
     if node is not None:
@@ -255,7 +261,9 @@ def view_data(result, *, node=None, color="speed", max_frames=MAX_FRAMES, max_no
                        for q in quantities],
         "color": color, "n_triads": int(triad_nodes.size),
         "triad_nodes": [int(np.flatnonzero(drawn == k)[0]) for k in triad_nodes],  # positions in x
-        "triads": _b64(R.transpose(0, 1, 3, 2)), "triad_length": 0.06 * size,
+        "triads": _b64(R.transpose(0, 1, 3, 2)), "triad_length": triad_length,
+        "frame_lo": _b64(frame_lo), "frame_hi": _b64(frame_hi), "extent": extent.tolist(),
+        "follow": bool(np.max(hi - lo) > 2.5 * size),
         "history": {"nodes": names, "node": node_index, "t": _b64(t_all[hsteps]), "values": history},
         "notes": notes,
     }
