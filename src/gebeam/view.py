@@ -140,21 +140,24 @@ def _subsample(n: int, m: int) -> np.ndarray:
 
 def _nodal_section(result, rows_data, n_nodes, elems=None):
     """Element Gauss-point means of a section array (F, k, nq, 6) of the elements ``elems``
-    (sorted; default all), averaged at the nodes over those elements: (F, n, 6)."""
+    (sorted; default all), averaged at the nodes over those elements: (F, n, 6).  The average is
+    one sparse product: A[node, e] = 1 / (number of the elements at the node) for e at the node."""
+    from scipy import sparse
+
     used = ~np.isnan(rows_data[..., 0])
     means = np.where(used[..., None], rows_data, 0.0).sum(axis=2) / np.maximum(used.sum(axis=2), 1)[..., None]
-    total = np.zeros((rows_data.shape[0], n_nodes, 6))
-    count = np.zeros(n_nodes)
+    node, col = [], []
     for e, c in _element_table(result):
-        if elems is None:
-            rows, local = slice(None), e
-        else:
-            rows = np.isin(e, elems)
-            local = np.searchsorted(elems, e[rows])
-        for j in range(c.shape[1]):  # the element's node positions (2 to 4), not the elements
-            np.add.at(total, (slice(None), c[rows, j]), means[:, local])
-            np.add.at(count, c[rows, j], 1.0)
-    return total / np.maximum(count, 1)[None, :, None]
+        keep = np.ones(e.size, bool) if elems is None else np.isin(e, elems)
+        local = e[keep] if elems is None else np.searchsorted(elems, e[keep])
+        node.append(c[keep].reshape(-1))
+        col.append(np.repeat(local, c.shape[1]))
+    node, col = np.concatenate(node), np.concatenate(col)
+    count = np.bincount(node, minlength=n_nodes)
+    A = sparse.csr_matrix((1.0 / count[node], (node, col)), shape=(n_nodes, means.shape[1]))
+    F = means.shape[0]
+    out = A @ means.transpose(1, 0, 2).reshape(means.shape[1], F * 6)  # (n, F * 6)
+    return out.reshape(n_nodes, F, 6).transpose(1, 0, 2)
 
 
 def _quantities(result):
