@@ -310,15 +310,23 @@ def _slab(start, count, shape, source, label=""):
 
 def _triads(q):
     """Section triads t1, t2, t3 (..., 9) as float32 of unit quaternions q = (w, x, y, z) (..., 4):
-    the columns of R(q) (as :func:`gebeam.so3.quat_to_matrix`, term by term, in float64)."""
-    w, x, y, z = (q[..., i] for i in range(4))
-    out = np.empty(q.shape[:-1] + (9,), dtype=np.float32)
+    the columns of R(q) (as :func:`gebeam.so3.quat_to_matrix`), term by term in float64 on
+    contiguous components."""
+    w, x, y, z = np.ascontiguousarray(np.reshape(q, (-1, 4)).T, dtype=np.float64)
     xx, yy, zz = x * x, y * y, z * z
     xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
-    for i, v in enumerate((1 - 2 * (yy + zz), 2 * (xy + wz), 2 * (xz - wy),    # t1
-                           2 * (xy - wz), 1 - 2 * (xx + zz), 2 * (yz + wx),    # t2
-                           2 * (xz + wy), 2 * (yz - wx), 1 - 2 * (xx + yy))):  # t3
-        out[..., i] = v
+    t = np.empty((9, x.size))
+    for i, (a, b, sign, diag) in enumerate(((yy, zz, 1, True), (xy, wz, 1, False), (xz, wy, -1, False),   # t1
+                                            (xy, wz, -1, False), (xx, zz, 1, True), (yz, wx, 1, False),  # t2
+                                            (xz, wy, 1, False), (yz, wx, -1, False), (xx, yy, 1, True))):  # t3
+        (np.add if sign > 0 else np.subtract)(a, b, out=t[i])
+        if diag:  # 1 - 2 (a + b)
+            t[i] *= -2.0
+            t[i] += 1.0
+        else:  # 2 (a +- b)
+            t[i] *= 2.0
+    out = np.empty(np.shape(q)[:-1] + (9,), dtype=np.float32)
+    out.reshape(-1, 9)[:] = t.T
     return out
 
 
