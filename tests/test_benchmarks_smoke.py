@@ -36,6 +36,10 @@ def test_quick_benchmark_suite_runs_and_reports_every_part(tmp_path):
     assert 0 < m["peak_rss_mib"] < 4096
     acc = r["accuracy"]["gebeam"]
     assert acc["error"] <= 0.01  # the accuracy the fastest run was chosen for
+    ex = r["export"]
+    assert ex["n_steps"] == 20 and ex["run"] > 0
+    for fmt in ("xdmf", "vtu", "ascii"):
+        assert ex[fmt] > 0 and ex[f"{fmt}_share"] == ex[fmt] / ex["run"] and ex[f"{fmt}_mib"] > 0
 
 
 def test_modal_benchmark_runs(tmp_path):
