@@ -848,8 +848,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = _Parser(prog="gebeam", description=(
         "Nonlinear dynamics of very flexible beams (Simo's geometrically exact rod). Run a TOML model file, "
-        "plot, animate and export its results, or start from a built-in example. The model format is "
-        "described in docs/model-format.md."),
+        "plot, animate, view (in the browser) and export (ParaView, CSV) its results, or start from a "
+        "built-in example. The model format is described in docs/model-format.md."),
         epilog="Exit status: 0 success; 1 the analysis failed (the steps computed so far are kept); 2 bad "
                "input (model file, option, path, existing results without --overwrite).")
     p.add_argument("--version", action="version", version=f"gebeam {__version__}")

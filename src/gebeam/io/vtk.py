@@ -129,10 +129,6 @@ def _step_arrays(result, k, X, ids):
     return x, point, cell
 
 
-def _replace(tmp: Path, final: Path):
-    os.replace(tmp, final)
-
-
 def _check_target(directory, final: Path, overwrite: bool):
     directory.mkdir(parents=True, exist_ok=True)
     if final.exists() and not overwrite:
@@ -244,7 +240,7 @@ def _export_vtu(result, directory, name, overwrite, progress, binary):
     tmp.write_text('<?xml version="1.0"?>\n'
                    '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
                    '  <Collection>\n' + "".join(entries) + '  </Collection>\n</VTKFile>\n')
-    _replace(tmp, pvd)
+    os.replace(tmp, pvd)
     return pvd
 
 
@@ -331,7 +327,10 @@ def _triads(q):
 
 
 def _export_xdmf(result, directory, name, overwrite, progress):
-    h5py = __import__("h5py")
+    from ..progress import iterate
+    from .hdf5 import _h5py
+
+    h5py = _h5py()  # with the install hint when h5py is missing
     xmf = directory / f"{name}.xmf"
     _check_target(directory, xmf, overwrite)
     stored = _stored_fields(result)
@@ -353,7 +352,7 @@ def _export_xdmf(result, directory, name, overwrite, progress):
             T = s.create_dataset("triads", (nt, n, 9), dtype=np.float32,
                                  chunks=(max(1, min(nt, (1 << 20) // (36 * n + 1))), n, 9))
             block = max(1, (1 << 22) // (32 * n))  # steps of quaternions read at once: about 4 MiB
-            for k0 in range(0, nt, block):
+            for k0 in iterate(range(0, nt, block), "XDMF export (triads)", unit="block", enabled=progress):
                 k1 = min(k0 + block, nt)
                 T[k0:k1] = _triads(_rows(result, stored, "q", k0, k1))
             if stored is None:  # a result in memory: its fields go here, compressed
