@@ -13,7 +13,7 @@ lines: 3D axes with ticks, a colour bar, hover values, camera controls, and the 
 history, all in one library.  three.js would draw faster, but every axis, label, colour bar and
 plot would be hand-written JavaScript.
 
-Colour quantities: ``speed`` |v|, ``angular_speed`` |omega|, ``displacement`` |x - X|, and with
+Colour quantities: ``speed`` ``|v|``, ``angular_speed`` ``|omega|``, ``displacement`` ``|x - X|``, and with
 section results the material resultants ``N1 N2`` (shear forces), ``N3`` (axial force), ``M1
 M2`` (bending moments), ``M3`` (torque) and strains ``Gamma1 Gamma2`` (shear), ``Gamma3``
 (axial), ``K1 K2`` (curvature change), ``K3`` (twist); section quantities are each element's
