@@ -327,7 +327,7 @@ def _triads(q):
 
 
 def _export_xdmf(result, directory, name, overwrite, progress):
-    from ..progress import iterate
+    from ..progress import bar
     from .hdf5 import _h5py
 
     h5py = _h5py()  # with the install hint when h5py is missing
@@ -352,9 +352,11 @@ def _export_xdmf(result, directory, name, overwrite, progress):
             T = s.create_dataset("triads", (nt, n, 9), dtype=np.float32,
                                  chunks=(max(1, min(nt, (1 << 20) // (36 * n + 1))), n, 9))
             block = max(1, (1 << 22) // (32 * n))  # steps of quaternions read at once: about 4 MiB
-            for k0 in iterate(range(0, nt, block), "XDMF export (triads)", unit="block", enabled=progress):
-                k1 = min(k0 + block, nt)
-                T[k0:k1] = _triads(_rows(result, stored, "q", k0, k1))
+            with bar(nt, "VTK export", unit="step", enabled=progress) as counter:  # the triads, step by step
+                for k0 in range(0, nt, block):
+                    k1 = min(k0 + block, nt)
+                    T[k0:k1] = _triads(_rows(result, stored, "q", k0, k1))
+                    counter.update(k1 - k0)
             if stored is None:  # a result in memory: its fields go here, compressed
                 for key in ("x", "v", "omega") + (SECTION_KEYS if sections else ()):
                     arr = np.asarray(result.data[key][:nt], dtype=np.float64)
