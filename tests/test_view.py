@@ -155,6 +155,17 @@ def test_cli_view(stored, tmp_path):
         assert p.returncode == 2 and msg in p.stderr and "Traceback" not in p.stderr, (args, p.stderr)
 
 
+def test_cli_view_without_plotly_names_the_extra(stored, tmp_path, monkeypatch, capsys):
+    from gebeam.cli import main
+
+    monkeypatch.setitem(sys.modules, "plotly", None)  # import plotly fails as if it were not installed
+    monkeypatch.setitem(sys.modules, "plotly.offline", None)
+    assert main(["view", str(stored[0]), "-o", str(tmp_path / "p.html")]) == 2
+    err = capsys.readouterr().err
+    assert "needs the package plotly" in err and "pip install 'gebeam[view]'" in err
+    assert not (tmp_path / "p.html").exists()
+
+
 # ------------------------------------------------------------------------------------------ browser
 @pytest.fixture(scope="module")
 def browser():

@@ -1106,7 +1106,7 @@ def _main(argv=None) -> int:
 
 # the optional dependencies and the extras (pyproject.toml) that install them
 EXTRAS = {"pydantic": "files", "pydantic_core": "files", "annotated_types": "files", "h5py": "io",
-          "matplotlib": "plot", "PIL": "plot", "xarray": "xarray", "tqdm": "progress"}
+          "matplotlib": "plot", "PIL": "plot", "xarray": "xarray", "tqdm": "progress", "plotly": "view"}
 
 
 if __name__ == "__main__":
