@@ -46,3 +46,28 @@ def linear_modes(model, dofs_of_interest):
     w2, V = eig(K[np.ix_(free, free)], M[np.ix_(free, free)])
     order = np.argsort(w2.real)
     return np.sqrt(w2.real[order]), V[:, order].real, free, system
+
+
+def read_xdmf(xmf):
+    """Every step of an XDMF file through VTK's XDMF reader: [(t, points, point data, cell data,
+    cell types)], read in a shuffled order (the reader caches geometry between steps)."""
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline
+    from vtkmodules.vtkIOXdmf2 import vtkXdmfReader
+
+    reader = vtkXdmfReader()
+    reader.SetFileName(str(xmf))
+    reader.UpdateInformation()
+    times = reader.GetOutputInformation(0).Get(vtkStreamingDemandDrivenPipeline.TIME_STEPS())
+    out = [None] * len(times)
+    for k in np.random.default_rng(0).permutation(len(times)):
+        reader.UpdateTimeStep(times[k])
+        d = reader.GetOutputDataObject(0)
+        pd, cd = d.GetPointData(), d.GetCellData()
+        out[k] = (times[k], vtk_to_numpy(d.GetPoints().GetData()).copy(),
+                  {pd.GetArrayName(i): vtk_to_numpy(pd.GetArray(i)).copy() for i in range(pd.GetNumberOfArrays())},
+                  {cd.GetArrayName(i): vtk_to_numpy(cd.GetArray(i)).copy() for i in range(cd.GetNumberOfArrays())},
+                  [d.GetCellType(i) for i in range(d.GetNumberOfCells())],
+                  [[d.GetCell(i).GetPointId(j) for j in range(d.GetCell(i).GetNumberOfPoints())]
+                   for i in range(d.GetNumberOfCells())])
+    return out

@@ -19,6 +19,7 @@ import xml.etree.ElementTree as ET
 import meshio
 import numpy as np
 import pytest
+from helpers import read_xdmf
 
 import gebeam as gb
 from gebeam.io.csv import export_csv
@@ -114,33 +115,8 @@ def test_vtk_from_a_results_file(stored_run, tmp_path):
         _check_vtk_against(fresh, pvd)
 
 
-def _read_xdmf(xmf):
-    """Every step of an XDMF file through VTK's XDMF reader: [(t, points, point data, cell data,
-    cell types)], read in a shuffled order (the reader caches geometry between steps)."""
-    from vtkmodules.util.numpy_support import vtk_to_numpy
-    from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline
-    from vtkmodules.vtkIOXdmf2 import vtkXdmfReader
-
-    reader = vtkXdmfReader()
-    reader.SetFileName(str(xmf))
-    reader.UpdateInformation()
-    times = reader.GetOutputInformation(0).Get(vtkStreamingDemandDrivenPipeline.TIME_STEPS())
-    out = [None] * len(times)
-    for k in np.random.default_rng(0).permutation(len(times)):
-        reader.UpdateTimeStep(times[k])
-        d = reader.GetOutputDataObject(0)
-        pd, cd = d.GetPointData(), d.GetCellData()
-        out[k] = (times[k], vtk_to_numpy(d.GetPoints().GetData()).copy(),
-                  {pd.GetArrayName(i): vtk_to_numpy(pd.GetArray(i)).copy() for i in range(pd.GetNumberOfArrays())},
-                  {cd.GetArrayName(i): vtk_to_numpy(cd.GetArray(i)).copy() for i in range(cd.GetNumberOfArrays())},
-                  [d.GetCellType(i) for i in range(d.GetNumberOfCells())],
-                  [[d.GetCell(i).GetPointId(j) for j in range(d.GetCell(i).GetNumberOfPoints())]
-                   for i in range(d.GetNumberOfCells())])
-    return out
-
-
 def _check_xdmf_against(result, xmf):
-    series = _read_xdmf(xmf)
+    series = read_xdmf(xmf)
     assert [s[0] for s in series] == list(result.t)
     ne = sum(c.shape[0] for c in result.conn)
     vtk_types = {1: 4, 2: 21, 3: 4}  # VTK_POLY_LINE, VTK_QUADRATIC_EDGE, VTK_POLY_LINE
@@ -207,7 +183,7 @@ def test_section_force_of_a_static_cantilever(tmp_path, fmt):
     if fmt == "vtu":
         force = meshio.read(_read_pvd(out)[-1][1]).cell_data["force"][0]  # the linear elements
     else:
-        force = _read_xdmf(out)[-1][3]["force_gp1"][res.info["group_elements"][0]]
+        force = read_xdmf(out)[-1][3]["force_gp1"][res.info["group_elements"][0]]
     assert np.allclose(force, P, rtol=0, atol=1e-9 * np.linalg.norm(P))
 
 

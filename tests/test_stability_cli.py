@@ -85,10 +85,22 @@ def test_buckling_from_a_model_file(column, tmp_path, capsys):
         assert [cp["kind"] for cp in res.info["critical_points"]] == ["buckling"] * 2
     code, out, err = run(capsys, "plot", tmp_path / "b.h5")  # a buckling result: its modes
     assert code == 0 and (tmp_path / "b_modes.png").exists()
-    code, out, err = run(capsys, "export", tmp_path / "b.h5", "--vtk", tmp_path / "vtk")
+    code, out, err = run(capsys, "export", tmp_path / "b.h5", "--vtk", tmp_path / "vtk")  # XDMF
     assert code == 0
-    text = next((tmp_path / "vtk").glob("*.vtu")).read_text()
+    text = (tmp_path / "vtk" / "b.xmf").read_text()
     assert 'Name="mode_1"' in text and 'Name="mode_2_rotation"' in text
+    from helpers import read_xdmf  # through VTK's XDMF reader: the modes as stored, bit for bit
+
+    with load_results(tmp_path / "b.h5") as res:
+        modes = [np.asarray(cp["mode"]) for cp in res.info["critical_points"]]
+    for _, _, pd, _, _, _ in read_xdmf(tmp_path / "vtk" / "b.xmf"):
+        for i, mode in enumerate(modes):
+            assert np.array_equal(pd[f"mode_{i + 1}"], mode[:, :3])
+            assert np.array_equal(pd[f"mode_{i + 1}_rotation"], mode[:, 3:])
+    code, out, err = run(capsys, "export", tmp_path / "b.h5", "--vtk", tmp_path / "vtu", "--format", "vtu")
+    assert code == 0
+    head = next((tmp_path / "vtu").glob("*.vtu")).read_bytes()  # binary: the names are in the XML part
+    assert b'Name="mode_1"' in head and b'Name="mode_2_rotation"' in head
 
 
 @pytest.mark.parametrize("setting,fragment", [

@@ -115,11 +115,21 @@ def _cell_means(result, k, ids):
     return out
 
 
-def _step_arrays(result, k, X, ids):
+def _modes(result) -> dict:
+    """Buckling modes and the critical modes of a path: the same arrays on every step, for
+    ParaView's Warp By Vector (``mode_N``: displacements, ``mode_N_rotation``: rotation increments)."""
+    out = {}
+    for i, cp in enumerate(result.info.get("critical_points") or []):
+        mode = np.asarray((cp if isinstance(cp, dict) else cp.as_dict())["mode"], dtype=np.float64)
+        out[f"mode_{i + 1}"], out[f"mode_{i + 1}_rotation"] = mode[:, :3], mode[:, 3:]
+    return out
+
+
+def _step_arrays(result, k, X, ids, modes):
     """(point arrays, cell arrays) of stored step k, {name: (n, 3)} each (cells: also ``element``)."""
     x = np.asarray(result.data["x"][k])
     R = so3.quat_to_matrix(np.asarray(result.data["q"][k]))
-    point = {"displacement": x - X, "velocity": np.asarray(result.data["v"][k]),
+    point = {"displacement": x - X, **modes, "velocity": np.asarray(result.data["v"][k]),
              "angular_velocity": np.asarray(result.data["omega"][k]),
              **{f"t{i + 1}": R[:, :, i] for i in range(3)}}
     cell = {"element": ids}
@@ -206,8 +216,9 @@ def _export_vtu(result, directory, name, overwrite, progress, binary):
               '  <UnstructuredGrid>\n'
               f'    <Piece NumberOfPoints="{X.shape[0]}" NumberOfCells="{ids.size}">\n')
     entries = []
+    modes = _modes(result)
     for k in iterate(range(len(t)), "VTK export", unit="step", enabled=progress):
-        x, point, cell = _step_arrays(result, k, X, ids)
+        x, point, cell = _step_arrays(result, k, X, ids, modes)
         if binary:
             app = _Appended()
 
@@ -348,6 +359,10 @@ def _export_xdmf(result, directory, name, overwrite, progress):
         with h5py.File(tmp, "w") as s:
             s["topology"] = topology
             s["X"] = X
+            modes = _modes(result)
+            if modes:  # (n_modes, n, 6): the same on every step
+                s["modes"] = np.stack([np.hstack([modes[f"mode_{i + 1}"], modes[f"mode_{i + 1}_rotation"]])
+                                       for i in range(len(modes) // 2)])
             s["element"] = np.arange(ne, dtype=np.int64)
             T = s.create_dataset("triads", (nt, n, 9), dtype=np.float32,
                                  chunks=(max(1, min(nt, (1 << 20) // (36 * n + 1))), n, 9))
@@ -374,6 +389,7 @@ def _export_xdmf(result, directory, name, overwrite, progress):
         src = {k: _h5_item(heavy, f"/fields/{k}", shp, np.float64) for k, shp in shapes.items()}
         triads = _h5_item(side.name, "/triads", (nt, n, 9), np.float32)
         Xitem = _h5_item(side.name, "/X", (n, 3), np.float64)
+        modes_item = _h5_item(side.name, "/modes", (len(modes) // 2, n, 6), np.float64) if modes else ""
         nq = shapes["strain"][2] if sections else 0
         topo = (f'<Topology TopologyType="Mixed" NumberOfElements="{ne}">'
                 f'{_h5_item(side.name, "/topology", (topology.size,), np.int64)}</Topology>')
@@ -387,9 +403,12 @@ def _export_xdmf(result, directory, name, overwrite, progress):
             xk = _slab((k, 0, 0), (1, n, 3), shapes["x"], src["x"], f"x[{k}]")
             disp = (f'<DataItem ItemType="Function" Function="$0 - $1" Dimensions="{n} 3">'
                     f'{_slab((k, 0, 0), (1, n, 3), shapes["x"], src["x"])}{Xitem}</DataItem>')
-            attrs = [point("displacement", disp),
-                     point("velocity", _slab((k, 0, 0), (1, n, 3), shapes["v"], src["v"])),
-                     point("angular_velocity", _slab((k, 0, 0), (1, n, 3), shapes["omega"], src["omega"]))]
+            attrs = [point("displacement", disp)]
+            for i in range(len(modes) // 2):
+                for nm, c in ((f"mode_{i + 1}", 0), (f"mode_{i + 1}_rotation", 3)):
+                    attrs.append(point(nm, _slab((i, 0, c), (1, n, 3), (len(modes) // 2, n, 6), modes_item)))
+            attrs += [point("velocity", _slab((k, 0, 0), (1, n, 3), shapes["v"], src["v"])),
+                      point("angular_velocity", _slab((k, 0, 0), (1, n, 3), shapes["omega"], src["omega"]))]
             attrs += [point(f"t{i + 1}", _slab((k, 0, 3 * i), (1, n, 3), (nt, n, 9), triads)) for i in range(3)]
             attrs.append(element)
             for g in range(nq):
