@@ -620,7 +620,7 @@ def cmd_view(args) -> int:
         page = view.write_view(result, out, node=args.node, color=args.color, title=Path(args.results).name, **kw)
     except ValueError as e:  # e.g. a section quantity of a run without section results
         raise UserError(f"{args.results}: {e}") from None
-    print(page)
+    _print(page)
     if args.open:
         import webbrowser
 
