@@ -37,9 +37,12 @@ def test_modes_round_trip_and_tools(tmp_path, capsys):
     assert main(["animate", str(path), "--mode", "2", "-o", str(tmp_path / "m2.gif")]) == 0
     assert (tmp_path / "m2.gif").stat().st_size > 1000
     assert main(["plot", str(path), "-o", str(tmp_path / "shapes.png")]) == 0
-    assert main(["export", str(path), "--vtk", str(tmp_path / "vtk"), "--mode", "1"]) == 0
-    pvd = (tmp_path / "vtk" / "mode1.pvd").read_text()
-    assert pvd.count("<DataSet") == 25  # one period in 24 frames, both ends
+    assert main(["export", str(path), "--vtk", str(tmp_path / "vtk"), "--mode", "1"]) == 0  # XDMF
+    xmf = (tmp_path / "vtk" / "mode1.xmf").read_text()
+    assert xmf.count("<Time ") == 25  # one period in 24 frames, both ends
+    assert main(["export", str(path), "--vtk", str(tmp_path / "vtu"), "--mode", "1", "--format", "vtu"]) == 0
+    pvd = (tmp_path / "vtu" / "mode1.pvd").read_text()
+    assert pvd.count("<DataSet") == 25
     assert main(["export", str(path), "--csv", "-o", str(tmp_path / "modes.csv")]) == 0
     table = np.loadtxt(tmp_path / "modes.csv", delimiter=",", skiprows=1)
     assert np.allclose(table[:, 1], m.frequency_hz)
