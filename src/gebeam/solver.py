@@ -683,8 +683,7 @@ ENERGY_JUMP = 1.0  # a step's energy error may not exceed all the energy the run
 
 def _energy(system: System, state: State) -> float:
     """Kinetic + strain energy of ``state`` (as :class:`Recorder` stores it)."""
-    system.begin(want_K=False)
-    strain, _, _ = system.internal(state, want_K=False)
+    strain = system.strain_energy(state)
     p = system._nodal_momenta(state)
     e_rot = float(np.einsum("ni,nij,nj->", state.W, system.disc.J_node, state.W))
     return float(strain) + 0.5 * (float(np.vdot(p, state.v)) + e_rot)

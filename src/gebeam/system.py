@@ -487,15 +487,18 @@ class System:
         ir = self.rot_inertia(state, D, ca, cv, mu_w, want_K, add_blocks=False)
         ru = rr = iu = 0.0
         first = self._sweep_first_writers(want_K)
+        e = 0.0
         for k, g in enumerate(self.disc.groups):
             Qg, Kg = state.gauss[k]
-            _, du, dr, di = kernels.beam_internal(
+            de, du, dr, di = kernels.beam_internal(
                 state.x, g.conn, Qg, Kg, g.K0, g.Gamma0, g.N, g.dNds, g.wJ, g.C, self.dof0,
                 self.fixed, self.r, self.K, self.block_bandwidth, want_K, self._empty_sect, g.Me, vec, ca + mu_v * cv,
                 self._Kn, self._rot_own[k], first[k], *self.couplings[k])
+            e += de
             ru += du
             rr += dr
             iu += di
+        self.last_strain_energy = (e, state, state.x.sum())  # see strain_energy
         if self._loose.size or self._point_conn.size:
             iu += self._nodal_extras(vec, ca + mu_v * cv, want_K)
         return ru + iu, rr + ir
@@ -519,6 +522,16 @@ class System:
             self.tangent_for_adding()
         return kernels.mass_apply(self._point_conn, self._point_Me, vec, coef, self.dof0, self.fixed, self.r,
                                   self.K, self.block_bandwidth, want_K, self._empty_me, self._empty_me)
+
+    def strain_energy(self, state: State) -> float:
+        """The strain energy of ``state``: from the last element sweep of :meth:`internal_inertia`
+        where that was of this state in this configuration (a time step's last Newton evaluation
+        is of its converged state), else from a sweep of its own."""
+        e, st, xs = getattr(self, "last_strain_energy", (0.0, None, 0.0))
+        if st is state and xs == state.x.sum():
+            return float(e)
+        self.begin(want_K=False)
+        return float(self.internal(state, want_K=False)[0])
 
     def rot_inertia(self, state: State, D, ca, cv, mu_w, want_K=True, add_blocks=True):
         """Add the nodal rotational inertia and angular damping (:func:`gebeam.kernels.rot_inertia`);
