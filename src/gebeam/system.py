@@ -225,6 +225,8 @@ class System:
         self._point_conn = carriers.reshape(-1, 1).astype(np.int64)
         self._point_Me = np.ascontiguousarray(pm[carriers].reshape(-1, 1, 1))
         self._no_own = np.zeros((0, 0), dtype=np.bool_)
+        self._updates = 0  # configuration updates made (strain_energy's check)
+        self.last_strain_energy = (0.0, None, -1)
         # the first writer of every block in the element sweeps (groups in turn, elements, node pairs
         # a, b in order): _first_writers[k][e, a, b], for kernels.beam_internal to set the block there
         # and add it elsewhere; a condensed element's couplings have one writer each
@@ -498,7 +500,7 @@ class System:
             ru += du
             rr += dr
             iu += di
-        self.last_strain_energy = (e, state, state.x.sum())  # see strain_energy
+        self.last_strain_energy = (e, state, self._updates)  # see strain_energy
         if self._loose.size or self._point_conn.size:
             iu += self._nodal_extras(vec, ca + mu_v * cv, want_K)
         return ru + iu, rr + ir
@@ -527,8 +529,8 @@ class System:
         """The strain energy of ``state``: from the last element sweep of :meth:`internal_inertia`
         where that was of this state in this configuration (a time step's last Newton evaluation
         is of its converged state), else from a sweep of its own."""
-        e, st, xs = getattr(self, "last_strain_energy", (0.0, None, 0.0))
-        if st is state and xs == state.x.sum():
+        e, st, updates = self.last_strain_energy
+        if st is state and updates == self._updates:  # no update since that sweep
             return float(e)
         self.begin(want_K=False)
         return float(self.internal(state, want_K=False)[0])
@@ -805,6 +807,7 @@ class System:
 
     def update(self, state: State, dx):
         """Multiplicative configuration update with nodal increments dx (n, 6)."""
+        self._updates += 1
         dx = np.ascontiguousarray(dx)
         kernels.update_nodes(state.x, state.q, dx)
         for k, g in enumerate(self.disc.groups):
