@@ -127,6 +127,21 @@ def tidy(fig):
     return fig
 
 
+def _series_arguments(result, quantities, labels, styles):
+    """The results (a list), the quantities (checked against ``QUANTITIES``) and the line styles of
+    a plot of histories, the labels checked against the results."""
+    from .results import QUANTITIES
+
+    results = _as_list(result)
+    qs = _quantities(quantities)
+    for q in qs:
+        if q not in QUANTITIES:
+            raise KeyError(f"unknown quantity {q!r}; choose from {', '.join(QUANTITIES)}")
+    if labels is not None and len(labels) != len(results):
+        raise ValueError(f"{len(labels)} labels for {len(results)} results")
+    return results, qs, list(styles) if styles is not None else ["-", "--", "-.", ":"]
+
+
 def _as_list(results):
     if isinstance(results, (list, tuple)):
         return list(results)
@@ -152,16 +167,7 @@ def plot_history(result, node, quantities, path, labels: Sequence[str] | None = 
 
     A node set of several nodes draws one line per node.  Returns the path written.
     """
-    from .results import QUANTITIES
-
-    results = _as_list(result)
-    qs = _quantities(quantities)
-    for q in qs:
-        if q not in QUANTITIES:
-            raise KeyError(f"unknown quantity {q!r}; choose from {', '.join(QUANTITIES)}")
-    if labels is not None and len(labels) != len(results):
-        raise ValueError(f"{len(labels)} labels for {len(results)} results")
-    styles = list(styles) if styles is not None else ["-", "--", "-.", ":"]
+    results, qs, styles = _series_arguments(result, quantities, labels, styles)
     fig = _figure((7.0, 2.0 + 1.9 * len(qs)))
     axes = fig.subplots(len(qs), 1, sharex=True, squeeze=False)[:, 0]
     for ax, q in zip(axes, qs):
@@ -192,16 +198,7 @@ def plot_path(result, node, quantities, path, labels: Sequence[str] | None = Non
     """Equilibrium paths: the load factor against each of ``quantities`` at ``node`` (one panel
     per quantity), the located limit points and bifurcations marked; ``result`` may be a list of
     path results drawn over each other (e.g. dead against follower load).  Returns the path."""
-    from .results import QUANTITIES
-
-    results = _as_list(result)
-    qs = _quantities(quantities)
-    for q in qs:
-        if q not in QUANTITIES:
-            raise KeyError(f"unknown quantity {q!r}; choose from {', '.join(QUANTITIES)}")
-    if labels is not None and len(labels) != len(results):
-        raise ValueError(f"{len(labels)} labels for {len(results)} results")
-    styles = list(styles) if styles is not None else ["-", "--", "-.", ":"]
+    results, qs, styles = _series_arguments(result, quantities, labels, styles)
     fig = _figure((4.2 * len(qs) + 1.0, 4.5))
     axes = fig.subplots(1, len(qs), sharey=True, squeeze=False)[0]
     for ax, q in zip(axes, qs):
