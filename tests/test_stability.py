@@ -288,3 +288,74 @@ def test_spherical_constraint():
     k = int(np.argmax(res.load_factor)) - 3
     st = gb.solve_static(lee_frame(), load_factors=[res.load_factor[k]], max_cuts=10)
     np.testing.assert_allclose(res.x[k], st.x[-1], atol=1e-8 * 120)
+
+
+# ---------------------------------------------------------------------------- the deep arch
+def deep_arch(ne=20, EA=1e8):
+    """The clamped-hinged deep circular arch of DaDeppo & Schmidt (1975): radius R = 100, opening
+    215 degrees symmetric about the apex, hinged at one end (here the left, at 197.5 degrees) and
+    clamped at the other, a point load P down at the apex; EI = 1e6 and a load at unit factor of
+    EI / R^2, so the load factor is P R^2 / EI.  DaDeppo & Schmidt's rod is inextensible and shear
+    rigid: EA = GA = 1e8 (EA R^2 / EI = 1e6) leaves an extensibility effect of 2e-5 on the limit
+    load (measured against EA = 1e10), far below the tolerances below."""
+    R, EI = 100.0, 1e6
+    a0 = np.radians(90 + 107.5)
+    sec = gb.Section(EA=EA, GA1=EA, GA2=EA, EI1=EI, EI2=EI, GJ=EI)
+    arc = gb.Arc("a", (R * np.cos(a0), R * np.sin(a0), 0), (0, 0, 0), -np.radians(215), n_elements=ne, order=2,
+                 section=sec)
+    return gb.Model(beams=[arc], supports=[gb.Hinge("a.start", "z"), gb.Clamped("a.end"), PLANE],
+                    loads=[gb.PointLoad("apex", force=(0, -EI / R**2, 0))],
+                    node_sets=[gb.NodeSet("apex", near=(0, R, 0))])
+
+
+def _distance_to_curve(points, curve, scale):
+    """Distance of each of ``points`` (k, 2) to the polyline ``curve`` (m, 2), both divided by the
+    axes' ranges ``scale`` (2,): the distance in fractions of a figure's axes."""
+    P, Q = curve / scale, points / scale
+    A, d = P[:-1], np.diff(P, axis=0)
+    t = np.clip(np.einsum("qij,ij->qi", Q[:, None] - A[None], d) / np.einsum("ij,ij->i", d, d), 0, 1)
+    return np.min(np.linalg.norm(Q[:, None] - (A[None] + t[..., None] * d[None]), axis=-1), axis=1)
+
+
+# DaDeppo & Schmidt's load-deflection curves of the apex (load factor P R^2 / EI against the
+# deflections over R, vertical and horizontal), every third point of their digitisation in
+# AeroBeams.jl (test/referenceData/pinnedClampedArch), through the limit point and past it
+ARCH_V = np.array([[0, 0.02471, 0.04878, 0.0797, 0.1099, 0.1417, 0.1846, 0.2487, 0.307, 0.3738, 0.4599, 0.5487,
+                    0.6406, 0.7257, 0.816, 0.9103, 0.9922, 1.052, 1.106, 1.149, 1.181, 1.194, 1.198],
+                   [0, 0.6328, 1.214, 1.856, 2.362, 2.845, 3.358, 3.933, 4.361, 4.79, 5.296, 5.779, 6.27, 6.712,
+                    7.192, 7.762, 8.276, 8.628, 8.895, 8.936, 8.566, 8.105, 7.696]]).T
+ARCH_H = np.array([[0, 0.01725, 0.04186, 0.06444, 0.1005, 0.1427, 0.1921, 0.25, 0.3193, 0.3881, 0.4565, 0.5136,
+                    0.5535, 0.5782, 0.5931, 0.618, 0.6342, 0.6413],
+                   [0, 0.7603, 1.471, 1.996, 2.588, 3.168, 3.76, 4.33, 4.898, 5.513, 6.245, 6.971, 7.723, 8.361,
+                    8.795, 8.899, 8.424, 7.611]]).T
+
+
+def test_snap_through_of_the_deep_arch():
+    """The deep arch's snap-through against its published curve.  Limit load: P_cr R^2 / EI = 8.97
+    (DaDeppo & Schmidt, J. Appl. Mech. 42 (1975) 894-896, the inextensible elastica; reproduced by
+    Simo & Vu-Quoc, Comput. Methods Appl. Mech. Engrg. 58 (1986) 79-116, sec. 7.3: 905.28 for
+    EI = 1e6, R = 100 with 40 linear elements).  Computed 8.97549 with 20 quadratic elements,
+    8.97306 with 40 (the h^4 convergence of the limit load: 9.0191, 8.9757, 8.9733 with 10, 20, 40,
+    differences in the ratio 18; Richardson: 8.9731, so this mesh's error is 2.7e-4).  Tolerance
+    0.2%: the published value's three digits carry 0.06% if rounded, 0.11% if truncated, plus the
+    2.7e-4 of the mesh.  The path: every point of the published curves (vertical and horizontal
+    apex deflection) lies within 1.5% of the figure's axes of the computed one -- reading a
+    printed figure is good to about 1% of its axes; the largest distances measured are 0.5%
+    (vertical) and 1.1% (horizontal, near the origin where the curve is steep).  At the limit point
+    the apex has gone down 1.137 R and sideways 0.611 R (towards the hinge), the published curve's
+    peak at 1.135 R, 0.61 R; past it the tangent has one negative eigenvalue, the load falls (the
+    snap-through) to a second limit point below zero (-0.7311, 20 elements; -0.7305, 40)."""
+    R = 100.0
+    res = gb.solve_path(deep_arch(), initial_increment=2.0, max_steps=200, stop_dof=("apex", "uy"),
+                        stop_value=-1.3 * R)
+    assert res.info["stop"] == "uy of apex reached -130"
+    top, bottom = res.info["critical_points"]
+    assert top.kind == "limit" and bottom.kind == "limit"
+    assert top.load_factor == pytest.approx(8.97, rel=2e-3)
+    assert bottom.load_factor < -0.7
+    lam, v, h = res.load_factor, -res.history("apex", "uy") / R, -res.history("apex", "ux") / R
+    assert v[top.step] == pytest.approx(1.135, abs=0.012) and h[top.step] == pytest.approx(0.61, abs=0.007)
+    assert np.all(res.n_negative[:top.step + 1] == 0) and np.all(res.n_negative[top.step + 1:bottom.step + 1] == 1)
+    up = slice(0, bottom.step + 1)  # the published curves reach past the first limit point, not to the second
+    assert np.max(_distance_to_curve(ARCH_V, np.column_stack([v[up], lam[up]]), np.array([1.2, 9.0]))) < 0.015
+    assert np.max(_distance_to_curve(ARCH_H, np.column_stack([h[up], lam[up]]), np.array([0.65, 9.0]))) < 0.015
