@@ -207,6 +207,8 @@ def test_symmetric_part_and_asymmetry_from_the_band():
 def test_bad_settings():
     with pytest.raises(ValueError, match="control"):
         gb.PathSettings(control="riks")
+    with pytest.raises(ValueError, match="constraint must be one of 'crisfield', 'riks', 'ramm'"):
+        gb.PathSettings(constraint="plane")
     with pytest.raises(ValueError, match="control_dof"):
         gb.PathSettings(control="displacement")
     with pytest.raises(ValueError, match="stop_dof"):
@@ -232,7 +234,8 @@ def test_prescribed_motion_drives_the_path():
         np.testing.assert_allclose(res.x[k], st.x[-1], atol=1e-8)
 
 
-def test_snap_through_of_the_von_mises_truss():
+@pytest.mark.parametrize("constraint", ["crisfield", "riks", "ramm"])
+def test_snap_through_of_the_von_mises_truss(constraint):
     """Snap-through of the shallow two-bar (von Mises) truss, exact: by symmetry one bar from a
     hinge at (0, 0) to the apex at (a, h), which moves only vertically; the bar stays straight
     (its Euler load is twenty times the largest axial force), so its axial force is EA (L / L0 -
@@ -240,7 +243,8 @@ def test_snap_through_of_the_von_mises_truss():
     is P = EA (1 - L / L0) (h - w) / L, L = sqrt(a^2 + (h - w)^2).  The path goes over the limit
     point, through the flat position (P = 0 at w = h) and the inverted one's (w = 2 h) into
     tension; every point on the exact curve to 1e-8 of the limit load (Newton's tolerance), the
-    limit load within 1e-8 and its sign changes of the stability indicator there."""
+    limit load within 1e-8 and its sign changes of the stability indicator there -- with each of
+    the constraints: Crisfield's cylinder, Riks' normal plane and Ramm's updated normal plane."""
     a, h, EA = 1.0, 0.1, 1.0
     L0 = np.hypot(a, h)
     sec = gb.Section(EA=EA, GA1=1e3, GA2=1e3, EI1=EA * L0**2 / 50, EI2=EA * L0**2 / 50, GJ=1.0)
@@ -248,7 +252,7 @@ def test_snap_through_of_the_von_mises_truss():
     model = gb.Model(beams=[bar], supports=[gb.Hinge("bar.start", "z"), gb.Support("bar.end", ("ux",)), PLANE],
                      loads=[gb.PointLoad("bar.end", force=(0, -1e-4, 0))])
     res = gb.solve_path(model, initial_increment=0.2, max_steps=200, stop_dof=("bar.end", "uy"),
-                        stop_value=-2.5 * h)
+                        stop_value=-2.5 * h, constraint=constraint)
     w = -res.history("bar.end", "uy")
     L = np.hypot(a, h - w)
     exact = EA * (1 - L / L0) * (h - w) / L / 1e-4
@@ -359,3 +363,32 @@ def test_snap_through_of_the_deep_arch():
     up = slice(0, bottom.step + 1)  # the published curves reach past the first limit point, not to the second
     assert np.max(_distance_to_curve(ARCH_V, np.column_stack([v[up], lam[up]]), np.array([1.2, 9.0]))) < 0.015
     assert np.max(_distance_to_curve(ARCH_H, np.column_stack([h[up], lam[up]]), np.array([0.65, 9.0]))) < 0.015
+
+
+@pytest.mark.parametrize("constraint", ["riks", "ramm"])
+def test_normal_plane_constraints_trace_the_same_path(constraint):
+    """Riks' normal plane (the corrections orthogonal to the predictor, Riks 1979) and Ramm's
+    updated normal plane (orthogonal to the step's increment so far, Ramm 1981) trace Lee's frame
+    through both limit points and the snap-back between them: the same limit loads as Crisfield's
+    cylinder (1e-12: the bisection brackets the maximum to 1e-7 of a step, where the load is
+    stationary), and every point on the cylinder's path.  The measure of "on the path" is the
+    distance (deflections over L, the load factor as it is) of each point to the polyline through
+    the cylinder's points, which is itself off the curve by its chords' sagitta; the bound is that
+    polyline's own interpolation error, the largest distance of one of its points from the chord
+    through its two neighbours (measured at most 5.4e-4 against a bound of 1.2e-3)."""
+    kw = dict(initial_increment=0.3, max_steps=200, stop_dof=("P", "uy"), stop_value=-62.0)
+    ref = gb.solve_path(lee_frame(), **kw)
+    res = gb.solve_path(lee_frame(), constraint=constraint, **kw)
+    assert res.info["stop"] == "uy of P reached -62"
+    assert [cp.kind for cp in res.info["critical_points"]] == ["limit", "limit"]
+    for cp, cp0 in zip(res.info["critical_points"], ref.info["critical_points"]):
+        assert cp.load_factor == pytest.approx(cp0.load_factor, rel=1e-12)
+
+    def curve(r, dof):
+        return np.column_stack([-r.history("P", dof) / 120, r.load_factor])
+
+    for dof in ("uy", "ux"):
+        c = curve(ref, dof)
+        chord, off = c[2:] - c[:-2], c[1:-1] - c[:-2]  # each point against the chord of its neighbours
+        bound = np.max(np.abs(chord[:, 0] * off[:, 1] - chord[:, 1] * off[:, 0]) / np.linalg.norm(chord, axis=1))
+        assert np.max(_distance_to_curve(curve(res, dof), c, np.ones(2))) < bound

@@ -105,6 +105,7 @@ def test_buckling_from_a_model_file(column, tmp_path, capsys):
 
 @pytest.mark.parametrize("setting,fragment", [
     ("analysis.path.control=riks", "analysis.path.control: 'riks' is not one of"),
+    ("analysis.path.constraint=plane", "analysis.path.constraint: 'plane' is not one of 'crisfield', 'riks'"),
     ('analysis.path.stop_dof=["c.tip", "uy"]', "analysis.path.stop_dof: undefined node set 'c.tip'"),
     ('analysis.path.stop_dof=["c.end", "rz"]', "analysis.path.stop_dof: the DOF must be ux, uy or uz"),
     ('analysis.path.stop_dof=["c.end", "uy"]', "analysis.path: path stop_dof and stop_value go together"),

@@ -37,6 +37,17 @@ with ``Dlambda = 0``, corrected on the cylinder (1) around the bifurcation point
 the secondary branch (the primary one crosses the cylinder in the direction of ``b``, orthogonal
 to the mode's).
 
+Instead of (1), ``constraint="riks"`` keeps every correction ``(dx, dlambda)`` of a step orthogonal
+to its predictor ``(dx0, dlambda0)``, so the iterates stay in the plane normal to it through its
+tip (Riks 1979), and ``constraint="ramm"`` orthogonal to the step's increment so far, the plane
+turning with it (Ramm 1981, the updated normal plane):
+
+    (Dx - dx0) . dx0 + psi^2 (b0 . b0)_W (Dlambda - dlambda0) dlambda0 = 0                  (1a)
+    dx . Dx + psi^2 (b0 . b0)_W dlambda Dlambda = 0                                          (1b)
+
+both linear in ``dlambda``: no root to choose, and no miss of the cylinder, but the step's end lies
+further than ``ds`` from its start where the path curves.
+
 Displacement control (``control="displacement"``) replaces (1) by ``Du_j = ds`` on one named DOF.
 
 >>> import gebeam as gb
@@ -64,13 +75,16 @@ from .results import Result
 from .solver import ConvergenceError, Recorder, _add_timings, _finite, _settings
 from .system import State, System
 
-__all__ = ["PathSettings", "solve_path", "CriticalPoint", "PATH_FIELDS", "POINT_KINDS"]
+__all__ = ["PathSettings", "solve_path", "CriticalPoint", "PATH_FIELDS", "POINT_KINDS", "CONSTRAINTS"]
 
 # per stored step of a path, besides the fields every result has (t is the load factor too)
 PATH_FIELDS = ("load_factor", "arc_length", "n_negative", "det_sign", "point_kind")
 POINT_KINDS = {0: "regular", 1: "limit", 2: "bifurcation", 3: "buckling"}
 _KIND_CODE = {v: k for k, v in POINT_KINDS.items()}
 
+#: the arc-length constraints: Crisfield's cylinder (psi = 0) or sphere (psi > 0), eq. (1); Riks'
+#: plane normal to the predictor, eq. (1a); Ramm's plane normal to the step's increment so far, eq. (1b)
+CONSTRAINTS = ("crisfield", "riks", "ramm")
 BIFURCATION_TOL = 1e-4  # |phi . q| / (|phi| |q|) below this: the mode does no work on the loads
 BISECTION_TOL = 1e-7  # bisection ends when the bracket is this fraction of the step's arc length
 MAX_BISECTIONS = 40
@@ -88,7 +102,10 @@ class PathSettings:
     step lands on it), at a path length ``max_path_length`` or when the DOF ``stop_dof =
     (node set, dof)`` reaches ``stop_value``, whichever comes first.  ``control``: "arc-length"
     or "displacement" (``control_dof = (node set, dof)`` moves by ``ds`` a step, in the model's
-    units, sign included).  ``psi``: 0 cylindrical, > 0 spherical (eq. 1).  ``critical_points``:
+    units, sign included).  ``constraint``: "crisfield" (eq. 1: ``psi`` 0 cylindrical, > 0
+    spherical), "riks" (the plane normal to the predictor through its tip, eq. 1a) or "ramm" (the
+    plane normal to the step's increment so far, eq. 1b; ``psi`` weights the load's component of
+    the planes' normal).  ``critical_points``:
     detect and locate them; ``branch_switch``: leave the first simple bifurcation along its
     mode (``branch_direction`` +1 or -1), its first step ``branch_step`` long (the scaled norm of
     eq. 1: a rotation of 0.05 rad or a displacement of 5% of the model's size; the primary path's
@@ -108,6 +125,7 @@ class PathSettings:
     stop_value: float | None = None
     control: str = "arc-length"
     control_dof: tuple | None = None
+    constraint: str = "crisfield"
     psi: float = 0.0
     max_cuts: int = 10
     critical_points: bool = True
@@ -119,6 +137,9 @@ class PathSettings:
     def __post_init__(self):
         if self.control not in ("arc-length", "displacement"):
             raise ValueError(f"path control must be 'arc-length' or 'displacement', not {self.control!r}")
+        if self.constraint not in CONSTRAINTS:
+            raise ValueError(f"path constraint must be one of {', '.join(map(repr, CONSTRAINTS))}, "
+                             f"not {self.constraint!r}")
         if self.control == "displacement" and self.control_dof is None:
             raise ValueError("displacement control needs control_dof = (node set, dof)")
         for k in ("initial_increment",):
@@ -308,6 +329,21 @@ class _Path:
                 if b[node, k] == 0.0:
                     raise np.linalg.LinAlgError("the controlled DOF does not respond to the load")
                 dlam = (ds - D[node, k] - a[node, k]) / b[node, k]
+            elif self.s.constraint != "crisfield":
+                # a plane: Riks' normal to the predictor t = (dx0, dlam0) through its tip, (D + a +
+                # dlam b - dx0) . dx0 + psi2 (Dl + dlam - dlam0) dlam0 = 0 (1a); Ramm's normal to
+                # the increment so far, the correction orthogonal to it, (a + dlam b) . D + psi2
+                # dlam Dl = 0 (1b) -- both linear in dlam
+                if self.s.constraint == "riks":
+                    n, nl = dx0, dlam0
+                    g = self.dot(D + a - dx0, n) + psi2 * (Dl - dlam0) * nl
+                else:
+                    n, nl = D, Dl
+                    g = self.dot(a, n)
+                den = self.dot(b, n) + psi2 * nl
+                if den == 0.0 or not math.isfinite(g / den):
+                    raise np.linalg.LinAlgError("the load's tangent lies in the constraint's plane")
+                dlam = -g / den
             else:
                 c = D + a
                 a1 = self.dot(b, b) + psi2

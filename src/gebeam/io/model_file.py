@@ -842,7 +842,12 @@ class PathTable(_Table):
     control: Literal["arc-length", "displacement"] = key(PathSettings.control, "the path parameter: Crisfield's "
                                                          "arc length, or the displacement of control_dof")
     control_dof: _NodeDof | None = key(None, "the DOF of displacement control", default_doc="none")
-    psi: Float = key(PathSettings.psi, "load term of the constraint: 0 cylindrical, > 0 spherical", ge=0)
+    constraint: Literal["crisfield", "riks", "ramm"] = key(PathSettings.constraint, "the arc-length constraint: "
+                                                          "Crisfield's cylinder or sphere (psi), Riks' plane "
+                                                          "normal to the predictor, Ramm's plane normal to the "
+                                                          "step's increment")
+    psi: Float = key(PathSettings.psi, "load term of the constraint: 0 cylindrical, > 0 spherical (the plane's "
+                     "load component with riks or ramm)", ge=0)
     max_cuts: Int = key(PathSettings.max_cuts, "halvings of a failed step's arc length", ge=0, le=50)
     critical_points: Bool = key(PathSettings.critical_points, "locate limit points and bifurcations")
     branch_switch: Bool = key(PathSettings.branch_switch, "leave the first simple bifurcation along its mode")
