@@ -21,6 +21,25 @@ O(eps^2) of the stiffness's curvature, is far below the discretisation's.  The c
 alternative, the geometric stiffness of the prebuckling stresses alone (Abaqus' ``*BUCKLE``),
 leaves out the prebuckling deformation's change of the tangent; the two agree where that is small.
 
+Eq. (2) as it stands fails where the prebuckling path turns the sections (a beam bent in its
+plane before it buckles sideways, an arch): the material tangent turns with the nodes' rotations
+``theta`` (``K(x0 + eps u)`` holds ``R C R^T``), so ``K_1`` holds the commutator of the stiff axial
+and shear terms with the rotation, of the order of ``EA theta`` per unit load; the eigenproblem
+(1) is linear in lambda, and the rotation's second order, ``(lambda theta)^2 EA``, which the true
+path's turning keeps in step, is lost -- of the order of the geometric stiffness for a deep beam
+(a cantilever with EI_max / EI_min = 1e4 and EA = 1e6 EI_min / L^2 buckles 0.5% low; one of
+realistic proportions, h / b = 10 and L / h = 20, at 0.22 of its critical load).  So the two
+tangents are first turned back by the nodes' rotations of the prebuckling increment,
+
+    K_1 = [T_+^T K(x0 + eps u) T_+ - T_-^T K(x0 - eps u) T_-] / (2 eps),                   (3)
+
+``T_+- = diag(exp(+-eps theta_i))`` on both the translation and the rotation block of each node
+(identity on nodes with a fixed DOF, where it would mix fixed and free directions).  An orthogonal
+``T(lambda)`` leaves the singular points of ``K(lambda)`` exactly where they were, ``det(T^T K T) =
+det K``; what it changes is what is left for the linear expansion to capture: the stresses' growth,
+not the sections' turning.  Where the prebuckling path turns no section (a straight column) (3)
+is (2); ``corotated=False`` gives (2) as it is.
+
 (1) is solved as ``K_0 phi = mu (-K_1) phi`` for the ``n`` eigenvalues ``mu`` nearest a shift
 (default 0) by shift-invert Arnoldi through the band factorisation
 (:func:`gebeam.eigen.eigen_pairs`); dead loads give a symmetric problem, follower loads a
@@ -60,13 +79,15 @@ class BucklingSettings:
     """Controls of :func:`solve_buckling`: ``n_modes`` eigenpairs nearest ``shift`` (a load
     factor); ``preload_factor``: the base state is the static solution under that factor times
     the model's own loads (0: the reference state), solved in ``preload_steps`` load steps;
-    ``time``: where the loads' amplitudes are evaluated."""
+    ``time``: where the loads' amplitudes are evaluated; ``corotated``: the derivative of the
+    tangent with the nodes' prebuckling rotations taken out (eq. 3; False: eq. 2 as it is)."""
 
     n_modes: int = 3
     shift: float = 0.0
     preload_factor: float = 0.0
     preload_steps: int = 1
     time: float = 0.0
+    corotated: bool = True
 
     def __post_init__(self):
         if int(self.n_modes) != self.n_modes or self.n_modes < 1:
@@ -76,6 +97,44 @@ class BucklingSettings:
         for k in ("shift", "preload_factor", "time"):
             if not np.isfinite(getattr(self, k)):
                 raise ValueError(f"buckling {k} must be finite, got {getattr(self, k)}")
+
+
+def _corotate(K, du):
+    """``T^T K T`` with ``T`` the block diagonal of the nodes' rotations ``exp(du_rot)`` (both the
+    translation and the rotation block of a node turn: they are spatial vectors), identity on every
+    node with a fixed DOF (there ``T`` would mix fixed and free directions) -- eq. (3).
+    Vectorised over the band's diagonals of blocks and the condensed couplings."""
+    from .so3 import quat_from_rotvec, quat_to_matrix
+
+    system = K.system
+    n, bw = system.n_nodes, system.block_bandwidth
+    Q = quat_to_matrix(quat_from_rotvec(du[:, 3:]))  # (n, 3, 3), node order
+    Q[system.fixed_by_node.any(axis=1)] = np.eye(3)
+    T = np.zeros((n, 6, 6))
+    T[:, :3, :3] = T[:, 3:, 3:] = Q
+    Tp = T[np.argsort(system.perm)]  # by position in the system's order
+    B = K.blocks
+    n = B.shape[0]
+    out = np.zeros_like(B)
+    for d in range(-bw, bw + 1):  # block (I, I + d) -> T_I^T K_(I, I+d) T_(I+d)
+        lo, hi = max(0, -d), min(n, n - d)
+        if hi > lo:
+            rows = np.arange(lo, hi)
+            out[rows, bw + d] = np.einsum("nji,njk,nkl->nil", Tp[rows], B[rows, bw + d], Tp[rows + d])
+    couplings = []
+    for g, (Kbi, Kib), c in zip(system.disc.groups, K.couplings, system.condensed):
+        if not c or not Kbi.size:
+            couplings.append((Kbi, Kib))
+            continue
+        ne = len(g.conn)
+        Te = T[g.conn[:, [0, -1]]]  # (ne, 2, 6, 6)
+        Ti = T[g.conn[:, 1:-1]]  # (ne, m, 6, 6)
+        m = Ti.shape[1]
+        Kbi4 = Kbi.reshape(ne, 2, 6, m, 6)
+        Kib4 = Kib.reshape(ne, m, 6, 2, 6)
+        couplings.append((np.einsum("najI,najbk,nbkl->naIbl", Te, Kbi4, Ti).reshape(Kbi.shape),
+                          np.einsum("najI,najbk,nbkl->naIbl", Ti, Kib4, Te).reshape(Kib.shape)))
+    return type(K)(system, out, couplings)
 
 
 def solve_buckling(model: Model, settings: BucklingSettings | None = None, preload: Model | None = None,
@@ -138,7 +197,10 @@ def solve_buckling(model: Model, settings: BucklingSettings | None = None, prelo
     plus, minus = base.copy(), base.copy()
     system.update(plus, eps * u)
     system.update(minus, -eps * u)
-    K1 = (tangent(plus, f0 + eps) - tangent(minus, f0 - eps)) * (0.5 / eps)  # eq. (2)
+    if s.corotated:  # eq. (3): the nodes' prebuckling rotations taken out of the two tangents
+        K1 = (_corotate(tangent(plus, f0 + eps), eps * u) - _corotate(tangent(minus, f0 - eps), -eps * u)) * (0.5 / eps)
+    else:
+        K1 = (tangent(plus, f0 + eps) - tangent(minus, f0 - eps)) * (0.5 / eps)  # eq. (2)
     mu, vec = eigen_pairs(K0, -K1, s.n_modes, sigma=float(s.shift) - (lam0 if preload is None else 0.0))
     factors = mu + (lam0 if preload is None else 0.0)
     n = system.n_nodes

@@ -869,6 +869,8 @@ class BucklingTable(_Table):
     preload_factor: Float = key(BucklingSettings.preload_factor, "buckling about the static solution under this "
                                 "factor times the loads (0: about the reference state)")
     preload_steps: Int = key(BucklingSettings.preload_steps, "load steps of the preload", ge=1)
+    corotated: Bool = key(BucklingSettings.corotated, "take the nodes' prebuckling rotations out of the "
+                          "derivative of the tangent (docs/stability.md, eq. 3)")
     time: Float = key(BucklingSettings.time, "time at which the amplitudes are evaluated", "time")
 
     def build(self):
