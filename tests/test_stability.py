@@ -392,3 +392,24 @@ def test_normal_plane_constraints_trace_the_same_path(constraint):
         chord, off = c[2:] - c[:-2], c[1:-1] - c[:-2]  # each point against the chord of its neighbours
         bound = np.max(np.abs(chord[:, 0] * off[:, 1] - chord[:, 1] * off[:, 0]) / np.linalg.norm(chord, axis=1))
         assert np.max(_distance_to_curve(curve(res, dof), c, np.ones(2))) < bound
+
+
+def test_path_without_the_stability_indicator():
+    """``critical_points=False``: no inertia counted (n_negative -1) and the next predictor from the
+    last Newton iteration's factorisation instead of a new one at the point -- the path's points
+    are the same equilibria: the last one, landed on load factor 1, equals load stepping there
+    (1e-8 of L: Newton's tolerance), and the load factors equal those of the path with the
+    indicator to 1e-10 (measured 1e-14: the predictors' tangents differ by the effect of the last
+    Newton increment, itself at the tolerance, which shifts the next point along the path by a
+    fraction of it)."""
+    sec = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=1.0, EI2=1.0, GJ=1.0)
+    model = gb.Model(beams=[gb.Line("b", (0, 0, 0), (L, 0, 0), n_elements=8, order=2, section=sec)],
+                     supports=[gb.Clamped("b.start")], loads=[gb.PointLoad("b.end", force=(0, -4.0, 0))])
+    kw = dict(initial_increment=0.2, max_load_factor=1.0, max_steps=30)
+    res = gb.solve_path(model, critical_points=False, **kw)
+    ref = gb.solve_path(model, **kw)
+    assert np.all(res.n_negative == -1) and np.all(res.det_sign == 1) and np.all(ref.n_negative == 0)
+    assert res.load_factor[-1] == pytest.approx(1.0, abs=1e-12)
+    np.testing.assert_allclose(res.x[-1], gb.solve_static(model, n_steps=4).x[-1], atol=1e-8 * L)
+    assert res.n_steps == ref.n_steps
+    np.testing.assert_allclose(res.load_factor, ref.load_factor, rtol=1e-10)

@@ -68,7 +68,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .integrators import _increment_norm, _relative
-from .linalg import SystemMatrix
+from .linalg import Factorization, SystemMatrix
 from .model import DOF_NAMES, Model
 from .newton import TIMED, NewtonSettings, newton
 from .results import Result
@@ -105,8 +105,9 @@ class PathSettings:
     units, sign included).  ``constraint``: "crisfield" (eq. 1: ``psi`` 0 cylindrical, > 0
     spherical), "riks" (the plane normal to the predictor through its tip, eq. 1a) or "ramm" (the
     plane normal to the step's increment so far, eq. 1b; ``psi`` weights the load's component of
-    the planes' normal).  ``critical_points``:
-    detect and locate them; ``branch_switch``: leave the first simple bifurcation along its
+    the planes' normal).  ``critical_points``: detect and locate them (off: no inertia is
+    counted, ``n_negative`` is -1, and the next predictor comes from the last Newton iteration's
+    factorisation, no new one); ``branch_switch``: leave the first simple bifurcation along its
     mode (``branch_direction`` +1 or -1), its first step ``branch_step`` long (the scaled norm of
     eq. 1: a rotation of 0.05 rad or a displacement of 5% of the model's size; the primary path's
     arc length, set by its own stiffness, may be far shorter), the arc length then adapting up to
@@ -255,6 +256,7 @@ class _Path:
         self.psi2 = 0.0  # psi^2 (b0 . b0)_W of eq. (1), set once the first tangent is known
         self.norm = _increment_norm(system)
         self.control = None
+        self._last = None  # (factorisation, b) of the last Newton iteration of correct()
         if settings.control == "displacement":
             node, dof = settings.control_dof
             nodes = system.disc.nodes(node)
@@ -292,10 +294,23 @@ class _Path:
         lu = K.factor()
         b = self.tangent_of(lu, *self.drive(state, lam))
         n_neg = -1
-        if self.conservative:
+        if self.conservative and self.s.critical_points:
             ls = lu if lu.n_negative is not None else symmetric_part(K).factor()
             n_neg = ls.n_negative if ls.n_negative is not None else -1
         return b, lu.det_sign, n_neg, K
+
+    def tangent_after(self, state: State, lam: float, res):
+        """The same at a point :meth:`correct` has just converged to, from its last Newton
+        iteration's factorisation and tangent ``b`` instead of a new assembly and factorisation:
+        those of the iterate before the last update, within Newton's tolerance of the point -- for
+        the next predictor and the determinant's sign alike.  Where the inertia is wanted
+        (conservative loads, critical points on) it needs the symmetric tangent at the point
+        itself (Sylvester), and a solve that took no iteration has no factorisation: then
+        :meth:`tangent`.  Returns (b, det sign, negative count)."""
+        if self._last is None or res.iterations == 0 or (self.conservative and self.s.critical_points):
+            return self.tangent(state, lam)[:3]
+        lu, b = self._last
+        return b, lu.det_sign, -1
 
     # ---------------------------------------------------------------- one constrained solve
     def correct(self, st0: State, lam0: float, dx0, dlam0, ds, psi2, fixed_lam=False):
@@ -305,6 +320,7 @@ class _Path:
         st = st0.copy()
         system.update(st, dx0)
         box = {"lam": lam0 + dlam0, "D": dx0.copy(), "dlam": 0.0}
+        self._last = None
 
         def evaluate(want_K=True):
             system.begin(want_K)
@@ -314,7 +330,9 @@ class _Path:
             return (system.r, None, *_relative(system, ru + fu, rr + fr))
 
         def solve(K, r):
-            lu = system.factor()
+            # the factorisation unchecked: the solve of its two columns is (a backward error, two
+            # band products, per check)
+            lu = Factorization(SystemMatrix(system, system.K, system.couplings), check=False)
             r_node = system.residual_by_node().copy()  # before drive() reassembles
             q, rates = self.drive(st, box["lam"])
             X = lu.solve(np.column_stack([-r_node.reshape(-1), q.reshape(-1)]))
@@ -360,6 +378,7 @@ class _Path:
                     cos = [self.dot(c + r_ * b, D) + psi2 * Dl * (Dl + r_) for r_ in roots]
                     dlam = roots[int(np.argmax(cos))]
             box["dlam"] = dlam
+            box["last"] = (lu, b)
             return a + dlam * b
 
         def update(dx):
@@ -368,6 +387,7 @@ class _Path:
             box["lam"] += box["dlam"]
 
         res = newton(evaluate, solve, update, self.norm, self.ns)
+        self._last = box.get("last")
         st.t = box["lam"]
         return st, box["lam"], box["D"], res
 
@@ -415,8 +435,8 @@ def solve_path(model: Model, settings: PathSettings | None = None, newton=None, 
     Returns a :class:`~gebeam.results.Result` with the path's points as stored steps (``t`` is
     the load factor) and, per point, ``load_factor``, ``arc_length`` (path length so far),
     ``n_negative`` (negative eigenvalues of the tangent, -1 where the loads are not
-    conservative), ``det_sign`` and ``point_kind`` (0 regular, 1 limit, 2 bifurcation: located
-    critical points are stored on the path); ``info["critical_points"]`` lists them as
+    conservative or ``critical_points`` is off), ``det_sign`` and ``point_kind`` (0 regular, 1
+    limit, 2 bifurcation: located critical points are stored on the path); ``info["critical_points"]`` lists them as
     :class:`CriticalPoint`.  Raises :class:`~gebeam.solver.ConvergenceError` (with the path so
     far) if a step fails even at the smallest arc length."""
     s = settings or PathSettings(**kwargs)
@@ -515,7 +535,7 @@ def solve_path(model: Model, settings: PathSettings | None = None, newton=None, 
             ds, cuts, land = ds / 2.0, cuts + 1, False
         info["step_cuts"] += cuts
         info["newton_history"].append(res.residuals)
-        b_new, det_new, neg_new, K_new = path.tangent(new, lam_new)
+        b_new, det_new, neg_new = path.tangent_after(new, lam_new, res)
         step_len = math.sqrt(path.dot(D, D) + psi2 * (lam_new - lam) ** 2)
         f0 = system.external_forces(state, path.t, lam).copy()
         f1 = system.external_forces(new, path.t, lam_new).copy()
