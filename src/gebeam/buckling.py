@@ -34,7 +34,7 @@ tangents are first turned back by the nodes' rotations of the prebuckling increm
     K_1 = [T_+^T K(x0 + eps u) T_+ - T_-^T K(x0 - eps u) T_-] / (2 eps),                   (3)
 
 ``T_+- = diag(exp(+-eps theta_i))`` on both the translation and the rotation block of each node
-(identity on nodes with a fixed DOF, where it would mix fixed and free directions).  An orthogonal
+(identity on nodes with a fixed DOF or a tie, where it would mix fixed and free directions).  An orthogonal
 ``T(lambda)`` leaves the singular points of ``K(lambda)`` exactly where they were, ``det(T^T K T) =
 det K``; what it changes is what is left for the linear expansion to capture: the stresses' growth,
 not the sections' turning.  Where the prebuckling path turns no section (a straight column) (3)
@@ -102,7 +102,7 @@ class BucklingSettings:
 def _corotate(K, du):
     """``T^T K T`` with ``T`` the block diagonal of the nodes' rotations ``exp(du_rot)`` (both the
     translation and the rotation block of a node turn: they are spatial vectors), identity on every
-    node with a fixed DOF (there ``T`` would mix fixed and free directions) -- eq. (3).
+    node with a fixed DOF or a tie (there ``T`` would mix fixed and free directions) -- eq. (3).
     Vectorised over the band's diagonals of blocks and the condensed couplings."""
     from .so3 import quat_from_rotvec, quat_to_matrix
 
@@ -110,6 +110,7 @@ def _corotate(K, du):
     n, bw = system.n_nodes, system.block_bandwidth
     Q = quat_to_matrix(quat_from_rotvec(du[:, 3:]))  # (n, 3, 3), node order
     Q[system.fixed_by_node.any(axis=1)] = np.eye(3)
+    Q[system.ties[0]] = Q[system.ties[2]] = np.eye(3)  # tied nodes: their DOFs' relations stay as they are
     T = np.zeros((n, 6, 6))
     T[:, :3, :3] = T[:, 3:, 3:] = Q
     Tp = T[np.argsort(system.perm)]  # by position in the system's order
