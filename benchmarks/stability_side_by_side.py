@@ -53,7 +53,10 @@ def _run(tree, ne, n_steps):
                PYTHONPATH=os.pathsep.join([os.path.join(tree, "src"), os.getcwd()]))
     out = subprocess.run([sys.executable, "-c", CHILD, str(ne), str(n_steps)], env=env, capture_output=True,
                          text=True, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    if not os.path.realpath(r.pop("file")).startswith(os.path.realpath(tree)):  # the tree's gebeam, not another
+        raise RuntimeError(f"the child did not import gebeam from {tree}")
+    return r
 
 
 def main(argv=None) -> int:
