@@ -492,6 +492,9 @@ class EnergyMomentum:
     def step(self, system: System, s0: State, t1: float, settings: NewtonSettings):
         """Advance from ``s0`` to time ``t1``; returns (state, NewtonResult, spatial Cayley vectors
         of the nodal rotation increments)."""
+        if any(d.kind == "stiffness" for d in system.damping):
+            raise ValueError("energy_momentum does not take stiffness-proportional (strain-rate) damping "
+                             "(damping kind = \"stiffness\"): use newmark or generalized_alpha")
         h = t1 - s0.t
         st = s0.copy()
         st.t = t1

@@ -327,17 +327,21 @@ class Tie:
 
 @dataclass
 class Damping:
-    """Internal damping proportional to velocity (seed eq. 25): a force ``-mu M v`` with M the
-    translational mass (``kind="linear"``) or a moment ``-mu J omega`` with J the rotational
-    inertia (``kind="angular"``), active on the time ``windows`` [(t0, t1), ...] (always if empty)."""
+    """Internal damping: proportional to velocity (seed eq. 25), a force ``-mu M v`` with M the
+    translational mass (``kind="linear"``, mu in 1/time) or a moment ``-mu J omega`` with J the
+    rotational inertia (``kind="angular"``); or proportional to the material strain rates
+    (``kind="stiffness"``, mu in time), the section stresses ``mu C (dGamma/dt, dK/dt)`` with C the
+    section stiffness (Rayleigh's stiffness-proportional damping: a mode of frequency omega gets
+    the damping ratio ``mu omega / 2``; :mod:`gebeam.kernels_damping`).  Active on the time
+    ``windows`` [(t0, t1), ...] (always if empty)."""
 
     mu: float = 0.0
     kind: str = "linear"
     windows: Sequence[Sequence[float]] = ()
 
     def __post_init__(self):
-        if self.kind not in ("linear", "angular"):
-            raise ValueError("damping kind must be 'linear' or 'angular'")
+        if self.kind not in ("linear", "angular", "stiffness"):
+            raise ValueError(f"damping kind must be 'linear', 'angular' or 'stiffness', got {self.kind!r}")
         if not (np.isfinite(self.mu) and self.mu >= 0.0):
             raise ValueError("damping mu must be >= 0 and finite")
         w = [tuple(map(float, x)) for x in self.windows]

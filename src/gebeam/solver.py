@@ -744,15 +744,17 @@ def _finite(state: State) -> bool:
 
 def _damping_force(system: System, state: State):
     """Nodal damping forces and moments (n, 6) at ``state`` (spatial): ``mu_v M v`` (seed eq. 25)
-    and ``mu_w R J W``, the moment of angular damping; their work on the step's displacements and
+    and ``mu_w R J W``, the moment of angular damping, and the strain-rate damping's nodal forces;
+    their work on the step's displacements and
     rotation increments is the dissipated work the results report.  None where no damping acts."""
     mu_v, mu_w = system.damping_coefficients(state.t)
+    fk = system.stiffness_damping_forces(state)  # strain-rate damping (None if not active)
     if not (mu_v or mu_w):
-        return None
-    f = np.zeros((system.n_nodes, 6))
+        return fk
+    f = np.zeros((system.n_nodes, 6)) if fk is None else fk
     if mu_v:
-        f[:, :3] = mu_v * system._nodal_momenta(state)
+        f[:, :3] += mu_v * system._nodal_momenta(state)
     if mu_w:
         R = so3.quat_to_matrix(state.q)
-        f[:, 3:] = mu_w * np.einsum("nij,njk,nk->ni", R, system.disc.J_node, state.W)
+        f[:, 3:] += mu_w * np.einsum("nij,njk,nk->ni", R, system.disc.J_node, state.W)
     return f

@@ -13,7 +13,7 @@ from scipy.linalg import lapack
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-from . import so3
+from . import kernels_damping, so3
 from .compiled import blockband, kernels
 from .linalg import Factorization, SystemMatrix
 from .mesh import Discretization
@@ -501,9 +501,50 @@ class System:
             rr += dr
             iu += di
         self.last_strain_energy = (e, state, self._updates)  # see strain_energy
+        mu_k = self.stiffness_damping_coefficient(state.t)
+        if mu_k:  # strain-rate damping: its own sweep, so the undamped path is the one above
+            _, du, dr = self.strain_rate_damping(state, mu_k, D, cv, 1.0, want_K)
+            iu += du
+            ir += dr
         if self._loose.size or self._point_conn.size:
             iu += self._nodal_extras(vec, ca + mu_v * cv, want_K)
         return ru + iu, rr + ir
+
+    def strain_rate_damping(self, state: State, mu_k: float, D, cv: float, ck: float, want_K=True):
+        """Add the stiffness-proportional (strain-rate) damping forces ``mu_k C (dGamma/dt, dK/dt)``
+        at ``state``'s velocities to the residual and, if ``want_K``, their tangent: ``cv`` and
+        ``D`` (n, 3, 3) give the velocities' dependence on the increments (``dv = cv du``, ``dW =
+        cv D dtheta``), ``ck`` weights the terms of the configuration at held velocities
+        (:mod:`gebeam.kernels_damping`).  Returns (dissipated power, ref_u^2, ref_r^2)."""
+        n = self.n_nodes
+        w, E = np.empty((n, 3)), np.empty((n, 3, 3))
+        kernels_damping.node_rates(state.q, state.W, np.ascontiguousarray(D, dtype=float), float(cv), float(ck), w, E)
+        couplings = self.tangent_for_adding() if want_K else self.couplings
+        power = ru = rr = 0.0
+        for k, g in enumerate(self.disc.groups):
+            Qg, _ = state.gauss[k]
+            p, du, dr = kernels_damping.strain_rate_damping(
+                state.x, state.v, w, E, g.conn, Qg, g.N, g.dNds, g.wJ, g.C, float(mu_k), float(cv), float(ck),
+                self.dof0, self.fixed, self.r, self.K, self.block_bandwidth, want_K, *couplings[k])
+            power += p
+            ru += du
+            rr += dr
+        return power, ru, rr
+
+    def stiffness_damping_forces(self, state: State):
+        """The nodal forces and moments (n, 6) of the strain-rate damping at ``state`` (spatial,
+        node order; zero on fixed DOFs), or None where it is not active: their work on a step's
+        increments is dissipated work (the results' ``damping_work``)."""
+        mu_k = self.stiffness_damping_coefficient(state.t)
+        if not mu_k:
+            return None
+        r = self.r.copy()
+        self.r[:] = 0.0
+        try:
+            self.strain_rate_damping(state, mu_k, self._zero_D(), 0.0, 0.0, want_K=False)
+            return self.residual_by_node().copy()
+        finally:
+            self.r[:] = r
 
     def _nodal_extras(self, vec, coef, want_K):
         """What the element sweep of :meth:`internal_inertia` does not reach: the rotational
@@ -544,6 +585,11 @@ class System:
             self.tangent_for_adding()
         return kernels.rot_inertia(state.q, state.W, state.A, self.disc.J_node, D, ca, cv, mu_w, self.dof0,
                                    self.fixed, self.r, self.K, self.block_bandwidth, want_K, self._Kn, add_blocks)
+
+    def stiffness_damping_coefficient(self, t) -> float:
+        """mu_k: the sum of the stiffness-proportional (strain-rate) damping coefficients active at
+        time t (``Damping(kind="stiffness")``)."""
+        return float(sum(d.mu for d in self.damping if d.kind == "stiffness" and d.active(t)))
 
     def damping_coefficients(self, t):
         """(mu_v, mu_w): the linear and angular velocity-damping coefficients active at time t."""
@@ -599,7 +645,7 @@ class System:
         return su, sr
 
     def inertia(self, state: State, D, ca, cv, want_K=True):
-        """Add translational and rotational inertia and velocity damping at time ``state.t``; return
+        """Add translational and rotational inertia, velocity and strain-rate damping at time ``state.t``; return
         the squared sizes of the inertial forces and moments (the residual's scale)."""
         mu_v, mu_w = self.damping_coefficients(state.t)
         vec = state.a + mu_v * state.v if mu_v else state.a
@@ -610,6 +656,11 @@ class System:
                                      self.K, self.block_bandwidth, want_K, Kbi, Kib)
         iu += self.point_mass_apply(vec, ca + mu_v * cv, want_K)
         ir = self.rot_inertia(state, D, ca, cv, mu_w, want_K)
+        mu_k = self.stiffness_damping_coefficient(state.t)
+        if mu_k:
+            _, du, dr = self.strain_rate_damping(state, mu_k, D, cv, 1.0, want_K)
+            iu += du
+            ir += dr
         return iu, ir
 
     def solve(self):
@@ -679,6 +730,9 @@ class System:
         if np.any(state.W) or np.any(state.A):
             mu_w = self.damping_coefficients(state.t)[1]
             self.rot_inertia(state, self._zero_D(), 0.0, 0.0, mu_w)
+        mu_k = self.stiffness_damping_coefficient(state.t)
+        if mu_k and (np.any(state.v) or np.any(state.W)):  # the strain-rate damping at held velocities
+            self.strain_rate_damping(state, mu_k, self._zero_D(), 0.0, 1.0)
         self.finish()
         return self.matrix()
 
@@ -707,8 +761,9 @@ class System:
         and, per node, the gyroscopic and angular-damping block ``R [skew(W) J - skew(J W) + mu_w
         J] R^T - R J R^T skew(omega)`` of the inertial moment ``R (J A + W x J W + mu_w J W)``
         linearised in spatial rotation increments theta (``dW = R^T theta'``, ``dA = R^T (theta''
-        - omega x theta')``).  Zero for a beam at rest without damping.  Fixed DOFs: zero rows and
-        columns."""
+        - omega x theta')``), and the strain-rate damping's ``mu_k B^T c B`` (``mu_k`` times the
+        material stiffness, :mod:`gebeam.kernels_damping`).  Zero for a beam at rest without
+        damping.  Fixed DOFs: zero rows and columns."""
         mu_v, mu_w = self.damping_coefficients(state.t)
         self.begin()
         for g, (Kbi, Kib) in zip(self.disc.groups, self.tangent_for_adding()):
@@ -724,6 +779,9 @@ class System:
         RJRt = np.einsum("nij,njk,nlk->nil", R, J, R)
         omega = np.einsum("nij,nj->ni", R, state.W)
         self._add_node_blocks(np.einsum("nij,njk,nlk->nil", R, inner, R) - RJRt @ so3.skew(omega))
+        mu_k = self.stiffness_damping_coefficient(state.t)
+        if mu_k:  # the strain-rate damping's d(forces)/d(v, omega): mu_k times the material stiffness at rest
+            self.strain_rate_damping(state, mu_k, np.ascontiguousarray(np.transpose(R, (0, 2, 1))), 1.0, 0.0)
         return self._eliminated()
 
     def _eliminated(self) -> SystemMatrix:

@@ -750,11 +750,15 @@ def _windows_ok(v):
 
 
 class DampingTable(_Table):
-    """Internal damping proportional to velocity (seed eq. 25)."""
+    """Internal damping: proportional to velocity (seed eq. 25), or to the strain rates (stiffness-proportional)."""
 
-    mu: Float = key(doc="damping coefficient", units="1/time", ge=0)
-    kind: Literal["linear", "angular"] = key("linear", "\"linear\": force -mu M v (translational mass); "
-                                             "\"angular\": moment -mu J omega (rotational inertia)")
+    mu: Float = key(doc="damping coefficient (1/time for \"linear\" and \"angular\", time for \"stiffness\")",
+                    units="1/time or time", ge=0)
+    kind: Literal["linear", "angular", "stiffness"] = key(
+        "linear", "\"linear\": force -mu M v (translational mass); \"angular\": moment -mu J omega (rotational "
+        "inertia); \"stiffness\": section stresses mu C (dGamma/dt, dK/dt), C the section stiffness "
+        "(Rayleigh's stiffness-proportional damping: damping ratio mu omega / 2 in a mode of frequency omega; "
+        "not with the energy_momentum integrator)")
     windows: Annotated[list[Annotated[tuple[Float, ...], Field(min_length=2, max_length=2)]],
                        AfterValidator(_windows_ok), _Doc("array of [t0, t1] pairs")] = key(
         [], "active time windows; always active if empty", "time")
@@ -1025,7 +1029,7 @@ class ModelFileTable(_Table):
     supports: list[built(SupportTable)] = key([], "supports, `[[supports]]`")
     prescribed: list[Prescribed] = key([], "prescribed motions, `[[prescribed]]`")
     loads: list[Load] = key([], "loads, `[[loads]]`")
-    damping: list[built(DampingTable)] = key([], "velocity damping, `[[damping]]`")
+    damping: list[built(DampingTable)] = key([], "velocity and strain-rate damping, `[[damping]]`")
     initial_velocity: list[built(InitialVelocityTable)] = key([], "initial velocities, `[[initial_velocity]]`")
     points: list[built(PointTable)] = key([], "nodes outside the elements, `[[points]]`")
     masses: list[built(PointMassTable)] = key([], "point masses, `[[masses]]`")
@@ -1324,6 +1328,11 @@ def _validate(data: dict, source: str):
 
 def _check_references(c, ctx):
     err = ctx.errors.append
+    if c["analysis"].kind == "dynamic" and getattr(c["analysis"].integrator, "name", "") == "energy_momentum":
+        for i, d in enumerate(c["damping"]):
+            if d.kind == "stiffness":
+                err((f"damping[{i}].kind", "\"stiffness\" (strain-rate damping) is not available with the "
+                     "energy_momentum integrator: use newmark or generalized_alpha"))
     beams = c["beams"]
     first = {}
     for i, b in enumerate(beams):
