@@ -9,7 +9,7 @@ from helpers import dense_tangent, fd_tangent, residual_nodes
 
 import gebeam as gb
 from gebeam import so3
-from gebeam.integrators import GeneralizedAlpha
+from gebeam.integrators import EnergyMomentum, GeneralizedAlpha
 from gebeam.system import System
 
 rng = np.random.default_rng(7)
@@ -221,3 +221,106 @@ def test_rigid_motion_has_no_damping_force():
     f_def = np.abs(system.r).max()
     assert f_def > 1e-2 and power_def > 0
     assert f <= 1e-12 * f_def and abs(power) <= 1e-12 * power_def
+
+
+# ------------------------------------------------------------------------------- damping ratios
+# stiff in one bending plane (EI2 = 100 EI1): the two lowest modes are the soft plane's first two
+SEC_EB = gb.Section(EA=1e5, GA1=1e5, GA2=1e5, EI1=1.0, EI2=100.0, GJ=1.0, rhoA=1.0, rhoI=1e-6)
+
+
+def _cantilever(mu_k, n_elements=10):
+    return gb.Model(beams=[gb.Line("b", (0, 0, 0), (1, 0, 0), n_elements=n_elements, order=2, section=SEC_EB)],
+                    supports=[gb.Clamped("b.start")], damping=[gb.Damping(mu=mu_k, kind="stiffness")])
+
+
+def test_modal_damping_ratios_are_mu_k_omega_over_two():
+    """The quadratic eigenproblem with C = mu_k K (about the reference): every mode keeps its
+    undamped frequency |s| = omega and gets zeta = mu_k omega / 2 (Rayleigh's beta K); to the
+    eigensolver's tolerance (1e-8 relative)."""
+    mu_k = 2e-3
+    damped = gb.solve_modal(_cantilever(mu_k), 6)
+    undamped = gb.solve_modal(_cantilever(0.0), 6)
+    assert np.allclose(damped.omega, undamped.omega, rtol=1e-8, atol=0)
+    assert np.allclose(damped.damping_ratio, 0.5 * mu_k * undamped.omega, rtol=1e-8, atol=0)
+    assert damped.damping_ratio[1] > 5 * damped.damping_ratio[0]  # omega_2 / omega_1 = 6.27 (soft plane)
+
+
+def _peaks(t, y):
+    """Times and values of the local maxima of a sampled signal, refined by the parabola through
+    each maximum and its neighbours."""
+    k = np.nonzero((y[1:-1] > y[:-2]) & (y[1:-1] >= y[2:]))[0] + 1
+    y0, y1, y2 = y[k - 1], y[k], y[k + 1]
+    d = 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2)
+    return t[k] + d * (t[1] - t[0]), y1 - 0.25 * (y0 - y2) * d
+
+
+@pytest.mark.parametrize("integrator", ["newmark", "generalized_alpha"])
+def test_free_decay_logarithmic_decrement(integrator):
+    """A cantilever released from the sum of its first two mode shapes (small: linear regime)
+    decays freely; the modal coordinates q_k = phi_k^T M u of the transient (the two modes apart)
+    decay with the logarithmic decrement of zeta_k = mu_k omega_k / 2.  Trapezoidal Newmark
+    (generalised-alpha with rho_inf = 1) approximates the step's decay exp(s h) by its Pade (1,1)
+    form, whose error in the decay rate is O((omega h)^2 / 12): with omega_2 h = 0.055 that is 3e-4
+    of zeta; the peak refinement by parabolas errs by O((omega h)^2) of the amplitude, equal at
+    every peak, which cancels in the ratios.  Tolerance 2e-3 relative."""
+    mu_k = 2e-3
+    model = _cantilever(mu_k)
+    system = System(model.discretize())
+    st0 = system.initial_state()
+    ref = gb.solve_modal(model, 2)
+    phi = ref.shapes.real  # mass-normalised
+    st = st0.copy()
+    system.update(st, 1e-4 * (phi[0] + phi[1]))
+    integ = gb.Newmark() if integrator == "newmark" else GeneralizedAlpha(rho_inf=1.0)
+    dt = 0.0025
+    res = gb.solve_dynamic(model, t_end=4.0, dt=dt, integrator=integ, initial_state=st, sections=False)
+    M = system.mass(st0).tocsr()
+    u = np.zeros((res.t.size, system.n_nodes, 6))
+    u[:, :, :3] = res.x - system.disc.X[None]
+    u[:, :, 3:] = so3.rotvec_from_quat(so3.quat_mul(res.data["q"], so3.quat_conj(res.Q0)[None]))
+    for k in range(2):
+        qk = (u.reshape(res.t.size, -1) @ (M @ phi[k].reshape(-1)))
+        tp, yp = _peaks(res.t, qk)
+        n = min(yp.size - 1, 6)
+        delta = np.log(yp[0] / yp[n]) / n
+        zeta = delta / np.sqrt(4 * np.pi**2 + delta**2)
+        assert zeta == pytest.approx(0.5 * mu_k * ref.omega[k], rel=2e-3), (k, zeta, 0.5 * mu_k * ref.omega[k])
+        # and the damped period
+        assert np.mean(np.diff(tp[:n + 1])) == pytest.approx(2 * np.pi / ref.omega_damped[k], rel=2e-3)
+    # energy balance: in the linear regime the trapezoidal sums are exact (E + W_damp = E0 to the
+    # Newton tolerance), and the damping took most of the energy
+    E = res.kinetic_energy + res.strain_energy
+    assert res.damping_work[-1] > 0.5 * E[0]
+    assert np.max(np.abs(E + res.damping_work - E[0])) < 1e-6 * E[0]
+
+
+def _released(mu_k):
+    """A cantilever bent by a tip load to a tip deflection of 30% of its length, then released."""
+    model = _cantilever(mu_k, n_elements=8)
+    static = gb.solve_static(gb.Model(beams=model.beams, supports=model.supports,
+                                      loads=[gb.PointLoad("b.end", force=(0, 0, -1.2))]), n_steps=3)
+    return model, static
+
+
+def test_energy_balance_with_strain_rate_damping_at_large_deflection():
+    """Free vibration from a large deflection (geometrically nonlinear): kinetic + strain energy +
+    the dissipated work the results report = the initial energy, to Newmark's truncation error,
+    which is of second order: the gap falls at least as h^1.8 from h = 0.01 to 0.005 (measured:
+    1.7e-4, 2.1e-5, rate 3.1; 4.1e-6 at h = 0.0025, rate 2.3), while the damping takes 22% of the
+    energy (a damping work miscounted by a percent would leave a gap of 2e-3)."""
+    model, static = _released(0.01)
+    assert np.abs(static.final_state.x[:, 2]).max() > 0.25  # the soft plane (EI1)
+    gaps = []
+    for h in (0.01, 0.005):
+        r = gb.solve_dynamic(model, t_end=2.0, dt=h, initial_state=static, sections=False)
+        E = r.kinetic_energy + r.strain_energy
+        assert r.damping_work[-1] > 0.2 * E[0]
+        gaps.append(np.max(np.abs(E + r.damping_work - E[0])) / E[0])
+    assert np.log2(gaps[0] / gaps[1]) >= 1.8 and gaps[1] < 1e-4, gaps
+
+
+def test_energy_momentum_refuses_strain_rate_damping():
+    model, static = _released(0.01)
+    with pytest.raises(ValueError, match="energy_momentum does not take stiffness-proportional"):
+        gb.solve_dynamic(model, t_end=0.1, dt=0.05, initial_state=static, integrator=EnergyMomentum())
+
