@@ -324,3 +324,71 @@ def test_energy_momentum_refuses_strain_rate_damping():
     with pytest.raises(ValueError, match="energy_momentum does not take stiffness-proportional"):
         gb.solve_dynamic(model, t_end=0.1, dt=0.05, initial_state=static, integrator=EnergyMomentum())
 
+
+
+# ------------------------------------------------------------------------------- model file
+MODEL = """\
+schema_version = 1
+
+[sections.s]
+EA = 1e5
+GA1 = 1e5
+GA2 = 1e5
+EI1 = 1.0
+EI2 = 100.0
+GJ = 1.0
+rhoA = 1.0
+rhoI = 1e-6
+
+[[beams]]
+name = "b"
+type = "line"
+start = [0.0, 0.0, 0.0]
+end = [1.0, 0.0, 0.0]
+n_elements = 6
+order = 2
+section = "s"
+
+[[supports]]
+nodes = "b.start"
+dofs = "all"
+
+[[damping]]
+kind = "stiffness"
+mu = 0.002
+
+[analysis]
+kind = "modal"
+[analysis.modal]
+n_modes = 2
+"""
+
+
+def test_model_file_key_and_its_errors(tmp_path, capsys):
+    """``[[damping]] kind = "stiffness"`` in a model file gives the modal solver the damping
+    ratios mu omega / 2 (1e-8); a negative coefficient, an unknown kind and the energy-momentum
+    integrator are user errors: exit 2, one line naming the file and the key, nothing written."""
+    from gebeam.cli import main
+    from gebeam.io.model_file import ModelFileError, loads_model
+
+    model, analysis = loads_model(MODEL, "m.toml")
+    assert model.damping[0].kind == "stiffness" and model.damping[0].mu == 0.002
+    m = gb.solve_modal(model, 2)
+    assert np.allclose(m.damping_ratio, 0.001 * m.omega, rtol=1e-8, atol=0)
+    em = MODEL.replace('kind = "modal"\n[analysis.modal]\nn_modes = 2',
+                       'kind = "dynamic"\nt_end = 0.1\ndt = 0.01\nintegrator = "energy_momentum"')
+    cases = [(MODEL.replace("mu = 0.002", "mu = -0.002"), "damping[0].mu: must be >= 0, got -0.002"),
+             (MODEL.replace('kind = "stiffness"', 'kind = "stifness"'), "damping[0].kind: 'stifness' is not one of"),
+             (em, "damping[0].kind: \"stiffness\" (strain-rate damping) is not available with the energy_momentum")]
+    for k, (text, expected) in enumerate(cases):
+        with pytest.raises(ModelFileError) as exc:
+            loads_model(text, "m.toml")
+        assert str(exc.value).startswith("m.toml: " + expected), str(exc.value)
+        path = tmp_path / f"bad{k}.toml"
+        path.write_text(text)
+        capsys.readouterr()
+        code = main(["run", str(path)])
+        out, err = capsys.readouterr()
+        assert code == 2 and "Traceback" not in err + out and len(err.strip().splitlines()) == 1, (code, err)
+        assert expected in err
+        assert not (tmp_path / f"bad{k}.h5").exists()
