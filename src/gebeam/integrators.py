@@ -61,6 +61,11 @@ def initial_accelerations(system: System, state: State):
     system.external(state, state.t, want_K=False)
     mu_v, mu_w = system.damping_coefficients(state.t)
     system.rot_inertia(state, np.ascontiguousarray(np.transpose(R, (0, 2, 1))), 0.0, 0.0, mu_w, want_K=False)
+    mu_k = system.stiffness_damping_coefficient(state.t)
+    if mu_k:  # strain-rate damping of the initial velocities
+        system.strain_rate_damping(state, mu_k, np.zeros((system.n_nodes, 3, 3)), 0.0, 0.0, want_K=False)
+    if system.frame is not None:  # a rotating frame's inertial forces (gebeam.rotating)
+        system.frame.add_to_assembly(state, want_K=False)
     M = system.mass_matrix
     f = -system.residual_by_node()  # unbalanced forces
     if mu_v:
@@ -492,6 +497,8 @@ class EnergyMomentum:
     def step(self, system: System, s0: State, t1: float, settings: NewtonSettings):
         """Advance from ``s0`` to time ``t1``; returns (state, NewtonResult, spatial Cayley vectors
         of the nodal rotation increments)."""
+        if system.frame is not None:
+            raise ValueError("energy_momentum does not run in a rotating frame: use newmark or generalized_alpha")
         if any(d.kind == "stiffness" for d in system.damping):
             raise ValueError("energy_momentum does not take stiffness-proportional (strain-rate) damping "
                              "(damping kind = \"stiffness\"): use newmark or generalized_alpha")

@@ -29,9 +29,14 @@ theta'``, ``A = R^T theta''``):
 tension gives the centrifugal stiffening.  The modes are those of the quadratic problem with
 ``K + K_frame``, ``C + C_frame`` and M (:func:`gebeam.modal.modes_of_operators`).
 
-Transient runs in the rotating frame are not part of this module (the integrators' inertia knows
-no frame rotation); a rotor's transient can be run in the inertial frame, the hub turned by a
-prescribed rotation.
+Transient runs in the rotating frame (:func:`solve_dynamic`): the integrators' assembly adds the
+frame's inertial forces with the velocities and angular velocities of the moving state,
+
+    f = M (x) [2 skew(Omega) v + skew(Omega)^2 y]
+    m = R [J (Omega_m x W) + W x J Omega_m + Omega_m x J W + Omega_m x J Omega_m]
+
+and their tangent (:meth:`RotatingFrame.tangent`), of which ``K_frame`` and ``C_frame`` above are
+the parts at rest: one source for the modes and the transient runs.
 
 >>> import numpy as np, gebeam as gb
 >>> sec = gb.Section(EA=1e6, GA1=1e6, GA2=1e6, EI1=1.0, EI2=1.0, GJ=1.0, rhoA=1.0, rhoI=1e-8)
@@ -56,7 +61,8 @@ from .model import Line
 from .newton import NewtonSettings, newton
 from .system import State, System
 
-__all__ = ["Rotation", "blade", "RotatingFrame", "steady_state", "rotating_modes", "campbell", "per_rev_lines"]
+__all__ = ["Rotation", "blade", "RotatingFrame", "steady_state", "solve_dynamic", "rotating_modes", "campbell",
+           "per_rev_lines"]
 
 
 def _unit(v, what):
@@ -173,13 +179,6 @@ class RotatingFrame:
             couplings.append((bi.reshape(ne, 12, 6 * m), ib.reshape(ne, 6 * m, 12)))
         return SystemMatrix(s, blocks, couplings)
 
-    def _nodal(self, state: State):
-        R = so3.quat_to_matrix(state.q)
-        Js = np.einsum("nij,njk,nlk->nil", R, self.system.disc.J_node, R)
-        Om = self.Omega
-        JO = Js @ Om  # (n, 3)
-        return Js, JO, np.cross(Om, JO)
-
     def _node_matrix(self, B) -> SystemMatrix:
         """A matrix of nodal 3x3 rotational blocks (n, 3, 3)."""
         s = self.system
@@ -188,44 +187,82 @@ class RotatingFrame:
         zero.blocks[s.perm, s.block_bandwidth, 3:, 3:] = B * (free[:, :, None] & free[:, None, :])
         return zero
 
+    def _nodal(self, state: State, D=None, cv: float = 0.0, ck: float = 1.0):
+        """The sections' frame moments ``m = R g`` (n, 3), ``g = J (Omega_m x W) + W x J Omega_m +
+        Omega_m x J W + Omega_m x J Omega_m`` (the module's inertial moment less the frame-free
+        ``R (J A + W x J W)``), and, if ``D`` is given, their derivatives (n, 3, 3) in spatial
+        rotation increments theta with ``dW = cv D theta``: ``ck (-skew(m) + R G_O R^T skew(Omega))
+        + cv R G_W D``, ``G_W = dg/dW = J skew(Omega_m) - skew(J Omega_m) + skew(Omega_m) J`` and
+        ``G_O = dg/dOmega_m = skew(W) J - J skew(W) - skew(J W) - skew(J Omega_m) + skew(Omega_m) J``
+        (``dOmega_m = R^T skew(Omega) theta``).  ``ck`` weights the configuration's part at held
+        velocities."""
+        R = so3.quat_to_matrix(state.q)
+        J = self.system.disc.J_node
+        Om = self.Omega
+        Om_m = np.einsum("nji,j->ni", R, Om)
+        W = state.W
+        JW = np.einsum("nij,nj->ni", J, W)
+        JO = np.einsum("nij,nj->ni", J, Om_m)
+        g = (np.einsum("nij,nj->ni", J, np.cross(Om_m, W)) + np.cross(W, JO) + np.cross(Om_m, JW)
+             + np.cross(Om_m, JO))
+        m = np.einsum("nij,nj->ni", R, g)
+        if D is None:
+            return m, None
+        SO, SW = so3.skew(Om_m), so3.skew(W)
+        blocks = np.zeros_like(J)
+        if ck:
+            G_O = SW @ J - J @ SW - so3.skew(JW) - so3.skew(JO) + SO @ J
+            blocks += ck * (-so3.skew(m) + np.einsum("nij,njk,nlk->nil", R, G_O, R) @ so3.skew(Om))
+        if cv:
+            G_W = J @ SO - so3.skew(JO) + SO @ J
+            blocks += cv * np.einsum("nij,njk,nkl->nil", R, G_W, D)
+        return m, blocks
+
     def forces(self, state: State) -> np.ndarray:
-        """The frame's inertial forces and moments (n, 6) in node order at a steady state (at rest
-        in the frame): ``M (x) skew(Omega)^2 y`` and ``Omega x J_s Omega``; zero on fixed DOFs."""
+        """The frame's inertial forces and moments (n, 6) in node order: ``M (x) (2 skew(Omega) v
+        + skew(Omega)^2 y)`` and the sections' frame moments (:meth:`_nodal`); at a steady state
+        (at rest in the frame) ``M (x) skew(Omega)^2 y`` and ``Omega x J_s Omega``; zero on fixed
+        DOFs."""
         s = self.system
-        W2 = so3.skew(self.Omega) @ so3.skew(self.Omega)
+        Om = so3.skew(self.Omega)
         y = state.x - np.asarray(self.rotation.origin)
         f = np.zeros((s.n_nodes, 6))
-        f[:, :3] = (s.mass_matrix @ y) @ W2.T
-        f[:, 3:] = self._nodal(state)[2]
+        f[:, :3] = (s.mass_matrix @ (y @ (Om @ Om).T + 2.0 * state.v @ Om.T))
+        f[:, 3:] = self._nodal(state)[0]
         f[s.fixed_by_node] = 0.0
         return f
 
-    def stiffness(self, state: State) -> SystemMatrix:
-        """``d forces / dx`` at a steady state (see the module: spin softening, and the propeller
-        moment's turning)."""
+    def tangent(self, state: State, D, cv: float, ck: float = 1.0) -> SystemMatrix:
+        """The derivative of :meth:`forces` in the increments, the velocities depending on them as
+        ``dv = cv du``, ``dW = cv D dtheta``: ``M (x) (ck skew(Omega)^2 + 2 cv skew(Omega))`` and
+        the nodal blocks of :meth:`_nodal`.  The stiffness (``cv = 0``), the velocity operator
+        (``ck = 0``, ``cv = 1``, ``D = R^T``) and the integrators' tangent are its special cases."""
         Om = so3.skew(self.Omega)
-        Js, JO, m0 = self._nodal(state)
-        nodal = -so3.skew(m0) - so3.skew(JO) @ Om + Om @ Js @ Om
-        return self.translational(Om @ Om) + self._node_matrix(nodal)
+        return self.translational(ck * (Om @ Om) + 2.0 * cv * Om) + self._node_matrix(self._nodal(state, D, cv, ck)[1])
+
+    def stiffness(self, state: State) -> SystemMatrix:
+        """``d forces / dx`` at held velocities (see the module: spin softening, and the propeller
+        moment's turning)."""
+        return self.tangent(state, np.zeros((self.system.n_nodes, 3, 3)), 0.0)
 
     def gyroscopic(self, state: State) -> SystemMatrix:
-        """The frame's velocity operator at a steady state: Coriolis ``M (x) 2 skew(Omega)`` and the
-        sections' gyroscopic blocks."""
-        Om = so3.skew(self.Omega)
-        Js, JO, _ = self._nodal(state)
-        nodal = Js @ Om + Om @ Js - so3.skew(JO)
-        return self.translational(2.0 * Om) + self._node_matrix(nodal)
+        """The frame's velocity operator ``d forces / d(v, omega)``: Coriolis ``M (x) 2
+        skew(Omega)`` and the sections' gyroscopic blocks ``R G_W R^T`` (at rest: ``J_s
+        skew(Omega) + skew(Omega) J_s - skew(J_s Omega)``)."""
+        Rt = np.transpose(so3.quat_to_matrix(state.q), (0, 2, 1))
+        return self.tangent(state, Rt, 1.0, 0.0)
 
-    def add_to_assembly(self, state: State, want_K=True):
-        """Add the frame's forces to the system's residual (and their stiffness to its tangent),
-        between ``System.begin`` and ``System.finish``; returns the squared sizes of the forces and
-        moments."""
+    def add_to_assembly(self, state: State, want_K=True, D=None, cv: float = 0.0):
+        """Add the frame's forces to the system's residual (and their tangent, the velocities
+        depending on the increments through ``cv`` and ``D`` as in :meth:`tangent`; a static
+        problem: ``cv = 0``) between ``System.begin`` and ``System.finish``; returns the squared
+        sizes of the forces and moments."""
         s = self.system
         f = self.forces(state)
         r = s.r.reshape(-1, 6)
         r[s.perm] += f
         if want_K:
-            Kf = self.stiffness(state)
+            Kf = self.tangent(state, np.zeros((s.n_nodes, 3, 3)) if D is None else D, cv)
             couplings = s.tangent_for_adding()
             s.K += Kf.blocks
             for (Kbi, Kib), (p, q) in zip(couplings, Kf.couplings):
@@ -277,6 +314,50 @@ def steady_state(system: System, rotation: Rotation, state: State | None = None,
             raise ConvergenceError(f"the steady state at rotation speed {target:g} rad/s did not converge (reached "
                                    f"{done:g} rad/s; {res.message or 'no convergence'})")
         step = 0.5 * (sp - done)
+
+
+def solve_dynamic(model, rotation: Rotation, t_end: float, dt: float, integrator=None, *, initial_state=None,
+                  perturbation=None, newton=None, **options):
+    """A transient run in the frame of ``rotation`` (turning at a constant rate): the equations of
+    the relative motion, with the frame's centrifugal, Coriolis and gyroscopic terms in the
+    residual and their consistent tangent (:meth:`RotatingFrame.tangent`, the same terms as the
+    rotating modes' ``K_frame``, ``C_frame``).  Positions, rotations, velocities and the results
+    are those relative to the frame; the model's loads are fixed in it; the frame's inertial
+    forces count as loads in the reported ``external_work`` (Coriolis does no work), so the energy
+    balance of the relative motion closes.
+
+    ``initial_state``: a state of the model's system, default the steady state at this speed
+    (:func:`steady_state`); ``perturbation`` (n, 6): nodal increments (ux..rz per node) added to it
+    first, e.g. a small multiple of a rotating mode's shape.  ``integrator``: Newmark (default) or
+    generalised-alpha; ``options`` go to :func:`gebeam.solver.solve_dynamic` (``output_every``,
+    ``sections``, ``tolerance``, ...).  ``info["rotation"]`` records the frame.
+
+    >>> import gebeam as gb
+    >>> sec = gb.Section(EA=1e6, GA1=1e6, GA2=1e6, EI1=1.0, EI2=1.0, GJ=1.0, rhoA=1.0, rhoI=1e-8)
+    >>> model = gb.Model(beams=[blade("blade", 1.0, n_elements=4, section=sec)], supports=[gb.Clamped("blade.start")])
+    >>> r = solve_dynamic(model, Rotation(speed=6.0), t_end=0.1, dt=0.05)  # at rest at the steady state
+    >>> bool(np.abs(r.data["v"]).max() < 1e-9)
+    True
+    """
+    from .integrators import EnergyMomentum
+    from .solver import solve_dynamic as _solve_dynamic
+
+    if isinstance(integrator, EnergyMomentum):
+        raise ValueError("energy_momentum does not run in a rotating frame: use newmark or generalized_alpha")
+    system = System(model.discretize())
+    settings = newton if isinstance(newton, NewtonSettings) else None
+    state = (steady_state(system, rotation, newton_settings=settings) if initial_state is None
+             else initial_state.copy())
+    state.dynamic = False  # accelerations from the balance in the frame
+    if perturbation is not None:
+        dx = np.array(perturbation, float).reshape(system.n_nodes, 6)
+        dx[system.fixed_by_node] = 0.0
+        system.update(state, dx)
+    system.frame = RotatingFrame(system, rotation)
+    res = _solve_dynamic(model, t_end, dt, integrator, newton, initial_state=state, system=system, **options)
+    res.info["rotation"] = {"speed": float(rotation.speed), "axis": list(rotation.axis),
+                            "origin": list(rotation.origin)}
+    return res
 
 
 def rotating_modes(model, rotation: Rotation, n_modes: int = 10, *, system: System | None = None,

@@ -243,6 +243,10 @@ class System:
             base += key.size
         self._first_writers = _first_occurrences(keys)
         self._mass = None
+        # a rotating frame (gebeam.rotating.RotatingFrame) whose inertial forces the dynamic
+        # assembly adds (transient runs in the rotating frame, gebeam.rotating.solve_dynamic); None:
+        # an inertial frame
+        self.frame = None
         self._empty_sect = np.zeros((0, 0, 18))
         self._empty_me = np.zeros((0, 0, 0))
         self._zero3 = np.zeros((1, 3))
@@ -506,6 +510,10 @@ class System:
             _, du, dr = self.strain_rate_damping(state, mu_k, D, cv, 1.0, want_K)
             iu += du
             ir += dr
+        if self.frame is not None:  # a rotating frame's centrifugal, Coriolis and gyroscopic terms
+            du, dr = self.frame.add_to_assembly(state, want_K, D, cv)
+            iu += du
+            ir += dr
         if self._loose.size or self._point_conn.size:
             iu += self._nodal_extras(vec, ca + mu_v * cv, want_K)
         return ru + iu, rr + ir
@@ -603,9 +611,14 @@ class System:
         return mu_v, mu_w
 
     def external_forces(self, state: State, t: float, factor: float = 1.0):
-        """Nodal external forces (n, 6) at time t in the current configuration (spatial)."""
+        """Nodal external forces (n, 6) at time t in the current configuration (spatial); in a
+        rotating frame (``frame``) they include the frame's inertial forces (d'Alembert's, minus
+        :meth:`gebeam.rotating.RotatingFrame.forces`), so that the work the results report closes
+        the energy balance of the relative motion."""
         f = self.f_ext
         f[:] = 0.0
+        if self.frame is not None:
+            f -= self.frame.forces(state)
         for amp, follower, nodes, F in self.loads:  # a load's nodes are distinct (node sets are)
             s = factor * amp(t)
             if s == 0.0:
@@ -659,6 +672,10 @@ class System:
         mu_k = self.stiffness_damping_coefficient(state.t)
         if mu_k:
             _, du, dr = self.strain_rate_damping(state, mu_k, D, cv, 1.0, want_K)
+            iu += du
+            ir += dr
+        if self.frame is not None:
+            du, dr = self.frame.add_to_assembly(state, want_K, D, cv)
             iu += du
             ir += dr
         return iu, ir
