@@ -192,3 +192,89 @@ def test_rotating_run_input_errors():
     model = rotor(n=2)
     with pytest.raises(ValueError, match="energy_momentum does not run in a rotating frame"):
         solve_dynamic(model, Rotation(speed=1.0), 0.1, 0.05, EnergyMomentum())
+
+
+ROTOR_FILE = """\
+schema_version = 1
+
+[sections.s]
+EA = 1e5
+GA1 = 1e5
+GA2 = 1e5
+EI1 = 1.0
+EI2 = 1.5
+GJ = 1.0
+rhoA = 1.0
+rhoI = [1e-3, 2e-3, 3e-3]
+
+[[beams]]
+name = "blade"
+type = "line"
+start = [0.2, 0.0, 0.0]
+end = [1.2, 0.0, 0.1]
+n_elements = 4
+order = 2
+section = "s"
+
+[[supports]]
+nodes = "blade.start"
+dofs = "all"
+
+[[loads]]
+type = "point"
+nodes = "blade.end"
+force = [0.0, 0.0, 0.5]
+amplitude = {type = "rectangular", t0 = 0.0, t1 = 0.2}
+
+[analysis]
+kind = "dynamic"
+t_end = 0.6
+dt = 0.02
+rotation_speed = 5.0
+"""
+
+
+def test_rotating_run_from_a_model_file_and_its_exact_restart(tmp_path):
+    """``rotation_speed`` in [analysis] makes the dynamic run one in the rotating frame (from its
+    steady state, here pushed by a tip pulse fixed in the frame): the same run as
+    gebeam.rotating.solve_dynamic, bit for bit; the file round-trips; a run stopped half-way and
+    resumed from its HDF5 file goes on in the rotating frame, bit for bit the uninterrupted run.
+    The key's errors: with another kind, with energy_momentum (exit 2, one line)."""
+    pytest.importorskip("h5py")
+    from gebeam.cli import main
+    from gebeam.io.hdf5 import ResultsWriter, resume
+    from gebeam.io.model_file import ModelFileError, dumps_model, loads_model
+
+    model, analysis = loads_model(ROTOR_FILE, "r.toml")
+    assert analysis.rotation.speed == 5.0 and analysis.rotation.axis == (0.0, 0.0, 1.0)
+    full = gb.run(model, analysis)
+    direct = solve_dynamic(model, Rotation(speed=5.0), 0.6, 0.02)
+    assert np.array_equal(full.data["x"], direct.data["x"])
+    tip = full.history("blade.end", "uz")
+    assert np.abs(tip - tip[0]).max() > 1e-3  # it moves
+    text = dumps_model(model, analysis)
+    assert loads_model(text)[1].rotation == analysis.rotation
+    path = tmp_path / "r.h5"
+    w = ResultsWriter(path, model_text=ROTOR_FILE, meta={})
+    gb.run(model, gb.Analysis(**{**vars(analysis), "t_end": 0.3}), observer=w)
+    w.close("completed")
+    resumed = resume(path, t_end=0.6)
+    try:
+        for k in ("x", "q", "v"):
+            assert np.array_equal(np.asarray(resumed.data[k]), full.data[k]), k
+    finally:
+        resumed.close()
+    bad = [(ROTOR_FILE.replace('kind = "dynamic"', 'kind = "static"'),
+            'analysis.rotation_speed: is for kind = "dynamic"'),
+           (ROTOR_FILE.replace("dt = 0.02", 'dt = 0.02\nintegrator = "energy_momentum"'),
+            "analysis.rotation_speed: a run in a rotating frame needs newmark or generalized_alpha"),
+           (ROTOR_FILE.replace("rotation_speed = 5.0", "rotation_speed = 5.0\nrotation_axis = [0.0, 0.0, 0.0]"),
+            "analysis.rotation_axis: must not be the zero vector")]
+    for k, (text, expected) in enumerate(bad):
+        with pytest.raises(ModelFileError) as exc:
+            loads_model(text, "r.toml")
+        assert str(exc.value).startswith("r.toml: " + expected), str(exc.value)
+        p = tmp_path / f"bad{k}.toml"
+        p.write_text(text)
+        assert main(["run", str(p)]) == 2
+        assert not (tmp_path / f"bad{k}.h5").exists()

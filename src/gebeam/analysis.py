@@ -32,6 +32,8 @@ class Analysis:
     ``tolerance``: error control of a dynamic run (None: fixed steps; see
     :func:`~gebeam.solver.solve_dynamic`): each step's local error estimate, displacements relative
     to the model size and rotations in rad, below it; ``dt`` is then the largest step.
+    ``rotation``: a :class:`~gebeam.rotating.Rotation` (or its fields as a dict): the dynamic run in
+    that rotating frame, from its steady state (:func:`gebeam.rotating.solve_dynamic`).
     """
 
     kind: str = "dynamic"
@@ -47,6 +49,7 @@ class Analysis:
     path: PathSettings = field(default_factory=PathSettings)
     buckling: BucklingSettings = field(default_factory=BucklingSettings)
     modal: object = None  # ModalSettings (gebeam.modal) for kind = "modal"
+    rotation: object = None  # gebeam.rotating.Rotation: a dynamic run in that rotating frame
 
     KINDS = ("static", "dynamic", "path", "buckling", "modal")
 
@@ -64,6 +67,14 @@ class Analysis:
                 self.modal = ModalSettings()
             elif isinstance(self.modal, dict):
                 self.modal = ModalSettings(**self.modal)
+        if self.rotation is not None:
+            from .rotating import Rotation
+
+            if isinstance(self.rotation, dict):
+                self.rotation = Rotation(**self.rotation)
+            if self.kind != "dynamic":
+                raise ValueError(f"analysis rotation is for kind 'dynamic' (a run in a rotating frame), "
+                                 f"not {self.kind!r}")
         if isinstance(self.integrator, str):
             if self.integrator not in INTEGRATORS:
                 raise ValueError(f"unknown integrator {self.integrator!r}; choose from {', '.join(INTEGRATORS)}")
@@ -98,6 +109,14 @@ def run(model, analysis: Analysis, *, initial_state=None, progress=None, observe
     if analysis.kind == "static":
         return solve_static(model, analysis.static, newton=analysis.newton, observer=observer,
                             max_cuts=analysis.max_cuts, system=system)
+    if analysis.rotation is not None:  # in a rotating frame, from its steady state
+        from . import rotating
+
+        return rotating.solve_dynamic(model, analysis.rotation, analysis.t_end, analysis.dt, analysis.integrator,
+                                      initial_state=initial_state, newton=analysis.newton,
+                                      output_every=analysis.output_every, sections=analysis.sections,
+                                      progress=progress, observer=observer, max_cuts=analysis.max_cuts,
+                                      keep_history=keep_history, tolerance=analysis.tolerance)
     return solve_dynamic(model, analysis.t_end, analysis.dt, analysis.integrator, analysis.newton,
                          analysis.output_every, initial_state=initial_state,
                          sections=analysis.sections, progress=progress, observer=observer,

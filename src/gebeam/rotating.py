@@ -354,10 +354,21 @@ def solve_dynamic(model, rotation: Rotation, t_end: float, dt: float, integrator
         dx[system.fixed_by_node] = 0.0
         system.update(state, dx)
     system.frame = RotatingFrame(system, rotation)
+    # the frame travels with the state (a restart goes on in it: frame_of_state)
+    state.aux["rotating_frame"] = np.r_[float(rotation.speed), rotation.axis, rotation.origin]
     res = _solve_dynamic(model, t_end, dt, integrator, newton, initial_state=state, system=system, **options)
     res.info["rotation"] = {"speed": float(rotation.speed), "axis": list(rotation.axis),
                             "origin": list(rotation.origin)}
     return res
+
+
+def frame_of_state(model, state: State) -> System:
+    """A :class:`System` of ``model`` in the rotating frame a state of :func:`solve_dynamic`
+    records (``state.aux["rotating_frame"]``: speed, axis, origin), for a restart."""
+    v = np.asarray(state.aux["rotating_frame"], float)
+    system = System(model.discretize())
+    system.frame = RotatingFrame(system, Rotation(float(v[0]), tuple(v[1:4]), tuple(v[4:7])))
+    return system
 
 
 def rotating_modes(model, rotation: Rotation, n_modes: int = 10, *, system: System | None = None,

@@ -1017,10 +1017,15 @@ def resume(path, t_end=None, progress=None, *, model=None) -> StoredResult:
     writer = ResultsWriter._append(path, t_end)
     if t_end - state.t > 1e-9 * march["dt"]:
         integrator = INTEGRATORS[info["integrator"]](**info.get("integrator_settings", {}))
+        system = None
+        if "rotating_frame" in state.aux:  # a run in a rotating frame goes on in it
+            from ..rotating import frame_of_state
+
+            system = frame_of_state(model, state)
         try:
             continue_dynamic(model, state, march, t_end, integrator, NewtonSettings(**info["newton"]),
                              sections=info.get("sections", True), progress=progress, observer=writer,
-                             keep_history=False)
+                             keep_history=False, system=system)
         except ResultsWriteError as exc:
             _close_quietly(writer, "failed", str(exc))
             raise

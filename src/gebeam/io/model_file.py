@@ -973,6 +973,14 @@ class AnalysisTable(_Table):
                                   "(displacements relative to the model size, rotations in rad) below this; dt "
                                   "is then the largest step and the output interval (docs/integrators.md, Error "
                                   "control)", default_doc="fixed steps", gt=0, lt=1)
+    rotation_speed: Float | None = key(None, "a dynamic run in a frame rotating at this constant rate about "
+                                       "rotation_axis through rotation_origin: the relative motion, with the "
+                                       "centrifugal, Coriolis and gyroscopic terms, from the steady state at this "
+                                       "speed (docs/modal.md, Rotating beams; not with energy_momentum)", "rad/time",
+                                       default_doc="an inertial frame")
+    rotation_axis: NonzeroVec3 = key((0.0, 0.0, 1.0), "the frame rotation's axis (with rotation_speed)")
+    rotation_origin: Vec3 = key((0.0, 0.0, 0.0), "a point of the frame rotation's axis, the hub (with "
+                                "rotation_speed)", "length")
 
     def build(self):
         cls = INTEGRATORS[self.integrator]
@@ -999,9 +1007,20 @@ class AnalysisTable(_Table):
                                f"steps; at most {MAX_STEPS:.0e} (a larger dt or an earlier t_end)")
         if self.modal is not None and self.kind != "modal":
             raise _Invalid("modal", f"[analysis.modal] is for kind = \"modal\" (kind is {self.kind!r})")
+        rotation = None
+        if self.rotation_speed is not None:
+            if self.kind != "dynamic":
+                raise _Invalid("rotation_speed", f"is for kind = \"dynamic\" (kind is {self.kind!r}; the modes of a "
+                               "rotating beam: [analysis.modal] rotation_speed)")
+            if self.integrator == "energy_momentum":
+                raise _Invalid("rotation_speed", "a run in a rotating frame needs newmark or generalized_alpha "
+                               "(energy_momentum does not take the frame's terms)")
+            from ..rotating import Rotation
+
+            rotation = Rotation(self.rotation_speed, self.rotation_axis, self.rotation_origin)
         return Analysis(kind=self.kind, t_end=self.t_end, dt=self.dt, integrator=integrator, newton=self.newton,
                         static=self.static, max_cuts=self.max_cuts, path=self.path, buckling=self.buckling,
-                        tolerance=self.tolerance, modal=self.modal)
+                        tolerance=self.tolerance, modal=self.modal, rotation=rotation)
 
 
 class OutputTable(_Table):
@@ -1840,6 +1859,10 @@ def _model_dict(model: Model, analysis: Analysis) -> dict:
             a["max_cuts"] = int(analysis.max_cuts)
         if getattr(analysis, "tolerance", None) is not None:
             a["tolerance"] = float(analysis.tolerance)
+        rot = getattr(analysis, "rotation", None)
+        if rot is not None:
+            a.update(rotation_speed=float(rot.speed), rotation_axis=_tolist(rot.axis),
+                     rotation_origin=_tolist(rot.origin))
         for name in ("static", "path", "buckling"):
             st = _nondefault(getattr(analysis, name))
             if st:
