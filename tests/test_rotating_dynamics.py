@@ -278,3 +278,40 @@ def test_rotating_run_from_a_model_file_and_its_exact_restart(tmp_path):
         p.write_text(text)
         assert main(["run", str(p)]) == 2
         assert not (tmp_path / f"bad{k}.h5").exists()
+
+
+def _two_piece_blade(tied: bool):
+    """A coned blade of two beams meeting at mid-span: sharing the node there, or each with its own
+    node (the outer beam starts 1e-6 further out, so the mesh does not merge them) tied by a Tie
+    of all six DOFs."""
+    sec = gb.Section(EA=1e3, GA1=1e3, GA2=1e3, EI1=1.0, EI2=1.5, GJ=1.0, rhoA=1.0, rhoI=(1e-3, 2e-3, 3e-3))
+    d = np.array([np.cos(0.2), 0.0, np.sin(0.2)])
+    r0, mid, tip = 0.2 * d, 0.7 * d, 1.2 * d
+    gap = 1e-6 * d if tied else 0.0
+    a = gb.Line("a", r0, mid, n_elements=3, order=2, section=sec)
+    b = gb.Line("b", mid + gap, tip + gap, n_elements=3, order=2, section=sec)
+    return gb.Model(beams=[a, b], supports=[gb.Clamped("a.start")],
+                    constraints=[gb.Tie("b.start", "a.end")] if tied else [])
+
+
+def test_ties_in_the_rotating_analyses():
+    """A Tie of all six DOFs is a shared node also in the rotating frame: the steady state, the
+    rotating modes (Coriolis coupling, complex) and a rotating-frame transient (a push along the
+    first mode) of the tied blade equal the shared-node blade's.  The only difference is the 1e-6
+    gap between the tied nodes, an O(1e-6) change of the outer beam's geometry: tolerance 1e-5."""
+    rot = Rotation(speed=6.0)
+    shared, tied = _two_piece_blade(False), _two_piece_blade(True)
+    ms, mt = (rotating_modes(m, rot, 4) for m in (shared, tied))
+    assert np.allclose(mt.omega, ms.omega, rtol=1e-5)
+    assert np.abs(mt.eigenvalues.real).max() < 1e-8 * mt.omega.max()  # undamped, gyroscopic
+    tip_s = ms.info["steady_state"].x[System(shared.discretize()).disc.nodes("b.end")[0]]
+    tip_t = mt.info["steady_state"].x[System(tied.discretize()).disc.nodes("b.end")[0]]
+    assert np.abs(tip_t - tip_s).max() < 1e-5  # the stretched, coned steady state
+    runs = []
+    for model, m in ((shared, ms), (tied, mt)):
+        shape = m.shape(0).real
+        runs.append(solve_dynamic(model, rot, 1.0, 0.02, perturbation=1e-2 * shape / np.abs(shape).max(),
+                                  sections=False))
+    zs, zt = (np.stack([r.history("b.end", c) for c in ("ux", "uy", "uz")]) for r in runs)
+    assert np.abs(zs - zs[:, :1]).max() > 5e-3  # it oscillates
+    assert np.abs(zt - zs).max() < 1e-5

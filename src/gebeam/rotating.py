@@ -118,8 +118,6 @@ class RotatingFrame:
     """The inertial terms of the rotating frame (see the module) for one :class:`System`."""
 
     def __init__(self, system: System, rotation: Rotation):
-        if system._tie_c.size:
-            raise ValueError("the rotating frame does not support ties (gb.Tie) yet: share the node instead")
         self.system = system
         self.rotation = rotation
         s = system
@@ -240,17 +238,26 @@ class RotatingFrame:
         Om = so3.skew(self.Omega)
         return self.translational(ck * (Om @ Om) + 2.0 * cv * Om) + self._node_matrix(self._nodal(state, D, cv, ck)[1])
 
+    def _tied(self, A: SystemMatrix) -> SystemMatrix:
+        """An operator apart with the system's ties (gb.Tie) eliminated, as the system's own
+        operators are (``T^T A T``, zeros on the slaves' diagonal); the assembly's share
+        (:meth:`add_to_assembly`) is eliminated with the rest by ``System.finish``."""
+        s = self.system
+        if s._tie_c.size:
+            s.eliminate_ties(0.0, K=A.blocks, r=np.zeros(s.ndof))
+        return A
+
     def stiffness(self, state: State) -> SystemMatrix:
         """``d forces / dx`` at held velocities (see the module: spin softening, and the propeller
         moment's turning)."""
-        return self.tangent(state, np.zeros((self.system.n_nodes, 3, 3)), 0.0)
+        return self._tied(self.tangent(state, np.zeros((self.system.n_nodes, 3, 3)), 0.0))
 
     def gyroscopic(self, state: State) -> SystemMatrix:
         """The frame's velocity operator ``d forces / d(v, omega)``: Coriolis ``M (x) 2
         skew(Omega)`` and the sections' gyroscopic blocks ``R G_W R^T`` (at rest: ``J_s
         skew(Omega) + skew(Omega) J_s - skew(J_s Omega)``)."""
         Rt = np.transpose(so3.quat_to_matrix(state.q), (0, 2, 1))
-        return self.tangent(state, Rt, 1.0, 0.0)
+        return self._tied(self.tangent(state, Rt, 1.0, 0.0))
 
     def add_to_assembly(self, state: State, want_K=True, D=None, cv: float = 0.0):
         """Add the frame's forces to the system's residual (and their tangent, the velocities
