@@ -325,6 +325,7 @@ class System:
             self._load_dofs.append((idx, F * ~self.fixed[idx], float(np.sum(F[:, :3] ** 2)),
                                     float(np.sum(F[:, 3:] ** 2))))
         self.damping = list(model.damping)
+        self._strain_rate_damping = [d for d in self.damping if d.kind == "stiffness"]  # (often none)
         # Round-off floor of the residual: strains come from differences of nodal coordinates of
         # size |x| over elements of length h, so their round-off is ~eps |x| / h and that of the
         # internal forces ~eps EA |x| / h (EA the largest stiffness); a residual below that floor
@@ -597,7 +598,7 @@ class System:
     def stiffness_damping_coefficient(self, t) -> float:
         """mu_k: the sum of the stiffness-proportional (strain-rate) damping coefficients active at
         time t (``Damping(kind="stiffness")``)."""
-        return float(sum(d.mu for d in self.damping if d.kind == "stiffness" and d.active(t)))
+        return float(sum(d.mu for d in self._strain_rate_damping if d.active(t))) if self._strain_rate_damping else 0.0
 
     def damping_coefficients(self, t):
         """(mu_v, mu_w): the linear and angular velocity-damping coefficients active at time t."""
