@@ -53,7 +53,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import so3
+from . import kernels_frame, so3
 from .compiled import kernels
 from .linalg import SystemMatrix
 from .modal import ModalResult, modes_of_operators
@@ -132,58 +132,40 @@ class RotatingFrame:
             kernels.mass_apply(s._point_conn, s._point_Me, zero, 1.0, s.dof0, nofix, s.r, s.K, s.block_bandwidth,
                                True, s._empty_me, s._empty_me)
         self._m_band = s.K[..., 0, 0].copy()
+        self._no_D = np.zeros((1, 3, 3))
         self._m_coup = [(Kbi[:, ::6, ::6].copy(), Kib[:, ::6, ::6].copy()) if Kbi.size else None
                         for Kbi, Kib in s.couplings]
         s.begin()
-        free = ~s.fixed.reshape(-1, 6)  # by node position
-        bw = s.block_bandwidth
-        J = np.arange(s.n_nodes)[:, None] + np.arange(-bw, bw + 1)[None, :]
-        inside = (J >= 0) & (J < s.n_nodes)
-        self._band_mask = free[:, None, :, None] & np.where(inside[:, :, None], free[np.clip(J, 0, s.n_nodes - 1)],
-                                                             False)[:, :, None, :]
-        self._coup_mask = []
-        for g, c in zip(s.disc.groups, s.condensed):
-            if not c:
-                self._coup_mask.append(None)
-                continue
-            fe = free[s.perm[g.conn[:, [0, -1]]]]  # (ne, 2, 6)
-            fi = free[s.perm[g.conn[:, 1:-1]]]  # (ne, m, 6)
-            self._coup_mask.append(fe[:, :, :, None, None] & fi[:, None, None, :, :])
 
     @property
     def Omega(self):
         return self.rotation.omega
 
+    def _zero(self) -> SystemMatrix:
+        s = self.system
+        return SystemMatrix(s, np.zeros_like(s.K), [(np.zeros_like(p), np.zeros_like(q)) for p, q in s.couplings])
+
+    def _add_translational(self, K, couplings, S):
+        """Add ``M (x) S`` for a 3x3 S to the band ``K`` and the condensed ``couplings``, fixed rows
+        and columns left out (:mod:`gebeam.kernels_frame`)."""
+        s = self.system
+        S = np.ascontiguousarray(S, dtype=float)
+        kernels_frame.add_translational(self._m_band, S, s.fixed, K, s.block_bandwidth)
+        for g, (Kbi, Kib), mc in zip(s.disc.groups, couplings, self._m_coup):
+            if mc is not None:
+                kernels_frame.add_translational_couplings(g.conn, s.dof0, mc[0], mc[1], S, s.fixed, Kbi, Kib)
+
+    def _add_nodal(self, K, B):
+        """Add nodal 3x3 rotational blocks B (n, 3, 3) to the diagonal blocks of the band ``K``."""
+        s = self.system
+        free = ~s.fixed_by_node[:, 3:]
+        K[s.perm, s.block_bandwidth, 3:, 3:] += B * (free[:, :, None] & free[:, None, :])
+
     def translational(self, S) -> SystemMatrix:
         """``M (x) S`` for a 3x3 S, fixed rows and columns zero."""
-        s = self.system
-        S = np.asarray(S, float)
-        blocks = np.zeros_like(s.K)
-        blocks[..., :3, :3] = self._m_band[..., None, None] * S
-        blocks *= self._band_mask
-        couplings = []
-        for (Kbi, Kib), mc, mask in zip(s.couplings, self._m_coup, self._coup_mask):
-            if mc is None:
-                couplings.append((np.zeros_like(Kbi), np.zeros_like(Kib)))
-                continue
-            mbi, mib = mc  # (ne, 2, m), (ne, m, 2)
-            ne, two, m = mbi.shape
-            bi = np.zeros((ne, 2, 6, m, 6))
-            bi[:, :, :3, :, :3] = mbi[:, :, None, :, None] * S[None, None, :, None, :]
-            ib = np.zeros((ne, m, 6, 2, 6))
-            ib[:, :, :3, :, :3] = mib[:, :, None, :, None] * S[None, None, :, None, :]
-            bi *= mask
-            ib *= np.transpose(mask, (0, 3, 4, 1, 2))
-            couplings.append((bi.reshape(ne, 12, 6 * m), ib.reshape(ne, 6 * m, 12)))
-        return SystemMatrix(s, blocks, couplings)
-
-    def _node_matrix(self, B) -> SystemMatrix:
-        """A matrix of nodal 3x3 rotational blocks (n, 3, 3)."""
-        s = self.system
-        zero = SystemMatrix(s, np.zeros_like(s.K), [(np.zeros_like(p), np.zeros_like(q)) for p, q in s.couplings])
-        free = ~s.fixed_by_node[:, 3:]
-        zero.blocks[s.perm, s.block_bandwidth, 3:, 3:] = B * (free[:, :, None] & free[:, None, :])
-        return zero
+        A = self._zero()
+        self._add_translational(A.blocks, A.couplings, S)
+        return A
 
     def _nodal(self, state: State, D=None, cv: float = 0.0, ck: float = 1.0):
         """The sections' frame moments ``m = R g`` (n, 3), ``g = J (Omega_m x W) + W x J Omega_m +
@@ -194,27 +176,13 @@ class RotatingFrame:
         ``G_O = dg/dOmega_m = skew(W) J - J skew(W) - skew(J W) - skew(J Omega_m) + skew(Omega_m) J``
         (``dOmega_m = R^T skew(Omega) theta``).  ``ck`` weights the configuration's part at held
         velocities."""
-        R = so3.quat_to_matrix(state.q)
-        J = self.system.disc.J_node
-        Om = self.Omega
-        Om_m = np.einsum("nji,j->ni", R, Om)
-        W = state.W
-        JW = np.einsum("nij,nj->ni", J, W)
-        JO = np.einsum("nij,nj->ni", J, Om_m)
-        g = (np.einsum("nij,nj->ni", J, np.cross(Om_m, W)) + np.cross(W, JO) + np.cross(Om_m, JW)
-             + np.cross(Om_m, JO))
-        m = np.einsum("nij,nj->ni", R, g)
-        if D is None:
-            return m, None
-        SO, SW = so3.skew(Om_m), so3.skew(W)
-        blocks = np.zeros_like(J)
-        if ck:
-            G_O = SW @ J - J @ SW - so3.skew(JW) - so3.skew(JO) + SO @ J
-            blocks += ck * (-so3.skew(m) + np.einsum("nij,njk,nlk->nil", R, G_O, R) @ so3.skew(Om))
-        if cv:
-            G_W = J @ SO - so3.skew(JO) + SO @ J
-            blocks += cv * np.einsum("nij,njk,nkl->nil", R, G_W, D)
-        return m, blocks
+        n = self.system.n_nodes
+        m, B = np.empty((n, 3)), np.empty((n, 3, 3))
+        want = D is not None
+        kernels_frame.frame_nodal(state.q, state.W, self.system.disc.J_node, np.ascontiguousarray(self.Omega),
+                                  np.ascontiguousarray(D if want else self._no_D, dtype=float), float(cv), float(ck),
+                                  want, m, B)
+        return m, (B if want else None)
 
     def forces(self, state: State) -> np.ndarray:
         """The frame's inertial forces and moments (n, 6) in node order: ``M (x) (2 skew(Omega) v
@@ -235,8 +203,14 @@ class RotatingFrame:
         ``dv = cv du``, ``dW = cv D dtheta``: ``M (x) (ck skew(Omega)^2 + 2 cv skew(Omega))`` and
         the nodal blocks of :meth:`_nodal`.  The stiffness (``cv = 0``), the velocity operator
         (``ck = 0``, ``cv = 1``, ``D = R^T``) and the integrators' tangent are its special cases."""
+        A = self._zero()
+        self._add_tangent(A.blocks, A.couplings, state, D, cv, ck)
+        return A
+
+    def _add_tangent(self, K, couplings, state: State, D, cv: float, ck: float = 1.0):
         Om = so3.skew(self.Omega)
-        return self.translational(ck * (Om @ Om) + 2.0 * cv * Om) + self._node_matrix(self._nodal(state, D, cv, ck)[1])
+        self._add_translational(K, couplings, ck * (Om @ Om) + 2.0 * cv * Om)
+        self._add_nodal(K, self._nodal(state, D, cv, ck)[1])
 
     def _tied(self, A: SystemMatrix) -> SystemMatrix:
         """An operator apart with the system's ties (gb.Tie) eliminated, as the system's own
@@ -268,14 +242,9 @@ class RotatingFrame:
         f = self.forces(state)
         r = s.r.reshape(-1, 6)
         r[s.perm] += f
-        if want_K:
-            Kf = self.tangent(state, np.zeros((s.n_nodes, 3, 3)) if D is None else D, cv)
+        if want_K:  # straight into the system's tangent
             couplings = s.tangent_for_adding()
-            s.K += Kf.blocks
-            for (Kbi, Kib), (p, q) in zip(couplings, Kf.couplings):
-                if Kbi.size:
-                    Kbi += p
-                    Kib += q
+            self._add_tangent(s.K, couplings, state, np.zeros((s.n_nodes, 3, 3)) if D is None else D, cv)
         return float(np.sum(f[:, :3] ** 2)), float(np.sum(f[:, 3:] ** 2))
 
 
