@@ -114,6 +114,7 @@ def strain_rate_damping(x, v, w, E, conn, Qg, N, dNds, wJ, C, mu, cv, ck, dof0, 
     At = np.zeros((6, 3))  # ck (-[Sn; Sm] + mu c [Ss; Sk]): d sigma/dtheta_b per N_b
     cP = np.zeros((6, 3))  # mu c[:, :3] P
     Db = np.zeros((6, 6))  # d sigma / d(u_b, theta_b)
+    PD = np.zeros((3, 6))  # skew(phi') Db[:3]
     for e in range(ne):
         fe[:] = 0.0
         if want_K:
@@ -200,16 +201,18 @@ def strain_rate_damping(x, v, w, E, conn, Qg, N, dNds, wJ, C, mu, cv, ck, dof0, 
                         for k in range(3):
                             acc += (Nb * cP[I, k] + dNb * mu * c[I, 3 + k]) * E[nb, k, j]
                         Db[I, 3 + j] = Nb * At[I, j] + acc
+                for i in range(3):  # skew(phi') d n_d, once per node b
+                    for J in range(6):
+                        PD[i, J] = P[i, 0] * Db[0, J] + P[i, 1] * Db[1, J] + P[i, 2] * Db[2, J]
                 for a in range(nen):
                     dNa = dNds[e, g, a] * wq
                     Na = N[g, a] * wq
                     ra = 6 * a
                     cb = 6 * b
-                    for J in range(6):
-                        for i in range(3):
+                    for i in range(3):
+                        for J in range(6):
                             Ke[ra + i, cb + J] += dNa * Db[i, J]
-                            Ke[ra + 3 + i, cb + J] += dNa * Db[3 + i, J] - Na * (
-                                P[i, 0] * Db[0, J] + P[i, 1] * Db[1, J] + P[i, 2] * Db[2, J])
+                            Ke[ra + 3 + i, cb + J] += dNa * Db[3 + i, J] - Na * PD[i, J]
                     f = ck * Na * dNb
                     for i in range(3):
                         for j in range(3):
