@@ -8,8 +8,8 @@ parallel on such an installation would each compile the same kernels; :func:`com
 it once, by running two small models through every compiled path: the static solver and the
 three integrators, path-following and buckling (the kept factorisations), linear and quadratic
 elements (a group large enough to be condensed), dead and
-follower loads, damping, and the stored outputs.  ``tests/test_precompile.py`` checks that the
-built-in examples then compile nothing.
+follower loads, damping (velocity and strain-rate), a rotating frame, and the stored outputs.
+``tests/test_precompile.py`` checks that the built-in examples then compile nothing.
 """
 
 from __future__ import annotations
@@ -39,4 +39,9 @@ def compile_kernels() -> float:
     gb.solve_buckling(model, n_modes=2)
     for integrator in INTEGRATORS.values():
         gb.solve_dynamic(model, t_end=0.02, dt=0.01, integrator=integrator())
+    # strain-rate damping (gebeam.kernels_damping) and a rotating frame (gebeam.kernels_frame)
+    from gebeam.rotating import Rotation, solve_dynamic
+
+    model.damping = [gb.Damping(mu=1e-3, kind="stiffness")]
+    solve_dynamic(model, Rotation(speed=1.0), t_end=0.02, dt=0.01)
     return time.perf_counter() - t0
