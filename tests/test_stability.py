@@ -7,6 +7,7 @@ from scipy.special import ellipk
 
 import gebeam as gb
 from gebeam import so3
+from gebeam.examples.published import DEEP_ARCH_HORIZONTAL, DEEP_ARCH_LIMIT_LOAD, DEEP_ARCH_VERTICAL
 from gebeam.stability import symmetric_part
 
 PLANE = gb.Support("all", ("uz", "rx", "ry"))  # in-plane problems: no out-of-plane motion
@@ -321,19 +322,6 @@ def _distance_to_curve(points, curve, scale):
     return np.min(np.linalg.norm(Q[:, None] - (A[None] + t[..., None] * d[None]), axis=-1), axis=1)
 
 
-# DaDeppo & Schmidt's load-deflection curves of the apex (load factor P R^2 / EI against the
-# deflections over R, vertical and horizontal), every third point of their digitisation in
-# AeroBeams.jl (test/referenceData/pinnedClampedArch), through the limit point and past it
-ARCH_V = np.array([[0, 0.02471, 0.04878, 0.0797, 0.1099, 0.1417, 0.1846, 0.2487, 0.307, 0.3738, 0.4599, 0.5487,
-                    0.6406, 0.7257, 0.816, 0.9103, 0.9922, 1.052, 1.106, 1.149, 1.181, 1.194, 1.198],
-                   [0, 0.6328, 1.214, 1.856, 2.362, 2.845, 3.358, 3.933, 4.361, 4.79, 5.296, 5.779, 6.27, 6.712,
-                    7.192, 7.762, 8.276, 8.628, 8.895, 8.936, 8.566, 8.105, 7.696]]).T
-ARCH_H = np.array([[0, 0.01725, 0.04186, 0.06444, 0.1005, 0.1427, 0.1921, 0.25, 0.3193, 0.3881, 0.4565, 0.5136,
-                    0.5535, 0.5782, 0.5931, 0.618, 0.6342, 0.6413],
-                   [0, 0.7603, 1.471, 1.996, 2.588, 3.168, 3.76, 4.33, 4.898, 5.513, 6.245, 6.971, 7.723, 8.361,
-                    8.795, 8.899, 8.424, 7.611]]).T
-
-
 def test_snap_through_of_the_deep_arch():
     """The deep arch's snap-through against its published curve.  Limit load: P_cr R^2 / EI = 8.97
     (DaDeppo & Schmidt, J. Appl. Mech. 42 (1975) 894-896, the inextensible elastica; reproduced by
@@ -349,20 +337,20 @@ def test_snap_through_of_the_deep_arch():
     the apex has gone down 1.137 R and sideways 0.611 R (towards the hinge), the published curve's
     peak at 1.135 R, 0.61 R; past it the tangent has one negative eigenvalue, the load falls (the
     snap-through) to a second limit point below zero (-0.7311, 20 elements; -0.7305, 40)."""
-    R = 100.0
+    R = 100.0  # the published points (gebeam.examples.published, shared with the deep_arch example)
     res = gb.solve_path(deep_arch(), initial_increment=2.0, max_steps=200, stop_dof=("apex", "uy"),
                         stop_value=-1.3 * R)
     assert res.info["stop"] == "uy of apex reached -130"
     top, bottom = res.info["critical_points"]
     assert top.kind == "limit" and bottom.kind == "limit"
-    assert top.load_factor == pytest.approx(8.97, rel=2e-3)
+    assert top.load_factor == pytest.approx(DEEP_ARCH_LIMIT_LOAD, rel=2e-3)
     assert bottom.load_factor < -0.7
     lam, v, h = res.load_factor, -res.history("apex", "uy") / R, -res.history("apex", "ux") / R
     assert v[top.step] == pytest.approx(1.135, abs=0.012) and h[top.step] == pytest.approx(0.61, abs=0.007)
     assert np.all(res.n_negative[:top.step + 1] == 0) and np.all(res.n_negative[top.step + 1:bottom.step + 1] == 1)
     up = slice(0, bottom.step + 1)  # the published curves reach past the first limit point, not to the second
-    assert np.max(_distance_to_curve(ARCH_V, np.column_stack([v[up], lam[up]]), np.array([1.2, 9.0]))) < 0.015
-    assert np.max(_distance_to_curve(ARCH_H, np.column_stack([h[up], lam[up]]), np.array([0.65, 9.0]))) < 0.015
+    for published, d, axes in ((DEEP_ARCH_VERTICAL, v, (1.2, 9.0)), (DEEP_ARCH_HORIZONTAL, h, (0.65, 9.0))):
+        assert np.max(_distance_to_curve(published, np.column_stack([d[up], lam[up]]), np.array(axes))) < 0.015
 
 
 @pytest.mark.parametrize("constraint", ["riks", "ramm"])

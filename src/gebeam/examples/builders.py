@@ -19,13 +19,13 @@ import numpy as np
 from ..amplitudes import Expression, Hat, Rectangular, Sine
 from ..analysis import Analysis
 from ..integrators import GeneralizedAlpha, Newmark
-from ..model import Clamped, Damping, Hinge, Line, Model, NodeSet, PointLoad, Polyline, PrescribedRotation, Support
+from ..model import Arc, Clamped, Damping, Hinge, Line, Model, NodeSet, PointLoad, Polyline, PrescribedRotation, Support
 from ..section import Section
 from ..stability import PathSettings
 
 __all__ = ["BUILDERS", "NOTES", "PLANE_XY", "SPIN_FORMULA", "spin_up_angle", "p1_damped_cantilever", "p2_robot_arm",
            "p3_follower", "p3_dead", "p4_flying_beam", "p4_flying_beam_flexible", "flying_spaghetti_3d",
-           "spin_up", "lees_frame", "buckled_column"]
+           "spin_up", "lees_frame", "buckled_column", "deep_arch"]
 
 #: the seed's problems move in the x-y plane: the out-of-plane DOFs of every node are fixed, which
 #: makes the 3D model an exact plane model (and keeps round-off out of the plane)
@@ -182,6 +182,23 @@ def buckled_column() -> tuple[Model, Analysis]:
     return model, Analysis(kind="path", path=path)
 
 
+def deep_arch() -> tuple[Model, Analysis]:
+    """DaDeppo & Schmidt's (1975) clamped-hinged deep circular arch under a point load at its apex:
+    arc-length path over the limit load (8.97 EI/R^2 published), through the snap-through and past
+    the second limit point."""
+    R, EI, EA = 100.0, 1e6, 1e8  # EA R^2 / EI = 1e6: inextensible to 2e-5 of the limit load
+    a0 = math.radians(90.0 + 107.5)  # the hinged end; 215 degrees clockwise to the clamped one
+    sec = Section(EA=EA, GA1=EA, GA2=EA, EI1=EI, EI2=EI, GJ=EI, rhoA=1.0, rhoI=(0.01, 0.01, 0.02), name="arch")
+    arch = Arc("arch", (R * math.cos(a0), R * math.sin(a0), 0.0), (0.0, 0.0, 0.0), -math.radians(215.0),
+               n_elements=20, order=2, section="arch")
+    model = Model(beams=[arch], sections={"arch": sec},
+                  supports=[Hinge("arch.start", "z"), Clamped("arch.end"), _plane()],
+                  loads=[PointLoad("apex", force=(0.0, -EI / R**2, 0.0))],
+                  node_sets=[NodeSet("apex", near=[(0.0, R, 0.0)])])
+    path = PathSettings(initial_increment=2.0, max_steps=200, stop_dof=("apex", "uy"), stop_value=-1.3 * R)
+    return model, Analysis(kind="path", path=path)
+
+
 #: name -> builder of the model file ``<name>.toml``
 BUILDERS = {
     "p1_damped_cantilever": p1_damped_cantilever,
@@ -194,6 +211,7 @@ BUILDERS = {
     "spin_up": spin_up,
     "lees_frame": lees_frame,
     "buckled_column": buckled_column,
+    "deep_arch": deep_arch,
 }
 
 #: comment block written at the head of each model file
@@ -266,4 +284,14 @@ equal to its Euler load pi^2 EI / (4 L^2) times the load factor.  8 quadratic el
 stays straight until the bifurcation at the load factor 1 (found on the path, with its mode), then
 branch switching follows the elastica (L sqrt(P/EI) = K(sin(alpha/2)), alpha the tip rotation) up to
 2.5 times the Euler load.  Plane (x-y).""",
+    "deep_arch": """\
+The clamped-hinged deep circular arch (DaDeppo & Schmidt, J. Appl. Mech. 42 (1975) 894-896; Simo &
+Vu-Quoc 1986, sec. 7.3): radius R = 100 about the origin, opening 215 degrees symmetric about the apex
+(0, R), hinged at its left end (197.5 degrees) and clamped at its right one (-17.5 degrees); EI = 1e6,
+EA = GA = 1e8 (DaDeppo & Schmidt's rod is inextensible and shear rigid: EA R^2 / EI = 1e6 changes the
+limit load by 2e-5); a dead load P = EI / R^2 x the load factor down at the apex, so the load factor is
+P R^2 / EI.  20 quadratic elements.  Arc-length path-following (Crisfield, docs/stability.md) until the
+apex has gone 1.3 R down: over the limit load (published 8.97; computed 8.9755), the snap-through with
+the apex going down and towards the hinge, and the second limit point (-0.731).  Plane (x-y).
+rhoA, rhoI matter only for a dynamic run of this file.""",
 }
