@@ -14,6 +14,7 @@ from gebeam.examples import EXAMPLES, load_case, run_cases, run_example
 from gebeam.examples.builders import BUILDERS, SPIN_T, spin_up_angle
 from gebeam.examples.figures import chord_angle, revolution_time, rotating_frame_deflection
 from gebeam.examples.generate import model_text
+from gebeam.examples.published import DEEP_ARCH_HORIZONTAL, DEEP_ARCH_LIMIT_LOAD, DEEP_ARCH_VERTICAL
 from gebeam.io.hdf5 import load_results
 
 # the short runs of the test suite: name -> overrides applied to every case
@@ -27,6 +28,7 @@ SHORT = {
     "spin_up": ["analysis.t_end=18"],  # spin-up to T = 15 and 3 s at full speed
     "lees_frame": ["analysis.path.stop_value=-52"],  # just over the first limit point
     "buckled_column": ["analysis.path.max_load_factor=1.3"],  # the bifurcation and the start of the elastica
+    "deep_arch": [],  # full run: 68 path steps, through both limit points
 }
 
 # examples whose animation is drawn here too (one plane, one spatial; the others' GIFs are the
@@ -121,7 +123,8 @@ def test_outputs_are_valid(name, tmp_path_factory):
             assert min(im.size) >= 100
             if p.suffix == ".gif":
                 assert im.n_frames >= 5
-    assert all(r.t[-1] > 0 for r in res.values())
+    # each run went somewhere: time advanced, or a path took steps (its t, the load factor, may end below 0)
+    assert all(r.t[-1] > 0 if r.info["analysis"] == "dynamic" else len(r.t) > 2 for r in res.values())
     # no converged step of a shipped example is taken for a spurious root (gebeam.solver.StepCheck;
     # the full-length runs: python benchmarks/step_check.py)
     # (time stepping only: the path-following examples adapt their arc length by design)
@@ -505,3 +508,26 @@ def test_buckled_column_example_bifurcation(tmp_path_factory):
     (cp,) = r.info["critical_points"]
     assert cp.kind == "bifurcation" and cp.load_factor == pytest.approx(1.0, abs=2e-5)
     assert abs(r.history("column.end", "uy")[-1]) > 0.3  # buckled: the tip has moved sideways
+
+
+def test_deep_arch_example_limit_load_and_figures(tmp_path_factory):
+    """DaDeppo & Schmidt's deep arch: the example's path passes the limit load, 8.97 EI/R^2 published
+    (0.2%: the published value's three digits and this mesh's 2.7e-4, see
+    test_snap_through_of_the_deep_arch in tests/test_stability.py), snaps through to a second limit
+    point below zero and stops with the apex 1.3 R down.  Its figures are written, the path figure
+    with the published points drawn over the computed curves (the same points the stability test
+    measures the path against), and its animation draws every point of the path: a path's t is
+    its load factor, which turns back, so frames are not picked by t."""
+    paths, res = _run("deep_arch", tmp_path_factory)
+    (r,) = res.values()
+    assert r.info["stop"] == "uy of apex reached -130"
+    top, bottom = r.info["critical_points"]
+    assert top.kind == "limit" and bottom.kind == "limit"
+    assert top.load_factor == pytest.approx(DEEP_ARCH_LIMIT_LOAD, rel=2e-3)
+    assert bottom.load_factor < 0.0 and bottom.step > top.step
+    assert [p.name for p in paths] == ["deep_arch_path.png", "deep_arch_shapes.png", "deep_arch_critical_modes.png"]
+    assert all(p.is_file() and p.stat().st_size > 1000 for p in paths)
+    axes = _FIGURES["deep_arch"]["deep_arch_path.png"].axes
+    for ax, published in zip(axes, (DEEP_ARCH_VERTICAL, DEEP_ARCH_HORIZONTAL)):
+        assert any(np.array_equal(line.get_xydata(), published) for line in ax.get_lines())
+    assert np.array_equal(plot.frame_steps(r), np.arange(len(r.t)))

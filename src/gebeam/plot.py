@@ -376,10 +376,15 @@ def beam_curves(result, step: int, points_per_element: int = 8) -> np.ndarray:
 
 def _steps_every(result, every, t_from=None, t_to=None):
     t = np.asarray(result.t)
+    if every is None:  # every stored step between the bounds given (a path's t, its load factor, turns back)
+        keep = np.ones(t.size, dtype=bool)
+        if t_from is not None:
+            keep &= t >= float(t_from) - 1e-12
+        if t_to is not None:
+            keep &= t <= float(t_to) + 1e-12
+        return np.flatnonzero(keep)
     t0 = t[0] if t_from is None else float(t_from)
     t1 = t[-1] if t_to is None else float(t_to)
-    if every is None:
-        return np.arange(t.size)[(t >= t0 - 1e-12) & (t <= t1 + 1e-12)]
     if not (np.isfinite(every) and every > 0):
         raise ValueError(f"every must be a positive time, got {every}")
     n_targets = int(np.ceil((t1 + 1e-9 * max(1.0, abs(t1)) - t0) / every))  # as np.arange(t0, t1+, every)
@@ -680,7 +685,7 @@ def animate(result, path, fps: int = 15, every: float | None = None, plane: str 
         R = [np.asarray(r.rotation_matrices) for r in results]
     frames = []
     for f, k in enumerate(idx):
-        text = f"t = {t[k]:.4g}"
+        text = f"{'load factor' if 'load_factor' in first.data else 't'} = {t[k]:.4g}"
         if follow:
             text += ", centre (" + ", ".join(f"{centres[f][a]:.3g}" for a in axes_ij) + ")"
         label.set_text(text)

@@ -1,4 +1,4 @@
-"""Built-in examples: the seed's four problems, two spatial classics and two stability problems, as
+"""Built-in examples: the seed's four problems, two spatial classics and three stability problems, as
 shipped model files.
 
 Each :class:`Example` has one or more *cases* -- a model file (``<stem>.toml`` in this package) and
@@ -7,7 +7,7 @@ its figures.  :func:`run_example` runs every case, writes its results (HDF5, if 
 figures and an animation into a directory, and returns the paths written.
 
 >>> sorted(EXAMPLES)[:4]
-['buckled_column', 'flying_spaghetti_3d', 'lees_frame', 'p1_damped_cantilever']
+['buckled_column', 'deep_arch', 'flying_spaghetti_3d', 'lees_frame']
 >>> EXAMPLES["p2_robot_arm"].model_file.name
 'p2_robot_arm.toml'
 """
@@ -122,6 +122,9 @@ EXAMPLES: dict[str, Example] = {e.name: e for e in (
     _ex("buckled_column",
         "Perfect cantilever column: bifurcation at the Euler load, branch switching onto the elastica",
         [Case("Euler column", "buckled_column")], _figures.buckled_column_figures),
+    _ex("deep_arch",
+        "DaDeppo & Schmidt's deep arch: snap-through past the limit load 8.97 EI/R^2, to the second limit point",
+        [Case("apex load", "deep_arch")], _figures.deep_arch_figures),
 )}
 
 

@@ -14,8 +14,8 @@ import numpy as np
 
 from .. import plot
 
-__all__ = ["chord_angle", "revolution_time", "rotating_frame_deflection", "tip_deflection_hinge_frame",
-           "FIGURES"]
+__all__ = ["chord_angle", "deep_arch_path", "revolution_time", "rotating_frame_deflection",
+           "tip_deflection_hinge_frame", "FIGURES"]
 
 
 def chord_angle(result, start="beam.start", end="beam.end"):
@@ -244,6 +244,50 @@ def buckled_column_figures(cases, directory):
     return out
 
 
+def deep_arch_path(result, radius):
+    """The deep arch's path as DaDeppo & Schmidt draw it: the load factor P R^2 / EI and the apex's
+    deflections over R, down (-uy) and sideways towards the hinge (-ux); returns (load factor,
+    down, sideways)."""
+    return (np.asarray(result.data["load_factor"]), -result.history("apex", "uy") / radius,
+            -result.history("apex", "ux") / radius)
+
+
+def deep_arch_figures(cases, directory):
+    from .published import DEEP_ARCH_HORIZONTAL, DEEP_ARCH_LIMIT_LOAD, DEEP_ARCH_VERTICAL
+
+    d = Path(directory)
+    (m, a, r), = cases.values()
+    arch = m.beams[0]
+    radius = float(np.linalg.norm(np.subtract(arch.start, arch.center)))
+    lam, down, side = deep_arch_path(r, radius)
+    limit = np.nonzero(np.asarray(r.data["point_kind"]) == 1)[0]
+    fig = plot._figure((9.4, 4.6))
+    axes = fig.subplots(1, 2, sharey=True)
+    marker, colour, _ = plot._MARKERS["limit"]
+    for ax, x, published, name in ((axes[0], down, DEEP_ARCH_VERTICAL, "down (-uy)"),
+                                   (axes[1], side, DEEP_ARCH_HORIZONTAL, "towards the hinge (-ux)")):
+        ax.plot(x, lam, "-", marker=".", markersize=3, label="gebeam, 20 quadratic elements")
+        ax.plot(published[:, 0], published[:, 1], "s", color="k", markerfacecolor="none", markersize=5,
+                label="DaDeppo & Schmidt 1975")
+        for j, k in enumerate(limit):
+            ax.plot(x[k], lam[k], marker, color=colour, markersize=9, markerfacecolor="none", markeredgewidth=2,
+                    label="limit points" if j == 0 else None)
+            ax.annotate(f"{lam[k]:.4g}", (x[k], lam[k]), textcoords="offset points", xytext=(6, 4 if lam[k] > 0
+                                                                                            else -12), fontsize="small")
+        ax.axhline(0.0, color="0.6", linewidth=0.8)
+        ax.set_xlabel(f"apex deflection {name} / R")
+        ax.grid(True, alpha=0.3)
+    axes[0].set_ylabel("load factor P R$^2$ / EI")
+    axes[1].legend(loc="upper left", fontsize="small")  # the empty corner of the sideways panel
+    top = lam[limit[0]] if limit.size else float("nan")
+    fig.suptitle(f"Deep arch (R = {radius:g}, 215 deg, clamped-hinged): limit load {top:.4f}, "
+                 f"published {DEEP_ARCH_LIMIT_LOAD:g}")
+    out = [plot._save(fig, d / "deep_arch_path.png")]
+    out.append(_path_shapes(r, d / "deep_arch_shapes.png", "Deep arch: shapes along the path", n=10))
+    out.append(plot.plot_modes(r, d / "deep_arch_critical_modes.png", title="Deep arch: modes at the limit points"))
+    return out
+
+
 FIGURES = {
     "p1_damped_cantilever": p1_figures,
     "p2_robot_arm": p2_figures,
@@ -254,4 +298,5 @@ FIGURES = {
     "spin_up": spin_up_figures,
     "lees_frame": lees_frame_figures,
     "buckled_column": buckled_column_figures,
+    "deep_arch": deep_arch_figures,
 }
