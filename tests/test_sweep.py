@@ -375,6 +375,45 @@ def test_resume_runs_only_the_pending_cases(study_dir):
         gb.sweep(study, workers=0, resume=True)
 
 
+def test_retry_failed_recomputes_failed_cases_with_new_settings(study_dir, capsys):
+    """--resume keeps failed cases; --retry-failed runs them again (and only them: the completed ones
+    keep their bits), here with a smaller time step given by --set, which the store records. A retried
+    case equals a serial gebeam run with the new --set values, to the bit; a case the model rejects
+    is rejected again."""
+    study = study_dir / "study.toml"
+    study.write_text(FAILING)
+    assert main(["sweep", str(study), "--workers", "0", "-q"]) == 0
+    before = open_study_store(study_dir / "study.zarr").load()
+    assert values(before, "status").tolist() == [[1, 2], [3, 3]]
+    assert main(["sweep", str(study), "--workers", "0", "-q", "--resume"]) == 0  # nothing pending: kept failed
+    assert values(open_study_store(study_dir / "study.zarr"), "status").tolist() == [[1, 2], [3, 3]]
+    capsys.readouterr()
+    assert main(["sweep", str(study), "--workers", "0", "--resume", "--set", "analysis.dt=0.02"]) == 2
+    assert "--retry-failed runs the failed cases again" in capsys.readouterr().err
+    assert main(["sweep", str(study), "--workers", "0", "--retry-failed", "--set", "analysis.dt=0.02"]) == 0
+    assert "3 cases run (1 completed, 0 failed, 2 rejected by the model)" in capsys.readouterr().out
+    ds = open_study_store(study_dir / "study.zarr")
+    assert values(ds, "status").tolist() == [[1, 1], [3, 3]]
+    assert values(ds, "settings").tolist() == [[0, 1], [1, 1]]  # case 0 ran with the store's set, the others retried
+    assert ds.attrs["retry_sets"] == [["analysis.t_end=0.6", "analysis.max_cuts=0", "analysis.dt=0.02"]]
+    assert values(ds, "message")[0, 1] == "" and "EI1: must be > 0" in str(values(ds, "message")[1, 0])
+    for name in ("x_final", "energy", "seconds"):  # the completed case is not run again
+        assert same_bits(values(ds, name)[0, 0], values(before, name)[0, 0]), name
+    h5 = study_dir / "retried.h5"
+    sets = ["analysis.t_end=0.6", "analysis.max_cuts=0", "analysis.dt=0.02", "sections.spaghetti.EI1=250.0",
+            "sections.spaghetti.EI2=250.0", "analysis.newton.max_iter=2"]
+    assert main(["run", str(study_dir / "p4.toml"), *[x for v in sets for x in ("--set", v)], "-o", str(h5), "-q"]) == 0
+    with gb.load_results(h5) as res:
+        assert values(ds, "x_final")[0, 1] == res.history("beam.end", "x")[-1]
+        assert values(ds, "px")[0, 1] == res.linear_momentum[-1, 0]
+    # the energy history is on the base run's grid (dt = 0.1): the retried run's values at those times
+    assert np.all(np.isfinite(values(ds, "energy")[0, 1]))
+    capsys.readouterr()
+    assert main(["sweep", str(study), "--workers", "0", "--retry-failed", "--overwrite"]) == 2
+    assert "--retry-failed continues a store" in capsys.readouterr().err
+    assert gb.sweep(study, workers=0, retry_failed=True, extra_set=["analysis.dt=0.02"]).ran == 2  # the rejected ones
+
+
 def test_plot_of_study_stores(study_dir, capsys):
     study = study_dir / "study.toml"
     gb.sweep(study, workers=0)

@@ -524,6 +524,9 @@ def cmd_sweep(args) -> int:
         raise UserError(f"--batch-size must be >= 1, got {args.batch_size}")
     if args.resume and args.overwrite:
         raise UserError("--resume continues a store, --overwrite replaces it: give one of them")
+    if args.retry_failed and (args.resume or args.overwrite):
+        raise UserError("--retry-failed continues a store (its pending cases too): give it without "
+                        + ("--resume" if args.resume else "--overwrite"))
     try:
         study = load_study(_existing(args.study), args.set)
     except StudyFileError as e:
@@ -531,7 +534,7 @@ def cmd_sweep(args) -> int:
     store = Path(args.output) if args.output else Path(args.study).with_suffix(".zarr")
     if store.suffix.lower() != ".zarr":
         raise UserError(f"{store}: a study store's name ends in .zarr")
-    if store.exists() and not (args.resume or args.overwrite or args.dry_run):
+    if store.exists() and not (args.resume or args.retry_failed or args.overwrite or args.dry_run):
         raise UserError(f"{store}: exists; use --resume to complete it or --overwrite to replace it")
     if args.dry_run:
         _print(study.describe())
@@ -542,7 +545,8 @@ def cmd_sweep(args) -> int:
     progress = ps.SweepProgress(enabled=not args.quiet)
     try:
         report = ps.sweep(study, store, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-                          overwrite=args.overwrite, batch_size=args.batch_size, progress=progress)
+                          retry_failed=args.retry_failed, overwrite=args.overwrite, batch_size=args.batch_size,
+                          progress=progress)
     except ps.StoreError as e:
         progress.clear()
         raise UserError(str(e)) from None
@@ -971,6 +975,9 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--scheduler", metavar="ADDRESS",
                     help="an existing Dask scheduler, e.g. tcp://10.0.0.1:8786 (default: $DASK_SCHEDULER_ADDRESS)")
     sw.add_argument("--resume", action="store_true", help="complete an existing store: run its pending cases")
+    sw.add_argument("--retry-failed", action="store_true",
+                    help="complete an existing store and run its failed and rejected cases again, with this "
+                         "command's --set values (e.g. --set analysis.dt=0.05; recorded in the store)")
     sw.add_argument("--overwrite", action="store_true", help="replace an existing store")
     sw.add_argument("--batch-size", type=int, metavar="N",
                     help="cases per task (default: adaptive, tasks of about a quarter of a second)")

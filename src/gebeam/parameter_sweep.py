@@ -22,6 +22,7 @@ written, as it completes, into one resumable xarray/zarr store (needs the ``swee
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import shutil
@@ -109,6 +110,9 @@ def _empty_dataset(study: Study):
     data_vars["seconds"] = (dims, np.full(shape, np.nan), {"long_name": "wall time of the case", "units": "s"})
     data_vars["newton_iterations"] = (dims, np.zeros(shape, dtype=np.int64),
                                       {"long_name": "Newton iterations of the case"})
+    data_vars["settings"] = (dims, np.zeros(shape, dtype=np.int16), {
+        "long_name": "the --set values the case ran with: 0 the store's set attribute, k >= 1 the k-th entry "
+                     "of its retry_sets attribute (gebeam sweep --retry-failed)"})
     coords = {}
     for p in study.parameters:
         attrs = {"key": ", ".join(p.keys), "design": p.describe()}
@@ -126,7 +130,7 @@ def _empty_dataset(study: Study):
         "set": list(study.fixed) or "", "design": study.design, "n_cases": study.n_cases,
         "parameters": [p.name for p in study.parameters], "outputs": [o.name for o in study.outputs],
         "gebeam_version": __version__, "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "Conventions": "CF-1.8"})
+        "retry_sets": [], "Conventions": "CF-1.8"})
     if study.seed is not None:
         ds.attrs["seed"] = study.seed
     return ds
@@ -157,8 +161,9 @@ def open_study_store(path):
     return xr.open_zarr(path, consolidated=False)
 
 
-def _check_resumable(path: Path, study: Study) -> np.ndarray:
-    """The status of every case in the store at ``path``, after checking it is ``study``'s."""
+def _check_resumable(path: Path, study: Study, retry: bool = False) -> np.ndarray:
+    """The status of every case in the store at ``path``, after checking it is ``study``'s (with
+    ``retry``, other ``--set`` values are allowed: the retried cases run with them)."""
     try:
         ds = open_study_store(path)
     except Exception as e:  # noqa: BLE001 - not a zarr store, or a damaged one
@@ -170,8 +175,11 @@ def _check_resumable(path: Path, study: Study) -> np.ndarray:
             if ds.attrs[key] != getattr(study, "text" if key == "study" else "model_text"):
                 raise StoreError(f"{path}: was made by another {what}; --resume continues the same study (use "
                                  "--overwrite or another -o for a new one)")
-        if list(ds.attrs.get("set") or []) != list(study.fixed):
-            raise StoreError(f"{path}: was made with other --set values ({ds.attrs.get('set') or 'none'})")
+        if "settings" not in ds:
+            raise StoreError(f"{path}: made by an older gebeam (no settings variable); sweep it again with --overwrite")
+        if not retry and list(ds.attrs.get("set") or []) != list(study.fixed):
+            raise StoreError(f"{path}: was made with other --set values ({ds.attrs.get('set') or 'none'}); "
+                             "--retry-failed runs the failed cases again with new ones")
         return ds["status"].values.reshape(-1)
 
 
@@ -181,10 +189,11 @@ class _Writer:
     (and at the end, and when the sweep is interrupted): a write costs a few milliseconds per
     variable, whatever the number of cases in it."""
 
-    def __init__(self, path: Path, study: Study):
+    def __init__(self, path: Path, study: Study, settings: int = 0, retry: bool = False):
         _, zarr = _modules()
         group = zarr.open_group(str(path), mode="r+")
-        names = [o.name for o in study.outputs] + ["seconds", "newton_iterations", "message", "status"]
+        self.settings, self.retry = settings, retry  # the index of the --set values the cases run with
+        names = [o.name for o in study.outputs] + ["seconds", "newton_iterations", "message", "settings", "status"]
         self.arrays = {n: group[n] for n in names}
         self.study = study
         self.written = np.zeros(study.n_cases, dtype=np.int64)
@@ -223,7 +232,10 @@ class _Writer:
         a["seconds"].vindex[idx] = batch["seconds"]
         a["newton_iterations"].vindex[idx] = batch["newton_iterations"]
         failed = batch["status"] != STATUS["completed"]
-        if failed.any():
+        if self.retry:  # retried cases: the old messages go, the settings index says which --set values ran
+            a["message"].vindex[idx] = np.array(batch["message"], dtype=object)
+            a["settings"].vindex[idx] = np.full(cases.size, self.settings, dtype=np.int16)
+        elif failed.any():
             sub = tuple(i[failed] for i in idx)
             a["message"].vindex[sub] = np.array([m for m, f in zip(batch["message"], failed) if f], dtype=object)
         a["status"].vindex[idx] = batch["status"]  # last: a completed status means the case is all there
@@ -313,15 +325,18 @@ class SweepReport:
 # the driver
 # ----------------------------------------------------------------------------------------------
 def sweep(study, store=None, *, workers: int | None = None, scheduler: str | None = None, client=None,
-          resume: bool = False, overwrite: bool = False, batch_size: int | None = None, progress=None,
-          extra_set=None) -> SweepReport:
+          resume: bool = False, retry_failed: bool = False, overwrite: bool = False, batch_size: int | None = None,
+          progress=None, extra_set=None) -> SweepReport:
     """Run every case of ``study`` (a study file's path, or a :class:`~gebeam.study.Study`) and
     write the outputs into the zarr store ``store`` (default: the study file with ``.zarr``).
 
     ``workers``: worker processes of the embedded LocalCluster (default: one per core); 0 runs the
     cases serially in this process.  ``scheduler`` (or the environment's
     ``DASK_SCHEDULER_ADDRESS``) or ``client`` (a ``distributed.Client``): use that cluster.
-    ``resume``: the store exists; run only its pending cases.  ``batch_size``: cases per task
+    ``resume``: the store exists; run only its pending cases.  ``retry_failed``: the store exists;
+    run its pending cases and those that failed or were rejected again, with the study's current
+    ``--set`` values (``extra_set``), which may differ from the store's: they are recorded in its
+    ``retry_sets`` attribute and each retried case's ``settings`` index.  ``batch_size``: cases per task
     (default: adaptive, tasks of about :data:`TASK_SECONDS`).  ``progress(done, failed, total)``
     is called as cases complete.  Raises :class:`StoreError` (nothing written) for a store that
     exists without ``resume``/``overwrite``, or that belongs to another study.
@@ -336,13 +351,23 @@ def sweep(study, store=None, *, workers: int | None = None, scheduler: str | Non
             raise ValueError("give the store's path for a study that is not read from a file")
         store = Path(study.source).with_suffix(".zarr")
     store = Path(store)
-    if resume and overwrite:
-        raise StoreError("--resume continues a store, --overwrite replaces it: give one of them")
-    if resume:
+    if (resume or retry_failed) and overwrite:
+        raise StoreError(f"{'--resume' if resume else '--retry-failed'} continues a store, --overwrite replaces it: "
+                         "give one of them")
+    settings = 0
+    if resume or retry_failed:
         if not store.exists():
-            raise StoreError(f"{store}: no such store to resume")
-        status = _check_resumable(store, study)
-        todo = np.flatnonzero(status == STATUS["pending"])
+            raise StoreError(f"{store}: no such store to {'resume' if resume else 'retry'}")
+        status = _check_resumable(store, study, retry=retry_failed)
+        if retry_failed:
+            if study.time_grid is not None:  # histories stay on the store's grid (another dt may have moved it)
+                with open_study_store(store) as ds:
+                    if "time" in ds.coords:
+                        study = dataclasses.replace(study, time_grid=ds["time"].values)
+            todo = np.flatnonzero(status != STATUS["completed"])
+            settings = _retry_settings(store, study) if todo.size else 0
+        else:
+            todo = np.flatnonzero(status == STATUS["pending"])
     else:
         if store.exists() and not overwrite:
             raise StoreError(f"{store}: exists; use --resume to complete it or --overwrite to replace it")
@@ -352,7 +377,7 @@ def sweep(study, store=None, *, workers: int | None = None, scheduler: str | Non
         todo = np.arange(study.n_cases)
     if batch_size is not None and int(batch_size) < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size}")
-    writer = _Writer(store, study)
+    writer = _Writer(store, study, settings, retry_failed)
     parts = (study.model_text, study.model_source, study.outputs, study.time_grid)
     counts = {"completed": 0, "failed": 0, "invalid": 0, "tasks": 0}
     failures = []
@@ -386,6 +411,21 @@ def sweep(study, store=None, *, workers: int | None = None, scheduler: str | Non
     wall = time.perf_counter() - t0
     return SweepReport(store, study.n_cases, int(todo.size), counts["completed"], counts["failed"],
                        counts["invalid"], wall, n_workers, where, counts["tasks"], writer.written, failures)
+
+
+def _retry_settings(store: Path, study: Study) -> int:
+    """The index of the study's --set values among the store's: 0 (its ``set``) or k >= 1 (the k-th
+    of ``retry_sets``, appended if new)."""
+    _, zarr = _modules()
+    group = zarr.open_group(str(store), mode="r+")
+    fixed = list(study.fixed)
+    if list(group.attrs.get("set") or []) == fixed:
+        return 0
+    sets = [list(x) for x in group.attrs.get("retry_sets") or []]
+    if fixed not in sets:
+        sets.append(fixed)
+        group.update_attributes({"retry_sets": sets})
+    return sets.index(fixed) + 1
 
 
 def _batches_serial(todo, batch_size):

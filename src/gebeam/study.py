@@ -67,7 +67,7 @@ GLOBAL_QUANTITIES = {
 }
 # a case's status in the store (CF flag_values / flag_meanings)
 STATUS = {"pending": 0, "completed": 1, "failed": 2, "invalid": 3}
-RESERVED = ("case", "time", "status", "message", "seconds", "newton_iterations")
+RESERVED = ("case", "time", "status", "message", "seconds", "newton_iterations", "settings")
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 TOP_KEYS = ("title", "model", "example", "set", "design", "parameters", "outputs", "time_grid")
 
