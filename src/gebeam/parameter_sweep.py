@@ -99,6 +99,10 @@ def _empty_dataset(study: Study):
         if o.stat == "history":
             data_vars[o.name] = (dims + ("time",), np.full(shape + (len(study.time_grid),), np.nan),
                                  {"quantity": o.quantity, "stat": o.stat, "node": o.node or ""})
+        elif o.spectral:
+            units = o.unit if o.quantity == "frequency" else "1"
+            data_vars[o.name] = (dims, np.full(shape, np.nan), {"quantity": o.quantity, "mode": o.mode, "units": units,
+                                                                "long_name": f"{o.quantity} of mode {o.mode}"})
         else:
             attrs = {"quantity": o.quantity, "stat": o.stat, "node": o.node or ""}
             if o.stat == "at":

@@ -49,7 +49,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["StudyFileError", "Study", "Parameter", "Output", "load_study", "loads_study", "DESIGNS",
-           "DISTRIBUTIONS", "STATS", "GLOBAL_QUANTITIES", "STATUS", "run_case", "toml_value"]
+           "DISTRIBUTIONS", "STATS", "GLOBAL_QUANTITIES", "SPECTRAL_QUANTITIES", "STATUS", "run_case", "toml_value"]
 
 DESIGNS = ("grid", "zip", "random", "latin_hypercube", "sobol")
 SAMPLED = ("random", "latin_hypercube", "sobol")
@@ -65,6 +65,12 @@ GLOBAL_QUANTITIES = {
     "angular_momentum_x": ("angular_momentum", 0), "angular_momentum_y": ("angular_momentum", 1),
     "angular_momentum_z": ("angular_momentum", 2),
 }
+# one number per mode and case: name -> the analysis kinds of the base model that give it
+SPECTRAL_QUANTITIES = {
+    "frequency": ("modal", "static", "dynamic"),  # modal: its modes; static, dynamic: modes about the final state
+    "critical_load": ("buckling",),  # linearised buckling: the critical load factors
+}
+FREQUENCY_UNITS = ("Hz", "rad/s")
 # a case's status in the store (CF flag_values / flag_meanings)
 STATUS = {"pending": 0, "completed": 1, "failed": 2, "invalid": 3}
 RESERVED = ("case", "time", "status", "message", "seconds", "newton_iterations", "settings")
@@ -170,13 +176,21 @@ def _is_number(v):
 class Output:
     """A quantity computed per case: ``quantity`` (a :data:`~gebeam.results.QUANTITIES` name at
     ``node``, or one of :data:`GLOBAL_QUANTITIES`) reduced by ``stat`` (final, max, min, absmax,
-    mean, ``at`` a ``time``, or the whole ``history`` resampled on the study's time grid)."""
+    mean, ``at`` a ``time``, or the whole ``history`` resampled on the study's time grid); or one
+    of :data:`SPECTRAL_QUANTITIES` at ``mode`` (1: the first): the natural ``frequency`` in
+    ``unit`` (Hz or rad/s), the ``critical_load`` factor of linearised buckling."""
 
     name: str
     quantity: str
-    stat: str
+    stat: str | None
     node: str | None = None
     time: float | None = None
+    mode: int | None = None
+    unit: str | None = None
+
+    @property
+    def spectral(self) -> bool:
+        return self.quantity in SPECTRAL_QUANTITIES
 
     def series(self, result) -> tuple[np.ndarray, np.ndarray]:
         """(t, values) of the quantity over the stored steps of ``result``."""
@@ -186,7 +200,26 @@ class Output:
             return result.t, (arr if comp is None else arr[:, comp])
         return result.t, result.history(self.node, self.quantity)
 
-    def evaluate(self, result, time_grid=None):
+    def evaluate(self, result, time_grid=None, modes=None):
+        """The output of the case's ``result`` (``modes``: the case's
+        :class:`~gebeam.modal.ModalResult`, for a frequency)."""
+        if self.quantity == "frequency":
+            if modes is None:
+                raise ValueError(f"output {self.name}: this run gives no modes")
+            if self.mode > modes.n_modes:
+                raise ValueError(f"output {self.name}: mode {self.mode}, but the modal analysis gave {modes.n_modes}")
+            w = modes.frequency_hz if self.unit == "Hz" else modes.omega
+            return float(w[self.mode - 1])
+        if self.quantity == "critical_load":
+            f = result.data.get("buckling_factors") if hasattr(result, "data") else None
+            if f is None:
+                raise ValueError(f"output {self.name}: this run is not a linearised buckling analysis")
+            if self.mode > len(f):
+                raise ValueError(f"output {self.name}: mode {self.mode}, but the buckling analysis gave {len(f)}")
+            lam = complex(f[self.mode - 1])
+            if lam.imag != 0.0:  # a follower load's flutter: no static critical load
+                raise ValueError(f"output {self.name}: critical load factor {lam:.6g} is complex (flutter)")
+            return lam.real
         t, y = self.series(result)
         s = self.stat
         if s == "final":
@@ -265,6 +298,9 @@ class Study:
         for p in self.parameters:
             lines.append(f"  {p.name}: {', '.join(p.keys)} <- {p.describe()}")
         for o in self.outputs:
+            if o.spectral:
+                lines.append(f"  output {o.name}: {o.quantity} of mode {o.mode}" + (f" ({o.unit})" if o.unit else ""))
+                continue
             what = o.quantity + (f" at {o.node}" if o.node else "")
             lines.append(f"  output {o.name}: {o.stat} of {what}" + (f" (t = {o.time:g})" if o.stat == "at" else ""))
         return "\n".join(lines)
@@ -378,7 +414,7 @@ class _Checker:
                     self.fail(f"parameters[{i}].distribution",
                               f"a {kind} design takes values or a range; distributions need a sampled design "
                               f"({', '.join(SAMPLED)})")
-        outputs = self.outputs(data, model)
+        outputs = self.outputs(data, model, analysis)
         for i, o in enumerate(outputs):
             if o.name in seen:
                 self.fail(f"outputs[{i}].name", f"{o.name!r} is also a parameter's name")
@@ -491,7 +527,7 @@ class _Checker:
                 self.fail(f"{path}.distribution.{k}", f"must be > 0, got {out[k]:g}")
         return Parameter(name, tuple(keys), distribution=out)
 
-    def outputs(self, data, model):
+    def outputs(self, data, model, analysis):
         from .mesh import discretize
         from .results import QUANTITIES
 
@@ -504,8 +540,8 @@ class _Checker:
         result, seen = [], {}
         for i, d in enumerate(outs):
             path = f"outputs[{i}]"
-            self.keys(d, ("name", "quantity", "node", "stat", "time"), path)
-            for k in ("name", "quantity", "stat"):
+            self.keys(d, ("name", "quantity", "node", "stat", "time", "mode", "unit"), path)
+            for k in ("name", "quantity"):
                 if k not in d:
                     self.fail(f"{path}.{k}", "missing")
             name = self.name(d["name"], f"{path}.name")
@@ -513,9 +549,22 @@ class _Checker:
                 self.fail(f"{path}.name", f"duplicate output name {name!r} (also outputs[{seen[name]}])")
             seen[name] = i
             q = d["quantity"]
-            known = list(QUANTITIES) + list(GLOBAL_QUANTITIES)
+            known = list(QUANTITIES) + list(GLOBAL_QUANTITIES) + list(SPECTRAL_QUANTITIES)
             if q not in known:
                 self.fail(f"{path}.quantity", f"unknown quantity {q!r}" + _suggest(q, known))
+            if q in SPECTRAL_QUANTITIES:
+                result.append(self.spectral_output(d, path, name, q, analysis))
+                continue
+            if analysis.kind in ("modal", "buckling"):
+                self.fail(f"{path}.quantity", f"the base model's analysis is {analysis.kind!r}, which has no time "
+                                              f"history: its outputs are "
+                                              + " or ".join(k for k, v in SPECTRAL_QUANTITIES.items()
+                                                            if analysis.kind in v))
+            for k in ("mode", "unit"):
+                if k in d:
+                    self.fail(f"{path}.{k}", f"only for the quantities {', '.join(SPECTRAL_QUANTITIES)}")
+            if "stat" not in d:
+                self.fail(f"{path}.stat", "missing")
             node = d.get("node")
             if q in QUANTITIES:
                 if node is None:
@@ -542,7 +591,44 @@ class _Checker:
             result.append(Output(name, q, stat, node, t))
         return result
 
+    def spectral_output(self, d, path, name, q, analysis) -> Output:
+        """A frequency or critical load output: checked against the base model's analysis."""
+        for k in ("stat", "node", "time"):
+            if k in d:
+                self.fail(f"{path}.{k}", f"{q} is one number per mode: give mode = K (1: the first), not {k}")
+        if "mode" not in d:
+            self.fail(f"{path}.mode", f"missing: which mode's {q} (1: the first)")
+        mode = self.integer(d["mode"], f"{path}.mode", 1)
+        kinds = SPECTRAL_QUANTITIES[q]
+        if analysis.kind not in kinds:
+            how = ('analysis.kind = "modal" (the modes of each case), "static" or "dynamic" (modes about the '
+                   'final state)' if q == "frequency" else 'analysis.kind = "buckling" (linearised buckling)')
+            self.fail(f"{path}.quantity", f"{q} needs a base model with {how}; its analysis kind is "
+                                          f"{analysis.kind!r} (set = ['analysis.kind=...'] changes it)")
+        if analysis.kind == "modal":
+            ms = analysis.modal
+            for k in ("campbell_speeds", "load_factors"):
+                if getattr(ms, k) is not None:
+                    self.fail(f"{path}.quantity", f"the base model's modal analysis is a sweep (analysis.modal.{k}): "
+                                                  "it has no single set of modes")
+            if mode > ms.n_modes:
+                self.fail(f"{path}.mode", f"mode {mode}, but the base model's modal analysis computes "
+                                          f"analysis.modal.n_modes = {ms.n_modes} modes (raise it)")
+        if analysis.kind == "buckling" and mode > analysis.buckling.n_modes:
+            self.fail(f"{path}.mode", f"mode {mode}, but the base model's buckling analysis computes "
+                                      f"analysis.buckling.n_modes = {analysis.buckling.n_modes} modes (raise it)")
+        unit = None
+        if q == "frequency":
+            unit = d.get("unit", "Hz")
+            if unit not in FREQUENCY_UNITS:
+                self.fail(f"{path}.unit", f"unknown unit {unit!r}; choose from {', '.join(FREQUENCY_UNITS)}")
+        elif "unit" in d:
+            self.fail(f"{path}.unit", f"{q} is a load factor (of the model's loads): it has no unit")
+        return Output(name, q, None, mode=mode, unit=unit)
+
     def time_grid(self, data, analysis, outputs):
+        if analysis.kind in ("modal", "buckling") and "time_grid" not in data:
+            return None  # no time history
         if analysis.kind == "static" and any(o.stat == "history" for o in outputs):
             i = next(i for i, o in enumerate(outputs) if o.stat == "history")
             self.fail(f"outputs[{i}].stat", "a static analysis has no time history; use final, max, min, ...")
@@ -635,6 +721,22 @@ def _run_reusing(run, model_source, model, analysis):
     return run(model, analysis, system=system)
 
 
+def _modes(model, analysis, result, outputs):
+    """The case's modes for its frequency outputs: a modal analysis' own, or, after a static or
+    dynamic run, those about its final state (:func:`gebeam.solve_modal` with ``about=result``,
+    as many as the highest mode asked for)."""
+    from .modal import ModalResult, solve_modal
+
+    if isinstance(result, ModalResult):
+        return result
+    wanted = [o.mode for o in outputs if o.quantity == "frequency"]
+    if not wanted:
+        return None
+    if analysis.kind not in ("static", "dynamic"):
+        raise ValueError(f"a {analysis.kind} analysis with these parameters gives no single set of modes")
+    return solve_modal(model, max(wanted), about=result)
+
+
 def run_case(study_or_parts, overrides) -> dict:
     """Run one case: load the base model with ``overrides`` (``--set`` strings), run its analysis,
     compute the outputs.  Never raises for the case's own problems: returns ``{"status", "message",
@@ -657,9 +759,14 @@ def run_case(study_or_parts, overrides) -> dict:
     else:
         analysis.sections = False  # no output reads strains or stresses: not stored (the motion is the same)
         try:
-            result = _run_reusing(run, model_source, model, analysis)
-            iterations = int(np.sum(result.data["newton_iterations"]))
-            values = {o.name: o.evaluate(result, time_grid) for o in outputs}
+            if analysis.kind in ("static", "dynamic"):
+                result = _run_reusing(run, model_source, model, analysis)
+            else:
+                result = run(model, analysis)
+            modes = _modes(model, analysis, result, outputs)
+            data = getattr(result, "data", {})
+            iterations = int(np.sum(data["newton_iterations"])) if "newton_iterations" in data else 0
+            values = {o.name: o.evaluate(result, time_grid, modes) for o in outputs}
         except ConvergenceError as e:
             _SYSTEMS.clear()  # a fresh system for the next case
             status, message = "failed", str(e)

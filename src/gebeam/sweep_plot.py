@@ -31,6 +31,8 @@ def _log_axis(ds, name):
 
 def _label(ds, name):
     a = ds[name].attrs
+    if "mode" in a:  # a frequency or a critical load
+        return f"{name}\n({a['quantity']} of mode {a['mode']}" + (f", {a['units']})" if a.get("units") != "1" else ")")
     if "quantity" in a:
         what = a["quantity"] + (f" at {a['node']}" if a.get("node") else "")
         stat = a["stat"] + (f" t = {a['time']:g}" if a["stat"] == "at" else "")
