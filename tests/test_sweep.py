@@ -473,6 +473,37 @@ def test_cases_reuse_a_system_only_where_the_mesh_allows(study_dir):
         assert same_bits(ds["energy"].values[i, j], res.total_energy)
 
 
+@pytest.mark.parametrize("sets", [
+    ["sections.spaghetti.EI1=250.0", "sections.spaghetti.EI2=250.0"],
+    ["loads[0].amplitude.t1=1.5", "loads[0].force[0]=4.0", "analysis.dt=0.05"],
+    ["analysis.integrator=generalized_alpha", "analysis.integrator_parameters.rho_inf=0.5", "output.every=2"],
+    ["sections.spaghetti.rhoA=2.0", "analysis.newton.max_iter=7", "analysis.t_end=0.3"],
+    ["beams[0].n_elements=4"],  # a mesh table: checked with the mesh again
+    ["sections.spaghetti.EI1=-1.0"],  # rejected: the same message
+    ["loads[0].nodes=\"beam.tip\""],
+    ["analysis.dt=0.0", "sections.spaghetti.GJ=0.0"],
+])
+def test_model_template_variants_equal_the_full_load(sets):
+    """A case's model (ModelTemplate.variant: the base parsed and checked once, the case's values
+    applied and validated again, the mesh checks skipped where no mesh table changes) is the one
+    loads_model builds from the text with all the --set values: the same Model and Analysis, field
+    by field (their reprs hold every value, to the bit: floats by repr), or the same error."""
+    from gebeam.io.model_file import ModelFileError, ModelTemplate, loads_model
+
+    text, fixed = P4.read_text(), ["analysis.t_end=0.6"]
+    template = ModelTemplate(text, P4.name, fixed)
+    try:
+        full = loads_model(text, P4.name, fixed + sets)
+    except ModelFileError as e:
+        with pytest.raises(ModelFileError) as fast:
+            template.variant(sets)
+        assert str(fast.value) == str(e)
+        return
+    fast = template.variant(sets)
+    assert repr(fast) == repr(full)
+    assert fast[0].sections is not template.variant(sets)[0].sections  # each variant has objects of its own
+
+
 def test_zip_design_pairs_values_and_checks_lengths(study_dir):
     text = STUDY.replace('type = "grid"', 'type = "zip"').replace(
         'range = {start = 0.2, stop = 0.4, num = 3}', 'values = [0.2, 0.3, 0.4]')

@@ -60,10 +60,11 @@ def _modules():
 # what a worker runs
 # ----------------------------------------------------------------------------------------------
 def run_batch(parts, cases: list[int], overrides: list[list[str]]) -> dict:
-    """Run the cases ``cases`` (flat indices; their ``--set`` strings in ``overrides``) one after
+    """Run the cases ``cases`` (flat indices; their own ``--set`` strings in ``overrides``,
+    :meth:`Study.case_overrides`) of the study whose :attr:`Study.parts` are ``parts`` one after
     the other; returns their results stacked: ``case``, ``status`` (codes of :data:`STATUS`),
     ``message``, ``seconds``, ``newton_iterations`` and ``outputs`` (name -> array)."""
-    model_text, model_source, outputs, time_grid = parts
+    outputs = parts[2]
     rows = [run_case(parts, ov) for ov in overrides]
     return {
         "case": np.asarray(cases, dtype=np.int64),
@@ -382,7 +383,7 @@ def sweep(study, store=None, *, workers: int | None = None, scheduler: str | Non
     if batch_size is not None and int(batch_size) < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size}")
     writer = _Writer(store, study, settings, retry_failed)
-    parts = (study.model_text, study.model_source, study.outputs, study.time_grid)
+    parts = study.parts
     counts = {"completed": 0, "failed": 0, "invalid": 0, "tasks": 0}
     failures = []
 
@@ -406,7 +407,7 @@ def sweep(study, store=None, *, workers: int | None = None, scheduler: str | Non
             where, n_workers = "this process (serial)", 0
             for chunk in _batches_serial(todo, batch_size):
                 counts["tasks"] += 1
-                record(run_batch(parts, chunk.tolist(), [study.overrides(int(c)) for c in chunk]))
+                record(run_batch(parts, chunk.tolist(), [study.case_overrides(int(c)) for c in chunk]))
         else:
             where, n_workers = _run_distributed(study, parts, todo, record, counts, workers, address, client,
                                                 batch_size)
@@ -479,7 +480,7 @@ def _run_distributed(study, parts, todo, record, counts, workers, address, clien
                 n = max(1, int(TASK_SECONDS / max(per_case, 1e-6)))
                 n = min(n, max(1, math.ceil(len(queue) / (2 * n_workers))))  # the last tasks spread over all
             chunk = [queue.popleft() for _ in range(min(n, len(queue)))]
-            fut = client.submit(run_batch, parts_f, chunk, [study.overrides(c) for c in chunk], pure=False,
+            fut = client.submit(run_batch, parts_f, chunk, [study.case_overrides(c) for c in chunk], pure=False,
                                 retries=2)
             in_flight[fut.key] = chunk
             pending.add(fut)

@@ -283,10 +283,17 @@ class Study:
 
     def overrides(self, case: int) -> list[str]:
         """The ``--set`` strings of case ``case`` (flat index): the study's fixed ones first."""
-        out = list(self.fixed)
-        for p, v in zip(self.parameters, self.points[case]):
-            out += [f"{k}={toml_value(v)}" for k in p.keys]
-        return out
+        return list(self.fixed) + self.case_overrides(case)
+
+    def case_overrides(self, case: int) -> list[str]:
+        """The ``--set`` strings of the parameters' values in case ``case``."""
+        return [f"{k}={toml_value(v)}" for p, v in zip(self.parameters, self.points[case]) for k in p.keys]
+
+    @property
+    def parts(self) -> tuple:
+        """What a worker needs to run the cases: (model text, its source name, the outputs, the
+        time grid, the fixed ``--set`` strings)."""
+        return (self.model_text, self.model_source, self.outputs, self.time_grid, tuple(self.fixed))
 
     def case_values(self, case: int) -> dict:
         return {p.name: v for p, v in zip(self.parameters, self.points[case])}
@@ -700,6 +707,20 @@ def _scalar(v):
 # one case
 # ----------------------------------------------------------------------------------------------
 _SYSTEMS: dict = {}  # this process's last System per base model, re-used by the cases of a study
+_TEMPLATES: dict = {}  # this process's last parsed and checked base model (with the study's --set)
+
+
+def _template(model_text, model_source, fixed):
+    """The base model with the study's fixed ``--set`` values, parsed and checked once per process
+    (:class:`~gebeam.io.model_file.ModelTemplate`): a case applies its own values to it."""
+    from .io.model_file import ModelTemplate
+
+    key = (model_source, model_text, tuple(fixed))
+    t = _TEMPLATES.get(key)
+    if t is None:
+        _TEMPLATES.clear()
+        t = _TEMPLATES[key] = ModelTemplate(model_text, model_source, list(fixed))
+    return t
 
 
 def _run_reusing(run, model_source, model, analysis):
@@ -738,20 +759,23 @@ def _modes(model, analysis, result, outputs):
 
 
 def run_case(study_or_parts, overrides) -> dict:
-    """Run one case: load the base model with ``overrides`` (``--set`` strings), run its analysis,
-    compute the outputs.  Never raises for the case's own problems: returns ``{"status", "message",
+    """Run one case: the base model with the study's fixed ``--set`` values and the case's own
+    ``overrides`` (:meth:`Study.case_overrides`; equal to ``loads_model`` with both, see
+    :class:`~gebeam.io.model_file.ModelTemplate`), run its analysis, compute the outputs.  Never
+    raises for the case's own problems: returns ``{"status", "message",
     "seconds", "newton_iterations", "outputs": {name: value}}`` with NaN outputs when the model
     rejects the parameters (status ``invalid``) or the run fails (``failed``)."""
     from .analysis import run
-    from .io.model_file import ModelFileError, loads_model
+    from .io.model_file import ModelFileError
     from .solver import ConvergenceError
 
-    model_text, model_source, outputs, time_grid = study_or_parts
+    model_text, model_source, outputs, time_grid, fixed = (study_or_parts.parts if isinstance(study_or_parts, Study)
+                                                           else study_or_parts)
     t0 = time.perf_counter()
     status, message, iterations = "completed", "", 0
     values = {}
     try:
-        model, analysis = loads_model(model_text, model_source, overrides)
+        model, analysis = _template(model_text, model_source, fixed).variant(overrides)
     except ModelFileError as e:
         status, message = "invalid", str(e)
     except Exception as e:  # noqa: BLE001 - a case's problem is stored, the sweep goes on

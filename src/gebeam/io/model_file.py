@@ -138,8 +138,8 @@ from ..solver import MAX_CUTS, MAX_STEPS
 from ..stability import PathSettings
 from .errors import ModelFileError
 
-__all__ = ["ModelFileError", "SCHEMA_VERSION", "load_model", "loads_model", "save_model", "dumps_model",
-           "apply_overrides", "format_doc", "write_doc", "json_schema", "dumps_toml", "ModelFileTable"]
+__all__ = ["ModelFileError", "SCHEMA_VERSION", "ModelTemplate", "load_model", "loads_model", "save_model",
+           "dumps_model", "apply_overrides", "format_doc", "write_doc", "json_schema", "dumps_toml", "ModelFileTable"]
 
 SCHEMA_VERSION = 1
 
@@ -1306,8 +1306,10 @@ class _Context:
     errors: list = dataclasses.field(default_factory=list)
 
 
-def _validate(data: dict, source: str):
-    """Validate ``data`` (a parsed TOML document) and build (Model, Analysis)."""
+def _validate(data: dict, source: str, check_mesh: bool = True):
+    """Validate ``data`` (a parsed TOML document) and build (Model, Analysis); ``check_mesh=False``
+    skips the checks that need the mesh (:func:`_check_mesh`), for a variant whose mesh tables
+    (:data:`MESH_TABLES`) are those of a document that passed them (:class:`ModelTemplate`)."""
     # the version first: a file of another version is not checked key by key
     if "schema_version" not in data:
         raise ModelFileError(source, [("schema_version", f"missing key (this gebeam reads version "
@@ -1339,10 +1341,46 @@ def _validate(data: dict, source: str):
         check(model, stored_steps=1, what="this model")
     except ResourceError as e:
         raise ModelFileError(source, [("beams", str(e))]) from None
-    _check_mesh(model, ctx)
+    if check_mesh:
+        _check_mesh(model, ctx)
     if ctx.errors:
         raise ModelFileError(source, ctx.errors)
     return model, c["analysis"]
+
+
+#: the top-level tables :func:`_check_mesh` reads (through the mesh, the node sets, the supports
+#: and the prescribed motions): a variant that changes none of them passes it if its base did
+MESH_TABLES = frozenset({"beams", "points", "node_sets", "supports", "prescribed"})
+
+
+class ModelTemplate:
+    """A model file parsed, overridden with ``overrides`` and checked once, for many variants of
+    it (the cases of a parameter study): :meth:`variant` applies more ``--set`` values to the
+    parsed document and validates it -- every table again (pydantic's validation is cheap), the
+    references between tables, the memory estimate -- but not the checks that need the mesh
+    where the variant's values change none of the tables they read (:data:`MESH_TABLES`), whose
+    outcome is then the template's.  ``variant(ov)`` equals ``loads_model(text, source,
+    overrides + ov)``: the same Model and Analysis, or the same :class:`ModelFileError`.
+
+    >>> from gebeam.examples import EXAMPLES
+    >>> p = EXAMPLES["p4_flying_beam"].cases[0].model_file
+    >>> t = ModelTemplate(p.read_text(), p.name)
+    >>> model, analysis = t.variant(["sections.spaghetti.EI1=250.0"])
+    >>> model.sections["spaghetti"].EI1
+    250.0
+    """
+
+    def __init__(self, text: str, source: str = "<string>", overrides=()):
+        self.source = source
+        data = _parse(text, source)
+        self.data = apply_overrides(data, list(overrides), source) if overrides else data
+        _validate(copy.deepcopy(self.data), source)  # raises for the template itself
+
+    def variant(self, overrides):
+        """(Model, Analysis) of the template with ``overrides`` (``"key.path=value"``) applied."""
+        data = apply_overrides(self.data, list(overrides), self.source)  # a copy
+        touched = {ov.partition("=")[0].strip().split(".")[0].split("[")[0] for ov in overrides}
+        return _validate(data, self.source, check_mesh=bool(touched & MESH_TABLES))
 
 
 def _check_references(c, ctx):
