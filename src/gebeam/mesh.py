@@ -8,6 +8,7 @@ line or circular arc), so initially curved beams are represented without approxi
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,7 +23,14 @@ __all__ = ["lagrange", "gauss", "Discretization", "ElementGroup", "discretize"]
 
 
 def gauss(n: int):
-    """Gauss-Legendre points and weights on [-1, 1]."""
+    """Gauss-Legendre points and weights on [-1, 1] (copies of the ones computed once per ``n``:
+    a parameter study discretises its model once a case)."""
+    xi, w = _gauss(int(n))
+    return xi.copy(), w.copy()
+
+
+@functools.lru_cache(maxsize=32)
+def _gauss(n):
     return np.polynomial.legendre.leggauss(n)
 
 
