@@ -8,7 +8,9 @@ line or circular arc), so initially curved beams are represented without approxi
 
 from __future__ import annotations
 
+import copy
 import functools
+import pickle
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -181,10 +183,36 @@ def _curves(beam):
     return out
 
 
+_GEOMETRY: dict = {}  # the meshes of the last models discretised, by their beams and points (pickled)
+
+
 def discretize(model: Model) -> Discretization:
     """Mesh every beam of ``model``, merge coincident nodes and precompute the element data.
 
-    Vectorised over the elements of each straight segment or arc (a model has few of those)."""
+    Vectorised over the elements of each straight segment or arc (a model has few of those).  The
+    mesh -- what depends on the beams and points alone: nodes, connectivity, frames, shape
+    functions, quadrature weights -- is kept for the last few models, keyed by their beams and
+    points to the bit (pickled), so that a variant with other sections, masses, loads or node sets
+    (a parameter study's next case) computes only the values; each Discretization has arrays of
+    its own."""
+    try:
+        key = pickle.dumps((model.beams, model.points), protocol=pickle.HIGHEST_PROTOCOL)
+    except Exception:  # noqa: BLE001 - something unpicklable in a beam: no cache
+        key = None
+    geo = _GEOMETRY.get(key) if key is not None else None
+    if geo is None:
+        geo = _geometry(model)
+        if key is not None:
+            if len(_GEOMETRY) >= 4:
+                _GEOMETRY.clear()
+            _GEOMETRY[key] = geo
+    return _discretization(model, copy.deepcopy(geo))
+
+
+def _geometry(model: Model) -> dict:
+    """The mesh of ``model``'s beams and points (everything of a Discretization that the sections,
+    masses and node sets do not change), with, per element group, the section name of each
+    element and the mass quadrature's data."""
     raw_x, raw_q, chunks = [], [], []  # per curve: node coords (ne, nen, 3), frames, element data
     beam_elements = {}
     n_elem = 0
@@ -225,10 +253,7 @@ def discretize(model: Model) -> Discretization:
 
     # element groups by order
     groups = []
-    J_node = np.zeros((n, 3, 3))
-    m_node = np.zeros(n)
     w_node_beam = {b.name: np.zeros(n) for b in model.beams}
-    rhoA_elem = np.zeros(n_elem)
     for p in sorted({b.order for b in model.beams}):
         mine = [c for c in chunks if c[0].order == p]
         ids = np.concatenate([c[5] for c in mine])
@@ -245,11 +270,9 @@ def discretize(model: Model) -> Discretization:
         dNds = dNk[None, :, :] / Jk[:, :, None]
         Q0 = np.empty((ne, nq, 4))
         K0 = np.empty((ne, nq, 3))
-        C = np.empty((ne, 6, 6))
-        rhoA = np.empty(ne)
-        Jsec = np.empty((ne, 3, 3))
         Qm = np.empty((ne, p + 1, 4))
         lengths = np.empty(ne)
+        sections = []  # (elements of the group, section name or object)
         k0 = 0
         for beam, curve, s0, s1, local, _ in mine:  # per segment or arc, vectorised over its elements
             k = slice(k0, k0 + s0.size)
@@ -268,31 +291,20 @@ def discretize(model: Model) -> Discretization:
                 sec_of[(local >= first) & (local <= last)] = len(names) - 1
             sec_of[sec_of < 0] = 0
             for i, name in enumerate(names):
-                sec = model.section_of(name)
-                sel = np.arange(k.start, k.stop)[sec_of == i]
-                C[sel] = sec.C
-                rhoA[sel] = sec.rhoA
-                Jsec[sel] = sec.inertia
-        rhoA_elem[ids] = rhoA
+                sections.append((np.arange(k.start, k.stop)[sec_of == i], name))
         wm = w_m[None, :] * Jm  # (ne, nq_m) mass quadrature weights
-        Me = rhoA[:, None, None] * np.einsum("eq,qa,qb->eab", wm, Nm, Nm)
         Rm = so3.quat_to_matrix(Qm.reshape(-1, 4)).reshape(ne, p + 1, 3, 3)
-        Jsp = np.einsum("eqij,ejk,eqlk->eqil", Rm, Jsec, Rm)  # Lambda0 rhoI Lambda0^T
-        np.add.at(J_node, conn, np.einsum("eq,qa,eqij->eaij", wm, Nm, Jsp))
         wn = np.einsum("eq,qa->ea", wm, Nm)
         for beam in model.beams:
             if beam.order == p:
                 sel = np.isin(ids, beam_elements[beam.name])
                 np.add.at(w_node_beam[beam.name], conn[sel], wn[sel])
-        if model.lumped_mass:
-            Me = np.einsum("ea,ab->eab", Me.sum(axis=2), np.eye(p + 1))
-        np.add.at(m_node, conn, Me.sum(axis=2))
         R0 = so3.quat_to_matrix(Q0)
         Gamma0 = np.einsum("eqji,eqj->eqi", R0, np.einsum("eqa,eai->eqi", dNds, Xe))
         Gamma0[..., 2] -= 1.0
-        groups.append(ElementGroup(
-            order=p, conn=conn, elements=ids, N=Nk, dNds=np.ascontiguousarray(dNds),
-            wJ=w_k[None, :] * Jk, Q0=Q0, K0=K0, Gamma0=Gamma0, C=C, Me=Me, length=lengths))
+        groups.append(dict(order=p, conn=conn, elements=ids, N=Nk, dNds=np.ascontiguousarray(dNds),
+                           wJ=w_k[None, :] * Jk, Q0=Q0, K0=K0, Gamma0=Gamma0, length=lengths, sections=sections,
+                           wm=wm, Nm=Nm, Rm=Rm, Me_unit=np.einsum("eq,qa,qb->eab", wm, Nm, Nm)))
 
     # points: nodes of their own after the beams' nodes, outside every element
     n_beam_nodes = n
@@ -300,9 +312,47 @@ def discretize(model: Model) -> Discretization:
         X = np.vstack([X, [p.position for p in model.points]])
         Q0n = np.vstack([Q0n, np.tile([1.0, 0.0, 0.0, 0.0], (len(model.points), 1))])
         n = X.shape[0]
+        w_node_beam = {k: np.concatenate([w, np.zeros(n - n_beam_nodes)]) for k, w in w_node_beam.items()}
+    return dict(X=X, Q0=Q0n, groups=groups, beam_elements=beam_elements, element_nodes=element_nodes,
+                w_node_beam=w_node_beam, n_elem=n_elem, n_beam_nodes=n_beam_nodes)
+
+
+def _discretization(model: Model, geo: dict) -> Discretization:
+    """The Discretization of ``model`` on its mesh ``geo`` (:func:`_geometry`): the sections' values,
+    the masses and inertias, the node sets."""
+    X, n_beam_nodes, beam_elements, element_nodes = geo["X"], geo["n_beam_nodes"], geo["beam_elements"], \
+        geo["element_nodes"]
+    J_node = np.zeros((n_beam_nodes, 3, 3))
+    m_node = np.zeros(n_beam_nodes)
+    rhoA_elem = np.zeros(geo["n_elem"])
+    groups = []
+    for g in geo["groups"]:
+        p, ids, conn = g["order"], g["elements"], g["conn"]
+        ne = ids.size
+        C = np.empty((ne, 6, 6))
+        rhoA = np.empty(ne)
+        Jsec = np.empty((ne, 3, 3))
+        for sel, name in g["sections"]:
+            sec = model.section_of(name)
+            C[sel] = sec.C
+            rhoA[sel] = sec.rhoA
+            Jsec[sel] = sec.inertia
+        rhoA_elem[ids] = rhoA
+        wm, Nm, Rm = g["wm"], g["Nm"], g["Rm"]
+        Me = rhoA[:, None, None] * g["Me_unit"]
+        Jsp = np.einsum("eqij,ejk,eqlk->eqil", Rm, Jsec, Rm)  # Lambda0 rhoI Lambda0^T
+        np.add.at(J_node, conn, np.einsum("eq,qa,eqij->eaij", wm, Nm, Jsp))
+        if model.lumped_mass:
+            Me = np.einsum("ea,ab->eab", Me.sum(axis=2), np.eye(p + 1))
+        np.add.at(m_node, conn, Me.sum(axis=2))
+        groups.append(ElementGroup(
+            order=p, conn=conn, elements=ids, N=g["N"], dNds=g["dNds"], wJ=g["wJ"], Q0=g["Q0"], K0=g["K0"],
+            Gamma0=g["Gamma0"], C=C, Me=Me, length=g["length"]))
+    n = X.shape[0]
+    if n > n_beam_nodes:  # the points' nodes
         J_node = np.concatenate([J_node, np.zeros((n - n_beam_nodes, 3, 3))])
         m_node = np.concatenate([m_node, np.zeros(n - n_beam_nodes)])
-        w_node_beam = {k: np.concatenate([w, np.zeros(n - n_beam_nodes)]) for k, w in w_node_beam.items()}
+    Q0n, w_node_beam = geo["Q0"], geo["w_node_beam"]
 
     # node sets
     sets = {"all": np.arange(n)}
