@@ -4,7 +4,8 @@ efficiency at 2 workers: ``python -m benchmarks.sweep_overhead [--quick]``.
 Per-case overhead: the seed's P4 (5 quadratic elements, h = 0.1) through ``gb.sweep(..., workers=0)``
 (study, zarr store, batches, each case's model, System, run and outputs) at t_end = 0.1 (1 step) and
 t_end = 1.0 (10 steps); with T(k) the wall time per case of k steps, one step costs (T(10) - T(1)) / 9
-and the overhead is T(1) minus one step: what the case costs that is not stepping (T per case from the
+and the overhead is T(1) minus one step, in wall time and in this process' CPU time (less sensitive
+to the machine's other jobs): what the case costs that is not stepping (T per case from the
 difference of sweeps of n and n / 3 cases, which removes the sweep's own fixed costs: study, store).  Measured in fresh
 processes for this tree and for the code before this work (commit 1300db2, a worktree given by
 ``--before``), alternated, best of ``--rounds``.
@@ -59,31 +60,33 @@ def _study(directory: Path, n: int, t_end: float) -> Path:
 
 
 def child(n: int) -> dict:
-    """In this process: wall time per case of the sweep at 1 and 10 steps (best of 3), the sweep's
-    own fixed costs (study, store creation) removed by differencing n and n // 3 cases."""
+    """In this process: wall and CPU time per case of the sweep at 1 and 10 steps (best of 3), the
+    sweep's own fixed costs (study, store creation) removed by differencing n and n // 3 cases."""
     import gebeam as gb
 
-    out = {}
     m = max(2, n // 3)
+    out = {}
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
         gb.sweep(_study(d, 4, 1.0), d / "warm.zarr", workers=0)  # kernels compiled or loaded
         for t_end in (0.1, 1.0):
-            wall = {}
+            for clock in ("wall", "cpu"):
+                out[clock, t_end, m], out[clock, t_end, n] = float("inf"), float("inf")
             for k in (m, n):
                 s = _study(d, k, t_end)
-                best = float("inf")
                 for _ in range(3):
-                    t0 = time.perf_counter()
+                    w0, c0 = time.perf_counter(), time.process_time()
                     gb.sweep(s, d / "s.zarr", workers=0, overwrite=True)
-                    best = min(best, time.perf_counter() - t0)
-                wall[k] = best
-            out[f"{t_end:g}"] = (wall[n] - wall[m]) / (n - m)
-            out[f"fixed_{t_end:g}"] = wall[m] - m * out[f"{t_end:g}"]
-    one, ten = out["0.1"], out["1"]
-    step = (ten - one) / 9
-    return {"per_case_1_step_ms": 1e3 * one, "per_case_10_steps_ms": 1e3 * ten, "per_step_ms": 1e3 * step,
-            "overhead_ms": 1e3 * (one - step), "sweep_fixed_ms": 1e3 * out["fixed_0.1"]}
+                    out["wall", t_end, k] = min(out["wall", t_end, k], time.perf_counter() - w0)
+                    out["cpu", t_end, k] = min(out["cpu", t_end, k], time.process_time() - c0)
+    r = {}
+    for clock in ("wall", "cpu"):
+        one, ten = ((out[clock, t, n] - out[clock, t, m]) / (n - m) for t in (0.1, 1.0))
+        step = (ten - one) / 9
+        r[clock] = {"per_case_1_step_ms": 1e3 * one, "per_case_10_steps_ms": 1e3 * ten, "per_step_ms": 1e3 * step,
+                    "overhead_ms": 1e3 * (one - step),
+                    "sweep_fixed_ms": 1e3 * (out[clock, 0.1, m] - m * one)}
+    return r
 
 
 def _run_child(src: Path, n: int) -> dict:
@@ -146,18 +149,20 @@ def main(argv=None) -> int:
     for _ in range(1 if args.quick else args.rounds):
         for k, src in trees.items():
             runs[k].append(_run_child(src, n))
-    best = {k: min(v, key=lambda r: r["overhead_ms"]) for k, v in runs.items()}
+    best = {k: {c: min((r[c] for r in v), key=lambda x: x["overhead_ms"]) for c in ("cpu", "wall")}
+            for k, v in runs.items()}
     sys.path.insert(0, str(ROOT / "src"))
     eff = efficiency(8 if args.quick else 40)
     r = {"quick": args.quick, "cpu_count": os.cpu_count(), "load_average_start": load0, "cases": n,
          "overhead": best, "all_rounds": runs, "efficiency": eff}
     Path(args.json).write_text(json.dumps(r, indent=1, default=float))
     print(f"P4 through gb.sweep(workers=0), {n} cases; load average {load0[0]:.1f} at the start\n")
-    print("| code | ms per case, 1 step | ms per case, 10 steps | ms per step | overhead ms per case |")
-    print("|---|---|---|---|---|")
-    for k, x in best.items():
-        print(f"| {k} | {x['per_case_1_step_ms']:.2f} | {x['per_case_10_steps_ms']:.2f} | {x['per_step_ms']:.2f} | "
-              f"{x['overhead_ms']:.2f} |")
+    print("| code | clock | ms per case, 1 step | ms per case, 10 steps | ms per step | overhead ms per case |")
+    print("|---|---|---|---|---|---|")
+    for k, b in best.items():
+        for c, x in b.items():
+            print(f"| {k} | {c} | {x['per_case_1_step_ms']:.2f} | {x['per_case_10_steps_ms']:.2f} | "
+                  f"{x['per_step_ms']:.2f} | {x['overhead_ms']:.2f} |")
     print(f"\nparallel efficiency, {eff['cases']} P4 cases of 150 steps: serial {eff['serial_rate']:.1f} cases/s, "
           f"2 workers {eff['two_workers_rate']:.1f} cases/s: {100 * eff['efficiency']:.0f}%; load average "
           f"{eff['load_average_start'][0]:.1f} -> {eff['load_average_end'][0]:.1f}")
