@@ -39,7 +39,19 @@ __all__ = ["SIGNATURES", "MODULE", "build", "load", "stamp"]
 MODULE = "_aot_kernels"  # gebeam._aot_kernels, with its stamp _aot_kernels.json
 PACKAGE_DIR = Path(__file__).resolve().parent  # where the build is looked for
 # the modules whose source the kernels are compiled from (kernels_em uses so3's helpers)
-_SOURCES = ("kernels.py", "kernels_em.py", "blockband.py", "so3.py")
+_SOURCES = ("kernels.py", "kernels_em.py", "blockband.py", "so3.py", "kernels_step.py")
+
+# the arguments of kernels_step.newmark_march, by role (see its docstring)
+_F1, _F2, _F3, _F4, _I1, _I2 = "f8[::1]", "f8[:, ::1]", "f8[:, :, ::1]", "f8[:, :, :, ::1]", "i8[::1]", "i8[:, ::1]"
+_MARCH_ARGS = ", ".join(
+    [_I1, _F1, _F1, _F2, _F1, _F1, _I1]  # ip, fp, times, amp, mu_v, mu_w, store_slot
+    + [_F2] * 6 + [_F3] * 2  # the state
+    + [_I2, _F3, _F3, _F2, _F3, _F2, _F3, _F3, _F3, _F2, "b1[:, ::1]", "b1[:, :, ::1]", _F3, _F3, _F2, _I1]  # group
+    + [_I1, _I1, "b1[::1]", "b1[:, ::1]", _I1, _F1, _F4, _F4, _I2, _F1, _F3]  # the system's arrays
+    + [_I1, _I1, _F1]  # the mass matrix (CSR)
+    + [_I1, _I1, _I1, _F2, _I2, _F2, _F2]  # the loads
+    + [_F2, _F2]  # forces at the start
+    + [_F1] + [_F3] * 6 + [_F1] * 4 + [_F2] * 2 + [_F4] * 3 + [_F3, _I1, _F1])  # the recorder's arrays
 
 # The kernels Python calls, per module, with the one signature each is called with (numba's
 # syntax: f8[:, ::1] a C-contiguous 2-D float64 array).  Their arguments are documented in the
@@ -84,6 +96,15 @@ SIGNATURES = {
         "factor": "i8(f8[:, :, :, ::1], i8, f8[:, :, :, ::1], i8[:, ::1], f8[:, :, ::1])",
         "solve_factored": "void(f8[:, :, :, ::1], i8[:, ::1], i8, f8[:, :, ::1])",
         "backward_error": "f8(f8[:, :, :, ::1], i8, f8[:, :, ::1], f8[:, :, ::1])",
+    },
+    "kernels_step": {
+        "newton_converged": "b1(f8, f8, i8, f8, f8, f8)",
+        "newton_converges_next": "b1(f8, f8, i8, f8, f8, f8, f8)",
+        "relative_residual": "UniTuple(f8, 2)(f8[::1], f8, f8, f8, f8, f8)",
+        "increment_norm": "f8(f8[:, ::1], f8)",
+        "predict_into": "void(f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8, f8, b1[:, ::1], "
+                        "f8[:, ::1])",
+        "newmark_march": f"UniTuple(i8, 2)({_MARCH_ARGS})",
     },
 }
 

@@ -1,7 +1,7 @@
 """The kernels the solver calls: their ahead-of-time build where :func:`gebeam.aot.load` accepts it,
 numba's JIT of the same functions otherwise.
 
-``kernels``, ``kernels_em`` and ``blockband`` here stand for the modules of those names: they have
+``kernels``, ``kernels_em``, ``kernels_step`` and ``blockband`` here stand for the modules of those names: they have
 the modules' attributes, with the kernels of :data:`gebeam.aot.SIGNATURES` taken from the
 ahead-of-time module when it is in use.  With ``GEBEAM_CHECK_KERNELS=1`` every call of those
 kernels is checked against their signatures first (the test suite sets it: the ahead-of-time
@@ -19,8 +19,9 @@ from . import aot
 from . import blockband as _blockband
 from . import kernels as _kernels
 from . import kernels_em as _kernels_em
+from . import kernels_step as _kernels_step
 
-__all__ = ["AOT", "AOT_STATUS", "blockband", "kernels", "kernels_em"]
+__all__ = ["AOT", "AOT_STATUS", "blockband", "kernels", "kernels_em", "kernels_step"]
 
 AOT, AOT_STATUS = aot.load()
 CHECK = bool(os.environ.get("GEBEAM_CHECK_KERNELS"))
@@ -88,3 +89,4 @@ class _Kernels:
 kernels = _Kernels(_kernels, "kernels")
 kernels_em = _Kernels(_kernels_em, "kernels_em")
 blockband = _Kernels(_blockband, "blockband")
+kernels_step = _Kernels(_kernels_step, "kernels_step")

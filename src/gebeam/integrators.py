@@ -8,7 +8,6 @@ iterative increments, and hands the generic :func:`~gebeam.newton.newton` its ca
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from time import perf_counter
 
@@ -17,7 +16,7 @@ from scipy.sparse import diags
 from scipy.sparse.linalg import splu
 
 from . import so3
-from .compiled import kernels, kernels_em
+from .compiled import kernels, kernels_em, kernels_step
 from .newton import NewtonResult, NewtonSettings, newton
 from .system import State, System
 
@@ -27,22 +26,15 @@ __all__ = ["Static", "Newmark", "GeneralizedAlpha", "EnergyMomentum", "INTEGRATO
 def _relative(system: System, ru2, rr2):
     """Residual norm relative to the force and moment scales of the current balance, and relative
     to the residual's round-off floor."""
-    L = system.disc.length
-    su = math.sqrt(ru2)
-    sr = math.sqrt(rr2)
-    su, sr = max(su, sr / L, 1e-150), max(sr, su * L, 1e-150)
-    nu, nr = system.residual_norms()
-    rel = math.sqrt(nu / su**2 + nr / sr**2)
-    rel_noise = math.sqrt(nu / system.noise_u**2 + nr / system.noise_r**2)
-    return rel, rel_noise
+    return kernels_step.relative_residual(system.r, float(ru2), float(rr2), system.disc.length, system.noise_u,
+                                          system.noise_r)
 
 
 def _increment_norm(system: System):
-    L = system.disc.length
-    scale = np.array([1.0 / L] * 3 + [1.0] * 3)  # displacements relative to the model size
+    L = float(system.disc.length)
 
-    def norm(dx):  # NumPy's max, which a NaN does not escape
-        return float((np.abs(dx).max(axis=0) * scale).max())
+    def norm(dx):  # displacements relative to the model size, rotations in rad; NaN if dx has one
+        return kernels_step.increment_norm(np.ascontiguousarray(dx, dtype=np.float64), L)
 
     return norm
 
@@ -117,10 +109,8 @@ def predict(system: System, s0: State, h, accelerations: bool = True):
     """Increment that assumes constant accelerations over the step (or constant velocities if not
     ``accelerations``), zero on fixed DOFs."""
     c = 0.5 * h * h if accelerations else 0.0
-    dx = np.zeros((system.n_nodes, 6))
-    dx[:, :3] = h * s0.v + c * s0.a
-    dx[:, 3:] = so3.rotate(s0.q, h * s0.W + c * s0.A)
-    dx[system.fixed_by_node] = 0.0
+    dx = np.empty((system.n_nodes, 6))
+    kernels_step.predict_into(s0.q, s0.v, s0.a, s0.W, s0.A, float(h), c, system.fixed_by_node, dx)
     return dx
 
 

@@ -26,6 +26,8 @@ from time import perf_counter
 
 import numpy as np
 
+from .compiled import kernels_step
+
 __all__ = ["NewtonSettings", "NewtonResult", "newton", "TIMED"]
 
 
@@ -107,8 +109,9 @@ def newton(evaluate, solve, update, increment_norm, settings: NewtonSettings) ->
             res.message = "residual is not finite"
             return res
         res.residuals.append(rel)
-        if rel <= settings.rtol or (res.increments and res.increments[-1] <= settings.xtol
-                                    and (rel <= np.sqrt(settings.rtol) or rel_noise <= 1.0)):
+        if kernels_step.newton_converged(float(rel), float(rel_noise), len(res.increments),
+                                         res.increments[-1] if res.increments else 0.0, settings.rtol,
+                                         settings.xtol):
             res.converged = True
             res.iterations = it
             return res
@@ -147,11 +150,9 @@ def _converges_next(residuals, rel_noise, increment, settings: NewtonSettings) -
     round-off floor), or a residual below a hundredth of ``rtol`` on the bound ``r_k (r_k /
     r_k-1)`` -- quadratic convergence reduces it by more than the last factor; the quadratic
     estimate itself, ``r_k (r_k / r_k-1)^2``, is too hopeful from a start far from the root (P3,
-    measured: 0.75, 1.3e-4, then 1.3e-9 where it predicts 4e-12)."""
-    r1 = residuals[-1]
-    if increment <= settings.xtol and (r1 <= np.sqrt(settings.rtol) or rel_noise <= 1.0):
-        return True
-    if len(residuals) < 2:
-        return False
-    r0 = residuals[-2]
-    return 0.0 < r1 < 0.1 * r0 and r1 * (r1 / r0) <= 1e-2 * settings.rtol
+    measured: 0.75, 1.3e-4, then 1.3e-9 where it predicts 4e-12).  The decisions are compiled
+    (:func:`gebeam.kernels_step.newton_converges_next`, with :func:`~gebeam.kernels_step.newton_converged`
+    the test itself), so that the compiled step loop makes the same ones."""
+    return kernels_step.newton_converges_next(float(residuals[-1]), float(residuals[-2]) if len(residuals) > 1 else 0.0,
+                                              len(residuals), float(rel_noise), float(increment), settings.rtol,
+                                              settings.xtol)

@@ -22,6 +22,7 @@ import numpy as np
 
 from . import so3
 from .compiled import kernels
+from .fast_march import CHUNK, compiled_march
 from .integrators import Newmark, Static
 from .model import InitialVelocity, Model
 from .newton import TIMED, NewtonSettings
@@ -584,7 +585,37 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
     check = StepCheck(system, state, march.get("energy_scale", 0.0))
     info["rejected_steps"] = 0
     info.update(tolerance=tol, error_rejections=0, tolerance_misses=0, largest_error=0.0)
-    for k, t1 in enumerate(times):
+    # the compiled loop takes the full-size steps of the models it covers (gebeam.fast_march)
+    fast = compiled_march(system, integrator, settings, tol, rec, sections)
+    stored = (step0 + np.arange(1, n_steps + 1)) % oe == 0
+    stored[-1:] = True
+    k = 0
+    while k < n_steps:
+        if fast is not None and sub.level == 0:
+            stop = observer is not None
+            end = n_steps if progress is None else min(n_steps, k + CHUNK)
+            done, state, f0, fd0, w_ext, w_damp, back = fast.run(state, times[k:end], stored[k:end], f0, fd0, check,
+                                                               w_ext, w_damp, stop)
+            if done:
+                march.update(step0=step0 + k + done, level=0, easy=sub.easy, w_ext=w_ext, w_damp=w_damp,
+                             energy_scale=check.scale)
+                rec.pending = None if stored[k + done - 1] else (state, w_ext, w_damp)
+                rec.last_state = state
+                if stored[k + done - 1] and observer is not None:
+                    observer.store(rec, rec.k - 1, state)
+                if progress is not None:
+                    its = rec.data["newton_iterations"]
+                    for j in range(k, k + done):
+                        h = float(rec.data["min_step"][rec.n_step - (k + done) + j])
+                        if tell:
+                            progress(float(times[j]), step0 + j + 1, int(its[rec.n_step - (k + done) + j]),
+                                     dt=h, cuts=0)
+                        else:
+                            progress(float(times[j]), step0 + j + 1, int(its[rec.n_step - (k + done) + j]))
+                k += done
+            if k >= n_steps or not back:
+                continue
+        t1 = times[k]
         sub.begin(float(state.t), float(t1))
         iters, h_min, res = 0, np.inf, None
         while not sub.done:
@@ -664,6 +695,8 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
                 progress(float(t1), step0 + k + 1, iters, dt=h_min, cuts=sub.cuts)
             else:
                 progress(float(t1), step0 + k + 1, iters)
+        k += 1
+    info["compiled_steps"] = fast.steps if fast is not None else 0
     info["wall_time"] = _time.perf_counter() - wall
     info["step_check"] = dict(check.largest)
     return rec.result(info, state)
