@@ -48,7 +48,7 @@ def why_not_compiled(system, integrator, tolerance) -> str | None:
         return "point masses or nodes outside elements"
     if system.disc.groups[0].n_elements > MAX_ELEMENTS:
         return f"more than {MAX_ELEMENTS} elements"
-    if getattr(system, "compiled_steps", True) is False:
+    if not system.compiled_steps:
         return "switched off (System.compiled_steps = False)"
     return None
 

@@ -108,6 +108,9 @@ class System:
     # more (100 elements) and the runs are long.  (With the kernels built ahead of time at install,
     # gebeam.aot, only runs with the JIT pay that compilation; the threshold is kept for them.)
     CONDENSE_MIN_ELEMENTS = 32
+    # Dynamic runs take their full-size Newmark steps in the compiled loop where the model allows
+    # (gebeam.fast_march); False on an instance keeps them on the Python path (for comparisons).
+    compiled_steps = True
 
     def __init__(self, disc: Discretization, condense: bool | None = None, condense_min_elements: int | None = None):
         """``condense``: eliminate the interior nodes of elements of order >= 2 before the band
