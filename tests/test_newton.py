@@ -30,7 +30,10 @@ def _run(monkeypatch, predict: bool):
     model = gb.Model(beams=[gb.Line("b", (0, 0, 0), (1.0, 0, 0), n_elements=6, order=2, section=sec)],
                      supports=[gb.Clamped("b.start")],
                      loads=[gb.PointLoad("b.end", force=(0, 30.0, 10.0), follower=True, amplitude=gb.Sine(omega=5.0))])
-    res = gb.solve_dynamic(model, t_end=0.2, dt=0.01)
+    system = gb.System(model.discretize())
+    system.compiled_steps = False  # the Python path, whose Newton is instrumented here (the compiled
+    # loop makes the same decisions: tests/test_compiled_steps.py)
+    res = gb.solve_dynamic(model, t_end=0.2, dt=0.01, system=system)
     monkeypatch.undo()
     return res, calls
 
@@ -104,7 +107,14 @@ def test_timings_account_for_the_phases_that_ran():
     sec = gb.Section(EA=1e6, GA1=5e5, GA2=5e5, EI1=50.0, EI2=50.0, GJ=40.0, rhoA=1.0, rhoI=(0.01, 0.01, 0.02))
     model = gb.Model(beams=[gb.Line("b", (0, 0, 0), (1.0, 0, 0), n_elements=6, order=2, section=sec)],
                      supports=[gb.Clamped("b.start")], loads=[gb.PointLoad("b.end", force=(0, 30.0, 10.0))])
-    for run in (gb.solve_dynamic(model, t_end=0.1, dt=0.01), gb.solve_static(model, n_steps=3)):
+    python_path = gb.System(model.discretize())
+    python_path.compiled_steps = False
+    for run in (gb.solve_dynamic(model, t_end=0.1, dt=0.01, system=python_path), gb.solve_static(model, n_steps=3)):
         tm = run.info["timings"]
         assert tm["assembly"] > 0 and tm["solve"] > 0 and tm["update"] > 0
         assert sum(tm.values()) <= run.info["wall_time"]
+    # the compiled step loop is timed whole (gebeam.fast_march)
+    run = gb.solve_dynamic(model, t_end=0.1, dt=0.01)
+    tm = run.info["timings"]
+    assert run.info["compiled_steps"] == 10 and 0 < tm["compiled_loop"] <= run.info["wall_time"]
+    assert tm["assembly"] == tm["solve"] == 0.0

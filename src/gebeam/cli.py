@@ -125,7 +125,8 @@ def summary(result, wall_time=None, status="completed", info=None) -> str:
         rest = max(float(march) - sum(tm.values()), 0.0)
         stage = {"path": "path-following", "buckling": "buckling analysis", "static": "load stepping"}.get(
             kind, "time stepping")
-        lines.append(f"{stage} {march:.3g} s: assembly {tm['assembly']:.3g} s, residuals alone "
+        loop = f"the compiled step loop {tm['compiled_loop']:.3g} s, " if tm.get("compiled_loop") else ""
+        lines.append(f"{stage} {march:.3g} s: {loop}assembly {tm['assembly']:.3g} s, residuals alone "
                      f"{tm['residual']:.3g} s, linear solves {tm['solve']:.3g} s, updates {tm['update']:.3g} s, "
                      f"the rest (predictors, work of the loads, storing results) {rest:.3g} s")
     if len(t) and kind == "static":

@@ -21,6 +21,8 @@ Python path reports where the time goes, ``info["timings"]``).
 
 from __future__ import annotations
 
+from time import perf_counter
+
 import numpy as np
 
 from .compiled import kernels_step
@@ -116,6 +118,7 @@ class CompiledNewmark:
                                        "external_work", "damping_work", "linear_momentum", "angular_momentum")]
         self.outputs += [D[k] if sections else none4 for k in ("strain", "stress", "stress_spatial")]
         self.steps = 0  # user steps the compiled loop took
+        self.seconds = 0.0  # and the time it took
 
     def run(self, state, times, stored, f0, fd0, check, w_ext, w_damp, stop_at_store):
         """Steps from ``state`` to ``times[0], times[1], ...`` (``stored[j]``: whether step j is
@@ -142,6 +145,7 @@ class CompiledNewmark:
         D = rec.data
         s = self.static
         Qg, Kg = st.gauss[0]
+        t0 = perf_counter()
         done, why = kernels_step.newmark_march(
             ip, fp, _f8(times), np.ascontiguousarray(amp), _f8(mu[:, 0]), _f8(mu[:, 1]), slots.astype(np.int64),
             st.x, st.q, st.v, st.a, st.W, st.A, Qg, Kg,
@@ -151,6 +155,7 @@ class CompiledNewmark:
             s["m_indptr"], s["m_indices"], s["m_data"], s["load_kind"], s["load_ptr"], s["load_nodes"],
             s["load_F"], s["load_idx"], s["load_Ffree"], s["load_F2"], f0, fd,
             *self.outputs, self.sect, D["newton_iterations"][i0:], D["newton_residual"][i0:])
+        self.seconds += perf_counter() - t0
         system._stale = True  # the tangent holds the loop's last assembly
         system._updates += 1  # and the last sweep is not of a state Python has (System.strain_energy)
         done = int(done)

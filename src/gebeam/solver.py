@@ -697,6 +697,8 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
                 progress(float(t1), step0 + k + 1, iters)
         k += 1
     info["compiled_steps"] = fast.steps if fast is not None else 0
+    # the compiled loop's whole time (its assembly, solves and bookkeeping are not timed apart)
+    info["timings"]["compiled_loop"] = fast.seconds if fast is not None else 0.0
     info["wall_time"] = _time.perf_counter() - wall
     info["step_check"] = dict(check.largest)
     return rec.result(info, state)
