@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from time import perf_counter
 
 import numpy as np
-from scipy.sparse import diags
+from scipy.sparse import csc_matrix
 from scipy.sparse.linalg import splu
 
 from . import so3
@@ -68,10 +68,18 @@ def initial_accelerations(system: System, state: State):
         _tied_initial_accelerations(system, state, f, R, a0, A0)
         return
     try:
+        # the three directions in one sparse LU: DOF 3 node + k, the fixed ones given unit rows
+        n = system.n_nodes
+        Mc = M.tocoo()
+        rows, cols, vals = [], [], []
         for k in range(3):
-            keep = diags(free[:, k].astype(float))
-            Mk = (keep @ M @ keep + diags((~free[:, k]).astype(float))).tocsc()
-            state.a[:, k] = splu(Mk).solve(f[:, k])
+            keep = free[Mc.row, k] & free[Mc.col, k]
+            fixed_k = np.flatnonzero(~free[:, k])
+            rows += [3 * Mc.row[keep] + k, 3 * fixed_k + k]
+            cols += [3 * Mc.col[keep] + k, 3 * fixed_k + k]
+            vals += [Mc.data[keep], np.ones(fixed_k.size)]
+        M3 = csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * n, 3 * n))
+        state.a[:] = splu(M3).solve(np.ascontiguousarray(f[:, :3]).reshape(-1)).reshape(n, 3)
         JR = np.einsum("nij,njk,nlk->nil", R, system.disc.J_node, R)  # R J R^T
         JR *= free[:, None, 3:] * free[:, 3:, None]
         JR[:, [0, 1, 2], [0, 1, 2]] += ~free[:, 3:]
