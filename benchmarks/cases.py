@@ -50,8 +50,11 @@ def gebeam_p3(n_elements: int, order: int = 1, dt: float = 0.01, n_steps: int = 
             "per_element_iteration": wall / its / n_elements, "timings": tm,
             # the measure, "per element per Newton iteration (assembly and solve)": the
             # assembly of residual and tangent, the residuals evaluated alone (one per step, at
-            # the converged state) and the linear solves
-            "assembly_solve_per_element_iteration": (tm["assembly"] + tm["residual"] + tm["solve"]) / its / n_elements,
+            # the converged state) and the linear solves; where the compiled step loop ran
+            # (small meshes, gebeam.fast_march), which does not time them apart, its whole time
+            "assembly_solve_per_element_iteration": (tm["assembly"] + tm["residual"] + tm["solve"]
+                                                     + tm.get("compiled_loop", 0.0)) / its / n_elements,
+            "compiled_steps": int(res.info.get("compiled_steps", 0)),
             "t": res.t, "tip_uy": res.history("beam.end", "uy"), "tip_ux": res.history("beam.end", "ux")}
 
 

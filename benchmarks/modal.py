@@ -55,8 +55,9 @@ def modes_case(n_elements, order, reps):
     t_modes, m = best(lambda: gb.solve_modal(model, n_modes=20), reps)
     run = min((gebeam_p3(n_elements, order, n_steps=5) for _ in range(reps)),
               key=lambda r: r["per_element_iteration"])
-    tm = run["timings"]
-    per_iteration = (tm["assembly"] + tm["residual"] + tm["solve"]) / run["newton_iterations"]
+    # assembly + residual + solve per Newton iteration (the compiled step loop's whole time per
+    # iteration on small meshes, benchmarks.cases.gebeam_p3)
+    per_iteration = run["assembly_solve_per_element_iteration"] * n_elements
     # frequencies of the two lowest bending modes against the Euler-Bernoulli cantilever's
     exact = 1.8751040687**2 * np.sqrt(9.82e5 / (61.7 * 10.0**4))
     return {"n_elements": n_elements, "order": order, "ndof": 6 * (order * n_elements + 1), "modes": 20,
