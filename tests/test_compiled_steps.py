@@ -21,7 +21,7 @@ import gebeam as gb
 import gebeam.solver as solver
 from gebeam.examples import EXAMPLES, load_case
 from gebeam.fast_march import why_not_compiled
-from gebeam.integrators import GeneralizedAlpha
+from gebeam.integrators import EnergyMomentum, GeneralizedAlpha
 from gebeam.system import System
 
 SEC = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=50.0, EI2=80.0, GJ=40.0, rhoA=1.0, rhoI=(0.02, 0.03, 0.05))
@@ -40,7 +40,7 @@ def _both(model, condense=None, **kw):
     return out
 
 
-def _same(fast, slow):
+def _same(fast, slow, newmark=True):
     assert fast.info["compiled_steps"] > 0 and slow.info["compiled_steps"] == 0
     for key in STATE:
         if key in slow.data:
@@ -53,7 +53,8 @@ def _same(fast, slow):
     for (Qf, Kf), (Qs, Ks) in zip(fast.final_state.gauss, slow.final_state.gauss):
         np.testing.assert_array_equal(Qf, Qs)
         np.testing.assert_array_equal(Kf, Ks)
-    assert fast.final_state.aux["newmark_start"][0] == slow.final_state.aux["newmark_start"][0]
+    if newmark:
+        assert fast.final_state.aux["newmark_start"][0] == slow.final_state.aux["newmark_start"][0]
     assert fast.info["step_cuts"] == slow.info["step_cuts"]
     assert fast.info["rejected_steps"] == slow.info["rejected_steps"]
     # the largest step rotation 2 acos(|q1 . q0|): the 4-term dot summed in another order, its
@@ -90,6 +91,16 @@ def test_damping_same_steps_and_dissipated_work():
     fast, slow = _both(_beam(2, 3, damping=damping), t_end=0.2, dt=0.01)
     _same(fast, slow)
     assert fast.damping_work[-1] > 0.0
+
+
+@pytest.mark.parametrize("rho_inf", [0.8, 0.0])
+def test_generalized_alpha_same_steps(rho_inf):
+    damping = [gb.Damping(mu=1.0, kind="linear"), gb.Damping(mu=0.5, kind="angular", windows=[(0.0, 0.1)])]
+    model = _beam(2, 3, follower=True, damping=damping, moment=(0.0, 0.1, 0.1))
+    fast, slow = _both(model, t_end=0.2, dt=0.01, integrator=GeneralizedAlpha(rho_inf=rho_inf))
+    _same(fast, slow, newmark=False)
+    np.testing.assert_array_equal(fast.final_state.aux["a_alg"], slow.final_state.aux["a_alg"])
+    np.testing.assert_array_equal(fast.final_state.aux["A_alg"], slow.final_state.aux["A_alg"])
 
 
 def test_free_flying_p4_same_steps():
@@ -140,7 +151,8 @@ def test_which_models_the_compiled_loop_takes():
     model = _beam(2, 3)
     system = System(model.discretize())
     assert why_not_compiled(system, gb.Newmark(), None) is None
-    assert "generalized_alpha" in why_not_compiled(system, GeneralizedAlpha(), None)
+    assert why_not_compiled(system, GeneralizedAlpha(), None) is None
+    assert "energy_momentum" in why_not_compiled(system, EnergyMomentum(), None)
     assert "tolerance" in why_not_compiled(system, gb.Newmark(), 1e-4)
     mixed = replace(model, beams=model.beams + [gb.Line("c", (1, 0.2, 0.1), (1, 1, 0.1), n_elements=2, order=1,
                                                           section=SEC)])

@@ -45,7 +45,7 @@ _SOURCES = ("kernels.py", "kernels_em.py", "blockband.py", "so3.py", "kernels_st
 _F1, _F2, _F3, _F4, _I1, _I2 = "f8[::1]", "f8[:, ::1]", "f8[:, :, ::1]", "f8[:, :, :, ::1]", "i8[::1]", "i8[:, ::1]"
 _MARCH_ARGS = ", ".join(
     [_I1, _F1, _F1, _F2, _F1, _F1, _I1]  # ip, fp, times, amp, mu_v, mu_w, store_slot
-    + [_F2] * 6 + [_F3] * 2  # the state
+    + [_F2] * 6 + [_F3] * 2 + [_F2] * 2  # the state
     + [_I2, _F3, _F3, _F2, _F3, _F2, _F3, _F3, _F3, _F2, "b1[:, ::1]", "b1[:, :, ::1]", _F3, _F3, _F2, _I1]  # group
     + [_I1, _I1, "b1[::1]", "b1[:, ::1]", _I1, _F1, _F4, _F4, _I2, _F1, _F3]  # the system's arrays
     + [_I1, _I1, _F1]  # the mass matrix (CSR)
@@ -102,6 +102,7 @@ SIGNATURES = {
         "newton_converges_next": "b1(f8, f8, i8, f8, f8, f8, f8)",
         "relative_residual": "UniTuple(f8, 2)(f8[::1], f8, f8, f8, f8, f8)",
         "increment_norm": "f8(f8[:, ::1], f8)",
+        "alpha_kinematics": "void(" + ", ".join([_F2] * 10 + ["f8"] * 5 + [_F2] * 6 + [_F2, _F3]) + ")",
         "predict_into": "void(f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8, f8, b1[:, ::1], "
                         "f8[:, ::1])",
         "newmark_march": f"UniTuple(i8, 2)({_MARCH_ARGS})",

@@ -1,4 +1,4 @@
-"""The compiled path of a dynamic run: many Newmark steps per call of
+"""The compiled path of a dynamic run: many Newmark or generalised-alpha steps per call of
 :func:`gebeam.kernels_step.newmark_march`, for the models it covers.
 
 ``solver._march`` asks :func:`compiled_march` for a :class:`CompiledNewmark` before it steps; where
@@ -12,11 +12,11 @@ and the predictor are shared kernels), so they take the same steps with the same
 iterations; what the compiled loop sums in another order (the kinetic energy, the work of the
 loads) differs by round-off.
 
-What it covers (docs/integrators.md, "Which path runs"): :class:`~gebeam.integrators.Newmark`
-without error control (``tolerance``), one element group (the beams of one element order),
-no prescribed motions, ties, point masses or nodes outside elements, at most
-:data:`MAX_ELEMENTS` elements (beyond that a step's arithmetic dwarfs its Python overhead and the
-Python path reports where the time goes, ``info["timings"]``).
+What it covers (docs/integrators.md, "Which path runs"): :class:`~gebeam.integrators.Newmark` and
+:class:`~gebeam.integrators.GeneralizedAlpha` without error control (``tolerance``), one element
+group (the beams of one element order), no prescribed motions, ties, point masses or nodes outside
+elements, at most :data:`MAX_ELEMENTS` elements (beyond that a step's arithmetic dwarfs its Python
+overhead and the Python path reports where the time goes, ``info["timings"]``).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from time import perf_counter
 import numpy as np
 
 from .compiled import kernels_step
-from .integrators import Newmark
+from .integrators import GeneralizedAlpha, Newmark
 
 __all__ = ["MAX_ELEMENTS", "CompiledNewmark", "compiled_march", "why_not_compiled"]
 
@@ -36,8 +36,9 @@ CHUNK = 256  # steps per call at most when a progress callback waits for them
 
 def why_not_compiled(system, integrator, tolerance) -> str | None:
     """Why the compiled loop does not run this model (None: it does)."""
-    if type(integrator) is not Newmark:
-        return f"integrator {getattr(integrator, 'name', type(integrator).__name__)} (the compiled loop is Newmark's)"
+    if type(integrator) not in (Newmark, GeneralizedAlpha):
+        return (f"integrator {getattr(integrator, 'name', type(integrator).__name__)} (the compiled loop is "
+                "Newmark's and generalised-alpha's)")
     if tolerance:
         return "error control (tolerance)"
     if len(system.disc.groups) != 1:
@@ -78,12 +79,15 @@ class CompiledNewmark:
         cond = bool(system.condensed[0])
         Kbi, Kib = system.couplings[0]
         z = system._condensing[0][3] if cond else np.zeros((0, 0))
+        self.alpha = isinstance(integrator, GeneralizedAlpha)
         self.ip = np.array([settings.max_iter, Newmark.SLOW, system.block_bandwidth, system.n_band, int(cond),
-                            int(bool(sections)), 0, 0, 0], dtype=np.int64)
-        self.fp = np.zeros(18)
-        self.fp[:7] = (integrator.beta, integrator.gamma, settings.rtol, settings.xtol, system.disc.length,
-                       system.noise_u, system.noise_r)
+                            int(bool(sections)), 0, 0, 0, int(self.alpha)], dtype=np.int64)
+        self.fp = np.zeros(22)
+        beta, gamma = (0.0, 0.0) if self.alpha else (integrator.beta, integrator.gamma)
+        self.fp[:7] = (beta, gamma, settings.rtol, settings.xtol, system.disc.length, system.noise_u, system.noise_r)
         self.fp[14:16] = (MAX_STEP_ROTATION, ENERGY_JUMP)
+        if self.alpha:
+            self.fp[18:22] = integrator.parameters()
         M = system.mass_matrix  # the CSR product of System._nodal_momenta
         self.loads = system.loads
         kinds, ptr, nodes, F, idx, Ffree, F2 = [], [0], [], [], [], [], []
@@ -145,10 +149,14 @@ class CompiledNewmark:
         D = rec.data
         s = self.static
         Qg, Kg = st.gauss[0]
+        if self.alpha:  # the algorithmic accelerations (GeneralizedAlpha._kinematics' defaults)
+            a_alg, A_alg = _f8(st.aux.get("a_alg", st.a)).copy(), _f8(st.aux.get("A_alg", st.A)).copy()
+        else:
+            a_alg = A_alg = np.zeros((0, 3))
         t0 = perf_counter()
         done, why = kernels_step.newmark_march(
             ip, fp, _f8(times), np.ascontiguousarray(amp), _f8(mu[:, 0]), _f8(mu[:, 1]), slots.astype(np.int64),
-            st.x, st.q, st.v, st.a, st.W, st.A, Qg, Kg,
+            st.x, st.q, st.v, st.a, st.W, st.A, Qg, Kg, a_alg, A_alg,
             s["conn"], s["K0"], s["Gamma0"], s["N"], s["dNds"], s["wJ"], s["C"], s["Me"], s["J"], s["Q0"],
             s["own"], s["first"], s["Kbi"], s["Kib"], s["z"], s["elements"], s["dof0"], s["perm"], s["fixed"],
             s["fixed_by_node"], s["fixed_diagonal"], s["r"], s["K"], s["Wband"], s["piv"], s["band_x"], s["Kn"],
@@ -169,7 +177,10 @@ class CompiledNewmark:
             rec.n_step += done
             rec.k += int(np.count_nonzero(stored[:done]))
             st.t = float(fp[7])
-            st.aux["newmark_start"] = np.array([float(ip[6])])
+            if self.alpha:
+                st.aux["a_alg"], st.aux["A_alg"] = a_alg, A_alg
+            else:
+                st.aux["newmark_start"] = np.array([float(ip[6])])
             check.E0, check.E1, check.scale = float(fp[8]), float(fp[8]), float(fp[9])
             check.largest["rotation"], check.largest["energy_jump"] = float(fp[10]), float(fp[11])
             check.rot, check.jump = float(fp[16]), float(fp[17])

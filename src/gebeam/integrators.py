@@ -390,13 +390,12 @@ class GeneralizedAlpha:
         am, af, g, b = self.parameters()
         a0 = s0.aux.get("a_alg", s0.a)
         A0 = s0.aux.get("A_alg", s0.A)
-        a1 = (st.x - s0.x - h * s0.v - h * h * (0.5 - b) * a0) / (b * h * h)
-        st.v[:] = s0.v + h * ((1.0 - g) * a0 + g * a1)
-        st.a[:] = ((1.0 - am) * a1 + am * a0 - af * s0.a) / (1.0 - af)
-        th, Th, D = _rotation_step(st, s0)  # spatial and material step rotation, dTh/dtheta
-        A1 = (Th - h * s0.W - h * h * (0.5 - b) * A0) / (b * h * h)
-        st.W[:] = s0.W + h * ((1.0 - g) * A0 + g * A1)
-        st.A[:] = ((1.0 - am) * A1 + am * A0 - af * s0.A) / (1.0 - af)
+        n = st.x.shape[0]
+        a1, A1, th, D = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3, 3))
+        # compiled (shared with the compiled step loop, gebeam.kernels_step): the docstring's
+        # relations, with th and D = R0^T T(th) of the spatial step rotation
+        kernels_step.alpha_kinematics(st.x, st.q, s0.x, s0.q, s0.v, s0.a, s0.W, s0.A, a0, A0, float(h), am, af, g,
+                                      b, st.v, st.a, st.W, st.A, a1, A1, th, D)
         return D, th, a1, A1
 
     def step(self, system: System, s0: State, t1: float, settings: NewtonSettings):

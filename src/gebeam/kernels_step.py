@@ -1,4 +1,5 @@
-"""The compiled time-stepping loop: many Newmark steps in one call, for small models.
+"""The compiled time-stepping loop: many Newmark (or generalised-alpha) steps in one call, for
+small models.
 
 A step of a small model costs little arithmetic and many Python-level calls (integrator, Newton,
 the system's assembly calls, the step check, the work accounting, the recorder): about 450 per
@@ -36,6 +37,7 @@ from .kernels import (
     newmark_kinematics,
     nodal_outputs,
     rot_inertia,
+    rotation_step,
     update_gauss,
     update_nodes,
 )
@@ -121,6 +123,26 @@ def predict_into(q0, v0, a0, W0, A0, h, c, fixed_by_node, dx):
                 dx[i, k] = 0.0
 
 
+@njit(cache=True, nogil=True)
+def alpha_kinematics(x, q, x0, q0, v0, a0, W0, A0, a0_alg, A0_alg, h, am, af, g, b, v, a, W, A, a1, A1, th, D):
+    """Lie-group generalised-alpha (:class:`gebeam.integrators.GeneralizedAlpha`) for the iterate
+    (x, q): the algorithmic accelerations ``a1``, ``A1`` from the step's translation and material
+    rotation, the velocities, and the true accelerations ``(1 - alpha_m) a1 + alpha_m a0 =
+    (1 - alpha_f) vdot1 + alpha_f vdot0``; ``th``, ``D`` as :func:`gebeam.kernels.rotation_step`."""
+    Th = np.empty_like(th)
+    rotation_step(q, q0, th, Th, D)
+    for i in range(x.shape[0]):
+        for k in range(3):
+            ak = (x[i, k] - x0[i, k] - h * v0[i, k] - h * h * (0.5 - b) * a0_alg[i, k]) / (b * h * h)
+            a1[i, k] = ak
+            v[i, k] = v0[i, k] + h * ((1.0 - g) * a0_alg[i, k] + g * ak)
+            a[i, k] = ((1.0 - am) * ak + am * a0_alg[i, k] - af * a0[i, k]) / (1.0 - af)
+            Ak = (Th[i, k] - h * W0[i, k] - h * h * (0.5 - b) * A0_alg[i, k]) / (b * h * h)
+            A1[i, k] = Ak
+            W[i, k] = W0[i, k] + h * ((1.0 - g) * A0_alg[i, k] + g * Ak)
+            A[i, k] = ((1.0 - am) * Ak + am * A0_alg[i, k] - af * A0[i, k]) / (1.0 - af)
+
+
 # ---------------------------------------------------------------- the loop's own helpers
 
 
@@ -184,13 +206,19 @@ def _damping_forces(mu_v, mu_w, p, q, J, W, fd):
 
 @njit(cache=True, nogil=True)
 def _evaluate(want_K, j, h, beta, gamma, ca, cv, muv, muw, x, q, x0, q0, v0, a0, W0, A0, v, a, W, A, th, D, vec,
-              Qg, Kg, conn, K0, Gamma0, N, dNds, wJ, C, Me, J, own, first, Kbi, Kib, dof0, fixed, fixed_diagonal,
+              alpha, a0_alg, A0_alg, a1, A1, Qg, Kg, conn, K0, Gamma0, N, dNds, wJ, C, Me, J, own, first, Kbi, Kib,
+              dof0, fixed, fixed_diagonal,
               r, K, bw, Kn, amp, load_kind, load_ptr, load_nodes, load_F, load_idx, load_Ffree, load_F2, fp):
-    """One evaluation of Newmark.step's ``evaluate``: the kinematics of the iterate, the fused
+    """One evaluation of Newmark.step's ``evaluate`` (GeneralizedAlpha.step's with ``alpha``): the
+    kinematics of the iterate, the fused
     element sweep with inertia and damping, the loads with their stiffness, ones on the fixed
     DOFs' diagonal; returns (rel, rel_noise, strain energy)."""
     n = x.shape[0]
-    newmark_kinematics(x, q, x0, q0, v0, a0, W0, A0, h, beta, gamma, v, a, W, A, th, D)
+    if alpha:
+        alpha_kinematics(x, q, x0, q0, v0, a0, W0, A0, a0_alg, A0_alg, h, fp[18], fp[19], fp[20], fp[21], v, a, W,
+                         A, a1, A1, th, D)
+    else:
+        newmark_kinematics(x, q, x0, q0, v0, a0, W0, A0, h, beta, gamma, v, a, W, A, th, D)
     r[:] = 0.0
     if muv != 0.0:
         for i in range(n):
@@ -228,7 +256,7 @@ def _evaluate(want_K, j, h, beta, gamma, ca, cv, muv, muw, x, q, x0, q0, v0, a0,
 
 @njit(cache=True, nogil=True)
 def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
-                  x0, q0, v0, a0, W0, A0, Qg0, Kg0,
+                  x0, q0, v0, a0, W0, A0, Qg0, Kg0, a0_alg, A0_alg,
                   conn, K0, Gamma0, N, dNds, wJ, C, Me, J, Q0, own, first, Kbi, Kib, z, elements,
                   dof0, perm, fixed, fixed_by_node, fixed_diagonal, r, K, Wband, piv, band_x, Kn,
                   m_indptr, m_indices, m_data,
@@ -242,9 +270,12 @@ def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
     the Python path must redo, 2 after a stored step, as asked).
 
     ``ip``: [max_iter, SLOW, bw, n_band, condensed, sections, first start (in/out), stop after a
-    stored step, damping force at the start (in/out)]; ``fp``: [beta, gamma, rtol, xtol, L,
-    noise_u, noise_r, t (in/out), E0, scale, largest rotation, largest energy jump, w_ext, w_damp
-    (in/out), MAX_STEP_ROTATION, ENERGY_JUMP, the last step's rotation and energy jump (out)].
+    stored step, damping force at the start (in/out), generalised-alpha (else Newmark)]; ``fp``:
+    [beta, gamma, rtol, xtol, L, noise_u, noise_r, t (in/out), E0, scale, largest rotation, largest
+    energy jump, w_ext, w_damp (in/out), MAX_STEP_ROTATION, ENERGY_JUMP, the last step's rotation
+    and energy jump (out), alpha_m, alpha_f, gamma, beta of generalised-alpha].  ``a0_alg``,
+    ``A0_alg``: generalised-alpha's algorithmic accelerations of the state (in/out; unused by
+    Newmark).
     ``amp`` (loads, steps): the load amplitudes at the step times; ``mu_v``, ``mu_w``: the damping
     coefficients there; ``store_slot[j]``: the recorder row of step j (-1: not stored); the
     ``out_*`` arrays are the recorder's, ``out_iterations``/``out_residual`` its per-step Newton
@@ -256,6 +287,9 @@ def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
     want_sections = ip[5] != 0
     beta, gamma, rtol, xtol, L = fp[0], fp[1], fp[2], fp[3], fp[4]
     max_rot, energy_jump = fp[14], fp[15]
+    alpha = ip[9] != 0  # generalised-alpha (fp[18:22]: alpha_m, alpha_f, gamma, beta), else Newmark
+    a1 = np.empty_like(a0)
+    A1 = np.empty_like(A0)
     x = np.empty_like(x0)
     q = np.empty_like(q0)
     v = np.empty_like(v0)
@@ -278,8 +312,12 @@ def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
     for j in range(times.size):
         t1 = times[j]
         h = t1 - fp[7]
-        ca = 1.0 / (beta * h * h)
-        cv = gamma / (beta * h)
+        if alpha:
+            ca = (1.0 - fp[18]) / ((1.0 - fp[19]) * fp[21] * h * h)  # d vdot1 / d x1
+            cv = fp[20] / (fp[21] * h)  # d v1 / d x1
+        else:
+            ca = 1.0 / (beta * h * h)
+            cv = gamma / (beta * h)
         muv = mu_v[j]
         muw = mu_w[j]
         start = ip[6]
@@ -287,8 +325,8 @@ def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
         converged = False
         r_last = 0.0
         energy = 0.0
-        for attempt in range(2):  # Newmark.predictors: the start that converged last first
-            k = start if attempt == 0 else 1 - start
+        for attempt in range(1 if alpha else 2):  # Newmark.predictors: the start that converged last first
+            k = 0 if alpha else (start if attempt == 0 else 1 - start)
             x[:] = x0
             q[:] = q0
             v[:] = v0
@@ -311,7 +349,8 @@ def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
             for it in range(max_iter + 1):
                 rel, rel_noise, energy = _evaluate(
                     want_K, j, h, beta, gamma, ca, cv, muv, muw, x, q, x0, q0, v0, a0, W0, A0, v, a, W, A, th, D,
-                    vec, Qg, Kg, conn, K0, Gamma0, N, dNds, wJ, C, Me, J, own, first, Kbi, Kib, dof0, fixed,
+                    vec, alpha, a0_alg, A0_alg, a1, A1, Qg, Kg, conn, K0, Gamma0, N, dNds, wJ, C, Me, J, own, first,
+                    Kbi, Kib, dof0, fixed,
                     fixed_diagonal, r, K, bw, Kn, amp, load_kind, load_ptr, load_nodes, load_F, load_idx,
                     load_Ffree, load_F2, fp)
                 if not math.isfinite(rel):
@@ -328,7 +367,8 @@ def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
                     break
                 if not want_K:  # convergence was predicted and missed: the same state, with its tangent
                     _evaluate(True, j, h, beta, gamma, ca, cv, muv, muw, x, q, x0, q0, v0, a0, W0, A0, v, a, W, A,
-                              th, D, vec, Qg, Kg, conn, K0, Gamma0, N, dNds, wJ, C, Me, J, own, first, Kbi, Kib,
+                              th, D, vec, alpha, a0_alg, A0_alg, a1, A1, Qg, Kg, conn, K0, Gamma0, N, dNds, wJ, C,
+                              Me, J, own, first, Kbi, Kib,
                               dof0, fixed, fixed_diagonal, r, K, bw, Kn, amp, load_kind, load_ptr, load_nodes,
                               load_F, load_idx, load_Ffree, load_F2, fp)
                 # System.solve: condensation, block band LU, expansion, node order
@@ -360,7 +400,8 @@ def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
             total_it += its
             if ok:
                 converged = True
-                ip[6] = k if its <= slow else 1 - k
+                if not alpha:
+                    ip[6] = k if its <= slow else 1 - k
                 break
         if not converged:
             return j, 1
@@ -439,6 +480,9 @@ def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
         A0[:] = A
         Qg0[:] = Qg
         Kg0[:] = Kg
+        if alpha:
+            a0_alg[:] = a1
+            A0_alg[:] = A1
         f0[:] = f1
         if has_fd1:
             fd0[:] = fd1
