@@ -13,13 +13,13 @@ import sys
 _RUN_EXAMPLES = """
 import json, numba
 from gebeam.examples import EXAMPLES, load_case
-from gebeam import analysis, blockband, kernels, kernels_damping, kernels_em, kernels_frame, so3
+from gebeam import analysis, blockband, kernels, kernels_damping, kernels_em, kernels_frame, kernels_step, so3
 for ex in EXAMPLES.values():
     for case in ex.cases:
         model, a = load_case(case, ["analysis.t_end=0.2"])
         analysis.run(model, a)
 hits, misses = 0, []
-for mod in (kernels, kernels_em, kernels_damping, kernels_frame, blockband, so3):
+for mod in (kernels, kernels_em, kernels_damping, kernels_frame, kernels_step, blockband, so3):
     for name, f in vars(mod).items():
         if isinstance(f, numba.core.registry.CPUDispatcher):
             hits += sum(f.stats.cache_hits.values())

@@ -190,7 +190,9 @@ def test_python_calls_of_the_time_stepping_do_not_grow_with_the_mesh(order, monk
             gc.collect()
             gc.disable()
             try:
-                gb.solve_dynamic(model, t_end=0.04, dt=0.01)
+                system = System(model.discretize())
+                system.compiled_steps = False  # the Python path's parts (the compiled loop makes none)
+                gb.solve_dynamic(model, t_end=0.04, dt=0.01, system=system)
             finally:
                 gc.enable()
         per_mesh.append(counts)

@@ -49,6 +49,9 @@ def why_not_compiled(system, integrator, tolerance) -> str | None:
         return "ties"
     if system._point_conn.size or system._loose.size:
         return "point masses or nodes outside elements"
+    kinds = {getattr(d, "kind", None) for d in system.damping} - {"linear", "angular"}
+    if kinds:  # a damping the loop does not assemble (only mu_v M v and mu_w J W are in it)
+        return f"damping of kind {', '.join(sorted(map(str, kinds)))}"
     if system.disc.groups[0].n_elements > MAX_ELEMENTS:
         return f"more than {MAX_ELEMENTS} elements"
     if not system.compiled_steps:

@@ -1,20 +1,21 @@
 """Compile every numba kernel into numba's cache before a batch of runs (``gebeam compile --jit``).
 
 An installation normally runs the kernels built ahead of time (:mod:`gebeam.aot`) and compiles
-nothing.  Without that build (``GEBEAM_JIT=1``, ``GEBEAM_NO_AOT=1`` at install, no C compiler) a
+nothing. Without that build (``GEBEAM_JIT=1``, ``GEBEAM_NO_AOT=1`` at install, no C compiler) a
 first run on a machine compiles the kernels it needs (8 to 9 s for a Newmark run) and numba caches
-them (``cache=True``): later processes load them in a few tenths of a second.  Jobs started in
+them (``cache=True``): later processes load them in a few tenths of a second. Jobs started in
 parallel on such an installation would each compile the same kernels; :func:`compile_kernels` does
-it once, by running two small models through every compiled path: the static solver and the
-three integrators, path-following and buckling (the kept factorisations), linear and quadratic
-elements (a group large enough to be condensed), dead and
-follower loads, damping (velocity and strain-rate), a rotating frame, and the stored outputs.
+it once, by running two small models through every compiled path: the static solver and the three
+integrators, path-following and buckling (the kept factorisations), linear and quadratic elements (a
+group large enough to be condensed), dead and follower loads, damping (velocity and strain-rate), a
+rotating frame, the stored outputs, and the compiled step loop (``gebeam.fast_march``).
 ``tests/test_precompile.py`` checks that the built-in examples then compile nothing.
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 __all__ = ["compile_kernels"]
 
@@ -22,7 +23,7 @@ __all__ = ["compile_kernels"]
 def compile_kernels() -> float:
     """Run the small models (numba compiles or loads every kernel); returns the seconds taken."""
     import gebeam as gb
-    from gebeam.integrators import INTEGRATORS
+    from gebeam.integrators import INTEGRATORS, GeneralizedAlpha
     from gebeam.system import System
 
     t0 = time.perf_counter()
@@ -39,6 +40,14 @@ def compile_kernels() -> float:
     gb.solve_buckling(model, n_modes=2)
     for integrator in INTEGRATORS.values():
         gb.solve_dynamic(model, t_end=0.02, dt=0.01, integrator=integrator())
+    # the compiled step loop (gebeam.fast_march: one element group), condensed and not, and the
+    # kernels it calls with the argument types it passes
+    for order, condense in ((1, False), (2, False), (2, True)):
+        beam = replace(arm, order=order, n_elements=3)
+        one = replace(model, beams=[beam], loads=[replace(ld, nodes="arm.end") for ld in model.loads])
+        system = System(one.discretize(), condense=condense)
+        for integrator in (gb.Newmark(), GeneralizedAlpha()):
+            gb.solve_dynamic(one, t_end=0.02, dt=0.01, integrator=integrator, system=system)
     # strain-rate damping (gebeam.kernels_damping) and a rotating frame (gebeam.kernels_frame)
     from gebeam.rotating import Rotation, solve_dynamic
 
