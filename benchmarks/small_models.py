@@ -73,7 +73,7 @@ def main(argv=None):
     p.add_argument("--json", default=os.path.join(os.path.dirname(__file__), "results-small-models.json"))
     args = p.parse_args(argv)
     rows = {}
-    exudyn = ("exudyn", 10, 0, 300, 1e3)
+    peer_case = ("exudyn", 10, 0, 300, 1e3)
     try:
         import exudyn  # noqa: F401
         have_exudyn = True
@@ -86,7 +86,7 @@ def main(argv=None):
             for which in ("base", "new"):
                 best[which] = min(best[which], _run(getattr(args, which), case))
             if have_exudyn and name.startswith("P3 10 linear"):
-                peer = min(peer, _run(args.new, exudyn))
+                peer = min(peer, _run(args.new, peer_case))
         scale = case[-1]
         rows[name] = {k: v * scale for k, v in best.items()} | {"speedup": best["base"] / best["new"]}
         if peer < float("inf"):
