@@ -47,11 +47,25 @@ def _model():
                     damping=[gb.Damping(mu=0.1, kind="linear"), gb.Damping(mu=0.1, kind="angular")])
 
 
+def _one_group():
+    """A beam of one element order (the compiled step loop's models, gebeam.fast_march)."""
+    arm = gb.Line("arm", (0, 0, 0), (1, 0, 0), n_elements=3, order=2, section=SEC)
+    return gb.Model(beams=[arm], supports=[gb.Clamped("arm.start")],
+                    loads=[gb.PointLoad("arm.end", force=(0, 0, 3.0), moment=(0.2, 0, 0), follower=True),
+                           gb.PointLoad("arm.end", force=(0, 2.0, 0.5))],
+                    damping=[gb.Damping(mu=0.1, kind="linear"), gb.Damping(mu=0.1, kind="angular")])
+
+
 def _runs(model):
-    """The static solution and a short run of each integrator."""
+    """The static solution and a short run of each integrator; Newmark and generalised-alpha also
+    through the compiled step loop (a model of one element group)."""
     out = [gb.solve_static(model, n_steps=2)]
     for integrator in INTEGRATORS.values():
         out.append(gb.solve_dynamic(model, t_end=0.1, dt=0.02, integrator=integrator()))
+    for name in ("newmark", "generalized_alpha"):
+        run = gb.solve_dynamic(_one_group(), t_end=0.1, dt=0.02, integrator=INTEGRATORS[name]())
+        assert run.info["compiled_steps"] == 5
+        out.append(run)
     # the operators apart and a factorisation kept for two right-hand sides (gebeam.linalg)
     system = System(model.discretize())
     K, M = system.stiffness(out[0].final_state), system.mass(out[0].final_state)

@@ -229,14 +229,6 @@ class Static:
         return st, res
 
 
-def _rotation_step(st: State, s0: State):
-    """Spatial step rotation th = log(R1 R0^T), material Th = R0^T th and D = R0^T T(th) per node."""
-    n = st.q.shape[0]
-    th, Th, D = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3, 3))
-    kernels.rotation_step(st.q, s0.q, th, Th, D)
-    return th, Th, D
-
-
 def _capped(system: System, apply, max_rotation: float):
     """An update that scales a Newton correction down so that no nodal rotation exceeds
     ``max_rotation`` (rad) and no displacement ``max_rotation * L / 10`` (L the model size): a
