@@ -157,6 +157,8 @@ def test_which_models_the_compiled_loop_takes():
     mixed = replace(model, beams=model.beams + [gb.Line("c", (1, 0.2, 0.1), (1, 1, 0.1), n_elements=2, order=1,
                                                           section=SEC)])
     assert "groups" in why_not_compiled(System(mixed.discretize()), gb.Newmark(), None)
+    damped = replace(model, damping=[gb.Damping(mu=1e-3, kind="stiffness")])
+    assert "stiffness" in why_not_compiled(System(damped.discretize()), gb.Newmark(), None)
     moved = replace(model, prescribed=[gb.PrescribedDisplacement("b.end", "uy", amplitude=gb.Ramp(t1=1.0))])
     assert "prescribed" in why_not_compiled(System(moved.discretize()), gb.Newmark(), None)
 

@@ -50,8 +50,10 @@ def why_not_compiled(system, integrator, tolerance) -> str | None:
     if system._point_conn.size or system._loose.size:
         return "point masses or nodes outside elements"
     kinds = {getattr(d, "kind", None) for d in system.damping} - {"linear", "angular"}
-    if kinds:  # a damping the loop does not assemble (only mu_v M v and mu_w J W are in it)
+    if kinds:  # a damping the loop does not assemble (strain-rate damping, kind "stiffness")
         return f"damping of kind {', '.join(sorted(map(str, kinds)))}"
+    if getattr(system, "frame", None) is not None:
+        return "a rotating frame (gebeam.rotating)"
     if system.disc.groups[0].n_elements > MAX_ELEMENTS:
         return f"more than {MAX_ELEMENTS} elements"
     if not system.compiled_steps:
