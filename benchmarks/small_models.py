@@ -97,7 +97,7 @@ def main(argv=None):
         print(f"| {name} | {r['base']:.4g} | {r['new']:.4g} | {r['speedup']:.2f} |{extra}", flush=True)
     for name in ("P4 case (150 steps, shipped outputs), ms", "P4 case (150 steps, no sections, as a sweep), ms"):
         rows[name]["cases_per_second_2_workers"] = 2e3 / rows[name]["new"]
-    rows["_meta"] = {"base": args.base, "reps": args.reps, "exudyn": have_exudyn,
+    rows["_meta"] = {"base": os.path.basename(os.path.normpath(args.base)), "reps": args.reps, "exudyn": have_exudyn,
                      "note": "best of reps, fresh processes alternating, GEBEAM_JIT=1 in both trees"}
     with open(args.json, "w") as f:
         json.dump(rows, f, indent=1)
