@@ -95,6 +95,8 @@ SIGNATURES = {
         "factor": "i8(f8[:, :, :, ::1], i8, f8[:, :, :, ::1], i8[:, ::1], f8[:, :, ::1])",
         "solve_factored": "void(f8[:, :, :, ::1], i8[:, ::1], i8, f8[:, :, ::1])",
         "backward_error": "f8(f8[:, :, :, ::1], i8, f8[:, :, ::1], f8[:, :, ::1])",
+        "band_product": "void(f8[:, :, :, ::1], i8, f8[:, :, ::1], f8[:, :, ::1])",
+        "coupling_product": "void(i8[:, ::1], i8[::1], f8[:, :, ::1], f8[:, :, ::1], f8[:, ::1], f8[:, ::1])",
     },
     "kernels_step": {
         "newton_converged": "b1(f8, f8, i8, f8, f8, f8)",

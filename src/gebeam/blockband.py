@@ -328,3 +328,52 @@ def backward_error(K, m, B, X):
         if den[c] > 0.0 and num[c] / den[c] > worst:
             worst = num[c] / den[c]
     return worst
+
+
+# ---------------------------------------------------------------------------------------------
+# Products with a matrix in this storage (gebeam.linalg.SystemMatrix), in the system's ordering:
+# the band (all node rows, the condensed interior nodes' included) and the condensed elements'
+# couplings, for the eigensolvers' B-products without a sparse copy of the matrix.
+
+
+@njit(cache=True, nogil=True)
+def band_product(K, m, X, Y):
+    """``Y = A X`` for ``A`` the whole block band ``K`` (all its ``nn = K.shape[0]`` block rows;
+    blocks outside ``0..nn-1`` left out, as :func:`entries` does), ``X``, ``Y`` (nn, 6, nc)."""
+    nn, nc = X.shape[0], X.shape[2]
+    for k in range(nn):
+        Yk = Y[k]
+        for r in range(6):
+            for c in range(nc):
+                Yk[r, c] = 0.0
+        for d in range(max(-m, -k), min(m, nn - 1 - k) + 1):
+            blk = K[k, m + d]
+            Xd = X[k + d]
+            for r in range(6):
+                for s in range(6):
+                    a = blk[r, s]
+                    if a != 0.0:  # a mass matrix's blocks are mostly structural zeros
+                        for c in range(nc):
+                            Yk[r, c] += a * Xd[s, c]
+
+
+@njit(cache=True, nogil=True)
+def coupling_product(conn, dof0, Kbi, Kib, X, Y):
+    """``Y += C X`` for the end-interior couplings of a condensed element group (``conn`` (ne,
+    nen), the interior nodes of an element consecutive from ``dof0[conn[e, 1]]``): ``y_b += Kbi
+    x_i`` and ``y_i += Kib x_b``; ``X``, ``Y`` (ndof, nc) in the system's ordering."""
+    ne, nen = conn.shape
+    m6 = 6 * (nen - 2)
+    nc = X.shape[1]
+    for e in range(ne):
+        d0 = dof0[conn[e, 1]]
+        Kb, Ki = Kbi[e], Kib[e]
+        for aa in range(2):
+            da = dof0[conn[e, aa * (nen - 1)]]
+            for i in range(6):
+                for j in range(m6):
+                    a = Kb[6 * aa + i, j]
+                    b = Ki[j, 6 * aa + i]
+                    for c in range(nc):
+                        Y[da + i, c] += a * X[d0 + j, c]
+                        Y[d0 + j, c] += b * X[da + i, c]

@@ -41,9 +41,10 @@ not the sections' turning.  Where the prebuckling path turns no section (a strai
 is (2); ``corotated=False`` gives (2) as it is.
 
 (1) is solved as ``K_0 phi = mu (-K_1) phi`` for the ``n`` eigenvalues ``mu`` nearest a shift
-(default 0) by shift-invert Arnoldi through the band factorisation
-(:func:`gebeam.eigen.eigen_pairs`); dead loads give a symmetric problem, follower loads a
-non-symmetric one (complex eigenvalues there mean flutter, which a static analysis cannot see).
+(default 0) through the band factorisation (:func:`gebeam.eigen.eigen_pairs`; at a zero shift the
+factorisation of ``K_0`` that gave ``u`` serves again); dead loads give a symmetric problem,
+follower loads a non-symmetric one (complex eigenvalues there mean flutter, which a static
+analysis cannot see), both solved by shift-invert Arnoldi.
 
 >>> import numpy as np, gebeam as gb
 >>> sec = gb.Section(EA=1e7, GA1=1e7, GA2=1e7, EI1=1.0, EI2=1.0, GJ=1.0)
@@ -188,7 +189,8 @@ def solve_buckling(model: Model, settings: BucklingSettings | None = None, prelo
         return K + type(K)(base_system, Kq.blocks, Kq.couplings)
 
     K0 = tangent(base, base_factor if preload is None else 0.0)
-    u = K0.factor().solve(q.reshape(-1)).reshape(q.shape)  # the linear prebuckling solution
+    lu0 = K0.factor()  # kept: the eigensolver's factorisation too where the shift is zero
+    u = lu0.solve(q.reshape(-1)).reshape(q.shape)  # the linear prebuckling solution
     L = system.disc.length
     size = float(max(np.max(np.abs(u[:, :3])) / L, np.max(np.abs(u[:, 3:]))))
     if not (np.isfinite(size) and size > 0):
@@ -199,10 +201,14 @@ def solve_buckling(model: Model, settings: BucklingSettings | None = None, prelo
     system.update(plus, eps * u)
     system.update(minus, -eps * u)
     if s.corotated:  # eq. (3): the nodes' prebuckling rotations taken out of the two tangents
-        K1 = (_corotate(tangent(plus, f0 + eps), eps * u) - _corotate(tangent(minus, f0 - eps), -eps * u)) * (0.5 / eps)
+        K1 = _corotate(tangent(plus, f0 + eps), eps * u).combined(_corotate(tangent(minus, f0 - eps), -eps * u),
+                                                                  1.0, -1.0)
     else:
-        K1 = (tangent(plus, f0 + eps) - tangent(minus, f0 - eps)) * (0.5 / eps)  # eq. (2)
-    mu, vec = eigen_pairs(K0, -K1, s.n_modes, sigma=float(s.shift) - (lam0 if preload is None else 0.0))
+        K1 = tangent(plus, f0 + eps).combined(tangent(minus, f0 - eps), 1.0, -1.0)  # eq. (2)
+    K1 *= 0.5 / eps  # in place
+    sigma = float(s.shift) - (lam0 if preload is None else 0.0)
+    # Arnoldi for dead loads too: see gebeam.eigen.eigen_pairs on Lanczos for an indefinite B
+    mu, vec = eigen_pairs(K0, -K1, s.n_modes, sigma=sigma, factorization=lu0 if sigma == 0.0 else None)
     factors = mu + (lam0 if preload is None else 0.0)
     n = system.n_nodes
     modes = np.real(vec).T.reshape(-1, n, 6)

@@ -34,17 +34,33 @@ __all__ = ["eigen_pairs", "quadratic_pairs"]
 
 
 def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex = 0.0, tol: float = 0.0,
-                seed: int = 0, ncv: int | None = None, symmetric: bool = False):
+                seed: int = 0, ncv: int | None = None, symmetric: bool = False, factorization=None):
     """The ``n`` eigenpairs of ``A phi = lambda B phi`` nearest ``sigma``, sorted by distance
     from it: (values (n,), vectors (ndof, n) in node order, each scaled to unit largest entry).
 
     Values and vectors are real where the problem is real-symmetric (imaginary parts below
-    round-off are dropped), complex otherwise.  ``symmetric=True`` (A and B symmetric, B positive
-    semi-definite: vibration about an equilibrium under dead loads) runs ARPACK's Lanczos in the
-    B inner product instead (``eigsh``, mode 3, the same factorisation): its vectors are
-    B-orthogonal also inside a multiple eigenvalue (a free beam's six rigid-body modes), where
-    Arnoldi may return one vector twice.  ``tol`` is ARPACK's relative accuracy of the
-    Ritz values (0: machine precision).  Raises ``ValueError`` if ``n`` is not below the number
+    round-off are dropped), complex otherwise.  ``symmetric=True`` (A and B symmetric up to
+    round-off: vibration about an equilibrium, buckling under dead loads; B is used through its
+    symmetric part) runs ARPACK's Lanczos (``eigsh``) instead of Arnoldi, on the same
+    factorisation, in an inner product in which ``OP`` is self-adjoint:
+
+    * B positive semi-definite (a mass: vibration): Lanczos in the B inner product (ARPACK's
+      mode 3, shift-invert);
+    * else, ``A - sigma B`` positive definite (its factorisation has no negative pivot: buckling
+      below the first critical load): Lanczos in the ``A - sigma B`` inner product on ``B phi = nu
+      (A - sigma B) phi``, ``nu = 1 / (lambda - sigma)`` (mode 2; B may be indefinite, as a
+      geometric stiffness is).  Mode 3 comes first where both apply: in the stiffness' inner
+      product, dominated by a stiff beam's axial and shear terms, the bending modes' Ritz values
+      of a double eigenvalue settle 1e-9 apart where the mass inner product gives them equal;
+    * else Arnoldi, as for a non-symmetric problem.
+
+    Lanczos' vectors are orthogonal in that inner product also inside a multiple eigenvalue (a
+    free beam's six rigid-body modes), where Arnoldi may return one vector twice, and each of its
+    steps costs less.  Everything runs in the system's ordering (no permutation per product), the
+    products with B by the band kernels (:meth:`SystemMatrix.product`), the first solve checked by
+    its backward error (the others trust it).  ``factorization``: a kept factorisation of ``A -
+    sigma B`` to use (a driver that has one already).  ``tol`` is ARPACK's relative accuracy of
+    the Ritz values (0: machine precision).  Raises ``ValueError`` if ``n`` is not below the number
     of DOFs, ``numpy.linalg.LinAlgError`` if ``sigma`` is itself an eigenvalue (choose another)."""
     ndof = A.shape[0]
     n = int(n)
@@ -54,49 +70,67 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
     if complex_shift:
         raise ValueError("a complex shift is not supported; give a real sigma")
     sigma = float(np.real(sigma))
-    lu = (A - sigma * B).factor() if sigma else A.factor()
-    Bcsr = B.tocsr()
-
+    system = A.system
+    if symmetric:
+        B = B.symmetric_part()
+    lu = factorization or ((A - sigma * B).factor() if sigma else A.factor())
     checked = []
 
     def solve(x):  # the first solve checked (backward error), the others trust it
-        out = lu.solve(x, check=not checked)
+        out = lu.solve_ordered(np.array(x, dtype=float).reshape(ndof, -1), check=not checked)
         checked.append(True)
-        return out
+        return out.reshape(np.shape(x))
 
-    def op(x):
-        return solve(Bcsr @ x)
-
-    OP = LinearOperator((ndof, ndof), matvec=op, dtype=float)
-    v0 = Bcsr @ np.random.default_rng(seed).uniform(0.5, 1.5, ndof)  # nothing on fixed DOFs
+    v0 = B.product(np.random.default_rng(seed).uniform(0.5, 1.5, ndof))  # nothing on fixed DOFs
     if not np.any(v0):
         raise ValueError("B is zero: there is no eigenproblem")
     k = min(n, ndof - 2)
     ncv = ncv or min(ndof - 1, max(2 * k + 1, 20))
-    if symmetric:
-        OPinv = LinearOperator((ndof, ndof), matvec=solve, dtype=float)
-        Bop = LinearOperator((ndof, ndof), matvec=lambda x: Bcsr @ x, dtype=float)
-        lam, vec = eigsh(Bop, k=k, M=Bop, sigma=sigma, which="LM", v0=v0, tol=tol, ncv=ncv, OPinv=OPinv,
+
+    def operator(matvec):
+        return LinearOperator((ndof, ndof), matvec=matvec, dtype=float)
+
+    if symmetric and _semidefinite(B, v0):  # mode 3 in the B inner product
+        Bop = operator(B.product)
+        lam, vec = eigsh(Bop, k=k, M=Bop, sigma=sigma, which="LM", v0=v0, tol=tol, ncv=ncv, OPinv=operator(solve),
                          mode="normal")
         # eigsh's A enters only through OPinv = (A - sigma B)^-1 in mode 3; the values it returns
         # are sigma + 1 / nu of the Lanczos Ritz values nu, whatever the first operand
-        order = np.argsort(np.abs(lam - sigma), kind="stable")
-        lam, vec = lam[order], vec[:, order]
-        big = vec[np.argmax(np.abs(vec), axis=0), np.arange(vec.shape[1])]
-        return lam, vec / big
-    mu, vec = eigs(OP, k=k, which="LM", v0=v0, tol=tol, ncv=ncv)
-    keep = mu != 0
-    mu, vec = mu[keep], vec[:, keep]
-    lam = sigma + 1.0 / mu
+    elif symmetric and lu.n_negative == 0:  # mode 2 in the (A - sigma B) inner product
+        def shifted(x):
+            return A.product(x) - sigma * B.product(x) if sigma else A.product(x)
+
+        nu, vec = eigsh(operator(B.product), k=k, M=operator(shifted), Minv=operator(solve), which="LM",
+                        v0=v0, tol=tol, ncv=ncv)
+        keep = nu != 0
+        lam, vec = sigma + 1.0 / nu[keep], vec[:, keep]
+    else:
+        mu, vec = eigs(operator(lambda x: solve(B.product(x))), k=k, which="LM", v0=v0, tol=tol, ncv=ncv)
+        keep = mu != 0
+        mu, vec = mu[keep], vec[:, keep]
+        lam = sigma + 1.0 / mu
+        if np.all(np.abs(lam.imag) <= 1e-10 * np.maximum(np.abs(lam.real), 1e-300)):
+            lam = lam.real
+            # a real eigenvector comes out of ARPACK times an arbitrary complex phase: rotate it back
+            phase = np.exp(-1j * np.angle(vec[np.argmax(np.abs(vec), axis=0), np.arange(vec.shape[1])]))
+            vec = (vec * phase).real
     order = np.argsort(np.abs(lam - sigma), kind="stable")
     lam, vec = lam[order], vec[:, order]
-    if np.all(np.abs(lam.imag) <= 1e-10 * np.maximum(np.abs(lam.real), 1e-300)):
-        lam = lam.real
-        # a real eigenvector comes out of ARPACK times an arbitrary complex phase: rotate it back
-        phase = np.exp(-1j * np.angle(vec[np.argmax(np.abs(vec), axis=0), np.arange(vec.shape[1])]))
-        vec = (vec * phase).real
+    vec = system.expand_ties(np.take(vec, system.node_order, axis=0))  # node order; ties: masters' values
     big = vec[np.argmax(np.abs(vec), axis=0), np.arange(vec.shape[1])]
     return lam, vec / big
+
+
+def _semidefinite(B: SystemMatrix, x) -> bool:
+    """Whether the symmetric B is positive semi-definite, as a mass matrix is: its diagonal blocks
+    (the nodes' own) have no negative eigenvalue and ``x^T B x >= 0`` for a positive vector --
+    necessary conditions, enough to tell a mass (a sum of element masses, each semi-definite)
+    from a geometric stiffness, whose diagonal blocks are indefinite."""
+    bw = B.system.block_bandwidth
+    D = B.blocks[:, bw]
+    if D.size and np.linalg.eigvalsh(0.5 * (D + np.swapaxes(D, -1, -2))).min() < -1e-12 * max(np.abs(D).max(), 1e-300):
+        return False
+    return float(np.dot(x, B.product(x))) >= 0.0
 
 
 def quadratic_pairs(K: SystemMatrix, C: SystemMatrix | None, M: SystemMatrix, n: int, sigma: float | complex = 0.0,

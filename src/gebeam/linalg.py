@@ -96,8 +96,47 @@ class SystemMatrix:
             self._csr = _to_csr(self.system, self.blocks, self.couplings)
         return self._csr
 
+    def product(self, X):
+        """``A X`` for ``X`` (ndof,) or (ndof, k) in the system's ordering (not node order): the
+        block band and the condensed couplings by compiled kernels (:func:`blockband.band_product`,
+        :func:`blockband.coupling_product`), no sparse copy of the matrix -- what an eigensolver's
+        B-products use (a CSR conversion costs as much as a hundred of them)."""
+        s = self.system
+        X = np.ascontiguousarray(X, dtype=float)
+        cols = X.reshape(X.shape[0], -1)
+        Y = np.empty_like(cols)
+        n = self.blocks.shape[0]
+        blockband.band_product(self.blocks, s.block_bandwidth, cols.reshape(n, 6, -1), Y.reshape(n, 6, -1))
+        for g, (Kbi, Kib), c in zip(s.disc.groups, self.couplings, s.condensed):
+            if c:
+                blockband.coupling_product(g.conn, s.dof0, Kbi, Kib, cols, Y)
+        return Y.reshape(X.shape)
+
     def __matmul__(self, x):
-        return self.tocsr() @ x
+        """``A x`` for x (ndof,) or (ndof, k) in node order (by :meth:`product`)."""
+        x = np.asarray(x, dtype=float)
+        p = self.system.node_order
+        X = np.empty_like(x.reshape(x.shape[0], -1))
+        X[p] = x.reshape(x.shape[0], -1)
+        return np.take(self.product(X), p, axis=0).reshape(x.shape)
+
+    def symmetric_part(self) -> SystemMatrix:
+        """``(A + A^T) / 2`` in the same storage: block (I, J) averaged with the transpose of block
+        (J, I), the couplings ``Kbi`` with ``Kib^T``."""
+        B, bw = self.blocks, self.system.block_bandwidth
+        n = B.shape[0]
+        S = np.zeros_like(B)
+        for d in range(-bw, bw + 1):  # 2 bw + 1 vectorised passes over the diagonals of blocks
+            rows = np.arange(max(0, -d), min(n, n - d))
+            S[rows, bw + d] = 0.5 * (B[rows, bw + d] + np.swapaxes(B[rows + d, bw - d], -1, -2))
+        couplings = []
+        for Kbi, Kib in self.couplings:
+            if Kbi.size:
+                sym = 0.5 * (Kbi + np.swapaxes(Kib, -1, -2))
+                couplings.append((sym, np.ascontiguousarray(np.swapaxes(sym, -1, -2))))
+            else:
+                couplings.append((Kbi, Kib))
+        return SystemMatrix(self.system, S, couplings)
 
     def asymmetry(self) -> float:
         """``max |A - A^T| / max |A|``: 0 for a symmetric matrix (up to round-off).  From the block
@@ -251,10 +290,9 @@ class Factorization:
         return self._n_negative
 
     def _band_solve_lu(self, B):
-        nb = self._nb
-        X = np.ascontiguousarray(B.reshape(nb, 6, -1))
-        blockband.solve_factored(self._W, self._piv, self._bw, X)
-        return X.reshape(B.shape)
+        """``B <- (L U)^-1 B`` in place for B (6 nb, k) C-contiguous (a view of it is solved)."""
+        blockband.solve_factored(self._W, self._piv, self._bw, B.reshape(self._nb, 6, -1))
+        return B
 
     def _backward_error(self, B, X):
         nb = self._nb
@@ -262,15 +300,32 @@ class Factorization:
                                         np.ascontiguousarray(X.reshape(nb, 6, -1)))
 
     def _band_solve(self, B, check=True):
+        """``B <- A_band^-1 B`` in place, B (6 nb, k) C-contiguous; with ``check``, the block LU's
+        solve is checked by its backward error and redone by LAPACK's pivoted LU if it fails."""
         if self.method == "block LU":
-            X = self._band_solve_lu(B.copy())
-            if not check or self._backward_error(B, X) <= blockband.BACKWARD_ERROR:
-                return X
+            B0 = B.copy() if check else None
+            self._band_solve_lu(B)
+            if not check or self._backward_error(B0, B) <= blockband.BACKWARD_ERROR:
+                return B
             self._lapack(self.det_sign, self.log_abs_det)  # the block LU lost accuracy: pivot
+            B[:] = B0
         X, info = lapack.dgbtrs(self._lu, self._kl, self._ku, B, self._lu_piv)
         if info != 0:
             raise np.linalg.LinAlgError(f"LAPACK gbtrs info={info}")
-        return X
+        B[:] = X.reshape(B.shape)
+        return B
+
+    def solve_ordered(self, B, check: bool = True):
+        """``B <- A^-1 B`` in place for B (ndof, k) C-contiguous in the system's ordering (not node
+        order), tied slave DOFs left at zero: the solve of :meth:`solve` without its permutations
+        and copies, for an eigensolver that works in the system's ordering throughout."""
+        dof0, nb6 = self.system.dof0, 6 * self._nb
+        for conn, Kbi, Kii_inv, _ in self._condensed:  # b_i <- Kii^-1 b_i, b_e -= Kbi b_i
+            kernels.condense_columns(conn, dof0, Kbi, Kii_inv, B)
+        self._band_solve(B[:nb6], check)
+        for conn, _, _, X in self._condensed:  # x_i = Kii^-1 b_i - X x_e
+            kernels.expand_columns(conn, dof0, X, B)
+        return B
 
     def solve(self, b, check: bool = True):
         """``A^-1 b`` for b (ndof,) or (ndof, k) in node order.  ``check=False`` skips the
@@ -279,12 +334,7 @@ class Factorization:
         eigensolver, whose first solve is checked."""
         b = np.asarray(b, dtype=float)
         cols = b.reshape(b.shape[0], -1)
-        B = np.empty_like(cols)
+        B = np.empty((cols.shape[0], cols.shape[1]))
         B[self._p] = cols  # to the system's ordering
-        dof0, nb6 = self.system.dof0, 6 * self._nb
-        for conn, Kbi, Kii_inv, _ in self._condensed:  # b_i <- Kii^-1 b_i, b_e -= Kbi b_i
-            kernels.condense_columns(conn, dof0, Kbi, Kii_inv, B)
-        B[:nb6] = self._band_solve(np.ascontiguousarray(B[:nb6]), check)
-        for conn, _, _, X in self._condensed:  # x_i = Kii^-1 b_i - X x_e
-            kernels.expand_columns(conn, dof0, X, B)
+        self.solve_ordered(B, check)
         return self.system.expand_ties(np.take(B, self._p, axis=0)).reshape(b.shape)  # ties: masters' values

@@ -1,0 +1,115 @@
+"""The eigensolver targets of issues 17 (part 8) and 18 (part 7), side by side in one run:
+``python -m benchmarks.eigen [--base TREE] [--reps 3] [--quick] [--json F]``.
+
+  buckling  the lowest 10 buckling modes of a 10,000-element column (benchmarks.stability's column:
+            quadratic elements, condensed, 120,006 DOFs; ``gb.solve_buckling(model, n_modes=10)``)
+            against 10 Newton iterations of that mesh
+  modes     the lowest 20 vibration modes of the seed's P3 bar with 10,000 quadratic elements
+            (benchmarks.cases; ``gb.solve_modal(model, n_modes=20)``) against 20 Newton
+            iterations of that mesh
+
+The eigen side is the whole call a user makes: the mesh, the System, the operators' assembly, the
+factorisation and the eigensolve.  A Newton iteration is what ``integrators.Static.solve_step``
+does per iteration on the same System (same model, mesh and element order): one assembly of
+residual and tangent (``begin``, ``internal``, ``external``, ``finish``) and one solve
+(``System.solve``: condensation, block band LU, back-substitution), at the model's reference state;
+the configuration update (a few percent of an iteration) is left out, which makes the target no
+easier.  The n iterations are timed as one block.
+
+Each measurement runs in a fresh process (``GEBEAM_JIT=1``, kernels compiled or loaded by a
+warm-up on a small and on the measured mesh first), eigen and Newton alternating inside it, best of
+``--reps`` each; with ``--base TREE`` (a source tree of gebeam, e.g. a worktree of the commit
+before) the same measurements of that tree alternate with this one's, so that the ratios before
+and after come from one run.  OpenBLAS single-threaded (see benchmarks/modal.py).  Prints a
+markdown table and writes the numbers to JSON (default ``benchmarks/results-eigen.json``).
+Nothing here asserts a time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+CHILD = r"""
+import json, sys, time
+import numpy as np
+import gebeam as gb
+from benchmarks.cases import p3_model
+from benchmarks.stability import column
+
+case, ne, reps = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+if case == "buckling":
+    make, n = column, 10
+    def eig(model):
+        return np.real(gb.solve_buckling(model, n_modes=n).buckling_factors)
+else:
+    make, n = (lambda k: p3_model(k, 2)), 20
+    def eig(model):
+        return gb.solve_modal(model, n_modes=n).omega
+model = make(ne)
+system = gb.System(model.discretize())
+state = system.initial_state()
+
+def newton_iterations():
+    for _ in range(n):  # as integrators.Static.solve_step's evaluate(True) + system.solve()
+        system.begin(True)
+        system.internal(state, True)
+        system.external(state, 0.0, 1.0, True)
+        system.finish()
+        system.solve()
+
+eig(make(8)); newton_iterations()  # kernels compiled or loaded, memory touched
+best = {"eigen": np.inf, "newton": np.inf}
+for _ in range(reps):
+    t0 = time.perf_counter(); values = eig(model); best["eigen"] = min(best["eigen"], time.perf_counter() - t0)
+    t0 = time.perf_counter(); newton_iterations(); best["newton"] = min(best["newton"], time.perf_counter() - t0)
+print(json.dumps(best | {"n": n, "ndof": system.ndof, "values": [float(v) for v in values]}))
+"""
+
+
+def _run(tree, case, ne, reps):
+    env = dict(os.environ, GEBEAM_JIT="1", OPENBLAS_NUM_THREADS=os.environ.get("OPENBLAS_NUM_THREADS", "1"),
+               PYTHONPATH=os.pathsep.join([str(Path(tree) / "src"), str(HERE.parent)]))
+    out = subprocess.run([sys.executable, "-c", CHILD, case, str(ne), str(reps)], env=env, capture_output=True,
+                         text=True, check=True, cwd=str(HERE.parent))
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.eigen", description=__doc__.splitlines()[0])
+    p.add_argument("--base", help="a source tree of gebeam to measure alongside this one")
+    p.add_argument("--reps", type=int, default=3, help="repetitions inside each process")
+    p.add_argument("--runs", type=int, default=2, help="fresh processes per tree and case (best kept)")
+    p.add_argument("--quick", action="store_true", help="tiny sizes (checks that it runs)")
+    p.add_argument("--json", default=str(HERE / "results-eigen.json"))
+    a = p.parse_args(argv)
+    ne = 200 if a.quick else 10000
+    reps, runs = (1, 1) if a.quick else (a.reps, a.runs)
+    trees = {"this": str(HERE.parent)} | ({"base": a.base} if a.base else {})
+    out = {"quick": a.quick, "elements": ne, "reps": reps, "runs": runs, "cases": {}}
+    print("| case | tree | DOFs | eigen [s] | n Newton iterations [s] | ratio (target <= 1) |")
+    print("|---|---|---|---|---|---|")
+    for case in ("buckling", "modes"):
+        best = {}
+        for _ in range(runs):
+            for name, tree in trees.items():  # the trees alternate
+                r = _run(tree, case, ne, reps)
+                b = best.setdefault(name, r)
+                b["eigen"], b["newton"] = min(b["eigen"], r["eigen"]), min(b["newton"], r["newton"])
+        for name, b in best.items():
+            b["ratio"] = b["eigen"] / b["newton"]
+            print(f"| {case} {b['n']} modes | {name} | {b['ndof']:,} | {b['eigen']:.3f} | {b['newton']:.3f} | "
+                  f"{b['ratio']:.2f} |", flush=True)
+        out["cases"][case] = best
+    Path(a.json).write_text(json.dumps(out, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
