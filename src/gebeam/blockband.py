@@ -331,49 +331,61 @@ def backward_error(K, m, B, X):
 
 
 # ---------------------------------------------------------------------------------------------
-# Products with a matrix in this storage (gebeam.linalg.SystemMatrix), in the system's ordering:
-# the band (all node rows, the condensed interior nodes' included) and the condensed elements'
-# couplings, for the eigensolvers' B-products without a sparse copy of the matrix.
+# A matrix in this storage (gebeam.linalg.SystemMatrix: the band with all node rows, the condensed
+# interior nodes' included, and the condensed elements' couplings) as compressed sparse rows in
+# the system's ordering, for the products of the eigensolvers' iterations.
 
 
 @njit(cache=True, nogil=True)
-def band_product(K, m, X, Y):
-    """``Y = A X`` for ``A`` the whole block band ``K`` (all its ``nn = K.shape[0]`` block rows;
-    blocks outside ``0..nn-1`` left out, as :func:`entries` does), ``X``, ``Y`` (nn, 6, nc)."""
-    nn, nc = X.shape[0], X.shape[2]
-    for k in range(nn):
-        Yk = Y[k]
-        for r in range(6):
-            for c in range(nc):
-                Yk[r, c] = 0.0
-        for d in range(max(-m, -k), min(m, nn - 1 - k) + 1):
-            blk = K[k, m + d]
-            Xd = X[k + d]
-            for r in range(6):
-                for s in range(6):
-                    a = blk[r, s]
-                    if a != 0.0:  # a mass matrix's blocks are mostly structural zeros
-                        for c in range(nc):
-                            Yk[r, c] += a * Xd[s, c]
-
-
-@njit(cache=True, nogil=True)
-def coupling_product(conn, dof0, Kbi, Kib, X, Y):
-    """``Y += C X`` for the end-interior couplings of a condensed element group (``conn`` (ne,
-    nen), the interior nodes of an element consecutive from ``dof0[conn[e, 1]]``): ``y_b += Kbi
-    x_i`` and ``y_i += Kib x_b``; ``X``, ``Y`` (ndof, nc) in the system's ordering."""
+def csr_arrays(K, m, conn, dof0, Kbi, Kib, indptr, indices, data):
+    """The matrix of the block band ``K`` (all its block rows) and, where ``conn`` has elements,
+    the condensed couplings ``Kbi``, ``Kib`` of one element group, in the system's ordering as
+    compressed sparse rows: called with ``indptr`` (ndof + 1) zero and ``indices``, ``data``
+    empty it counts each row's nonzero entries into ``indptr[1:]`` (run it per group, then
+    ``cumsum``); called again with ``indptr`` the row starts and room in ``indices``, ``data``
+    it fills them (``indptr[:-1]`` advanced to the rows' ends, the caller keeps a copy).  Only
+    nonzero entries are kept: most of a mass matrix's and many of a stiffness' block entries are
+    structural zeros, so the products run over less than half of the band."""
+    nn = K.shape[0]
+    count = indices.size == 0
     ne, nen = conn.shape
-    m6 = 6 * (nen - 2)
-    nc = X.shape[1]
+    m6 = 6 * (nen - 2) if ne else 0
+    if m >= 0:  # the band (m < 0: the couplings alone)
+        for k in range(nn):
+            for r in range(6):
+                row = 6 * k + r
+                for d in range(max(-m, -k), min(m, nn - 1 - k) + 1):
+                    for s in range(6):
+                        a = K[k, m + d, r, s]
+                        if a != 0.0:
+                            if count:
+                                indptr[row + 1] += 1
+                            else:
+                                p = indptr[row]
+                                indices[p] = 6 * (k + d) + s
+                                data[p] = a
+                                indptr[row] = p + 1
     for e in range(ne):
         d0 = dof0[conn[e, 1]]
-        Kb, Ki = Kbi[e], Kib[e]
         for aa in range(2):
             da = dof0[conn[e, aa * (nen - 1)]]
             for i in range(6):
                 for j in range(m6):
-                    a = Kb[6 * aa + i, j]
-                    b = Ki[j, 6 * aa + i]
-                    for c in range(nc):
-                        Y[da + i, c] += a * X[d0 + j, c]
-                        Y[d0 + j, c] += b * X[da + i, c]
+                    a = Kbi[e, 6 * aa + i, j]
+                    b = Kib[e, j, 6 * aa + i]
+                    if a != 0.0:
+                        if count:
+                            indptr[da + i + 1] += 1
+                        else:
+                            p = indptr[da + i]
+                            indices[p] = d0 + j
+                            data[p] = a
+                            indptr[da + i] = p + 1
+                    if b != 0.0:
+                        if count:
+                            indptr[d0 + j + 1] += 1
+                        else:
+                            p = indptr[d0 + j]
+                            indices[p] = da + i
+                            data[p] = b
+                            indptr[d0 + j] = p + 1

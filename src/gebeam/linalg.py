@@ -57,6 +57,7 @@ class SystemMatrix:
         self.blocks = blocks
         self.couplings = couplings
         self._csr = None
+        self._ordered = None
 
     @classmethod
     def of(cls, system) -> SystemMatrix:
@@ -93,24 +94,41 @@ class SystemMatrix:
     def tocsr(self) -> csr_matrix:
         """The matrix in node order (rows and columns ``6 node + k``), couplings included."""
         if self._csr is None:
-            self._csr = _to_csr(self.system, self.blocks, self.couplings)
+            p = self.system.node_order  # node-order dof -> position
+            C = self.ordered_csr()[p]  # rows to node order
+            relabel = np.empty_like(p)
+            relabel[p] = np.arange(p.size)  # position -> node-order dof
+            self._csr = csr_matrix((C.data, relabel[C.indices], C.indptr), shape=self.shape)
         return self._csr
 
+    def ordered_csr(self) -> csr_matrix:
+        """The matrix in the system's ordering (rows and columns as in ``System.K``, not node
+        order) as compressed sparse rows, its nonzero entries only, built by a compiled pass over
+        the blocks and couplings (:func:`blockband.csr_arrays`; no permutation, no sort): what
+        the products of an eigensolver's iterations use (:meth:`product`)."""
+        if self._ordered is None:
+            s = self.system
+            bw, n = s.block_bandwidth, s.ndof
+            none = np.zeros((0, 2), dtype=np.int64)
+            parts = [(g.conn, Kbi, Kib) for g, (Kbi, Kib), c in zip(s.disc.groups, self.couplings, s.condensed) if c]
+            empty, noi, nod = np.zeros((0, 0, 0)), np.zeros(0, dtype=np.int64), np.zeros(0)
+            indptr = np.zeros(n + 1, dtype=np.int64)
+            blockband.csr_arrays(self.blocks, bw, none, s.dof0, empty, empty, indptr, noi, nod)
+            for conn, Kbi, Kib in parts:
+                blockband.csr_arrays(self.blocks, -1, conn, s.dof0, Kbi, Kib, indptr, noi, nod)
+            np.cumsum(indptr, out=indptr)
+            indices, data = np.empty(indptr[-1], dtype=np.int64), np.empty(indptr[-1])
+            fill = indptr.copy()
+            blockband.csr_arrays(self.blocks, bw, none, s.dof0, empty, empty, fill, indices, data)
+            for conn, Kbi, Kib in parts:
+                blockband.csr_arrays(self.blocks, -1, conn, s.dof0, Kbi, Kib, fill, indices, data)
+            self._ordered = csr_matrix((data, indices, indptr), shape=(n, n))
+        return self._ordered
+
     def product(self, X):
-        """``A X`` for ``X`` (ndof,) or (ndof, k) in the system's ordering (not node order): the
-        block band and the condensed couplings by compiled kernels (:func:`blockband.band_product`,
-        :func:`blockband.coupling_product`), no sparse copy of the matrix -- what an eigensolver's
-        B-products use (a CSR conversion costs as much as a hundred of them)."""
-        s = self.system
-        X = np.ascontiguousarray(X, dtype=float)
-        cols = X.reshape(X.shape[0], -1)
-        Y = np.empty_like(cols)
-        n = self.blocks.shape[0]
-        blockband.band_product(self.blocks, s.block_bandwidth, cols.reshape(n, 6, -1), Y.reshape(n, 6, -1))
-        for g, (Kbi, Kib), c in zip(s.disc.groups, self.couplings, s.condensed):
-            if c:
-                blockband.coupling_product(g.conn, s.dof0, Kbi, Kib, cols, Y)
-        return Y.reshape(X.shape)
+        """``A X`` for ``X`` (ndof,) or (ndof, k) in the system's ordering (not node order), by
+        :meth:`ordered_csr` (built on the first product and kept)."""
+        return self.ordered_csr() @ X
 
     def __matmul__(self, x):
         """``A x`` for x (ndof,) or (ndof, k) in node order (by :meth:`product`)."""
@@ -164,26 +182,6 @@ class SystemMatrix:
     def factor(self) -> Factorization:
         """Factorise once (the matrix is left intact); see :class:`Factorization`."""
         return Factorization(self)
-
-
-def _to_csr(system, blocks, couplings) -> csr_matrix:
-    n = system.ndof
-    i, j, v = blockband.entries(blocks, system.block_bandwidth, system.n_nodes)
-    vals, rows, cols = [v], [i], [j]
-    for g, (Kbi, Kib), c in zip(system.disc.groups, couplings, system.condensed):
-        if not c:
-            continue
-        ends = system.dof0[g.conn[:, [0, -1]]][:, :, None] + np.arange(6)  # (ne, 2, 6)
-        inner = system.dof0[g.conn[:, 1:-1]][:, :, None] + np.arange(6)  # (ne, m, 6)
-        ends, inner = ends.reshape(len(g.conn), -1), inner.reshape(len(g.conn), -1)
-        rows += [np.repeat(ends, inner.shape[1], axis=1).ravel(), np.repeat(inner, 12, axis=1).ravel()]
-        cols += [np.tile(inner, (1, 12)).ravel(), np.tile(ends, (1, inner.shape[1])).ravel()]
-        vals += [Kbi.ravel(), Kib.ravel()]
-    vals, rows, cols = np.concatenate(vals), np.concatenate(rows), np.concatenate(cols)
-    keep = vals != 0.0  # the blocks' structural zeros (most of a mass matrix's) stay out
-    K = csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(n, n))
-    p = system.node_order  # node-order dof -> position
-    return K[p][:, p]
 
 
 def _sym_negatives(blocks) -> int:
