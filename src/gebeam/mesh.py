@@ -11,6 +11,7 @@ from __future__ import annotations
 import copy
 import functools
 import pickle
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -58,6 +59,33 @@ def lagrange(order: int, xi):
     return N, dN
 
 
+class ElementNodes(Sequence):
+    """The node indices of every element, ``element_nodes[e]``, as views of one array (a list of
+    ten thousand arrays, made by ``np.split``, cost more than the rest of the mesh)."""
+
+    def __init__(self, nodes, offsets):
+        self._nodes, self._offsets = nodes, offsets
+
+    def __len__(self):
+        return self._offsets.size - 1
+
+    def __eq__(self, other):
+        return (isinstance(other, ElementNodes) and np.array_equal(self._nodes, other._nodes)
+                and np.array_equal(self._offsets, other._offsets))
+
+    __hash__ = None
+
+    def of_range(self, first, last):
+        """The node indices of the elements ``first..last`` (consecutive), shared nodes repeated."""
+        return self._nodes[self._offsets[first]:self._offsets[last + 1]]
+
+    def __getitem__(self, e):
+        if isinstance(e, slice):
+            return [self[k] for k in range(*e.indices(len(self)))]
+        e = range(len(self))[e]  # negative indices; IndexError out of range
+        return self._nodes[self._offsets[e]:self._offsets[e + 1]]
+
+
 @dataclass
 class ElementGroup:
     """Elements of one order, with everything the kernels need at their Gauss points."""
@@ -89,7 +117,7 @@ class Discretization:
     groups: list  # of ElementGroup
     node_sets: dict  # name -> node index array
     beam_elements: dict  # beam name -> global element indices
-    element_nodes: list  # per global element: its node indices
+    element_nodes: ElementNodes  # per global element: its node indices
     J_node: np.ndarray  # (n, 3, 3) lumped rotational inertia, global reference axes
     m_node: np.ndarray  # (n,) lumped translational mass (row sums of the consistent mass)
     w_node_beam: dict  # beam name -> (n,) consistent nodal weights int N_I ds
@@ -248,7 +276,7 @@ def _geometry(model: Model) -> dict:
     uniq, node_of_raw = np.unique(lowest[label], return_inverse=True)
     X = allx[uniq]
     Q0n = allq[uniq]
-    element_nodes = np.split(node_of_raw, offs[1:-1])
+    element_nodes = ElementNodes(node_of_raw, offs)
     n = X.shape[0]
 
     # element groups by order
@@ -362,7 +390,7 @@ def _discretization(model: Model, geo: dict) -> Discretization:
         sets[p.name] = np.array([n_beam_nodes + k])
     for beam in model.beams:
         ids = beam_elements[beam.name]
-        nodes = np.unique(np.concatenate([element_nodes[e] for e in ids]))
+        nodes = np.unique(element_nodes.of_range(ids[0], ids[-1]))  # a beam's elements are consecutive
         sets[beam.name] = nodes
         sets[beam.name + ".start"] = np.array([element_nodes[ids[0]][0]])
         sets[beam.name + ".end"] = np.array([element_nodes[ids[-1]][-1]])
