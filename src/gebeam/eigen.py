@@ -34,7 +34,8 @@ __all__ = ["eigen_pairs", "quadratic_pairs"]
 
 
 def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex = 0.0, tol: float = 0.0,
-                seed: int = 0, ncv: int | None = None, symmetric: bool = False, factorization=None):
+                seed: int = 0, ncv: int | None = None, symmetric: bool = False, factorization=None,
+                semidefinite: bool | None = None):
     """The ``n`` eigenpairs of ``A phi = lambda B phi`` nearest ``sigma``, sorted by distance
     from it: (values (n,), vectors (ndof, n) in node order, each scaled to unit largest entry).
 
@@ -59,7 +60,9 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
     steps costs less.  Everything runs in the system's ordering (no permutation per product), the
     products with B by the band kernels (:meth:`SystemMatrix.product`), the first solve checked by
     its backward error (the others trust it).  ``factorization``: a kept factorisation of ``A -
-    sigma B`` to use (a driver that has one already).  ``tol`` is ARPACK's relative accuracy of
+    sigma B`` to use (a driver that has one already); ``semidefinite``: whether B is positive
+    semi-definite, where the caller knows it (a mass: True; a geometric stiffness: False; None:
+    tested).  ``tol`` is ARPACK's relative accuracy of
     the Ritz values (0: machine precision).  Raises ``ValueError`` if ``n`` is not below the number
     of DOFs, ``numpy.linalg.LinAlgError`` if ``sigma`` is itself an eigenvalue (choose another)."""
     ndof = A.shape[0]
@@ -71,8 +74,8 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
         raise ValueError("a complex shift is not supported; give a real sigma")
     sigma = float(np.real(sigma))
     system = A.system
-    if symmetric:
-        B = B.symmetric_part()
+    if symmetric and not semidefinite:  # a mass is symmetric by construction; a geometric
+        B = B.symmetric_part()  # stiffness from a difference (buckling eq. 2) up to round-off
     lu = factorization or ((A - sigma * B).factor() if sigma else A.factor())
     checked = []
 
@@ -90,13 +93,14 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
     def operator(matvec):
         return LinearOperator((ndof, ndof), matvec=matvec, dtype=float)
 
-    if symmetric and _semidefinite(B, v0):  # mode 3 in the B inner product
+    if symmetric and (semidefinite if semidefinite is not None else _semidefinite(B, v0)):
+        # mode 3, in the B inner product
         Bop = operator(B.product)
         lam, vec = eigsh(Bop, k=k, M=Bop, sigma=sigma, which="LM", v0=v0, tol=tol, ncv=ncv, OPinv=operator(solve),
                          mode="normal")
         # eigsh's A enters only through OPinv = (A - sigma B)^-1 in mode 3; the values it returns
         # are sigma + 1 / nu of the Lanczos Ritz values nu, whatever the first operand
-    elif symmetric and lu.n_negative == 0:  # mode 2 in the (A - sigma B) inner product
+    elif symmetric and lu.positive_definite:  # mode 2 in the (A - sigma B) inner product
         def shifted(x):
             return A.product(x) - sigma * B.product(x) if sigma else A.product(x)
 

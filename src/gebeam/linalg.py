@@ -287,6 +287,23 @@ class Factorization:
                                 else None)
         return self._n_negative
 
+    @property
+    def positive_definite(self) -> bool:
+        """Whether the matrix is symmetric positive definite: symmetric and every pivot block
+        (the condensed ``Kii`` and the band's Schur complements ``D_k``) positive definite
+        (Sylvester), tested by a batched Cholesky of their symmetric parts -- cheaper than
+        counting :attr:`n_negative` by their eigenvalues.  False after LAPACK's pivoted LU."""
+        if self._n_negative is not ... and self._n_negative is not None:
+            return self._n_negative == 0
+        if self.method != "block LU" or not self.symmetric:
+            return False
+        try:
+            for P in self._pivot_blocks:
+                np.linalg.cholesky(0.5 * (P + np.swapaxes(P, -1, -2)))
+        except np.linalg.LinAlgError:
+            return False
+        return True
+
     def _band_solve_lu(self, B):
         """``B <- (L U)^-1 B`` in place for B (6 nb, k) C-contiguous (a view of it is solved)."""
         blockband.solve_factored(self._W, self._piv, self._bw, B.reshape(self._nb, 6, -1))

@@ -313,7 +313,7 @@ def modes_of_operators(system: System, state: State, K: SystemMatrix, C: SystemM
     if not damped:
         # lowest: a shift below zero, of the order of the lowest eigenvalue (a free beam's K is singular)
         sigma = (2 * np.pi * target) ** 2 if target is not None else -w_ref**2
-        lam, phi = eigen_pairs(K, M, n_modes, sigma=sigma, symmetric=sym)
+        lam, phi = eigen_pairs(K, M, n_modes, sigma=sigma, symmetric=sym, semidefinite=True)  # M: a mass
         s = _s_of_lambda(np.asarray(lam))
     else:
         # lowest: a real shift below zero; near a target frequency: the complex shift i omega_t
