@@ -258,11 +258,43 @@ def factor(K, m, W, piv, P):
     return 0
 
 
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _solve_factored_1(W, piv, m, B):
+    """:func:`solve_factored` for one right-hand side ``B`` (nn, 6, 1)."""
+    nn = B.shape[0]
+    for k in range(nn):
+        Bk = B[k]
+        for i in range(1, min(m, k) + 1):
+            L = W[k, m - i]
+            Y = B[k - i]
+            for r in range(6):
+                acc = 0.0
+                for s in range(6):
+                    acc += L[r, s] * Y[s, 0]
+                Bk[r, 0] -= acc
+        _lu6_solve(W[k, m], piv[k], Bk, 1)
+    for k in range(nn - 1, -1, -1):
+        Bk = B[k]
+        for j in range(1, m + 1):
+            if k + j >= nn:
+                break
+            G = W[k, m + j]
+            X = B[k + j]
+            for r in range(6):
+                acc = 0.0
+                for s in range(6):
+                    acc += G[r, s] * X[s, 0]
+                Bk[r, 0] -= acc
+
+
 @njit(cache=True, nogil=True)
 def solve_factored(W, piv, m, B):
     """``B <- A^-1 B`` in place for ``B`` (nn, 6, nc): nc right-hand sides, with ``W``, ``piv``
     from :func:`factor`."""
     nn, nc = B.shape[0], B.shape[2]
+    if nc == 1:  # an iterative eigensolver's one vector: constant loop bounds (unrolled)
+        _solve_factored_1(W, piv, m, B)
+        return
     for k in range(nn):  # forward: y_k = D_k^-1 (b_k - sum_i L_k,k-i y_k-i)
         Bk = B[k]
         for i in range(1, min(m, k) + 1):

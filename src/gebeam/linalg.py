@@ -122,6 +122,8 @@ class SystemMatrix:
             blockband.csr_arrays(self.blocks, bw, none, s.dof0, empty, empty, fill, indices, data)
             for conn, Kbi, Kib in parts:
                 blockband.csr_arrays(self.blocks, -1, conn, s.dof0, Kbi, Kib, fill, indices, data)
+            if indptr[-1] < 2**31:  # 32-bit indices where they fit: a product reads a quarter less
+                indices, indptr = indices.astype(np.int32), indptr.astype(np.int32)
             self._ordered = csr_matrix((data, indices, indptr), shape=(n, n))
         return self._ordered
 
@@ -137,24 +139,6 @@ class SystemMatrix:
         X = np.empty_like(x.reshape(x.shape[0], -1))
         X[p] = x.reshape(x.shape[0], -1)
         return np.take(self.product(X), p, axis=0).reshape(x.shape)
-
-    def symmetric_part(self) -> SystemMatrix:
-        """``(A + A^T) / 2`` in the same storage: block (I, J) averaged with the transpose of block
-        (J, I), the couplings ``Kbi`` with ``Kib^T``."""
-        B, bw = self.blocks, self.system.block_bandwidth
-        n = B.shape[0]
-        S = np.zeros_like(B)
-        for d in range(-bw, bw + 1):  # 2 bw + 1 vectorised passes over the diagonals of blocks
-            rows = np.arange(max(0, -d), min(n, n - d))
-            S[rows, bw + d] = 0.5 * (B[rows, bw + d] + np.swapaxes(B[rows + d, bw - d], -1, -2))
-        couplings = []
-        for Kbi, Kib in self.couplings:
-            if Kbi.size:
-                sym = 0.5 * (Kbi + np.swapaxes(Kib, -1, -2))
-                couplings.append((sym, np.ascontiguousarray(np.swapaxes(sym, -1, -2))))
-            else:
-                couplings.append((Kbi, Kib))
-        return SystemMatrix(self.system, S, couplings)
 
     def asymmetry(self) -> float:
         """``max |A - A^T| / max |A|``: 0 for a symmetric matrix (up to round-off).  From the block
@@ -286,23 +270,6 @@ class Factorization:
             self._n_negative = (sum(_sym_negatives(B) for B in self._pivot_blocks) if self.symmetric
                                 else None)
         return self._n_negative
-
-    @property
-    def positive_definite(self) -> bool:
-        """Whether the matrix is symmetric positive definite: symmetric and every pivot block
-        (the condensed ``Kii`` and the band's Schur complements ``D_k``) positive definite
-        (Sylvester), tested by a batched Cholesky of their symmetric parts -- cheaper than
-        counting :attr:`n_negative` by their eigenvalues.  False after LAPACK's pivoted LU."""
-        if self._n_negative is not ... and self._n_negative is not None:
-            return self._n_negative == 0
-        if self.method != "block LU" or not self.symmetric:
-            return False
-        try:
-            for P in self._pivot_blocks:
-                np.linalg.cholesky(0.5 * (P + np.swapaxes(P, -1, -2)))
-        except np.linalg.LinAlgError:
-            return False
-        return True
 
     def _band_solve_lu(self, B):
         """``B <- (L U)^-1 B`` in place for B (6 nb, k) C-contiguous (a view of it is solved)."""
