@@ -1,0 +1,94 @@
+"""The eigensolvers' fast paths (issues 17/18 benchmarks): the matrices as CSR in the system's
+ordering, the in-place solve of a kept factorisation, the one-column band solve, the reuse of a
+factorisation, the mesh's element node views -- each against the plain path it replaces."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import gebeam as gb
+from gebeam.eigen import eigen_pairs
+from gebeam.system import System
+
+
+def _column(n=12, order=2, EI2=2.0):
+    sec = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=1.0, EI2=EI2, GJ=1.0, rhoA=1.0, rhoI=(1e-3, 1e-3, 2e-3))
+    col = gb.Line("c", (0, 0, 0), (1, 0, 0), n_elements=n, order=order, section=sec)
+    return gb.Model(beams=[col], supports=[gb.Clamped("c.start")], loads=[gb.PointLoad("c.end", force=(-1.0, 0, 0))])
+
+
+def _tied_frame():
+    """A quadratic beam (condensed) and a linear one whose first node is tied to its end (the tie
+    eliminated from the matrices) in all DOFs but the rotation about z: a hinge."""
+    sec = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=1.0, EI2=1.0, GJ=1.0, rhoA=1.0, rhoI=(1e-3, 1e-3, 2e-3))
+    a = gb.Line("a", (0, 0, 0), (1, 0, 0), n_elements=6, order=2, section=sec)
+    b = gb.Line("b", (1 + 1e-6, 0, 0), (1 + 1e-6, 1, 0), n_elements=5, order=1, section=sec)
+    return gb.Model(beams=[a, b], supports=[gb.Clamped("a.start"), gb.Clamped("b.end")],
+                    constraints=[gb.Tie("b.start", "a.end", ("ux", "uy", "uz", "rx", "ry"))])
+
+
+def _dense_node_order(A):
+    return A.tocsr().toarray()
+
+
+def test_ordered_csr_and_products_equal_the_node_order_matrix():
+    assert System(_tied_frame().discretize()).ties[0].size == 5  # the slave DOFs' rows and columns
+    for model in (_column(), _column(order=3), _tied_frame()):
+        system = System(model.discretize(), condense=True)
+        assert any(system.condensed)  # the couplings' entries are in the CSR
+        st = system.initial_state()
+        p = system.node_order
+        for A in (system.stiffness(st), system.mass(st)):
+            dense = _dense_node_order(A)
+            # the CSR in the system's ordering is the node-order matrix permuted: exactly, the
+            # same entries copied (no arithmetic)
+            assert np.array_equal(A.ordered_csr().toarray()[np.ix_(p, p)], dense)
+            x = np.random.default_rng(1).normal(size=(system.ndof, 3))
+            # one product in a different order of summation than the dense one: round-off only
+            assert np.allclose(A @ x, dense @ x, rtol=0, atol=1e-12 * np.abs(dense).max() * np.abs(x).max())
+
+
+def test_solve_ordered_and_the_one_column_band_solve_equal_a_dense_solve():
+    system = System(_column(n=30).discretize(), condense=True)
+    st = system.initial_state()
+    K = system.stiffness(st) + 3.0 * system.mass(st)
+    lu = K.factor()
+    dense = _dense_node_order(K)
+    b = np.random.default_rng(2).normal(size=system.ndof)
+    ref = np.linalg.solve(dense, b)
+    # the one-column path (solve_factored's nc == 1 branch) and the many-column path agree with
+    # LAPACK's dense solve to the condition number's round-off (K ~ 1e4 / h against M h: 1e-10)
+    for x in (lu.solve(b), lu.solve(np.c_[b, b])[:, 1]):
+        assert np.abs(x - ref).max() <= 1e-10 * np.abs(ref).max()
+    B = np.empty((system.ndof, 1))
+    B[system.node_order, 0] = b
+    lu.solve_ordered(B, check=False)  # in place, the system's ordering
+    assert np.abs(B[system.node_order, 0] - ref).max() <= 1e-10 * np.abs(ref).max()
+
+
+def test_eigen_pairs_with_a_kept_factorisation_and_the_lanczos_path():
+    system = System(_column(n=16, EI2=1.0).discretize())
+    st = system.initial_state()
+    K, M = system.stiffness(st), system.mass(st)
+    lam, _ = eigen_pairs(K, M, 6)
+    lam2, _ = eigen_pairs(K, M, 6, factorization=K.factor())
+    # the same factorisation, whether made inside or given: the same Ritz values to ARPACK's
+    # tolerance (tol=0: machine precision; 1e-10 leaves room for the operator's conditioning)
+    assert np.allclose(lam, lam2, rtol=1e-10)
+    # Lanczos in the mass inner product (the symmetric path) against Arnoldi (the general one);
+    # EI1 = EI2: every bending frequency double, and the two shapes of a pair independent
+    lam3, vec3 = eigen_pairs(K, M, 6, symmetric=True, semidefinite=True)
+    assert np.allclose(np.sort(lam3), np.sort(lam), rtol=1e-9)
+    assert np.allclose(lam3[0], lam3[1], rtol=1e-9)
+    G = vec3.T @ (M @ vec3)  # M-orthogonal: off-diagonal below 1e-8 of the diagonal
+    assert np.abs(G - np.diag(np.diag(G))).max() <= 1e-8 * np.abs(np.diag(G)).max()
+
+
+def test_element_nodes_are_views_of_the_connectivity():
+    disc = _tied_frame().discretize()
+    en = disc.element_nodes
+    assert len(en) == disc.n_elements == 11
+    conn = np.concatenate([g.conn[np.argsort(g.elements)] for g in disc.groups if g.order == 2])
+    assert all(np.array_equal(en[e], conn[e]) for e in range(6))
+    assert np.array_equal(en[-1], en[10]) and len(en[2:5]) == 3
+    assert np.array_equal(disc.nodes("a"), np.unique(np.concatenate([en[e] for e in range(6)])))
