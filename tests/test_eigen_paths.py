@@ -92,3 +92,18 @@ def test_element_nodes_are_views_of_the_connectivity():
     assert all(np.array_equal(en[e], conn[e]) for e in range(6))
     assert np.array_equal(en[-1], en[10]) and len(en[2:5]) == 3
     assert np.array_equal(disc.nodes("a"), np.unique(np.concatenate([en[e] for e in range(6)])))
+
+
+def test_combined_and_in_place_scaling_equal_the_operators():
+    system = System(_column(n=6).discretize(), condense=True)
+    st = system.initial_state()
+    K, M = system.stiffness(st), system.mass(st)
+    ref = (2.0 * K + (-3.0) * M).tocsr().toarray()
+    # the same products and one sum per entry, in another order of operations: round-off only
+    assert np.allclose(K.combined(M, 2.0, -3.0).tocsr().toarray(), ref, rtol=0, atol=1e-14 * np.abs(ref).max())
+    # A - sigma B with a = 1 exactly as A - (sigma B): bitwise
+    assert np.array_equal(K.combined(M, 1.0, -0.7).blocks, (K - 0.7 * M).blocks)
+    C = K.combined(M, 1.0, 0.0)
+    C.tocsr()
+    C *= 2.5  # in place, the kept sparse copies dropped
+    assert np.array_equal(C.tocsr().toarray(), (2.5 * K).tocsr().toarray())

@@ -76,7 +76,7 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
     def Bproduct(x):
         return Bc @ x
 
-    lu = factorization or ((A - sigma * B).factor() if sigma else A.factor())
+    lu = factorization or (A.combined(B, 1.0, -sigma).factor() if sigma else A.factor())
     checked = []
 
     def solve(x):  # the first solve checked (backward error), the others trust it

@@ -72,8 +72,20 @@ class SystemMatrix:
     def _combine(self, other, a: float, b: float) -> SystemMatrix:
         if not isinstance(other, SystemMatrix) or other.system is not self.system:
             raise TypeError("only matrices of the same System combine")
-        return SystemMatrix(self.system, a * self.blocks + b * other.blocks,
-                            [(a * p + b * r, a * q + b * s) for (p, q), (r, s) in zip(self.couplings, other.couplings)])
+        def ax_by(x, y):  # one new array, no temporaries (the blocks of a large model are 30 MB)
+            out = np.multiply(y, b)
+            if a == 1.0:
+                out += x
+            else:
+                out += a * x
+            return out
+
+        return SystemMatrix(self.system, ax_by(self.blocks, other.blocks),
+                            [(ax_by(p, r), ax_by(q, s)) for (p, q), (r, s) in zip(self.couplings, other.couplings)])
+
+    def combined(self, other, a: float, b: float) -> SystemMatrix:
+        """``a A + b B`` in one pass (``a * A + b * B`` makes three copies of the blocks)."""
+        return self._combine(other, float(a), float(b))
 
     def __add__(self, other):
         return self._combine(other, 1.0, 1.0)
@@ -86,6 +98,15 @@ class SystemMatrix:
         return SystemMatrix(self.system, c * self.blocks, [(c * p, c * q) for p, q in self.couplings])
 
     __rmul__ = __mul__
+
+    def __imul__(self, c):
+        c = float(c)
+        self.blocks *= c
+        for p, q in self.couplings:
+            p *= c
+            q *= c
+        self._csr = self._ordered = None
+        return self
 
     def __neg__(self):
         return self * -1.0
