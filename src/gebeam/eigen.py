@@ -32,8 +32,15 @@ from .linalg import SystemMatrix
 
 __all__ = ["eigen_pairs", "quadratic_pairs"]
 
+# ARPACK's convergence test for eigen_pairs: a Ritz pair's residual estimate below TOL times its
+# Ritz value.  The eigenvalue's error is of the residual's square over the gap for a symmetric
+# problem (Rayleigh quotient), and measured at 10,000 elements (120,006 DOFs) 1e-10 moved the
+# lowest 20 vibration frequencies by 1e-12 and the lowest 10 buckling factors by 2e-14 against
+# machine precision (tol 0), with a fifth fewer shift-invert solves (benchmarks/eigen.py)
+TOL = 1e-10
 
-def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex = 0.0, tol: float = 0.0,
+
+def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex = 0.0, tol: float = TOL,
                 seed: int = 0, ncv: int | None = None, symmetric: bool = False, factorization=None,
                 semidefinite: bool | None = None):
     """The ``n`` eigenpairs of ``A phi = lambda B phi`` nearest ``sigma``, sorted by distance
@@ -60,7 +67,7 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
     sigma B`` to use (a driver that has one already); ``semidefinite``: whether B is positive
     semi-definite, where the caller knows it (a mass: True; a geometric stiffness: False; None:
     tested).  ``tol`` is ARPACK's relative accuracy of
-    the Ritz values (0: machine precision).  Raises ``ValueError`` if ``n`` is not below the number
+    the Ritz values (0: machine precision; default :data:`TOL`).  Raises ``ValueError`` if ``n`` is not below the number
     of DOFs, ``numpy.linalg.LinAlgError`` if ``sigma`` is itself an eigenvalue (choose another)."""
     ndof = A.shape[0]
     n = int(n)
