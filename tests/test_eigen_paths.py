@@ -5,6 +5,7 @@ factorisation, the mesh's element node views -- each against the plain path it r
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import gebeam as gb
 from gebeam.eigen import eigen_pairs
@@ -107,3 +108,20 @@ def test_combined_and_in_place_scaling_equal_the_operators():
     C.tocsr()
     C *= 2.5  # in place, the kept sparse copies dropped
     assert np.array_equal(C.tocsr().toarray(), (2.5 * K).tocsr().toarray())
+
+
+def test_inverse_logdet_equals_numpy():
+    from gebeam.compiled import blockband
+
+    rng = np.random.default_rng(3)
+    for n in (6, 12):  # a quadratic and a cubic element's interior blocks
+        A = rng.normal(size=(50, n, n)) + 0.1 * np.eye(n)
+        inv = np.empty_like(A)
+        sign, logdet = blockband.inverse_logdet(A, inv)
+        sg, ld = np.linalg.slogdet(A)
+        # Gauss-Jordan with partial pivoting against LAPACK's LU: round-off of well-conditioned
+        # random matrices (cond ~1e2-1e3): 1e-10 relative
+        assert np.allclose(inv, np.linalg.inv(A), rtol=0, atol=1e-10 * np.abs(np.linalg.inv(A)).max())
+        assert sign == np.prod(sg) and logdet == pytest.approx(ld.sum(), rel=1e-12)
+    A[7] = 0.0  # a singular block: sign 0
+    assert blockband.inverse_logdet(A, inv)[0] == 0.0

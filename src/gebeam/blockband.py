@@ -421,3 +421,52 @@ def csr_arrays(K, m, conn, dof0, Kbi, Kib, indptr, indices, data):
                             indices[p] = da + i
                             data[p] = b
                             indptr[d0 + j] = p + 1
+
+
+@njit(cache=True, nogil=True)
+def inverse_logdet(A, Ainv):
+    """``Ainv[e] = A[e]^-1`` for a stack of small square matrices (a condensed group's interior
+    blocks ``Kii``) by Gauss-Jordan elimination with partial pivoting, and the sign and the
+    logarithm of the absolute value of the product of their determinants: ``(sign, logdet)``,
+    sign 0.0 if one is singular (an exactly zero pivot; ``Ainv`` then incomplete).  One pass for
+    what ``np.linalg.inv`` and ``np.linalg.slogdet`` did in two (40% of a factorisation)."""
+    ne, n = A.shape[0], A.shape[1]
+    W = np.empty((n, 2 * n))
+    sign, logdet = 1.0, 0.0
+    for e in range(ne):
+        for i in range(n):
+            for j in range(n):
+                W[i, j] = A[e, i, j]
+                W[i, n + j] = 1.0 if i == j else 0.0
+        for k in range(n):
+            q = k
+            big = abs(W[k, k])
+            for i in range(k + 1, n):
+                if abs(W[i, k]) > big:
+                    big = abs(W[i, k])
+                    q = i
+            if big == 0.0:
+                return 0.0, -np.inf
+            if q != k:
+                sign = -sign
+                for j in range(2 * n):
+                    t = W[k, j]
+                    W[k, j] = W[q, j]
+                    W[q, j] = t
+            d = W[k, k]
+            if d < 0.0:
+                sign = -sign
+            logdet += np.log(abs(d))
+            inv = 1.0 / d
+            for j in range(2 * n):
+                W[k, j] *= inv
+            for i in range(n):
+                if i != k:
+                    f = W[i, k]
+                    if f != 0.0:
+                        for j in range(2 * n):
+                            W[i, j] -= f * W[k, j]
+        for i in range(n):
+            for j in range(n):
+                Ainv[e, i, j] = W[i, n + j]
+    return sign, logdet

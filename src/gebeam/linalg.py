@@ -230,17 +230,19 @@ class Factorization:
                 for b in range(m):
                     Kii[:, a, :, b, :] = matrix.blocks[inner[:, a], bw + inner[:, b] - inner[:, a]]
             Kii = Kii.reshape(ne, 6 * m, 6 * m)
-            sg, ld = np.linalg.slogdet(Kii)
-            if np.any(sg == 0) or not np.all(np.isfinite(ld)):
+            Kii_inv = np.empty_like(Kii)
+            sg, ld = blockband.inverse_logdet(Kii, Kii_inv)
+            if sg == 0.0 or not np.isfinite(ld):
                 raise np.linalg.LinAlgError("singular matrix (interior nodes of a condensed element)")
-            sign *= float(np.prod(sg))
-            logdet += float(np.sum(ld))
+            sign *= sg
+            logdet += ld
             self._pivot_blocks.append(Kii)
             Kbi, X = Kbi.copy(), Kib.copy()
             if kernels.condense(g.conn, s.dof0, blocks, bw, Kbi, X, np.zeros(s.ndof), X, np.zeros((ne, 6 * m)),
                                 np.zeros(6 * nb)):
                 raise np.linalg.LinAlgError("singular matrix (interior nodes of a condensed element)")
-            self._condensed.append((g.conn, Kbi, np.linalg.inv(Kii), X))
+            self._condensed.append((g.conn, Kbi, Kii_inv, X))
+        self._condensed_det = (sign, logdet)  # the interior blocks' part of the determinant
         band = blocks[:nb]
         self._band = band
         # 2. the band: block LU, checked; LAPACK's pivoted LU where it breaks down or is inaccurate
@@ -249,10 +251,11 @@ class Factorization:
         self._piv = np.zeros((nb, 6), dtype=np.int64)
         P = np.empty((nb, 6, 6))
         ok = blockband.factor(band, bw, self._W, self._piv, P) == 0
-        if ok:
-            sg, ld = np.linalg.slogdet(P)
-            self.det_sign = int(sign * np.prod(sg))
-            self.log_abs_det = logdet + float(np.sum(ld))
+        if ok:  # the determinant from the pivot blocks' LU in W: U's diagonal and the row exchanges
+            d = self._W[:, bw].reshape(nb, 36)[:, ::7]
+            swaps = int(np.count_nonzero(self._piv != np.arange(6)))
+            self.det_sign = int(sign * (-1) ** (swaps + int(np.count_nonzero(d < 0))))
+            self.log_abs_det = logdet + float(np.sum(np.log(np.abs(d))))
             self._pivot_blocks.append(P)
             self._n_negative = ...  # counted on first use (n_negative)
             if check:  # a solve of a right-hand side with every entry of the matrix's scale
@@ -310,7 +313,7 @@ class Factorization:
             self._band_solve_lu(B)
             if not check or self._backward_error(B0, B) <= blockband.BACKWARD_ERROR:
                 return B
-            self._lapack(self.det_sign, self.log_abs_det)  # the block LU lost accuracy: pivot
+            self._lapack(*self._condensed_det)  # the block LU lost accuracy: pivot
             B[:] = B0
         X, info = lapack.dgbtrs(self._lu, self._kl, self._ku, B, self._lu_piv)
         if info != 0:
