@@ -125,3 +125,15 @@ def test_inverse_logdet_equals_numpy():
         assert sign == np.prod(sg) and logdet == pytest.approx(ld.sum(), rel=1e-12)
     A[7] = 0.0  # a singular block: sign 0
     assert blockband.inverse_logdet(A, inv)[0] == 0.0
+
+
+def test_asymmetry_of_the_band_equals_the_dense_matrix():
+    model = _column(n=8)
+    model.loads[0].follower = True  # a follower load: a non-symmetric load stiffness
+    system = System(model.discretize(), condense=True)
+    K = system.stiffness(system.initial_state(), factor=3.0)
+    dense = K.tocsr().toarray()
+    ref = np.abs(dense - dense.T).max() / np.abs(dense).max()
+    assert ref > 1e-6 and K.asymmetry() == pytest.approx(ref, rel=1e-12)  # the same entries compared
+    S = system.stiffness(system.initial_state(), factor=0.0)
+    assert S.asymmetry() <= 1e-14 and S.is_symmetric()

@@ -470,3 +470,25 @@ def inverse_logdet(A, Ainv):
             for j in range(n):
                 Ainv[e, i, j] = W[i, n + j]
     return sign, logdet
+
+
+@njit(cache=True, nogil=True)
+def band_asymmetry(K, m):
+    """``(max |A - A^T|, max |A|)`` over the whole block band ``K`` in one pass, block (I, J)
+    against the transpose of block (J, I) (no temporaries: the blocks of a large model are 30 MB)."""
+    nn = K.shape[0]
+    diff, big = 0.0, 0.0
+    for k in range(nn):
+        for d in range(max(-m, -k), min(m, nn - 1 - k) + 1):
+            blk = K[k, m + d]
+            tr = K[k + d, m - d]
+            for r in range(6):
+                for s in range(6):
+                    a = abs(blk[r, s])
+                    if a > big:
+                        big = a
+                    if d >= 0:
+                        t = abs(blk[r, s] - tr[s, r])
+                        if t > diff:
+                            diff = t
+    return diff, big

@@ -165,14 +165,9 @@ class SystemMatrix:
         """``max |A - A^T| / max |A|``: 0 for a symmetric matrix (up to round-off).  From the block
         band itself, block (I, J) against the transpose of block (J, I) diagonal by diagonal, and
         the couplings ``Kbi`` against ``Kib^T`` (no sparse matrix is built: a factorisation asks
-        this every time, and converting to CSR cost four times the factorisation)."""
-        B, bw = self.blocks, self.system.block_bandwidth
-        n = B.shape[0]
-        big = float(np.max(np.abs(B))) if B.size else 0.0
-        diff = 0.0
-        for d in range(0, min(bw, n - 1) + 1):
-            rows = np.arange(n - d)
-            diff = max(diff, float(np.max(np.abs(B[rows, bw + d] - np.swapaxes(B[rows + d, bw - d], -1, -2)))))
+        this every time, and converting to CSR cost four times the factorisation); the band in
+        one compiled pass (:func:`blockband.band_asymmetry`)."""
+        diff, big = blockband.band_asymmetry(self.blocks, self.system.block_bandwidth)
         for Kbi, Kib in self.couplings:
             if Kbi.size:
                 big = max(big, float(np.max(np.abs(Kbi))), float(np.max(np.abs(Kib))))
