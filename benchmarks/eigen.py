@@ -14,7 +14,9 @@ does per iteration on the same System (same model, mesh and element order): one 
 residual and tangent (``begin``, ``internal``, ``external``, ``finish``) and one solve
 (``System.solve``: condensation, block band LU, back-substitution), at the model's reference state;
 the configuration update (a few percent of an iteration) is left out, which makes the target no
-easier.  The n iterations are timed as one block.
+easier.  The n iterations are timed as one block.  The mesh and the System's construction
+(``gb.System(model.discretize())``), which the eigen side includes and the Newton side does not,
+are timed apart as well, and a second ratio leaves them out (best eigen minus best set-up).
 
 Each measurement runs in a fresh process (``GEBEAM_JIT=1``, kernels compiled or loaded by a
 warm-up on a small and on the measured mesh first), eigen and Newton alternating inside it, best of
@@ -65,10 +67,12 @@ def newton_iterations():
         system.solve()
 
 eig(make(8)); newton_iterations()  # kernels compiled or loaded, memory touched
-best = {"eigen": np.inf, "newton": np.inf}
+best = {"eigen": np.inf, "newton": np.inf, "setup": np.inf}
 for _ in range(reps):
     t0 = time.perf_counter(); values = eig(model); best["eigen"] = min(best["eigen"], time.perf_counter() - t0)
     t0 = time.perf_counter(); newton_iterations(); best["newton"] = min(best["newton"], time.perf_counter() - t0)
+    t0 = time.perf_counter(); gb.System(model.discretize()); dt = time.perf_counter() - t0
+    best["setup"] = min(best["setup"], dt)
 print(json.dumps(best | {"n": n, "ndof": system.ndof, "values": [float(v) for v in values]}))
 """
 
@@ -93,19 +97,22 @@ def main(argv=None) -> int:
     reps, runs = (1, 1) if a.quick else (a.reps, a.runs)
     trees = {"this": str(HERE.parent)} | ({"base": a.base} if a.base else {})
     out = {"quick": a.quick, "elements": ne, "reps": reps, "runs": runs, "cases": {}}
-    print("| case | tree | DOFs | eigen [s] | n Newton iterations [s] | ratio (target <= 1) |")
-    print("|---|---|---|---|---|---|")
+    print("| case | tree | DOFs | eigen [s] | of which mesh + System [s] | n Newton iterations [s] | "
+          "ratio (target <= 1) | without mesh + System |")
+    print("|---|---|---|---|---|---|---|---|")
     for case in ("buckling", "modes"):
         best = {}
         for _ in range(runs):
             for name, tree in trees.items():  # the trees alternate
                 r = _run(tree, case, ne, reps)
                 b = best.setdefault(name, r)
-                b["eigen"], b["newton"] = min(b["eigen"], r["eigen"]), min(b["newton"], r["newton"])
+                for k in ("eigen", "newton", "setup"):
+                    b[k] = min(b[k], r[k])
         for name, b in best.items():
             b["ratio"] = b["eigen"] / b["newton"]
-            print(f"| {case} {b['n']} modes | {name} | {b['ndof']:,} | {b['eigen']:.3f} | {b['newton']:.3f} | "
-                  f"{b['ratio']:.2f} |", flush=True)
+            b["ratio_without_setup"] = (b["eigen"] - b["setup"]) / b["newton"]
+            print(f"| {case} {b['n']} modes | {name} | {b['ndof']:,} | {b['eigen']:.3f} | {b['setup']:.3f} | "
+                  f"{b['newton']:.3f} | {b['ratio']:.2f} | {b['ratio_without_setup']:.2f} |", flush=True)
         out["cases"][case] = best
     Path(a.json).write_text(json.dumps(out, indent=1))
     return 0
