@@ -6,7 +6,7 @@ first run on a machine compiles the kernels it needs (8 to 9 s for a Newmark run
 them (``cache=True``): later processes load them in a few tenths of a second. Jobs started in
 parallel on such an installation would each compile the same kernels; :func:`compile_kernels` does
 it once, by running two small models through every compiled path: the static solver and the three
-integrators, path-following and buckling (the kept factorisations), linear and quadratic elements (a
+integrators, path-following, buckling and modes (the kept factorisations), linear and quadratic elements (a
 group large enough to be condensed), dead and follower loads, damping (velocity and strain-rate), a
 rotating frame, the stored outputs, and the compiled step loop (``gebeam.fast_march``).
 ``tests/test_precompile.py`` checks that the built-in examples then compile nothing.
@@ -38,6 +38,8 @@ def compile_kernels() -> float:
     # path-following and buckling: the kept factorisations (block LU, its solves and checks)
     gb.solve_path(model, max_steps=2, initial_increment=0.5)
     gb.solve_buckling(model, n_modes=2)
+    # undamped modes: the stiffness' symmetry test and Lanczos on the kept factorisation
+    gb.solve_modal(gb.Model(beams=[arm, mast], supports=[gb.Clamped("arm.start")]), n_modes=2)
     for integrator in INTEGRATORS.values():
         gb.solve_dynamic(model, t_end=0.02, dt=0.01, integrator=integrator())
     # the compiled step loop (gebeam.fast_march: one element group), condensed and not, and the
