@@ -70,6 +70,8 @@ def _runs(model):
     system = System(model.discretize())
     K, M = system.stiffness(out[0].final_state), system.mass(out[0].final_state)
     (K + M).factor().solve(np.ones((system.ndof, 2)))
+    K.is_symmetric()  # the band's symmetry test, and the CSR that the eigensolvers' products use
+    M @ np.ones(system.ndof)
     return out
 
 
