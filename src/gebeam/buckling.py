@@ -122,7 +122,7 @@ def _corotate(K, du):
         lo, hi = max(0, -d), min(n, n - d)
         if hi > lo:
             rows = np.arange(lo, hi)
-            out[rows, bw + d] = np.einsum("nji,njk,nkl->nil", Tp[rows], B[rows, bw + d], Tp[rows + d])
+            out[rows, bw + d] = np.swapaxes(Tp[rows], -1, -2) @ B[rows, bw + d] @ Tp[rows + d]  # batched 6x6
     couplings = []
     for g, (Kbi, Kib), c in zip(system.disc.groups, K.couplings, system.condensed):
         if not c or not Kbi.size:
@@ -134,8 +134,8 @@ def _corotate(K, du):
         m = Ti.shape[1]
         Kbi4 = Kbi.reshape(ne, 2, 6, m, 6)
         Kib4 = Kib.reshape(ne, m, 6, 2, 6)
-        couplings.append((np.einsum("najI,najbk,nbkl->naIbl", Te, Kbi4, Ti).reshape(Kbi.shape),
-                          np.einsum("najI,najbk,nbkl->naIbl", Ti, Kib4, Te).reshape(Kib.shape)))
+        couplings.append((np.einsum("najI,najbk,nbkl->naIbl", Te, Kbi4, Ti, optimize=True).reshape(Kbi.shape),
+                          np.einsum("najI,najbk,nbkl->naIbl", Ti, Kib4, Te, optimize=True).reshape(Kib.shape)))
     return type(K)(system, out, couplings)
 
 
