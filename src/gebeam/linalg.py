@@ -131,18 +131,20 @@ class SystemMatrix:
             s = self.system
             bw, n = s.block_bandwidth, s.ndof
             none = np.zeros((0, 2), dtype=np.int64)
-            parts = [(g.conn, Kbi, Kib) for g, (Kbi, Kib), c in zip(s.disc.groups, self.couplings, s.condensed) if c]
+            parts = [(g.conn, np.ascontiguousarray(Kbi), np.ascontiguousarray(Kib))  # a transposed view: a copy
+                     for g, (Kbi, Kib), c in zip(s.disc.groups, self.couplings, s.condensed) if c]
             empty, noi, nod = np.zeros((0, 0, 0)), np.zeros(0, dtype=np.int64), np.zeros(0)
+            blocks = np.ascontiguousarray(self.blocks)
             indptr = np.zeros(n + 1, dtype=np.int64)
-            blockband.csr_arrays(self.blocks, bw, none, s.dof0, empty, empty, indptr, noi, nod)
+            blockband.csr_arrays(blocks, bw, none, s.dof0, empty, empty, indptr, noi, nod)
             for conn, Kbi, Kib in parts:
-                blockband.csr_arrays(self.blocks, -1, conn, s.dof0, Kbi, Kib, indptr, noi, nod)
+                blockband.csr_arrays(blocks, -1, conn, s.dof0, Kbi, Kib, indptr, noi, nod)
             np.cumsum(indptr, out=indptr)
             indices, data = np.empty(indptr[-1], dtype=np.int64), np.empty(indptr[-1])
             fill = indptr.copy()
-            blockband.csr_arrays(self.blocks, bw, none, s.dof0, empty, empty, fill, indices, data)
+            blockband.csr_arrays(blocks, bw, none, s.dof0, empty, empty, fill, indices, data)
             for conn, Kbi, Kib in parts:
-                blockband.csr_arrays(self.blocks, -1, conn, s.dof0, Kbi, Kib, fill, indices, data)
+                blockband.csr_arrays(blocks, -1, conn, s.dof0, Kbi, Kib, fill, indices, data)
             if indptr[-1] < 2**31:  # 32-bit indices where they fit: a product reads a quarter less
                 indices, indptr = indices.astype(np.int32), indptr.astype(np.int32)
             self._ordered = csr_matrix((data, indices, indptr), shape=(n, n))
@@ -167,7 +169,7 @@ class SystemMatrix:
         the couplings ``Kbi`` against ``Kib^T`` (no sparse matrix is built: a factorisation asks
         this every time, and converting to CSR cost four times the factorisation); the band in
         one compiled pass (:func:`blockband.band_asymmetry`)."""
-        diff, big = blockband.band_asymmetry(self.blocks, self.system.block_bandwidth)
+        diff, big = blockband.band_asymmetry(np.ascontiguousarray(self.blocks), self.system.block_bandwidth)
         for Kbi, Kib in self.couplings:
             if Kbi.size:
                 big = max(big, float(np.max(np.abs(Kbi))), float(np.max(np.abs(Kib))))
