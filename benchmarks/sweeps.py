@@ -33,34 +33,11 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
 import gebeam as gb  # noqa: E402
+from benchmarks.sweep_overhead import _study  # noqa: E402  (the P4 study over EI, one text for both)
 from gebeam.examples import EXAMPLES  # noqa: E402
 from gebeam.io.model_file import load_model  # noqa: E402
 
 P4 = EXAMPLES["p4_flying_beam"].cases[0].model_file
-
-
-def _study(directory: Path, n: int, t_end: float) -> Path:
-    p = directory / f"p4_{n}.toml"
-    p.write_text(f"""
-model = "{P4.as_posix()}"
-set = ["analysis.t_end={t_end!r}"]
-[design]
-type = "grid"
-[[parameters]]
-name = "EI"
-key = ["sections.spaghetti.EI1", "sections.spaghetti.EI2"]
-range = {{start = 250.0, stop = 1000.0, num = {n}}}
-[[outputs]]
-name = "x_end"
-quantity = "x"
-node = "beam.end"
-stat = "final"
-[[outputs]]
-name = "energy"
-quantity = "total_energy"
-stat = "final"
-""")
-    return p
 
 
 def serial_loop(n: int, t_end: float) -> dict:

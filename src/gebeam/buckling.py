@@ -29,7 +29,7 @@ and shear terms with the rotation, of the order of ``EA theta`` per unit load; t
 path's turning keeps in step, is lost -- of the order of the geometric stiffness for a deep beam
 (a cantilever with EI_max / EI_min = 1e4 and EA = 1e6 EI_min / L^2 buckles 0.5% low; one of
 realistic proportions, h / b = 10 and L / h = 20, at 0.22 of its critical load).  So the two
-tangents are first turned back by the nodes' rotations of the prebuckling increment,
+tangents are first turned back by the nodes' rotations of the prebuckling increment::
 
     K_1 = [T_+^T K(x0 + eps u) T_+ - T_-^T K(x0 - eps u) T_-] / (2 eps),                   (3)
 

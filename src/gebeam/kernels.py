@@ -118,16 +118,22 @@ def _qmat_into(q, R):
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-def _skew_into(a, S):
+def _skew(a0, a1, a2, S):
+    """S = skew(a) for the vector (a0, a1, a2), in place."""
     S[0, 0] = 0.0
-    S[0, 1] = -a[2]
-    S[0, 2] = a[1]
-    S[1, 0] = a[2]
+    S[0, 1] = -a2
+    S[0, 2] = a1
+    S[1, 0] = a2
     S[1, 1] = 0.0
-    S[1, 2] = -a[0]
-    S[2, 0] = -a[1]
-    S[2, 1] = a[0]
+    S[1, 2] = -a0
+    S[2, 0] = -a1
+    S[2, 1] = a0
     S[2, 2] = 0.0
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _skew_into(a, S):
+    _skew(a[0], a[1], a[2], S)
 
 
 @njit(cache=True, nogil=True)

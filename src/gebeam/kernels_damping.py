@@ -24,7 +24,7 @@ Tangent.  The integrator gives the velocities' dependence on the iterative incre
 T(theta)``); the spatial ``w_I = R_I W_I`` then varies as ``dw_I = E_I dtheta_I`` with ``E_I = cv
 R_I D_I - skew(w_I)`` (the second term: the turning of the section at held material W).  With
 ``theta_g = sum N_b dtheta_b``, ``dc = Theta c - c Theta`` (Theta = diag(skew(theta_g),
-skew(theta_g))), the linearised stresses per node b are
+skew(theta_g))), the linearised stresses per node b are::
 
     d sigma / du_b     = mu_k N_b' c[:, :3] (cv 1 - skew(w_g))
     d sigma / dtheta_b = N_b (-[skew(n_d); skew(m_d)] + mu_k c [skew(s_g); skew(s_k)])
@@ -42,7 +42,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .kernels import _qmat_into
+from .kernels import _qmat_into, _skew
 
 
 @njit(cache=True, nogil=True)
@@ -64,19 +64,6 @@ def node_rates(q, W, D, cv, ck, w, E):
         E[i, 1, 2] += w0
         E[i, 2, 0] += w1
         E[i, 2, 1] -= w0
-
-
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-def _skew(a0, a1, a2, S):
-    S[0, 0] = 0.0
-    S[0, 1] = -a2
-    S[0, 2] = a1
-    S[1, 0] = a2
-    S[1, 1] = 0.0
-    S[1, 2] = -a0
-    S[2, 0] = -a1
-    S[2, 1] = a0
-    S[2, 2] = 0.0
 
 
 @njit(cache=True, nogil=True)

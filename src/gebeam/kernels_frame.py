@@ -20,20 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .kernels import _qmat_into
-
-
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-def _skew3(a0, a1, a2, S):
-    S[0, 0] = 0.0
-    S[0, 1] = -a2
-    S[0, 2] = a1
-    S[1, 0] = a2
-    S[1, 1] = 0.0
-    S[1, 2] = -a0
-    S[2, 0] = -a1
-    S[2, 1] = a0
-    S[2, 2] = 0.0
+from .kernels import _qmat_into, _skew
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
@@ -68,7 +55,7 @@ def frame_nodal(q, W, J, Om, D, cv, ck, want_K, m, B):
     G = np.zeros((3, 3))
     T1 = np.zeros((3, 3))
     T2 = np.zeros((3, 3))
-    _skew3(Om[0], Om[1], Om[2], SOm)
+    _skew(Om[0], Om[1], Om[2], SOm)
     for n in range(q.shape[0]):
         _qmat_into(q[n], R)
         Jn = J[n]
@@ -91,8 +78,8 @@ def frame_nodal(q, W, J, Om, D, cv, ck, want_K, m, B):
             m[n, k] = R[k, 0] * g[0] + R[k, 1] * g[1] + R[k, 2] * g[2]
         if not want_K:
             continue
-        _skew3(W[n, 0], W[n, 1], W[n, 2], SW)
-        _skew3(Om_m[0], Om_m[1], Om_m[2], SO)
+        _skew(W[n, 0], W[n, 1], W[n, 2], SW)
+        _skew(Om_m[0], Om_m[1], Om_m[2], SO)
         for i in range(3):
             for j in range(3):
                 B[n, i, j] = 0.0
@@ -104,7 +91,7 @@ def frame_nodal(q, W, J, Om, D, cv, ck, want_K, m, B):
             for i in range(3):
                 for j in range(3):
                     G[i, j] += T2[i, j] - T1[i, j]
-            _skew3(JW[0] + JO[0], JW[1] + JO[1], JW[2] + JO[2], T1)
+            _skew(JW[0] + JO[0], JW[1] + JO[1], JW[2] + JO[2], T1)
             for i in range(3):
                 for j in range(3):
                     G[i, j] -= T1[i, j]
@@ -114,7 +101,7 @@ def frame_nodal(q, W, J, Om, D, cv, ck, want_K, m, B):
                 for j in range(3):
                     T2[i, j] = T1[i, 0] * R[j, 0] + T1[i, 1] * R[j, 1] + T1[i, 2] * R[j, 2]
             _mm3(T2, SOm, T1)
-            _skew3(m[n, 0], m[n, 1], m[n, 2], T2)
+            _skew(m[n, 0], m[n, 1], m[n, 2], T2)
             for i in range(3):
                 for j in range(3):
                     B[n, i, j] += ck * (T1[i, j] - T2[i, j])
@@ -122,7 +109,7 @@ def frame_nodal(q, W, J, Om, D, cv, ck, want_K, m, B):
             # G_W = J skew(Omega_m) - skew(J Omega_m) + skew(Omega_m) J;  R G_W D
             _mm3(Jn, SO, G)
             _mm3(SO, Jn, T1)
-            _skew3(JO[0], JO[1], JO[2], T2)
+            _skew(JO[0], JO[1], JO[2], T2)
             for i in range(3):
                 for j in range(3):
                     G[i, j] += T1[i, j] - T2[i, j]
