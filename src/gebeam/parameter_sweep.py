@@ -462,7 +462,10 @@ def _run_distributed(study, parts, todo, record, counts, workers, address, clien
                         else len(client.scheduler_info()["workers"]))
         where = (f"{n_workers} local worker processes" if own_cluster is not None
                  else f"the cluster at {client.scheduler.address} ({n_workers} workers)")
-        parts_f = client.scatter(parts, broadcast=True)
+        # a copy on every worker, under keys of this sweep alone: content-hashed keys would be shared
+        # with an earlier sweep's data the scheduler may still be releasing, and then not replicated,
+        # so that a killed worker could take the only copy with it
+        parts_f = client.scatter(parts, broadcast=True, hash=False)
         queue = deque(int(c) for c in todo)
         seconds = []  # per completed case, for the batch size
         pending = as_completed()
