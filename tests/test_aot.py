@@ -66,6 +66,12 @@ def _runs(model):
         run = gb.solve_dynamic(_one_group(), t_end=0.1, dt=0.02, integrator=INTEGRATORS[name]())
         assert run.info["compiled_steps"] == 5
         out.append(run)
+    # strain-rate damping (gebeam.kernels_damping) in a rotating frame (gebeam.kernels_frame)
+    from gebeam.rotating import Rotation
+    from gebeam.rotating import solve_dynamic as solve_rotating
+
+    damped = replace(model, damping=[gb.Damping(mu=1e-3, kind="stiffness")])
+    out.append(solve_rotating(damped, Rotation(speed=1.0), t_end=0.04, dt=0.02))
     # the operators apart and a factorisation kept for two right-hand sides (gebeam.linalg)
     system = System(model.discretize())
     K, M = system.stiffness(out[0].final_state), system.mass(out[0].final_state)

@@ -38,8 +38,10 @@ __all__ = ["SIGNATURES", "MODULE", "build", "load", "stamp"]
 
 MODULE = "_aot_kernels"  # gebeam._aot_kernels, with its stamp _aot_kernels.json
 PACKAGE_DIR = Path(__file__).resolve().parent  # where the build is looked for
-# the modules whose source the kernels are compiled from (kernels_em uses so3's helpers)
-_SOURCES = ("kernels.py", "kernels_em.py", "blockband.py", "so3.py", "kernels_step.py")
+# the modules whose source the kernels are compiled from (kernels_em uses so3's helpers; the
+# damping and frame kernels use kernels' quaternion and skew helpers)
+_SOURCES = ("kernels.py", "kernels_em.py", "blockband.py", "so3.py", "kernels_step.py", "kernels_damping.py",
+            "kernels_frame.py")
 
 # the arguments of kernels_step.newmark_march, by role (see its docstring)
 _F1, _F2, _F3, _F4, _I1, _I2 = "f8[::1]", "f8[:, ::1]", "f8[:, :, ::1]", "f8[:, :, :, ::1]", "i8[::1]", "i8[:, ::1]"
@@ -109,6 +111,19 @@ SIGNATURES = {
         "predict_into": "void(f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8, f8, b1[:, ::1], "
                         "f8[:, ::1])",
         "newmark_march": f"UniTuple(i8, 2)({_MARCH_ARGS})",
+    },
+    "kernels_damping": {  # strain-rate damping: run only where mu_k != 0
+        "node_rates": "void(f8[:, ::1], f8[:, ::1], f8[:, :, ::1], f8, f8, f8[:, ::1], f8[:, :, ::1])",
+        "strain_rate_damping": "UniTuple(f8, 3)(f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, :, ::1], i8[:, ::1], "
+                               "f8[:, :, ::1], f8[:, ::1], f8[:, :, ::1], f8[:, ::1], f8[:, :, ::1], f8, f8, f8, "
+                               "i8[::1], b1[::1], f8[::1], f8[:, :, :, ::1], i8, b1, f8[:, :, ::1], f8[:, :, ::1])",
+    },
+    "kernels_frame": {  # the rotating frame's inertial terms (gebeam.rotating)
+        "frame_nodal": "void(f8[:, ::1], f8[:, ::1], f8[:, :, ::1], f8[::1], f8[:, :, ::1], f8, f8, b1, f8[:, ::1], "
+                       "f8[:, :, ::1])",
+        "add_translational": "void(f8[:, ::1], f8[:, ::1], b1[::1], f8[:, :, :, ::1], i8)",
+        "add_translational_couplings": "void(i8[:, ::1], i8[::1], f8[:, :, ::1], f8[:, :, ::1], f8[:, ::1], b1[::1], "
+                                       "f8[:, :, ::1], f8[:, :, ::1])",
     },
 }
 

@@ -1,7 +1,8 @@
 """The kernels the solver calls: their ahead-of-time build where :func:`gebeam.aot.load` accepts it,
 numba's JIT of the same functions otherwise.
 
-``kernels``, ``kernels_em``, ``kernels_step`` and ``blockband`` here stand for the modules of those names: they have
+``kernels``, ``kernels_em``, ``kernels_step``, ``kernels_damping``, ``kernels_frame`` and ``blockband`` here
+stand for the modules of those names: they have
 the modules' attributes, with the kernels of :data:`gebeam.aot.SIGNATURES` taken from the
 ahead-of-time module when it is in use.  With ``GEBEAM_CHECK_KERNELS=1`` every call of those
 kernels is checked against their signatures first (the test suite sets it: the ahead-of-time
@@ -18,10 +19,13 @@ import numpy as np
 from . import aot
 from . import blockband as _blockband
 from . import kernels as _kernels
+from . import kernels_damping as _kernels_damping
 from . import kernels_em as _kernels_em
+from . import kernels_frame as _kernels_frame
 from . import kernels_step as _kernels_step
 
-__all__ = ["AOT", "AOT_STATUS", "blockband", "kernels", "kernels_em", "kernels_step"]
+__all__ = ["AOT", "AOT_STATUS", "blockband", "kernels", "kernels_damping", "kernels_em", "kernels_frame",
+           "kernels_step"]
 
 AOT, AOT_STATUS = aot.load()
 CHECK = bool(os.environ.get("GEBEAM_CHECK_KERNELS"))
@@ -90,3 +94,5 @@ kernels = _Kernels(_kernels, "kernels")
 kernels_em = _Kernels(_kernels_em, "kernels_em")
 blockband = _Kernels(_blockband, "blockband")
 kernels_step = _Kernels(_kernels_step, "kernels_step")
+kernels_damping = _Kernels(_kernels_damping, "kernels_damping")
+kernels_frame = _Kernels(_kernels_frame, "kernels_frame")

@@ -53,8 +53,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import kernels_frame, so3
-from .compiled import kernels
+from . import so3
+from .compiled import kernels, kernels_frame
 from .linalg import SystemMatrix
 from .modal import ModalResult, modes_of_operators
 from .model import Line

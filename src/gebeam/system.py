@@ -13,8 +13,8 @@ from scipy.linalg import lapack
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-from . import kernels_damping, so3
-from .compiled import blockband, kernels
+from . import so3
+from .compiled import blockband, kernels, kernels_damping
 from .linalg import Factorization, SystemMatrix
 from .mesh import Discretization
 from .model import DOF_NAMES, DistributedLoad, Gravity, PointLoad, PrescribedDisplacement, PrescribedRotation
