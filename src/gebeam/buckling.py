@@ -63,7 +63,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .eigen import eigen_pairs
+from .eigen import EIGENSOLVERS, eigen_pairs
 from .model import Model
 from .newton import TIMED
 from .solver import Recorder, _settings, solve_static
@@ -89,8 +89,11 @@ class BucklingSettings:
     preload_steps: int = 1
     time: float = 0.0
     corotated: bool = True
+    eigensolver: str = "arpack"
 
     def __post_init__(self):
+        if self.eigensolver not in EIGENSOLVERS:
+            raise ValueError(f"buckling eigensolver must be one of {', '.join(EIGENSOLVERS)}, not {self.eigensolver!r}")
         if int(self.n_modes) != self.n_modes or self.n_modes < 1:
             raise ValueError(f"buckling n_modes must be an integer >= 1, got {self.n_modes}")
         if int(self.preload_steps) != self.preload_steps or self.preload_steps < 1:
@@ -107,6 +110,10 @@ def _corotate(K, du):
     Vectorised over the band's diagonals of blocks and the condensed couplings."""
     from .so3 import quat_from_rotvec, quat_to_matrix
 
+    if not np.max(np.abs(du[:, 3:]), initial=0.0) > np.finfo(float).eps:
+        # no node turns by more than round-off (a straight column under an axial load: exactly
+        # none): T is the identity to round-off, and so is T^T K T - K (relative eps)
+        return K
     system = K.system
     n, bw = system.n_nodes, system.block_bandwidth
     Q = quat_to_matrix(quat_from_rotvec(du[:, 3:]))  # (n, 3, 3), node order
@@ -137,6 +144,12 @@ def _corotate(K, du):
         couplings.append((np.einsum("najI,najbk,nbkl->naIbl", Te, Kbi4, Ti, optimize=True).reshape(Kbi.shape),
                           np.einsum("najI,najbk,nbkl->naIbl", Ti, Kib4, Te, optimize=True).reshape(Kib.shape)))
     return type(K)(system, out, couplings)
+
+
+def _follower_or_moment(system: System, t: float) -> bool:
+    """Whether a load active at ``t`` is a follower load or an applied moment (whose tangent is
+    non-symmetric by its physics, eq. 24)."""
+    return any(amp(t) != 0.0 and (follower or np.any(F[:, 3:])) for amp, follower, _, F in system.loads)
 
 
 def solve_buckling(model: Model, settings: BucklingSettings | None = None, preload: Model | None = None,
@@ -207,14 +220,26 @@ def solve_buckling(model: Model, settings: BucklingSettings | None = None, prelo
         K1 = tangent(plus, f0 + eps).combined(tangent(minus, f0 - eps), 1.0, -1.0)  # eq. (2)
     K1 *= 0.5 / eps  # in place
     sigma = float(s.shift) - (lam0 if preload is None else 0.0)
-    # Arnoldi for dead loads too: see gebeam.eigen.eigen_pairs on Lanczos for an indefinite B
-    mu, vec = eigen_pairs(K0, -K1, s.n_modes, sigma=sigma, factorization=lu0 if sigma == 0.0 else None)
+    # dead loads: K0 and K1 symmetric up to round-off (K1's of the difference (3): relative 2e-8 on
+    # a stiff column, EA / EI = 1e7; 1e-6 leaves room, and the symmetric part's eigenvalues differ
+    # from the whole's by the square of the skew part); follower loads and applied moments make
+    # them non-symmetric by their physics.  ARPACK's Arnoldi serves both alike (its default); the
+    # block solver (eigensolver = "block") takes the symmetric ones where K0 - shift K1 is
+    # positive definite (gebeam.eigen.eigen_pairs)
+    symmetric = (s.eigensolver == "block" and not _follower_or_moment(system, t)
+                 and not (preload is not None and _follower_or_moment(base_system, t))
+                 and K0.is_symmetric(1e-6) and K1.is_symmetric(1e-6))
+    B = -(K1.symmetric_part() if symmetric else K1)
+    eig_info = {}
+    mu, vec = eigen_pairs(K0, B, s.n_modes, sigma=sigma, factorization=lu0 if sigma == 0.0 else None,
+                          symmetric=symmetric, semidefinite=False, method=s.eigensolver, info=eig_info)
     factors = mu + (lam0 if preload is None else 0.0)
     n = system.n_nodes
     modes = np.real(vec).T.reshape(-1, n, 6)
     modes[:, system.fixed_by_node] = 0.0
     info = {"analysis": "buckling", "timings": dict.fromkeys(TIMED, 0.0), "preload_factor": lam0,
-            "preloaded": preload is not None, "derivative_step": eps, "step_cuts": 0}
+            "preloaded": preload is not None, "derivative_step": eps, "step_cuts": 0,
+            "eigensolver": eig_info.get("method", "ARPACK")}
     rec = Recorder(system, 1, 0, observer=observer)
     rec.run_info = {"analysis": "buckling", "buckling_settings": vars(s).copy(),
                     "newton": vars(_settings(newton)).copy()}

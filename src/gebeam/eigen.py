@@ -12,6 +12,28 @@ and never come out among the largest; the start vector ``B r`` has no component 
 Used by linearised buckling (``A = K``, ``B = -K_G``) and modal analysis (``A = K``, ``B = M``,
 ``lambda = omega^2``).
 
+Two eigensolvers share the factorisation (``method``):
+
+* ``"arpack"`` (default): ARPACK's single-vector Lanczos (symmetric A, positive semi-definite B:
+  vibration) or Arnoldi (everything else), one solve per Krylov step;
+* ``"block"``: a block shift-invert Krylov method with full reorthogonalisation by matrix products,
+  explicit Rayleigh-Ritz and thick restarts (in the spirit of the shifted block Lanczos of Grimes,
+  Lewis & Simon 1994), for the real symmetric problems -- vibration in the B inner product,
+  buckling under dead loads in the ``A - sigma B`` inner product where that is positive definite
+  -- blocks of 6 to 12 vectors through one multi-column solve.  It returns every copy of a
+  multiple eigenvalue (a free beam's six rigid-body modes, the two bending planes of a round beam)
+  with independent, B-orthonormal vectors and all copies to round-off, where ARPACK's second copy
+  of a double eigenvalue is measured 3e-11 (24,006 DOFs) to 9e-10 (120,006 DOFs) off.  It is not the
+  faster one here (docs/performance.md, section 15): block Krylov needs 1.5 to 3 times the basis
+  of single-vector Lanczos for the same residuals (its polynomial degree is the basis divided by
+  the block size), and the multi-column solve costs 0.45 (12 columns) to 0.85 (6 columns) of a
+  one-column solve per vector, so the two are about even on the solves, and the block solver's
+  O(n m^2) orthogonalisation, at BLAS-3 rates, still costs more than ARPACK's at BLAS-2 over its
+  smaller basis.  Where the block solver
+  does not apply (non-symmetric, an indefinite ``A - sigma B`` with an indefinite B) or does not
+  converge within :data:`BLOCK_RESTARTS` thick restarts, ARPACK answers; ``info["method"]`` says
+  which solver gave the result and why (no warning).
+
 >>> import numpy as np, gebeam as gb
 >>> sec = gb.Section(EA=1e6, GA1=1e6, GA2=1e6, EI1=1.0, EI2=1.0, GJ=1.0, rhoA=1.0, rhoI=1e-8)
 >>> model = gb.Model(beams=[gb.Line("b", (0, 0, 0), (1, 0, 0), n_elements=16, order=2, section=sec)],
@@ -26,11 +48,14 @@ array([1., 1.])
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg import eigh
 from scipy.sparse.linalg import LinearOperator, eigs, eigsh
 
 from .linalg import SystemMatrix
 
-__all__ = ["eigen_pairs", "quadratic_pairs"]
+__all__ = ["EIGENSOLVERS", "eigen_pairs", "quadratic_pairs"]
+
+EIGENSOLVERS = ("arpack", "block")
 
 # ARPACK's convergence test for eigen_pairs: a Ritz pair's residual estimate below TOL times its
 # Ritz value.  The eigenvalue's error is of the residual's square over the gap for a symmetric
@@ -39,10 +64,19 @@ __all__ = ["eigen_pairs", "quadratic_pairs"]
 # machine precision (tol 0), with a fifth fewer shift-invert solves (benchmarks/eigen.py)
 TOL = 1e-10
 
+# the block solver's budget: thick restarts before it gives up and ARPACK runs instead (its
+# problems converge in 0 to 3 at the default basis; 30 is far past a stagnating iteration)
+BLOCK_RESTARTS = 30
+# a new Krylov direction whose N norm fell below DEFLATE times the operator's largest Ritz value
+# in the Gram-Schmidt is taken as lying in the basis (an invariant subspace: deflated, and a fresh
+# vector put in its place); 1e-12 is below TOL, so a direction that matters is never dropped
+DEFLATE = 1e-12
+
 
 def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex = 0.0, tol: float = TOL,
                 seed: int = 0, ncv: int | None = None, symmetric: bool = False, factorization=None,
-                semidefinite: bool | None = None):
+                semidefinite: bool | None = None, method: str = "arpack", block: int | None = None,
+                basis: int | None = None, max_restarts: int = BLOCK_RESTARTS, info: dict | None = None):
     """The ``n`` eigenpairs of ``A phi = lambda B phi`` nearest ``sigma``, sorted by distance
     from it: (values (n,), vectors (ndof, n) in node order, each scaled to unit largest entry).
 
@@ -61,7 +95,14 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
 
     Lanczos' vectors are orthogonal in that inner product also inside a multiple eigenvalue (a
     free beam's six rigid-body modes), where Arnoldi may return one vector twice, and each of its
-    steps costs less.  Everything runs in the system's ordering (no permutation per product), the
+    steps costs less.  ``method="block"`` runs the block solver instead for ``symmetric=True``
+    (see the module's docstring and :func:`_block_shift_invert`): in the B inner product for a
+    positive semi-definite B, in the ``A - sigma B`` one where that has no negative pivot
+    (:attr:`Factorization.n_negative`), with ``block`` vectors per block (default
+    :func:`block_size`), at most ``basis`` in the basis (default ``2 n + 8 block``) and
+    ``max_restarts`` thick restarts; ARPACK otherwise.  ``info`` (a dict) receives ``"method"``:
+    "ARPACK", "block", or "ARPACK (the block solver did not converge within its budget)", and the
+    block solver's counts.  Everything runs in the system's ordering (no permutation per product), the
     products with B by the band kernels (:meth:`SystemMatrix.product`), the first solve checked by
     its backward error (the others trust it).  ``factorization``: a kept factorisation of ``A -
     sigma B`` to use (a driver that has one already); ``semidefinite``: whether B is positive
@@ -73,6 +114,8 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
     n = int(n)
     if not 1 <= n < ndof - 1:
         raise ValueError(f"the number of eigenpairs must be between 1 and {ndof - 2}, got {n}")
+    if method not in EIGENSOLVERS:
+        raise ValueError(f"the eigensolver must be one of {', '.join(EIGENSOLVERS)}, not {method!r}")
     complex_shift = isinstance(sigma, complex) and sigma.imag != 0.0
     if complex_shift:
         raise ValueError("a complex shift is not supported; give a real sigma")
@@ -91,6 +134,11 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
         checked.append(True)
         return out.reshape(np.shape(x))
 
+    def solve_block(X):  # in place, X (ndof, b) C-contiguous
+        lu.solve_ordered(X, check=not checked)
+        checked.append(True)
+        return X
+
     v0 = Bproduct(np.random.default_rng(seed).uniform(0.5, 1.5, ndof))  # nothing on fixed DOFs
     if not np.any(v0):
         raise ValueError("B is zero: there is no eigenproblem")
@@ -100,7 +148,24 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
     def operator(matvec):
         return LinearOperator((ndof, ndof), matvec=matvec, dtype=float)
 
-    if symmetric and (semidefinite if semidefinite is not None else _semidefinite(B, v0)):
+    psd = symmetric and (semidefinite if semidefinite is not None else _semidefinite(B, v0))
+    how = "ARPACK"
+    if symmetric and method == "block":
+        # the block solver's inner product: B's (a mass), else that of A - sigma B where that
+        # is positive definite (no negative pivot: buckling about a stable state)
+        inner = "B" if psd else ("A" if lu.n_negative == 0 else None)
+        out = None
+        if inner is not None:
+            out = _block_shift_invert(solve_block, Bc, ndof, k, inner, tol=tol, seed=seed, block=block, basis=basis,
+                                      restarts=max_restarts, info=info)
+        if out is not None:
+            how = "block"
+        elif inner is not None:
+            how = "ARPACK (the block solver did not converge within its budget)"
+    if how == "block":
+        theta, vec = out
+        lam = sigma + 1.0 / theta
+    elif psd:
         # mode 3, in the B inner product
         Bop = operator(Bproduct)
         lam, vec = eigsh(Bop, k=k, M=Bop, sigma=sigma, which="LM", v0=v0, tol=tol, ncv=ncv, OPinv=operator(solve),
@@ -117,11 +182,178 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
             # a real eigenvector comes out of ARPACK times an arbitrary complex phase: rotate it back
             phase = np.exp(-1j * np.angle(vec[np.argmax(np.abs(vec), axis=0), np.arange(vec.shape[1])]))
             vec = (vec * phase).real
+    if info is not None:
+        info["method"] = how
     order = np.argsort(np.abs(lam - sigma), kind="stable")
     lam, vec = lam[order], vec[:, order]
     vec = system.expand_ties(np.take(vec, system.node_order, axis=0))  # node order; ties: masters' values
     big = vec[np.argmax(np.abs(vec), axis=0), np.arange(vec.shape[1])]
     return lam, vec / big
+
+
+def block_size(n: int) -> int:
+    """The block solver's block size for ``n`` wanted eigenpairs: ceil(n / 4) between 6 and 12 --
+    six holds a free beam's six rigid-body modes in one block; more vectors per block read the
+    factors fewer times per vector but lower the Krylov polynomial's degree for the same basis
+    (measured, benchmarks/eigen.py: 20 modes of 120,006 DOFs converge at a basis of 66 vectors in
+    blocks of 6, of 96 in blocks of 12)."""
+    return int(min(12, max(6, -(-int(n) // 4))))
+
+
+def _block_shift_invert(solve, Bc, ndof, n, inner, tol=TOL, seed=0, block=None, basis=None,
+                        restarts=BLOCK_RESTARTS, info=None):
+    """The ``n`` largest-magnitude eigenpairs ``(theta, x)`` of ``OP = (A - sigma B)^-1 B`` by
+    block Krylov iteration with full reorthogonalisation and thick restarts (a shifted block
+    Lanczos in the spirit of Grimes, Lewis & Simon 1994), in the system's ordering; None where it
+    cannot run (a space too small for its basis) or did not converge within ``restarts``.
+
+    ``solve(X)``: ``X <- (A - sigma B)^-1 X`` in place for X (ndof, b) C-contiguous (one
+    multi-column solve: the factors read once per block); ``Bc``: B as CSR.  ``inner``: the
+    inner product ``<x, y> = x^T N y`` in which OP is self-adjoint, ``"B"`` (N = B, positive
+    semi-definite: a mass) or ``"A"`` (N = A - sigma B, positive definite: buckling about a stable
+    state).  Every vector of the basis is in the range of OP, ``w = OP v``, so ``N w = B v`` is
+    known without a product with A: the ``"A"`` inner product is computed from products with B
+    alone (a stiff column's A, EA / EI = 1e7, is never multiplied; ARPACK's mode 4 multiplies it
+    and loses 4e-7).  With ``N V`` kept beside the basis V (``V^T N V = I``):
+
+    1. start: ``V_0`` = OP of a random block, N-orthonormalised;
+    2. per block: ``W = OP V_j`` (one solve of b columns), two passes of classical Gram-Schmidt
+       in the N inner product (the first against ``V_j-1, V_j``, the blocks W couples to in exact
+       arithmetic, the second against all of V: full reorthogonalisation by matrix products),
+       ``W = V_j+1 R_j`` (the Gram matrix's eigendecomposition; directions below DEFLATE are
+       replaced by fresh vectors: deflation of an invariant subspace);
+    3. Rayleigh-Ritz: ``H = V^T N OP V`` (the Gram-Schmidt coefficients, symmetrised), ``H S =
+       S Theta``; a Ritz pair's residual ``OP x - theta x = V_j+1 R_j s_j`` (s_j: the last block
+       of s), converged where ``||R_j s_j|| <= tol |theta|`` -- ARPACK's test, in the N norm;
+    4. where the basis reaches ``basis`` vectors: thick restart (Wu & Simon 2000) with the
+       ``n + b`` wanted Ritz vectors, their coupling to ``V_j+1`` kept (``R_j S_j``);
+    5. the converged vectors purified, ``x = OP (V s) / theta = V s + V_j+1 R_j s_j / theta``
+       (Ericsson & Ruhe 1980: no component left in B's null space).
+
+    A multiple eigenvalue (up to b copies) is found with all its copies and N-orthonormal vectors;
+    ``info`` gets the solves (blocks), restarts, block size and basis cap."""
+    rng = np.random.default_rng(seed)
+    b = int(block or block_size(n))
+    rank = int(np.count_nonzero(np.diff(Bc.indptr)))  # B's rank is at most its nonzero rows
+    m = int(basis or 2 * n + 8 * b)
+    m = min(m, rank - b)
+    if m < n + b:
+        return None
+    V = np.zeros((ndof, m + b), order="F")
+    NV = np.zeros((ndof, m + b), order="F")
+    H = np.zeros((m + b, m + b))
+    scale = [0.0]
+
+    def fresh(k):
+        """k vectors OP r (random r: in OP's range) and their N products."""
+        Z = np.ascontiguousarray(Bc @ rng.uniform(-1.0, 1.0, (ndof, k)))
+        W = solve(Z.copy())
+        return W, (Bc @ W if inner == "B" else Z)  # N OP r = B r for N = A - sigma B
+
+    def against(W, NW, q, extra=None, lo=0):
+        """W (and NW) N-orthogonal to V[:, :q] (and to the columns of extra = (Q, NQ)) by two
+        passes of classical Gram-Schmidt, the first against V[:, lo:q] alone (the blocks that
+        W = OP V_j couples to in exact arithmetic: V_j, V_j-1; after a restart the kept Ritz
+        vectors too), the second, which takes out what round-off left, against all."""
+        C = np.zeros((q, W.shape[1]))
+        for first in (lo, 0):
+            if q > first:
+                D = NV[:, first:q].T @ W
+                W -= V[:, first:q] @ D
+                if NW is not None:
+                    NW -= NV[:, first:q] @ D
+                C[first:] += D
+            if extra is not None and extra[0].shape[1]:
+                E = extra[1].T @ W
+                W -= extra[0] @ E
+                if NW is not None:
+                    NW -= extra[1] @ E
+        return C
+
+    def orthonormal(W, NW):
+        """W = Q R with Q^T N Q = I by the eigendecomposition of the Gram matrix ``W^T N W =
+        U g U^T`` (``Q = W U g^-1/2``), a second time where that matrix was ill-conditioned (the
+        first pass leaves ``Q^T N Q - I`` of eps times its condition number); the directions with
+        ``g`` below DEFLATE (relative) are dropped: Q has fewer columns, R as many rows."""
+        R = np.eye(W.shape[1])
+        small = (DEFLATE * scale[0]) ** 2
+        for _ in range(2):
+            G = W.T @ NW
+            g, U = eigh(0.5 * (G + G.T))
+            ok = g > small
+            T = U[:, ok] / np.sqrt(g[ok])
+            W, NW = W @ T, NW @ T
+            R = (np.sqrt(g[ok])[:, None] * U[:, ok].T) @ R
+            if not np.any(ok) or g[ok].min() >= 1e-3 * g.max():  # eps * 1e3: orthonormal to 1e-13
+                break
+            small = DEFLATE**2  # the second pass: g ~ 1
+        return W, NW, R
+
+    def new_block(W, NW, q):
+        Q, NQ, R = orthonormal(W, NW)
+        for _ in range(3):  # deflated directions: fresh vectors in their place
+            k = b - Q.shape[1]
+            if not k:
+                return np.ascontiguousarray(Q), np.ascontiguousarray(NQ), R
+            Wf, NWf = fresh(k)
+            against(Wf, NWf if inner == "A" else None, q, (Q, NQ))
+            if inner == "B":
+                NWf = Bc @ Wf
+            Qf, NQf, _ = orthonormal(Wf, NWf)
+            Q, NQ = np.hstack([Q, Qf]), np.hstack([NQ, NQf])
+            R = np.vstack([R, np.zeros((Qf.shape[1], R.shape[1]))])
+        return None
+
+    W, NW = fresh(b)
+    G = W.T @ NW
+    scale[0] = float(np.sqrt(max(np.max(np.abs(np.diag(G))), 1e-300)))
+    blk = new_block(W, NW, 0)
+    if blk is None:
+        return None
+    V[:, :b], NV[:, :b] = blk[0], blk[1]
+    p, q, lo = 0, b, 0
+    n_solves, n_restarts = 1, 0
+    while True:
+        P = np.ascontiguousarray(NV[:, p:q]) if inner == "B" else np.ascontiguousarray(Bc @ V[:, p:q])
+        W = solve(P.copy())
+        n_solves += 1
+        NW = None if inner == "B" else P
+        C = against(W, NW, q, lo=lo)
+        if inner == "B":
+            NW = Bc @ W
+        H[:q, p:q] = C
+        scale[0] = float(np.max(np.abs(H[:q, :q])))
+        blk = new_block(W, NW, q)
+        if blk is None:
+            return None
+        Qn, NQn, Rn = blk
+        theta, S = eigh(0.5 * (H[:q, :q] + H[:q, :q].T))
+        order = np.argsort(-np.abs(theta), kind="stable")
+        theta, S = theta[order], S[:, order]
+        resid = np.linalg.norm(Rn @ S[p:q], axis=0)
+        conv = resid <= tol * np.abs(theta)
+        if np.all(conv[:n]):
+            w = slice(0, n)
+            X = V[:, :q] @ S[:, w] + Qn @ ((Rn @ S[p:q, w]) / theta[w])  # purified: OP x / theta
+            if info is not None:
+                info.update(solves=n_solves, restarts=n_restarts, block=b, basis=m)
+            return theta[w], X
+        if q + b > m:  # thick restart: the wanted Ritz vectors kept
+            if n_restarts >= restarts:
+                return None
+            n_restarts += 1
+            k = min(q - b, n + b)
+            Sk = S[:, :k]
+            V[:, :k] = V[:, :q] @ Sk
+            NV[:, :k] = NV[:, :q] @ Sk
+            H[:] = 0.0
+            H[:k, :k] = np.diag(theta[:k])
+            H[k:k + b, :k] = Rn @ S[p:q, :k]
+            p, q, lo = k, k + b, 0
+        else:
+            H[q:q + b, p:q] = Rn
+            p, q, lo = q, q + b, p
+        V[:, p:q], NV[:, p:q] = Qn, NQn
 
 
 def _semidefinite(B: SystemMatrix, x) -> bool:

@@ -854,15 +854,36 @@ def condense_columns(conn, dof0, Kbi, Kii_inv, B):
     m6 = 6 * (nen - 2)
     nc = B.shape[1]
     z = np.empty((m6, nc))
-    for e in range(ne):
+    if nc == 1:  # one column: the sums in registers
+        for e in range(ne):
+            d0 = dof0[conn[e, 1]]
+            Ke = Kii_inv[e]
+            for i in range(m6):
+                acc = 0.0
+                for j in range(m6):
+                    acc += Ke[i, j] * B[d0 + j, 0]
+                z[i, 0] = acc
+            for i in range(m6):
+                B[d0 + i, 0] = z[i, 0]
+            Kb = Kbi[e]
+            for aa in range(2):
+                da = dof0[conn[e, aa * (nen - 1)]]
+                for i in range(6):
+                    acc = 0.0
+                    for j in range(m6):
+                        acc += Kb[6 * aa + i, j] * z[j, 0]
+                    B[da + i, 0] -= acc
+        return
+    for e in range(ne):  # the columns innermost: contiguous rows of B, one read of the element's blocks
         d0 = dof0[conn[e, 1]]
         Ke = Kii_inv[e]
         for i in range(m6):
             for c in range(nc):
-                acc = 0.0
-                for j in range(m6):
-                    acc += Ke[i, j] * B[d0 + j, c]
-                z[i, c] = acc
+                z[i, c] = 0.0
+            for j in range(m6):
+                f = Ke[i, j]
+                for c in range(nc):
+                    z[i, c] += f * B[d0 + j, c]
         for i in range(m6):
             for c in range(nc):
                 B[d0 + i, c] = z[i, c]
@@ -870,11 +891,10 @@ def condense_columns(conn, dof0, Kbi, Kii_inv, B):
         for aa in range(2):
             da = dof0[conn[e, aa * (nen - 1)]]
             for i in range(6):
-                for c in range(nc):
-                    acc = 0.0
-                    for j in range(m6):
-                        acc += Kb[6 * aa + i, j] * z[j, c]
-                    B[da + i, c] -= acc
+                for j in range(m6):
+                    f = Kb[6 * aa + i, j]
+                    for c in range(nc):
+                        B[da + i, c] -= f * z[j, c]
 
 
 @njit(cache=True, nogil=True)
@@ -884,14 +904,25 @@ def expand_columns(conn, dof0, X, B):
     ne, nen = conn.shape
     m6 = 6 * (nen - 2)
     nc = B.shape[1]
-    for e in range(ne):
+    if nc == 1:
+        for e in range(ne):
+            d0 = dof0[conn[e, 1]]
+            Xe = X[e]
+            for bb in range(2):
+                db = dof0[conn[e, bb * (nen - 1)]]
+                for i in range(m6):
+                    acc = 0.0
+                    for j in range(6):
+                        acc += Xe[i, 6 * bb + j] * B[db + j, 0]
+                    B[d0 + i, 0] -= acc
+        return
+    for e in range(ne):  # the columns innermost, as in condense_columns
         d0 = dof0[conn[e, 1]]
         Xe = X[e]
         for bb in range(2):
             db = dof0[conn[e, bb * (nen - 1)]]
             for i in range(m6):
-                for c in range(nc):
-                    acc = 0.0
-                    for j in range(6):
-                        acc += Xe[i, 6 * bb + j] * B[db + j, c]
-                    B[d0 + i, c] -= acc
+                for j in range(6):
+                    f = Xe[i, 6 * bb + j]
+                    for c in range(nc):
+                        B[d0 + i, c] -= f * B[db + j, c]

@@ -159,9 +159,29 @@ class SystemMatrix:
         """``A x`` for x (ndof,) or (ndof, k) in node order (by :meth:`product`)."""
         x = np.asarray(x, dtype=float)
         p = self.system.node_order
-        X = np.empty_like(x.reshape(x.shape[0], -1))
-        X[p] = x.reshape(x.shape[0], -1)
+        dof_at = np.empty_like(p)
+        dof_at[p] = np.arange(p.size)  # node-order DOF at each position: a gather, faster than X[p] = x
+        X = np.take(x.reshape(x.shape[0], -1), dof_at, axis=0)
         return np.take(self.product(X), p, axis=0).reshape(x.shape)
+
+    def symmetric_part(self) -> SystemMatrix:
+        """``(A + A^T) / 2``: block (I, J) and the transpose of block (J, I) averaged diagonal by
+        diagonal, the couplings ``Kbi`` with ``Kib^T``."""
+        bw = self.system.block_bandwidth
+        B = self.blocks
+        out = B.copy()
+        n = B.shape[0]
+        for d in range(1, bw + 1):  # block (I, I + d) with block (I + d, I)^T
+            upper = 0.5 * (B[:n - d, bw + d] + np.swapaxes(B[d:, bw - d], -1, -2))
+            out[:n - d, bw + d] = upper
+            out[d:, bw - d] = np.swapaxes(upper, -1, -2)
+        D = B[:, bw]
+        out[:, bw] = 0.5 * (D + np.swapaxes(D, -1, -2))
+        couplings = []
+        for Kbi, Kib in self.couplings:
+            avg = 0.5 * (Kbi + np.swapaxes(Kib, -1, -2)) if Kbi.size else Kbi.copy()
+            couplings.append((avg, np.ascontiguousarray(np.swapaxes(avg, -1, -2)) if Kbi.size else Kib.copy()))
+        return SystemMatrix(self.system, out, couplings)
 
     def asymmetry(self) -> float:
         """``max |A - A^T| / max |A|``: 0 for a symmetric matrix (up to round-off).  From the block

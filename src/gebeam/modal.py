@@ -254,27 +254,35 @@ def _without_fixed_diagonal(system: System, K: SystemMatrix) -> SystemMatrix:
 
 
 def modes(system: System, state: State, n_modes: int = 10, *, target: float | None = None, t: float | None = None,
-          factor: float = 1.0, rayleigh=(0.0, 0.0), reference_point=None, about: str = "state") -> ModalResult:
+          factor: float = 1.0, rayleigh=(0.0, 0.0), reference_point=None, about: str = "state",
+          eigensolver: str = "arpack") -> ModalResult:
     """The modes of ``system`` linearised about ``state`` (see the module's docstring).
 
     ``target``: the modes with natural frequencies nearest ``target`` Hz instead of the lowest.
     ``t``, ``factor``: time and load factor of the loads at the state (their follower stiffness;
     default the state's time and factor 1).  ``rayleigh = (alpha, beta)``: damping ``alpha M +
-    beta K`` beside the model's velocity damping."""
+    beta K`` beside the model's velocity damping.  ``eigensolver``: ``"arpack"`` (default) or
+    ``"block"`` for the undamped symmetric problem (:func:`gebeam.eigen.eigen_pairs`)."""
     t = float(state.t) if t is None else float(t)
     K = system.stiffness(state, t=t, factor=factor)
     M = system.mass(state)
-    C = system.damping_gyroscopic(state)
     alpha, beta = (float(v) for v in rayleigh)
     if not (np.isfinite(alpha) and np.isfinite(beta) and alpha >= 0 and beta >= 0):
         raise ValueError(f"Rayleigh damping coefficients must be >= 0 and finite, got {rayleigh!r}")
+    # the velocity operator is exactly zero for a state at rest (no angular velocity: no
+    # gyroscopic block) without velocity, angular or strain-rate damping: not assembled there
+    moving = bool(np.any(state.W))
+    damping = any(system.damping_coefficients(state.t)) or system.stiffness_damping_coefficient(state.t)
+    C = system.damping_gyroscopic(state) if moving or damping else None
     if alpha:
-        C = C + alpha * M
+        C = alpha * M if C is None else C + alpha * M
     if beta:
-        C = C + beta * _without_fixed_diagonal(system, K)
+        Kb = beta * _without_fixed_diagonal(system, K)
+        C = Kb if C is None else C + Kb
     info = {"about": about, "time": t, "load_factor": float(factor), "rayleigh": [alpha, beta]}
     return modes_of_operators(system, state, K, C, M, n_modes, target=target, reference_point=reference_point,
-                              info=info, symmetric=False if _nonsymmetric_loading(system, state, t, factor) else None)
+                              info=info, symmetric=False if _nonsymmetric_loading(system, state, t, factor) else None,
+                              eigensolver=eigensolver)
 
 
 def _nonsymmetric_loading(system: System, state: State, t: float, factor: float) -> bool:
@@ -290,7 +298,8 @@ def _nonsymmetric_loading(system: System, state: State, t: float, factor: float)
 
 def modes_of_operators(system: System, state: State, K: SystemMatrix, C: SystemMatrix | None, M: SystemMatrix,
                        n_modes: int, *, target: float | None = None, reference_point=None,
-                       info: dict | None = None, symmetric: bool | None = None, start=None) -> ModalResult:
+                       info: dict | None = None, symmetric: bool | None = None, start=None,
+                       eigensolver: str = "arpack") -> ModalResult:
     """The modes of ``M x'' + C x' + K x = 0`` (C None or zero: undamped) for operators of
     ``system`` at ``state``; what :func:`modes` and the rotating-frame analysis share.  ``start``:
     shapes (n_modes, n, 6) of a nearby problem to start the damped eigensolver from."""
@@ -313,7 +322,10 @@ def modes_of_operators(system: System, state: State, K: SystemMatrix, C: SystemM
     if not damped:
         # lowest: a shift below zero, of the order of the lowest eigenvalue (a free beam's K is singular)
         sigma = (2 * np.pi * target) ** 2 if target is not None else -w_ref**2
-        lam, phi = eigen_pairs(K, M, n_modes, sigma=sigma, symmetric=sym, semidefinite=True)  # M: a mass
+        eig_info = {}
+        lam, phi = eigen_pairs(K, M, n_modes, sigma=sigma, symmetric=sym, semidefinite=True,  # M: a mass
+                               method=eigensolver, info=eig_info)
+        info["eigensolver"] = eig_info["method"]
         s = _s_of_lambda(np.asarray(lam))
     else:
         # lowest: a real shift below zero; near a target frequency: the complex shift i omega_t
@@ -337,8 +349,7 @@ def modes_of_operators(system: System, state: State, K: SystemMatrix, C: SystemM
     s = np.where(rigid, 0.0, s)
     phi = _mass_normalise(phi, M)
     r = rigid_body_vectors(system, state, reference_point)
-    Mcsr = M.tocsr()
-    Mr = Mcsr @ r
+    Mr = M @ r  # M symmetric: phi^H M r
     participation = phi.conj().T @ Mr  # (m, 6)
     eff = np.abs(participation) ** 2
     total = np.einsum("ij,ij->j", r, Mr)
@@ -380,8 +391,11 @@ def _rigid_basis(s, phi, M: SystemMatrix, zero):
 
 
 def _mass_normalise(phi, M: SystemMatrix):
-    Mc = M.tocsr()
-    m = np.real(np.einsum("ij,ij->j", phi.conj(), Mc @ phi))
+    if np.iscomplexobj(phi):
+        Mphi = M @ phi.real + 1j * (M @ phi.imag)
+    else:
+        Mphi = M @ phi  # by the system's ordered CSR (no node-order matrix built)
+    m = np.real(np.einsum("ij,ij->j", phi.conj(), Mphi))
     m = np.where(m > 0, m, np.einsum("ij,ij->j", np.abs(phi), np.abs(phi)))  # M-null shapes: unit length
     phi = phi / np.sqrt(m)
     if np.iscomplexobj(phi):  # the largest entry real
@@ -391,7 +405,8 @@ def _mass_normalise(phi, M: SystemMatrix):
 
 
 def solve_modal(model, n_modes: int = 10, *, about="reference", target: float | None = None, time: float | None = None,
-                rayleigh=(0.0, 0.0), static=None, dynamic=None, newton=None, reference_point=None) -> ModalResult:
+                rayleigh=(0.0, 0.0), static=None, dynamic=None, newton=None, reference_point=None,
+                eigensolver: str = "arpack") -> ModalResult:
     """Modes of ``model`` about a state:
 
     * ``about="reference"`` (default): the unloaded reference configuration;
@@ -402,7 +417,7 @@ def solve_modal(model, n_modes: int = 10, *, about="reference", target: float | 
     * ``about`` a :class:`~gebeam.system.State` or a :class:`~gebeam.results.Result` (its final
       state) of the same model.
 
-    ``n_modes``, ``target`` (Hz), ``rayleigh`` as in :func:`modes`."""
+    ``n_modes``, ``target`` (Hz), ``rayleigh``, ``eigensolver`` as in :func:`modes`."""
     from .analysis import Analysis
     from .integrators import Static
     from .results import Result
@@ -439,7 +454,7 @@ def solve_modal(model, n_modes: int = 10, *, about="reference", target: float | 
         raise ValueError(f"modes about {about!r}: give 'reference', 'static', 'dynamic', a State or a Result")
     state = state.copy()
     out = modes(system, state, n_modes, target=target, t=t, factor=factor, rayleigh=rayleigh,
-                reference_point=reference_point, about=label)
+                reference_point=reference_point, about=label, eigensolver=eigensolver)
     return out
 
 

@@ -774,7 +774,7 @@ class System:
                                self.block_bandwidth, True, Kbi, Kib)
         self.point_mass_apply(self._zero_n3(), 1.0)
         R = so3.quat_to_matrix(state.q)
-        self._add_node_blocks(np.einsum("nij,njk,nlk->nil", R, self.disc.J_node, R))
+        self._add_node_blocks(R @ self.disc.J_node @ np.swapaxes(R, 1, 2))  # batched (a 3-operand einsum: 10x slower)
         return self._eliminated()
 
     def damping_gyroscopic(self, state: State) -> SystemMatrix:
