@@ -1,5 +1,5 @@
 """The eigensolver targets of issues 17 (part 8) and 18 (part 7), side by side in one run:
-``python -m benchmarks.eigen [--base TREE] [--reps 3] [--quick] [--json F]``.
+``python -m benchmarks.eigen [--base TREE] [--block] [--reps 3] [--quick] [--json F]``.
 
   buckling  the lowest 10 buckling modes of a 10,000-element column (benchmarks.stability's column:
             quadratic elements, condensed, 120,006 DOFs; ``gb.solve_buckling(model, n_modes=10)``)
@@ -22,7 +22,8 @@ Each measurement runs in a fresh process (``GEBEAM_JIT=1``, kernels compiled or 
 warm-up on a small and on the measured mesh first), eigen and Newton alternating inside it, best of
 ``--reps`` each; with ``--base TREE`` (a source tree of gebeam, e.g. a worktree of the commit
 before) the same measurements of that tree alternate with this one's, so that the ratios before
-and after come from one run.  OpenBLAS single-threaded (see benchmarks/modal.py).  Prints a
+and after come from one run; ``--block`` adds this tree with the block eigensolver
+(``eigensolver="block"``, gebeam.eigen).  OpenBLAS single-threaded (see benchmarks/modal.py).  Prints a
 markdown table and writes the numbers to JSON (default ``benchmarks/results-eigen.json``).
 Nothing here asserts a time.
 """
@@ -46,14 +47,15 @@ from benchmarks.cases import p3_model
 from benchmarks.stability import column
 
 case, ne, reps = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+kw = {"eigensolver": sys.argv[4]} if len(sys.argv) > 4 else {}  # the tree's default where not given
 if case == "buckling":
     make, n = column, 10
     def eig(model):
-        return np.real(gb.solve_buckling(model, n_modes=n).buckling_factors)
+        return np.real(gb.solve_buckling(model, n_modes=n, **kw).buckling_factors)
 else:
     make, n = (lambda k: p3_model(k, 2)), 20
     def eig(model):
-        return gb.solve_modal(model, n_modes=n).omega
+        return gb.solve_modal(model, n_modes=n, **kw).omega
 model = make(ne)
 system = gb.System(model.discretize())
 state = system.initial_state()
@@ -77,10 +79,11 @@ print(json.dumps(best | {"n": n, "ndof": system.ndof, "values": [float(v) for v 
 """
 
 
-def _run(tree, case, ne, reps):
+def _run(tree, case, ne, reps, eigensolver=None):
     env = dict(os.environ, GEBEAM_JIT="1", OPENBLAS_NUM_THREADS=os.environ.get("OPENBLAS_NUM_THREADS", "1"),
                PYTHONPATH=os.pathsep.join([str(Path(tree) / "src"), str(HERE.parent)]))
-    out = subprocess.run([sys.executable, "-c", CHILD, case, str(ne), str(reps)], env=env, capture_output=True,
+    extra = [eigensolver] if eigensolver else []
+    out = subprocess.run([sys.executable, "-c", CHILD, case, str(ne), str(reps)] + extra, env=env, capture_output=True,
                          text=True, check=True, cwd=str(HERE.parent))
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -91,11 +94,14 @@ def main(argv=None) -> int:
     p.add_argument("--reps", type=int, default=3, help="repetitions inside each process")
     p.add_argument("--runs", type=int, default=2, help="fresh processes per tree and case (best kept)")
     p.add_argument("--quick", action="store_true", help="tiny sizes (checks that it runs)")
+    p.add_argument("--block", action="store_true",
+                   help="also this tree with the block eigensolver (eigensolver=\"block\")")
     p.add_argument("--json", default=str(HERE / "results-eigen.json"))
     a = p.parse_args(argv)
     ne = 200 if a.quick else 10000
     reps, runs = (1, 1) if a.quick else (a.reps, a.runs)
-    trees = {"this": str(HERE.parent)} | ({"base": a.base} if a.base else {})
+    trees = {"this": (str(HERE.parent), None)} | ({"this, block": (str(HERE.parent), "block")} if a.block else {})
+    trees |= {"base": (a.base, None)} if a.base else {}
     out = {"quick": a.quick, "elements": ne, "reps": reps, "runs": runs, "cases": {}}
     print("| case | tree | DOFs | eigen [s] | of which mesh + System [s] | n Newton iterations [s] | "
           "ratio (target <= 1) | without mesh + System |")
@@ -103,8 +109,8 @@ def main(argv=None) -> int:
     for case in ("buckling", "modes"):
         best = {}
         for _ in range(runs):
-            for name, tree in trees.items():  # the trees alternate
-                r = _run(tree, case, ne, reps)
+            for name, (tree, eigensolver) in trees.items():  # the trees alternate
+                r = _run(tree, case, ne, reps, eigensolver)
                 b = best.setdefault(name, r)
                 for k in ("eigen", "newton", "setup"):
                     b[k] = min(b[k], r[k])

@@ -186,9 +186,11 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
         info["method"] = how
     order = np.argsort(np.abs(lam - sigma), kind="stable")
     lam, vec = lam[order], vec[:, order]
-    vec = system.expand_ties(np.take(vec, system.node_order, axis=0))  # node order; ties: masters' values
+    # node order (from rows in the order of C, ARPACK's vectors are in Fortran's); ties: masters' values
+    vec = system.expand_ties(np.take(np.ascontiguousarray(vec), system.node_order, axis=0))
     big = vec[np.argmax(np.abs(vec), axis=0), np.arange(vec.shape[1])]
-    return lam, vec / big
+    vec /= big
+    return lam, vec
 
 
 def block_size(n: int) -> int:

@@ -395,7 +395,7 @@ def _mass_normalise(phi, M: SystemMatrix):
         Mphi = M @ phi.real + 1j * (M @ phi.imag)
     else:
         Mphi = M @ phi  # by the system's ordered CSR (no node-order matrix built)
-    m = np.real(np.einsum("ij,ij->j", phi.conj(), Mphi))
+    m = np.real(np.einsum("ij,ij->j", phi.conj() if np.iscomplexobj(phi) else phi, Mphi))
     m = np.where(m > 0, m, np.einsum("ij,ij->j", np.abs(phi), np.abs(phi)))  # M-null shapes: unit length
     phi = phi / np.sqrt(m)
     if np.iscomplexobj(phi):  # the largest entry real
