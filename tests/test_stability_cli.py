@@ -120,3 +120,18 @@ def test_bad_keys(column, capsys, setting, fragment):
     code, out, err = run(capsys, "run", column, "--set", setting, *extra)
     assert code == 2
     assert fragment in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_buckling_eigensolver_key(column, tmp_path, capsys):
+    """``analysis.buckling.eigensolver = "block"``: the block solver, the same loads; a bad value
+    exits 2 naming the key."""
+    code, out, err = run(capsys, "run", column, "-o", tmp_path / "b.h5", "--set", "analysis.kind=buckling",
+                         "--set", "analysis.buckling.n_modes=2", "--set", "analysis.buckling.eigensolver=block")
+    assert code == 0, err
+    assert "buckling mode 2: critical load factor 9.00" in out
+    with load_results(tmp_path / "b.h5") as res:
+        assert res.info["buckling_settings"]["eigensolver"] == "block"
+    code, out, err = run(capsys, "run", column, "-o", tmp_path / "c.h5", "--set", "analysis.kind=buckling",
+                         "--set", "analysis.buckling.eigensolver=lanczos")
+    assert code == 2 and "eigensolver" in err and "Traceback" not in err
+    assert not (tmp_path / "c.h5").exists()

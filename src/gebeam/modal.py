@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import so3
-from .eigen import eigen_pairs, quadratic_pairs
+from .eigen import EIGENSOLVERS, eigen_pairs, quadratic_pairs
 from .linalg import SystemMatrix
 from .system import State, System
 
@@ -471,7 +471,8 @@ class ModalSettings:
     lowest; rayleigh_alpha, rayleigh_beta: damping ``alpha M + beta K``; rotation_speed (rad/s),
     rotation_axis, rotation_origin: the modes in a frame rotating about that axis
     (:mod:`gebeam.rotating`); campbell_speeds: a Campbell diagram over these speeds (rad/s);
-    load_factors: a load sweep with flutter and divergence detection (:mod:`gebeam.modal_sweep`)."""
+    load_factors: a load sweep with flutter and divergence detection (:mod:`gebeam.modal_sweep`);
+    eigensolver: "arpack" or "block" for the undamped modes (:func:`gebeam.eigen.eigen_pairs`)."""
 
     n_modes: int = 10
     about: str = "reference"
@@ -484,8 +485,11 @@ class ModalSettings:
     rotation_origin: tuple = (0.0, 0.0, 0.0)
     campbell_speeds: tuple | None = None
     load_factors: tuple | None = None
+    eigensolver: str = "arpack"
 
     def __post_init__(self):
+        if self.eigensolver not in EIGENSOLVERS:
+            raise ValueError(f"modal eigensolver must be one of {', '.join(EIGENSOLVERS)}, not {self.eigensolver!r}")
         if isinstance(self.n_modes, bool) or int(self.n_modes) != self.n_modes or self.n_modes < 1:
             raise ValueError(f"modal n_modes must be an integer >= 1, got {self.n_modes!r}")
         self.n_modes = int(self.n_modes)
@@ -536,4 +540,4 @@ def run_modal(model, analysis):
         return load_sweep(model, ms.load_factors, ms.n_modes, time=analysis.static.time, newton=analysis.newton,
                           rayleigh=ms.rayleigh)
     return solve_modal(model, ms.n_modes, about=ms.about, target=ms.target_hz, time=ms.time, rayleigh=ms.rayleigh,
-                       static=analysis.static, dynamic=analysis, newton=analysis.newton)
+                       static=analysis.static, dynamic=analysis, newton=analysis.newton, eigensolver=ms.eigensolver)

@@ -110,6 +110,7 @@ from pydantic_core import PydanticCustomError
 from ..amplitudes import AMPLITUDES, Amplitude, Constant, Expression, Hat, Ramp, Rectangular, Sine, Table
 from ..analysis import Analysis
 from ..buckling import BucklingSettings
+from ..eigen import EIGENSOLVERS
 from ..formula import FormulaError
 from ..integrators import INTEGRATORS, Static
 from ..modal import ABOUT, ModalSettings
@@ -875,6 +876,8 @@ class BucklingTable(_Table):
     preload_steps: Int = key(BucklingSettings.preload_steps, "load steps of the preload", ge=1)
     corotated: Bool = key(BucklingSettings.corotated, "take the nodes' prebuckling rotations out of the "
                           "derivative of the tangent (docs/stability.md, eq. 3)")
+    eigensolver: Literal[EIGENSOLVERS] = key(BucklingSettings.eigensolver, "\"arpack\" (Arnoldi) or \"block\" "
+                                             "(block Krylov for dead loads; docs/stability.md)")
     time: Float = key(BucklingSettings.time, "time at which the amplitudes are evaluated", "time")
 
     def build(self):
@@ -895,6 +898,8 @@ class ModalTable(_Table):
                                   default_doc="the lowest")
     rayleigh_alpha: Float = key(0.0, "Rayleigh damping alpha M + beta K: alpha", "1/time", ge=0)
     rayleigh_beta: Float = key(0.0, "Rayleigh damping: beta", "time", ge=0)
+    eigensolver: Literal[EIGENSOLVERS] = key(ModalSettings.eigensolver, "\"arpack\" (Lanczos) or \"block\" "
+                                             "(block Krylov, undamped modes; docs/modal.md)")
     rotation_speed: Float | None = key(None, "modes in a frame rotating at this rate (centrifugal stiffening, "
                                        "spin softening, Coriolis; docs/modal.md)", "rad/time")
     rotation_axis: NonzeroVec3 = key(ModalSettings.rotation_axis, "the rotation's axis")
