@@ -177,3 +177,21 @@ def test_solve_modal_with_the_block_solver():
     Mc = system.mass(system.initial_state()).tocsr()
     P = b.shapes.reshape(b.n_modes, -1).T
     np.testing.assert_allclose(P.T @ (Mc @ P), np.eye(6), atol=1e-10)  # mass-normalised, M-orthogonal
+
+
+def test_symmetric_part_of_a_system_matrix():
+    """``SystemMatrix.symmetric_part`` (what the block solver gets for buckling's K_1): the band
+    and the condensed couplings averaged with their transposes, as the dense (A + A^T) / 2."""
+    sec = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=1.0, EI2=2.0, GJ=1.0)
+    for order in (2, 3):  # one and two interior (condensed) nodes per element
+        model = gb.Model(beams=[gb.Line("c", (0, 0, 0), (1, 0, 0), n_elements=6, order=order, section=sec)],
+                         supports=[gb.Clamped("c.start")],
+                         loads=[gb.PointLoad("c.end", force=(-3.0, 0.5, 0.0), follower=True)])
+        system = System(model.discretize())
+        K = system.stiffness(system.initial_state(), factor=1.0)  # a follower load: non-symmetric
+        D = K.tocsr().toarray()
+        assert K.asymmetry() > 1e-6  # the follower load's skew part: 5e-6 .. 9e-6 of the largest entry
+        S = K.symmetric_part()
+        # entries copied and averaged: exact up to one rounding of the average
+        np.testing.assert_allclose(S.tocsr().toarray(), 0.5 * (D + D.T), rtol=0, atol=1e-15 * np.abs(D).max())
+        assert S.is_symmetric(0.0)

@@ -22,17 +22,17 @@ Two eigensolvers share the factorisation (``method``):
   buckling under dead loads in the ``A - sigma B`` inner product where that is positive definite
   -- blocks of 6 to 12 vectors through one multi-column solve.  It returns every copy of a
   multiple eigenvalue (a free beam's six rigid-body modes, the two bending planes of a round beam)
-  with independent, B-orthonormal vectors and all copies to round-off, where ARPACK's second copy
-  of a double eigenvalue is measured 3e-11 (24,006 DOFs) to 9e-10 (120,006 DOFs) off.  It is not the
-  faster one here (docs/performance.md, section 15): block Krylov needs 1.5 to 3 times the basis
-  of single-vector Lanczos for the same residuals (its polynomial degree is the basis divided by
-  the block size), and the multi-column solve costs 0.45 (12 columns) to 0.85 (6 columns) of a
+  with independent, B-orthonormal vectors and all copies to round-off, where ARPACK's second
+  copy of a double eigenvalue is measured 3e-11 (24,006 DOFs) to 9e-10 (120,006 DOFs) off.  It
+  is not the faster one here (docs/performance.md, section 15): block Krylov needs 1.5 to 3
+  times the basis of single-vector Lanczos for the same residuals (its polynomial degree is the
+  basis divided by the block size), and the multi-column solve costs 0.45 (12 columns) to 0.85 (6 columns) of a
   one-column solve per vector, so the two are about even on the solves, and the block solver's
   O(n m^2) orthogonalisation, at BLAS-3 rates, still costs more than ARPACK's at BLAS-2 over its
-  smaller basis.  Where the block solver
-  does not apply (non-symmetric, an indefinite ``A - sigma B`` with an indefinite B) or does not
-  converge within :data:`BLOCK_RESTARTS` thick restarts, ARPACK answers; ``info["method"]`` says
-  which solver gave the result and why (no warning).
+  smaller basis.  Where the block solver does not apply (non-symmetric, an indefinite ``A -
+  sigma B`` with an indefinite B) or does not converge within :data:`BLOCK_RESTARTS` thick
+  restarts, ARPACK answers; ``info["method"]`` says which solver gave the result and why (no
+  warning).
 
 >>> import numpy as np, gebeam as gb
 >>> sec = gb.Section(EA=1e6, GA1=1e6, GA2=1e6, EI1=1.0, EI2=1.0, GJ=1.0, rhoA=1.0, rhoI=1e-8)
