@@ -336,6 +336,7 @@ def modes_of_operators(system: System, state: State, K: SystemMatrix, C: SystemM
             s, phi = quadratic_pairs(K, C, M, min(2 * n_modes + extra, 2 * n_free - 2), sigma=sigma, start=start)
             if extra == 14 or not np.any(np.abs(s) <= ZERO * w_ref):
                 break
+        info["eigensolver"] = "ARPACK"  # the first-order (quadratic) problem: Arnoldi
         # one of each conjugate pair (Im s > 0), and the real eigenvalues (overdamped, rigid)
         keep = s.imag > -1e-9 * np.maximum(np.abs(s), w_ref)
         s, phi = s[keep], phi[:, keep]
