@@ -213,12 +213,13 @@ def solve_buckling(model: Model, settings: BucklingSettings | None = None, prelo
     plus, minus = base.copy(), base.copy()
     system.update(plus, eps * u)
     system.update(minus, -eps * u)
+    # B = -K_1 of eq. (3) (or (2)): the two tangents' difference times -1 / (2 eps), in place
     if s.corotated:  # eq. (3): the nodes' prebuckling rotations taken out of the two tangents
-        K1 = _corotate(tangent(plus, f0 + eps), eps * u).combined(_corotate(tangent(minus, f0 - eps), -eps * u),
-                                                                  1.0, -1.0)
+        B = _corotate(tangent(minus, f0 - eps), -eps * u).combined(_corotate(tangent(plus, f0 + eps), eps * u),
+                                                                   1.0, -1.0)
     else:
-        K1 = tangent(plus, f0 + eps).combined(tangent(minus, f0 - eps), 1.0, -1.0)  # eq. (2)
-    K1 *= 0.5 / eps  # in place
+        B = tangent(minus, f0 - eps).combined(tangent(plus, f0 + eps), 1.0, -1.0)  # eq. (2)
+    B *= 0.5 / eps
     sigma = float(s.shift) - (lam0 if preload is None else 0.0)
     # dead loads: K0 and K1 symmetric up to round-off (K1's of the difference (3): relative 2e-8 on
     # a stiff column, EA / EI = 1e7; 1e-6 leaves room, and the symmetric part's eigenvalues differ
@@ -228,8 +229,9 @@ def solve_buckling(model: Model, settings: BucklingSettings | None = None, prelo
     # positive definite (gebeam.eigen.eigen_pairs)
     symmetric = (s.eigensolver == "block" and not _follower_or_moment(system, t)
                  and not (preload is not None and _follower_or_moment(base_system, t))
-                 and K0.is_symmetric(1e-6) and K1.is_symmetric(1e-6))
-    B = -(K1.symmetric_part() if symmetric else K1)
+                 and K0.is_symmetric(1e-6) and B.is_symmetric(1e-6))
+    if symmetric:
+        B = B.symmetric_part()
     eig_info = {}
     mu, vec = eigen_pairs(K0, B, s.n_modes, sigma=sigma, factorization=lu0 if sigma == 0.0 else None,
                           symmetric=symmetric, semidefinite=False, method=s.eigensolver, info=eig_info)
