@@ -170,3 +170,105 @@ def test_system_falls_back_to_pivoting_where_the_block_lu_breaks_down():
     x = system._band_solve(b)
     assert system.pivoted_solves == 1
     np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-14)
+
+
+def _plain_block_lu_solve(K, m, b):
+    """The block elimination of blockband.solve written as plain loops in Python (IEEE doubles,
+    the same operations in the same order): 6x6 LU with partial pivoting of the pivot blocks,
+    G_kj = D_k^-1 A_kj by forward and back substitution entry by entry, A_ij -= A_ik G_kj as a
+    triple loop -- the kernel before its blocks were kept in registers and zeros skipped."""
+    nn = b.size // 6
+    W = K[:nn].copy()
+    piv = np.zeros((nn, 6), dtype=int)
+    x = np.zeros(b.size)
+
+    def lu_solve(D, p, B):
+        for k in range(6):
+            B[[k, p[k]]] = B[[p[k], k]]
+        for k in range(6):
+            for i in range(k + 1, 6):
+                for c in range(B.shape[1]):
+                    B[i, c] -= D[i, k] * B[k, c]
+        for k in range(5, -1, -1):
+            inv = 1.0 / D[k, k]
+            for c in range(B.shape[1]):
+                acc = B[k, c]
+                for j in range(k + 1, 6):
+                    acc -= D[k, j] * B[j, c]
+                B[k, c] = acc * inv
+
+    for k in range(nn):
+        D = W[k, m]
+        for c in range(6):  # LU with partial pivoting, as blockband._lu6
+            q = c + int(np.argmax(np.abs(D[c:, c])))
+            piv[k, c] = q
+            D[[c, q]] = D[[q, c]]
+            inv = 1.0 / D[c, c]
+            for i in range(c + 1, 6):
+                D[i, c] *= inv
+                for j in range(c + 1, 6):
+                    D[i, j] -= D[i, c] * D[c, j]
+        y = np.zeros((6, 1))
+        for r in range(6):
+            acc = b[6 * k + r]
+            for i in range(1, min(m, k) + 1):
+                for s in range(6):
+                    acc -= W[k, m - i, r, s] * x[6 * (k - i) + s]
+            y[r, 0] = acc
+        lu_solve(D, piv[k], y)
+        x[6 * k:6 * k + 6] = y[:, 0]
+        for j in range(1, m + 1):
+            if k + j < nn:
+                lu_solve(D, piv[k], W[k, m + j])
+        for i in range(1, m + 1):
+            for j in range(1, m + 1):
+                if k + i < nn and k + j < nn:
+                    T, L, G = W[k + i, m + j - i], W[k + i, m - i], W[k, m + j]
+                    for r in range(6):
+                        for s in range(6):
+                            for c in range(6):
+                                T[r, c] -= L[r, s] * G[s, c]
+    for k in range(nn - 1, -1, -1):
+        for r in range(6):
+            acc = x[6 * k + r]
+            for j in range(1, m + 1):
+                if k + j < nn:
+                    for s in range(6):
+                        acc -= W[k, m + j, r, s] * x[6 * (k + j) + s]
+            x[6 * k + r] = acc
+    return x
+
+
+@pytest.mark.parametrize("m", [1, 2])
+def test_block_lu_equals_plain_loops_bit_for_bit(m):
+    """The kernel keeps a block's row or column in registers and skips zero columns of G_kj and
+    zero entries of A_ik (skipping a zero product changes no sum), so its solution equals the plain
+    loops' to the last bit -- here on a matrix with the zeros met in practice: the rows and columns
+    of fixed DOFs (unit diagonal, as System.finish leaves them) and, for m = 2, an uncondensed
+    quadratic mesh's zero blocks two nodes away from an interior node."""
+    rng = np.random.default_rng(7 + m)
+    nn = 7
+    A = _random_block_band(nn, m, rng, dominance=1.0)
+    if m == 2:
+        for k in range(1, nn, 2):  # interior nodes 1, 3, 5: no coupling two nodes away
+            for d in (-2, 2):
+                if 0 <= k + d < nn:
+                    A[6 * k:6 * k + 6, 6 * (k + d):6 * (k + d) + 6] = 0.0
+                    A[6 * (k + d):6 * (k + d) + 6, 6 * k:6 * k + 6] = 0.0
+    fixed = np.zeros(6 * nn, dtype=bool)
+    fixed[2::6] = fixed[3::6] = fixed[4::6] = True  # plane motion: uz, rx, ry of every node
+    A[fixed] = 0.0
+    A[:, fixed] = 0.0
+    A[fixed, fixed] = 1.0
+    b = rng.standard_normal(6 * nn)
+    b[fixed] = 0.0
+    x, eta = _solve(A, b, m)
+    assert eta <= 1e-14
+    np.testing.assert_array_equal(x, _plain_block_lu_solve(_blocks(A, m), m, b))
+    # and on a dense band, with no zeros to skip and pivot blocks that need row exchanges (a
+    # permutation times 40 plus the random part: well conditioned, their diagonal not dominant)
+    A = _random_block_band(nn, m, rng, dominance=0.0)
+    for k in range(nn):
+        A[6 * k:6 * k + 6, 6 * k:6 * k + 6] += 40.0 * np.eye(6)[rng.permutation(6)]
+    x, _ = _solve(A, b, m)
+    np.testing.assert_array_equal(x, _plain_block_lu_solve(_blocks(A, m), m, b))

@@ -88,6 +88,82 @@ def _lu6_solve(D, p, B, nc):
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _lu6_solve_block(D, p, B):
+    """``B <- D^-1 B`` for one 6x6 block ``B`` (D, p from :func:`_lu6`): the operations of
+    ``_lu6_solve(D, p, B, 6)`` in the same order on every entry (so the same result, bit for bit),
+    but column by column with the column in registers and the factors loaded once, and columns
+    that are zero skipped (they stay zero: a fixed DOF's column, or a block outside the sparsity
+    of the mesh, such as an uncondensed interior node's coupling two nodes away).  Returns
+    whether any column is nonzero."""
+    for k in range(6):
+        q = p[k]
+        if q != k:
+            for c in range(6):
+                t = B[k, c]
+                B[k, c] = B[q, c]
+                B[q, c] = t
+    l10, l20, l30, l40, l50 = D[1, 0], D[2, 0], D[3, 0], D[4, 0], D[5, 0]
+    l21, l31, l41, l51 = D[2, 1], D[3, 1], D[4, 1], D[5, 1]
+    l32, l42, l52 = D[3, 2], D[4, 2], D[5, 2]
+    l43, l53, l54 = D[4, 3], D[5, 3], D[5, 4]
+    u01, u02, u03, u04, u05 = D[0, 1], D[0, 2], D[0, 3], D[0, 4], D[0, 5]
+    u12, u13, u14, u15 = D[1, 2], D[1, 3], D[1, 4], D[1, 5]
+    u23, u24, u25 = D[2, 3], D[2, 4], D[2, 5]
+    u34, u35, u45 = D[3, 4], D[3, 5], D[4, 5]
+    i0, i1, i2 = 1.0 / D[0, 0], 1.0 / D[1, 1], 1.0 / D[2, 2]
+    i3, i4, i5 = 1.0 / D[3, 3], 1.0 / D[4, 4], 1.0 / D[5, 5]
+    nonzero = False
+    for c in range(6):
+        b0, b1, b2, b3, b4, b5 = B[0, c], B[1, c], B[2, c], B[3, c], B[4, c], B[5, c]
+        if b0 == 0.0 and b1 == 0.0 and b2 == 0.0 and b3 == 0.0 and b4 == 0.0 and b5 == 0.0:
+            continue
+        nonzero = True
+        b1 -= l10 * b0  # forward: the unit lower factor, column k = 0 .. 4 in turn
+        b2 -= l20 * b0
+        b3 -= l30 * b0
+        b4 -= l40 * b0
+        b5 -= l50 * b0
+        b2 -= l21 * b1
+        b3 -= l31 * b1
+        b4 -= l41 * b1
+        b5 -= l51 * b1
+        b3 -= l32 * b2
+        b4 -= l42 * b2
+        b5 -= l52 * b2
+        b4 -= l43 * b3
+        b5 -= l53 * b3
+        b5 -= l54 * b4
+        b5 = b5 * i5  # back: row k = 5 .. 0, the row's sum left to right, times 1 / U_kk
+        b4 = (b4 - u45 * b5) * i4
+        b3 = ((b3 - u34 * b4) - u35 * b5) * i3
+        b2 = (((b2 - u23 * b3) - u24 * b4) - u25 * b5) * i2
+        b1 = ((((b1 - u12 * b2) - u13 * b3) - u14 * b4) - u15 * b5) * i1
+        b0 = (((((b0 - u01 * b1) - u02 * b2) - u03 * b3) - u04 * b4) - u05 * b5) * i0
+        B[0, c], B[1, c], B[2, c], B[3, c], B[4, c], B[5, c] = b0, b1, b2, b3, b4, b5
+    return nonzero
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _sub_product(T, L, G):
+    """``T -= L G`` for 6x6 blocks, a row of T in registers (T, L and G are blocks of one array:
+    a loop over T's entries in memory would store and reload them for every term), each entry's
+    terms subtracted in the order of s as the plain triple loop does; zero entries of L (rows and
+    columns of fixed DOFs) skipped: subtracting their zero products changes nothing."""
+    for r in range(6):
+        t0, t1, t2, t3, t4, t5 = T[r, 0], T[r, 1], T[r, 2], T[r, 3], T[r, 4], T[r, 5]
+        for s in range(6):
+            f = L[r, s]
+            if f != 0.0:
+                t0 -= f * G[s, 0]
+                t1 -= f * G[s, 1]
+                t2 -= f * G[s, 2]
+                t3 -= f * G[s, 3]
+                t4 -= f * G[s, 4]
+                t5 -= f * G[s, 5]
+        T[r, 0], T[r, 1], T[r, 2], T[r, 3], T[r, 4], T[r, 5] = t0, t1, t2, t3, t4, t5
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _copy_row(K, W, k):
     """W[k] <- K[k]: one block row (2m + 1 blocks of 6x6, contiguous)."""
     src = K[k]
@@ -115,7 +191,11 @@ def solve(K, m, b, W, piv, x):
     # right-looking block elimination: D_k = P L U; G_kj = D_k^-1 A_kj; A_ij -= A_ik G_kj; with
     # the forward substitution y_k = D_k^-1 (b_k - sum_i A_k,k-i y_k-i), y kept in x (the blocks
     # A_k,k-i of row k are final once the steps before k are done)
+    # (G_kj and the products with it are skipped where G_kj is zero: the blocks two nodes away of an
+    # uncondensed quadratic element's interior node; see _lu6_solve_block and _sub_product, which
+    # give the plain loops' results bit for bit)
     y = np.empty((6, 1))
+    nonzero = np.zeros(m + 1, dtype=np.bool_)
     for k in range(nn):
         if k + m < nn:
             _copy_row(K, W, k + m)
@@ -133,22 +213,14 @@ def solve(K, m, b, W, piv, x):
         for r in range(6):
             x[6 * k + r] = y[r, 0]
         for j in range(1, m + 1):
-            if k + j < nn:
-                _lu6_solve(Dk, piv[k], W[k, m + j], 6)
+            nonzero[j] = k + j < nn and _lu6_solve_block(Dk, piv[k], W[k, m + j])
         for i in range(1, m + 1):
             if k + i >= nn:
                 break
             L = W[k + i, m - i]
             for j in range(1, m + 1):
-                if k + j >= nn:
-                    break
-                G = W[k, m + j]
-                T = W[k + i, m + j - i]
-                for r in range(6):
-                    for s in range(6):
-                        f = L[r, s]
-                        for c in range(6):
-                            T[r, c] -= f * G[s, c]
+                if nonzero[j]:
+                    _sub_product(W[k + i, m + j - i], L, W[k, m + j])
     # back: x_k = y_k - sum_j G_k,k+j x_k+j
     for k in range(nn - 1, -1, -1):
         for r in range(6):
