@@ -103,10 +103,14 @@ def test_generalized_alpha_same_steps(rho_inf):
     np.testing.assert_array_equal(fast.final_state.aux["A_alg"], slow.final_state.aux["A_alg"])
 
 
-def test_free_flying_p4_same_steps():
+@pytest.mark.parametrize("sections", [True, False])
+def test_free_flying_p4_same_steps(sections):
+    """Also without section outputs (as a sweep runs P4), where the compiled loop stores the strain
+    energy of a step's last evaluation instead of sweeping the elements again."""
     model, analysis = load_case(EXAMPLES["p4_flying_beam"].cases[0])
-    fast, slow = _both(model, t_end=3.0, dt=analysis.dt, integrator=analysis.integrator)
+    fast, slow = _both(model, t_end=3.0, dt=analysis.dt, integrator=analysis.integrator, sections=sections)
     _same(fast, slow)
+    assert ("stress" in fast.data) == sections
     # the impulse of the pulse (8 along x on [0, 2.5]) by the trapezoidal rule: 8 (2.5 + h/2)
     assert fast.data["linear_momentum"][-1, 0] == pytest.approx(8.0 * (2.5 + 0.05), rel=1e-9)
 

@@ -495,12 +495,15 @@ def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
             out_x[slot] = x
             out_v[slot] = v
             out_a[slot] = a
-            r[:] = 0.0
-            de, du, dr, di = beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K, bw,
-                                           False, sect, empty_me, zero3, 0.0, Kn, no_own, first, Kbi, Kib)
+            if want_sections:  # a residual sweep for the section outputs (and the strain energy again)
+                r[:] = 0.0
+                de, du, dr, di = beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K, bw,
+                                               False, sect, empty_me, zero3, 0.0, Kn, no_own, first, Kbi, Kib)
+                out_se[slot] = 0.0 + de
+            else:  # the strain energy of the converged state: its last evaluation's (the same sum)
+                out_se[slot] = energy
             e_r, hx, hy, hz = nodal_outputs(q, Q0, W, A, J, x, p, out_q[slot], out_omega[slot], out_alpha[slot])
             out_ke[slot] = 0.5 * (pv + e_r)
-            out_se[slot] = 0.0 + de
             out_we[slot] = fp[12]
             out_wd[slot] = fp[13]
             l0 = p[0, 0]
