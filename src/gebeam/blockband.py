@@ -232,32 +232,29 @@ def solve(K, m, b, W, piv, x):
                 for s in range(6):
                     acc -= G[r, s] * x[6 * (k + j) + s]
             x[6 * k + r] = acc
-    # a-posteriori check on the untouched blocks, block row by block row (the 6 rows' sums in
-    # registers): max|b - A x| / max(|A| |x| + |b|)
+    # a-posteriori check on the untouched blocks, row by row (a row's two sums in registers, its
+    # entries read in order): max|b - A x| / max(|A| |x| + |b|)
     num = 0.0
     den = 0.0
-    res = np.empty(6)
-    mag = np.empty(6)
     for k in range(nn):
+        d0, d1 = max(-m, -k), min(m, nn - 1 - k)
         for r in range(6):
-            res[r] = b[6 * k + r]
-            mag[r] = abs(b[6 * k + r])
-        for d in range(max(-m, -k), min(m, nn - 1 - k) + 1):
-            blk = K[k, m + d]
-            for j in range(6):
-                xj = x[6 * (k + d) + j]
-                for r in range(6):
-                    t = blk[r, j] * xj
-                    res[r] -= t
-                    mag[r] += abs(t)
-        for r in range(6):
-            a = abs(res[r])
+            res = b[6 * k + r]
+            mag = abs(res)
+            for d in range(d0, d1 + 1):
+                row = K[k, m + d, r]
+                o = 6 * (k + d)
+                for j in range(6):
+                    t = row[j] * x[o + j]
+                    res -= t
+                    mag += abs(t)
+            a = abs(res)
             if not a <= num:
                 if a != a:  # NaN
                     return np.inf
                 num = a
-            if mag[r] > den:
-                den = mag[r]
+            if mag > den:
+                den = mag
     return num / den if den > 0.0 else 0.0
 
 
