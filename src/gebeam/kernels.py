@@ -430,22 +430,18 @@ def update_gauss(conn, N, dNds, Qg, Kg, dx):
                 for k in range(3):
                     th[k] += N[g, a] * dx[na, 3 + k]
                     ths[k] += dNds[e, g, a] * dx[na, 3 + k]
-            # exp(th) as _qexp_t, and dexp's coefficients, sharing |th| and sin(|th| / 2)
+            w, x, y, z = _qexp_t(th[0], th[1], th[2])
+            _qmul_into(w, x, y, z, Qg[e, g])
+            # K += Lambda^T dexp(th) th',  dexp = 1 + b skew(th) + c skew(th)^2
             a2 = th[0] * th[0] + th[1] * th[1] + th[2] * th[2]
-            if a2 < 1e-8:  # series to O(a^4), below 1e-16 relative here
-                s = 0.5 - a2 / 48.0
-                w = 1.0 - a2 / 8.0 + a2 * a2 / 384.0
+            if a2 < 1e-8:
                 b = 0.5 - a2 / 24.0
                 cc = 1.0 / 6.0 - a2 / 120.0
             else:
                 an = np.sqrt(a2)
                 sh = np.sin(0.5 * an)
-                s = sh / an
-                w = np.cos(0.5 * an)
                 b = 2.0 * sh * sh / a2
                 cc = (an - np.sin(an)) / (a2 * an)
-            _qmul_into(w, s * th[0], s * th[1], s * th[2], Qg[e, g])
-            # K += Lambda^T dexp(th) th',  dexp = 1 + b skew(th) + c skew(th)^2
             c0 = th[1] * ths[2] - th[2] * ths[1]  # th x th'
             c1 = th[2] * ths[0] - th[0] * ths[2]
             c2 = th[0] * ths[1] - th[1] * ths[0]
