@@ -65,13 +65,24 @@ def sweep_rate(study: Path, store: Path, **kw) -> dict:
             "busy": float(np.sum(sec)) / (n_workers * wall)}
 
 
+def _cluster(k: int):
+    """The LocalCluster ``gebeam sweep`` starts (parameter_sweep.local_cluster), or, in a tree
+    without one, the one it started there."""
+    from gebeam import parameter_sweep
+
+    if hasattr(parameter_sweep, "local_cluster"):
+        return parameter_sweep.local_cluster(k)
+    from distributed import LocalCluster
+
+    return LocalCluster(n_workers=k, threads_per_worker=1, processes=True, dashboard_address=":0",
+                        silence_logs=logging.ERROR, env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"})
+
+
 def on_cluster(k: int, study: Path, warm: Path, store: Path) -> dict:
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     t0 = time.perf_counter()
-    with LocalCluster(n_workers=k, threads_per_worker=1, processes=True, dashboard_address=":0",
-                      silence_logs=logging.ERROR, env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}) as c, \
-            Client(c) as client:
+    with _cluster(k) as c, Client(c) as client:
         startup = time.perf_counter() - t0
         t1 = time.perf_counter()
         gb.sweep(warm, store.with_name("warm.zarr"), client=client, overwrite=True)  # imports, kernels loaded

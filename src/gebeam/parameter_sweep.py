@@ -36,11 +36,32 @@ import numpy as np
 from .study import STATUS, Study, load_study, run_case
 
 __all__ = ["sweep", "SweepReport", "SweepProgress", "StoreError", "open_study_store", "run_batch",
-           "TASK_SECONDS"]
+           "local_cluster", "TASK_SECONDS"]
 
-TASK_SECONDS = 0.25  # aimed length of a task: scheduling costs (a few ms) stay under 5% of it
+# aimed length of a task: a task costs this process (the scheduler, the client) about 8 ms of CPU
+# and its worker about 3 ms (benchmarks/sweep_overhead.py), under 1.5% of a task this long; near the
+# end tasks shrink so that every worker stays busy, down to TAIL_SECONDS
+TASK_SECONDS = 1.0
+TAIL_SECONDS = 0.1
 MESSAGE_LENGTH = 2000  # a failed case's message is kept up to this many characters
-FLUSH_SECONDS = 0.5  # completed cases reach the store within this time (or at the end, or on an interrupt)
+FLUSH_SECONDS = 1.0  # completed cases reach the store within this time (or at the end, or on an interrupt) ...
+FLUSH_SHARE = 0.01  # ... or, when a write takes longer, within 1 / FLUSH_SHARE times its duration
+#: the embedded LocalCluster's Dask settings (:func:`local_cluster`): its periodic work, which runs
+#: whether tasks do or not, made rare.  On 2 cores every millisecond the scheduler, the nannies
+#: (both in this process) or a worker's own threads spend is taken from a worker's cases: with
+#: Dask's defaults an idle 2-worker cluster keeps 4.6% of a core busy in this process and 3.5% in
+#: each worker (the workers' statistical profiler every 10 ms, the nannies' memory monitors every
+#: 100 ms, work stealing's balancing every 100 ms, the event loops' ticks every 20 ms, the system
+#: monitors every 500 ms), 1.0% and 0.2 to 0.6% with these (benchmarks/sweep_overhead.py).  None
+#: of them serves a sweep: no dashboard is shown, the sweep keeps two tasks per worker in flight
+#: itself (nothing to steal), and a worker's memory is still watched, every second.
+CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.scheduler.work-stealing": False,
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.admin.tick.interval": "1s",
+}
 
 
 class StoreError(ValueError):
@@ -204,6 +225,7 @@ class _Writer:
         self.written = np.zeros(study.n_cases, dtype=np.int64)
         self.buffer = []
         self.last = time.perf_counter()
+        self.interval = FLUSH_SECONDS
 
     def add(self, batch: dict) -> np.ndarray:
         """Take a batch's cases (those not taken before: a case is written once); returns them."""
@@ -213,14 +235,20 @@ class _Writer:
         if batch["case"].size:
             self.written[batch["case"]] += 1
             self.buffer.append(batch)
-        if time.perf_counter() - self.last >= FLUSH_SECONDS:
+        if time.perf_counter() - self.last >= self.interval:
             self.flush()
         return batch["case"]
 
     def flush(self):
-        self.last = time.perf_counter()
+        t0 = self.last = time.perf_counter()
         if not self.buffer:
             return
+        self._write()
+        # the next write after FLUSH_SECONDS, or later when a write is slow (a large store): the
+        # writes then take FLUSH_SHARE of this process' time (with 2 workers on 2 cores, of theirs)
+        self.interval = max(FLUSH_SECONDS, (time.perf_counter() - t0) / FLUSH_SHARE)
+
+    def _write(self):
         batch = _concat(self.buffer)
         self.buffer = []
         cases = batch["case"]
@@ -441,7 +469,7 @@ def _batches_serial(todo, batch_size):
 
 def _run_distributed(study, parts, todo, record, counts, workers, address, client, batch_size):
     try:
-        from distributed import Client, LocalCluster, as_completed
+        from distributed import Client, as_completed
     except ModuleNotFoundError as e:
         raise ModuleNotFoundError(f"gebeam sweep needs {e.name}: pip install 'gebeam[sweep]'", name=e.name) from None
     own_cluster = own_client = None
@@ -450,13 +478,7 @@ def _run_distributed(study, parts, todo, record, counts, workers, address, clien
             if address:
                 own_client = client = Client(address)
             else:
-                n = int(workers) if workers else (os.cpu_count() or 1)
-                import logging
-
-                own_cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                           dashboard_address=":0", silence_logs=logging.ERROR,
-                                           env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
-                                                "MKL_NUM_THREADS": "1"})
+                own_cluster = local_cluster(int(workers) if workers else None)
                 own_client = client = Client(own_cluster)
         n_workers = max(1, len(client.scheduler_info(n_workers=-1)["workers"]) if _takes_n_workers(client)
                         else len(client.scheduler_info()["workers"]))
@@ -481,7 +503,8 @@ def _run_distributed(study, parts, todo, record, counts, workers, address, clien
             else:
                 per_case = float(np.median(seconds[-200:]))
                 n = max(1, int(TASK_SECONDS / max(per_case, 1e-6)))
-                n = min(n, max(1, math.ceil(len(queue) / (2 * n_workers))))  # the last tasks spread over all
+                tail = max(1, int(TAIL_SECONDS / max(per_case, 1e-6)), math.ceil(len(queue) / (2 * n_workers)))
+                n = min(n, tail)  # the last tasks spread over all workers
             chunk = [queue.popleft() for _ in range(min(n, len(queue)))]
             fut = client.submit(run_batch, parts_f, chunk, [study.case_overrides(c) for c in chunk], pure=False,
                                 retries=2)
@@ -509,6 +532,26 @@ def _run_distributed(study, parts, todo, record, counts, workers, address, clien
             own_client.close()
         if own_cluster is not None:
             own_cluster.close()
+
+
+def local_cluster(n_workers: int | None = None):
+    """The LocalCluster :func:`sweep` starts by default: ``n_workers`` worker processes (default
+    one per core), one thread each (and one BLAS thread), no dashboard shown, Dask's periodic
+    work made rare (:data:`CLUSTER_CONFIG`).  ``with local_cluster(2) as c, Client(c) as client:
+    sweep(study, client=client)`` keeps one cluster for several sweeps."""
+    import logging
+
+    import dask
+
+    try:
+        from distributed import LocalCluster
+    except ModuleNotFoundError as e:
+        raise ModuleNotFoundError(f"gebeam sweep needs {e.name}: pip install 'gebeam[sweep]'", name=e.name) from None
+    n = int(n_workers) if n_workers else (os.cpu_count() or 1)
+    with dask.config.set(CLUSTER_CONFIG):  # read by the scheduler and the nannies as they start (sent to workers)
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                            silence_logs=logging.ERROR,
+                            env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"})
 
 
 def _takes_n_workers(client):
