@@ -68,18 +68,8 @@ def initial_accelerations(system: System, state: State):
         _tied_initial_accelerations(system, state, f, R, a0, A0)
         return
     try:
-        # the three directions in one sparse LU: DOF 3 node + k, the fixed ones given unit rows
         n = system.n_nodes
-        Mc = M.tocoo()
-        rows, cols, vals = [], [], []
-        for k in range(3):
-            keep = free[Mc.row, k] & free[Mc.col, k]
-            fixed_k = np.flatnonzero(~free[:, k])
-            rows += [3 * Mc.row[keep] + k, 3 * fixed_k + k]
-            cols += [3 * Mc.col[keep] + k, 3 * fixed_k + k]
-            vals += [Mc.data[keep], np.ones(fixed_k.size)]
-        M3 = csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * n, 3 * n))
-        state.a[:] = splu(M3).solve(np.ascontiguousarray(f[:, :3]).reshape(-1)).reshape(n, 3)
+        state.a[:] = _mass_lu(system, M, free).solve(np.ascontiguousarray(f[:, :3]).reshape(-1)).reshape(n, 3)
         JR = np.einsum("nij,njk,nlk->nil", R, system.disc.J_node, R)  # R J R^T
         JR *= free[:, None, 3:] * free[:, 3:, None]
         JR[:, [0, 1, 2], [0, 1, 2]] += ~free[:, 3:]
@@ -88,6 +78,30 @@ def initial_accelerations(system: System, state: State):
         state.a[:], state.A[:] = a0, A0
         return
     state.A[:] = np.einsum("nji,nj->ni", R, omega_dot)
+
+
+def _mass_lu(system: System, M, free):
+    """The SuperLU of the translational mass ``M`` of the three directions in one matrix (DOF
+    3 node + k, the fixed ones given unit rows); kept by the System with its mass matrix, whose
+    object it is made from (:meth:`System.update_model` keeps both where the masses do not change),
+    so that the cases of a parameter study over stiffnesses or loads factorise it once: the same
+    factors, the same solution to the bit."""
+    kept = getattr(system, "_mass_lu", None)
+    if kept is not None and kept[0] is M and np.array_equal(kept[1], free):
+        return kept[2]
+    n = system.n_nodes
+    Mc = M.tocoo()
+    rows, cols, vals = [], [], []
+    for k in range(3):
+        keep = free[Mc.row, k] & free[Mc.col, k]
+        fixed_k = np.flatnonzero(~free[:, k])
+        rows += [3 * Mc.row[keep] + k, 3 * fixed_k + k]
+        cols += [3 * Mc.col[keep] + k, 3 * fixed_k + k]
+        vals += [Mc.data[keep], np.ones(fixed_k.size)]
+    M3 = csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * n, 3 * n))
+    lu = splu(M3)  # raises RuntimeError for a singular mass (nothing is kept then)
+    system._mass_lu = (M, free.copy(), lu)
+    return lu
 
 
 def _tied_initial_accelerations(system: System, state: State, f, R, a0, A0):

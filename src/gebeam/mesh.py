@@ -214,7 +214,7 @@ def _curves(beam):
 _GEOMETRY: dict = {}  # the meshes of the last models discretised, by their beams and points (pickled)
 
 
-def discretize(model: Model) -> Discretization:
+def discretize(model: Model, share_mesh: bool = False) -> Discretization:
     """Mesh every beam of ``model``, merge coincident nodes and precompute the element data.
 
     Vectorised over the elements of each straight segment or arc (a model has few of those).  The
@@ -222,7 +222,8 @@ def discretize(model: Model) -> Discretization:
     functions, quadrature weights -- is kept for the last few models, keyed by their beams and
     points to the bit (pickled), so that a variant with other sections, masses, loads or node sets
     (a parameter study's next case) computes only the values; each Discretization has arrays of
-    its own."""
+    its own (with ``share_mesh``, the mesh's arrays are the kept ones, not copies: for a caller
+    that reads them only, :meth:`gebeam.system.System.update_model`)."""
     try:
         key = pickle.dumps((model.beams, model.points), protocol=pickle.HIGHEST_PROTOCOL)
     except Exception:  # noqa: BLE001 - something unpicklable in a beam: no cache
@@ -234,7 +235,7 @@ def discretize(model: Model) -> Discretization:
             if len(_GEOMETRY) >= 4:
                 _GEOMETRY.clear()
             _GEOMETRY[key] = geo
-    return _discretization(model, copy.deepcopy(geo))
+    return _discretization(model, geo if share_mesh else copy.deepcopy(geo))
 
 
 def _geometry(model: Model) -> dict:

@@ -12,6 +12,7 @@ array([10000., 10000., 10000.,   500.,   500.,   500.])
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -52,20 +53,39 @@ class Section:
     name: str = ""
 
     def __post_init__(self):
-        C = self.C
-        if not np.all(np.isfinite(C)):
+        # The checks of C and rhoI: finite, symmetric, positive (semi-)definite.  A diagonal matrix
+        # (the six scalars; rhoI as one number or three) is symmetric and its eigenvalues are its
+        # diagonal entries, so there they are the entries' signs, the same test without the
+        # eigensolver (a parameter study builds a section per case: 10 us instead of 60 us), and an
+        # exact one: LAPACK scales a matrix of norm above ~6.7e145 and then loses entries 1e-162
+        # times smaller (tests/test_sweep_shortcuts.py).
+        if self.C_full is None:
+            d = [float(x) for x in (self.GA1, self.GA2, self.EA, self.EI1, self.EI2, self.GJ)]
+            finite, symmetric = all(math.isfinite(x) for x in d), True
+            definite = finite and min(d) > 0.0
+        else:
+            C = self.C
+            finite = bool(np.all(np.isfinite(C)))
+            symmetric = finite and bool(np.allclose(C, C.T, rtol=1e-12, atol=0.0))
+            definite = symmetric and np.linalg.eigvalsh(C).min() > 0.0
+        if not finite:
             raise ValueError(f"section {self.name!r}: stiffness must be finite")
-        if not np.allclose(C, C.T, rtol=1e-12, atol=0.0):
+        if not symmetric:
             raise ValueError(f"section {self.name!r}: stiffness matrix C must be symmetric")
-        if np.linalg.eigvalsh(C).min() <= 0.0:
+        if not definite:
             raise ValueError(
                 f"section {self.name!r}: stiffness must be positive definite "
                 "(EA, GA1, GA2, EI1, EI2 and GJ all > 0)"
             )
         if not (np.isfinite(self.rhoA) and self.rhoA >= 0.0):
             raise ValueError(f"section {self.name!r}: rhoA must be >= 0 and finite")
-        J = self.inertia
-        if not np.all(np.isfinite(J)) or not np.allclose(J, J.T) or np.linalg.eigvalsh(J).min() < 0:
+        r = np.asarray(self.rhoI, dtype=float)
+        if r.ndim == 0 or r.shape == (3,):  # diag(r, r, 2 r) or diag(r): the entries' signs
+            ok = bool(np.all(np.isfinite(r)) and np.all(r >= 0.0))
+        else:
+            J = self.inertia
+            ok = bool(np.all(np.isfinite(J)) and np.allclose(J, J.T) and np.linalg.eigvalsh(J).min() >= 0)
+        if not ok:
             raise ValueError(f"section {self.name!r}: rhoI must be symmetric positive semi-definite")
 
     @property

@@ -246,6 +246,7 @@ class System:
             base += key.size
         self._first_writers = _first_occurrences(keys)
         self._mass = None
+        self._mass_lu = None  # (mass_matrix, free DOFs, its SuperLU), integrators.initial_accelerations
         # a rotating frame (gebeam.rotating.RotatingFrame) whose inertial forces the dynamic
         # assembly adds (transient runs in the rotating frame, gebeam.rotating.solve_dynamic); None:
         # an inertial frame
@@ -347,7 +348,9 @@ class System:
         one it was built for with the same mesh, supports, prescribed motions and ties: new section
         values, point masses, loads and damping.  For parameter studies: no re-ordering and no
         re-allocation, only the discretisation's values are computed again."""
-        disc = model.discretize()
+        from .mesh import discretize
+
+        disc = discretize(model, share_mesh=True)  # read only: its values are copied into this system's
         old = self.disc
         same = (disc.X.shape == old.X.shape and np.array_equal(disc.X, old.X) and len(disc.groups) == len(old.groups)
                 and all(np.array_equal(a.conn, b.conn) for a, b in zip(disc.groups, old.groups)))
@@ -356,17 +359,26 @@ class System:
         if (model.supports, model.prescribed, model.constraints) != (old.model.supports, old.model.prescribed,
                                                                      old.model.constraints):
             raise ValueError("update_model needs the same supports, prescribed motions and ties")
-        for g, h in zip(old.groups, disc.groups):
-            g.C[:], g.Me[:] = h.C, h.Me
-        old.J_node[:], old.m_node[:], old.rhoA_elem[:] = disc.J_node, disc.m_node, disc.rhoA_elem
-        old.w_node_beam.update(disc.w_node_beam)
+        if disc.node_sets.keys() != old.node_sets.keys() or not all(
+                np.array_equal(v, old.node_sets[k]) for k, v in disc.node_sets.items()):
+            # the supports' and the loads' nodes are found by these names
+            raise ValueError("update_model needs the same node sets")
         pm = disc.point_mass if disc.point_mass is not None else np.zeros(disc.n_nodes)
         if not np.array_equal(np.nonzero(pm)[0], self._point_conn[:, 0]):
             raise ValueError("update_model needs point masses on the same nodes")
+        # the translational mass (and its factorisation, integrators.initial_accelerations) is kept
+        # where the element and point masses are the old ones to the bit (a study of stiffnesses)
+        same_mass = (all(np.array_equal(g.Me, h.Me) for g, h in zip(old.groups, disc.groups))
+                     and np.array_equal(self._point_Me[:, 0, 0], pm[self._point_conn[:, 0]]))
+        for g, h in zip(old.groups, disc.groups):
+            g.C[:], g.Me[:] = h.C, h.Me
+        old.J_node[:], old.m_node[:], old.rhoA_elem[:] = disc.J_node, disc.m_node, disc.rhoA_elem
+        old.w_node_beam.update({k: w.copy() for k, w in disc.w_node_beam.items()})
         self._point_Me[:, 0, 0] = pm[self._point_conn[:, 0]]
         old.point_mass = pm
         old.model = model
-        self._mass = None
+        if not same_mass:
+            self._mass = self._mass_lu = None
         self._bind(model, old)
         return self
 

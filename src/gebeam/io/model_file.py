@@ -81,6 +81,7 @@ import difflib
 import inspect
 import json
 import math
+import pickle
 import re
 import tomllib
 import types
@@ -1329,6 +1330,13 @@ def _validate(data: dict, source: str, check_mesh: bool = True):
         c = _value(ModelFileTable.model_validate(data))
     except ValidationError as e:
         raise ModelFileError(source, _errors(e)) from None
+    return _assemble(c, source, check_mesh)
+
+
+def _assemble(c: dict, source: str, check_mesh: bool = True):
+    """(Model, Analysis) from the validated tables ``c`` (the built values of
+    :class:`ModelFileTable`'s keys): the checks between tables, the memory estimate and, with
+    ``check_mesh``, the checks that need the mesh."""
     ctx = _Context()
     _check_references(c, ctx)
     if ctx.errors:
@@ -1352,6 +1360,10 @@ def _validate(data: dict, source: str, check_mesh: bool = True):
         raise ModelFileError(source, ctx.errors)
     return model, c["analysis"]
 
+
+#: the top-level keys that :class:`ModelTemplate` validates one by one (``$schema`` and
+#: ``schema_version`` are checked with the whole document)
+_FIELDS = frozenset(ModelFileTable.model_fields) - {"schema_", "schema_version"}
 
 #: the top-level tables :func:`_check_mesh` reads (through the mesh, the node sets, the supports
 #: and the prescribed motions): a variant that changes none of them passes it if its base did
@@ -1380,12 +1392,38 @@ class ModelTemplate:
         data = _parse(text, source)
         self.data = apply_overrides(data, list(overrides), source) if overrides else data
         _validate(copy.deepcopy(self.data), source)  # raises for the template itself
+        # the validated top-level keys (their built values), pickled: each variant unpickles objects
+        # of its own (the solver and run_case set attributes of an Analysis), re-validates the keys
+        # its overrides touch and keeps the others
+        try:
+            table = ModelFileTable.model_validate(copy.deepcopy(self.data))
+            fields = {k: getattr(table, k) for k in ModelFileTable.model_fields}
+            self._fields = pickle.dumps(fields, protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception:  # noqa: BLE001 - something unpicklable (a formula?): every variant is validated whole
+            self._fields = None
 
     def variant(self, overrides):
         """(Model, Analysis) of the template with ``overrides`` (``"key.path=value"``) applied."""
-        data = apply_overrides(self.data, list(overrides), self.source)  # a copy
         touched = {ov.partition("=")[0].strip().split(".")[0].split("[")[0] for ov in overrides}
-        return _validate(data, self.source, check_mesh=bool(touched & MESH_TABLES))
+        # a copy of the document: the touched top-level values copied whole, the others shared
+        # (read only: validation does not change its input)
+        data = {k: copy.deepcopy(v) if k in touched else v for k, v in self.data.items()}
+        data = _apply_overrides(data, list(overrides), self.source)
+        check_mesh = bool(touched & MESH_TABLES)
+        if self._fields is None or not touched <= _FIELDS:  # the version, an unknown key: the full check
+            return _validate(data, self.source, check_mesh=check_mesh)
+        # Only the touched top-level keys are validated again: pydantic validates each key of a table
+        # on its own (ModelFileTable has no validator that reads two keys; its model validator, which
+        # builds the table's value, runs again after the assignment), so the others' values are the
+        # template's, which passed.  A key that fails is reported by the full validation, whose
+        # message (all of the document's errors) is then the same as loads_model's.
+        table = ModelFileTable.model_construct(**pickle.loads(self._fields))
+        try:
+            for k in sorted(touched):
+                ModelFileTable.__pydantic_validator__.validate_assignment(table, k, data[k])
+        except ValidationError:
+            return _validate(data, self.source, check_mesh=check_mesh)
+        return _assemble(table.build(), self.source, check_mesh=check_mesh)
 
 
 def _check_references(c, ctx):
@@ -1569,7 +1607,11 @@ def apply_overrides(data: dict, overrides: list[str], source: str = "<string>") 
     ...                 ["analysis.integrator=generalized_alpha", "analysis.integrator_parameters.rho_inf=0.5"])
     {'analysis': {'integrator': 'generalized_alpha', 'integrator_parameters': {'rho_inf': 0.5}}}
     """
-    data = copy.deepcopy(data)
+    return _apply_overrides(copy.deepcopy(data), overrides, source)
+
+
+def _apply_overrides(data: dict, overrides: list[str], source: str) -> dict:
+    """:func:`apply_overrides` in place: what an override's path leads through is changed."""
     for ov in overrides:
         key, _, text = ov.partition("=")
         if key.strip() == "analysis.integrator" and isinstance(data.get("analysis"), dict):

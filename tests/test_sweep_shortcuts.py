@@ -1,0 +1,260 @@
+"""The shortcuts a parameter study's case takes, each proven equivalent to the full path it skips:
+
+* ``ModelTemplate.variant`` re-validates only the top-level keys a case's overrides touch: the same
+  Model and Analysis as ``loads_model`` with every ``--set`` value, field by field, for every kind of
+  parameter a study can have, or the same error message (all of the document's errors);
+* ``Section``'s checks of a diagonal stiffness / inertia read the entries' signs instead of calling
+  the eigensolver: the same sections accepted, the same messages, on the edge values;
+* ``System.update_model`` keeps the translational mass and ``initial_accelerations`` its SuperLU
+  factors where the masses do not change: the accelerations equal a fresh System's to the bit;
+* the embedded LocalCluster's Dask settings (``parameter_sweep.local_cluster``) reach the scheduler
+  and the worker processes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import gebeam as gb
+from gebeam.examples import EXAMPLES
+from gebeam.io import model_file as mf
+from gebeam.io.model_file import ModelFileError, ModelTemplate, loads_model
+from gebeam.section import Section
+from gebeam.system import System
+
+P1 = EXAMPLES["p1_damped_cantilever"].cases[0].model_file
+P4 = EXAMPLES["p4_flying_beam"].cases[0].model_file
+
+# every kind of value a study sets: a section's scalars, its inertia as a number, 3 numbers or a
+# matrix, a full stiffness C, a load's vector entry and amplitude, the time step, the integrator and
+# its parameters, the output, Newton, the mass lumping, damping, an initial velocity, a whole table
+VARIANTS = [
+    (P4, ["sections.spaghetti.EI1=250.0", "sections.spaghetti.EI2=250.0"]),
+    (P4, ["sections.spaghetti.rhoI=3.0"]),
+    (P4, ["sections.spaghetti.rhoI=[1.0, 2.0, 3.0]"]),
+    (P4, ["sections.spaghetti.rhoI=[[10.0, 1.0, 0.0], [1.0, 10.0, 0.0], [0.0, 0.0, 20.0]]"]),
+    (P4, ["sections.spaghetti.C=[[1e4,0,0,0,0,0],[0,1e4,0,0,0,0],[0,0,1e4,0,0,0],[0,0,0,500.0,0,0],"
+          "[0,0,0,0,500.0,0],[0,0,0,0,0,500.0]]"]),
+    (P4, ["loads[0].force[0]=4.0", "loads[0].amplitude.t1=1.5", "analysis.dt=0.05"]),
+    (P4, ["loads[0].amplitude={type = \"expression\", formula = \"A * (t < T)\", parameters = {A = 1.0, T = 2.0}}"]),
+    (P4, ["analysis.integrator=generalized_alpha", "analysis.integrator_parameters.rho_inf=0.5", "output.every=2"]),
+    (P4, ["analysis.newton.max_iter=7", "analysis.t_end=0.3", "lumped_mass=true"]),
+    (P4, ["initial_velocity=[{nodes = \"all\", v = [0.0, 1.0, 0.0]}]"]),
+    (P4, ["beams[0].n_elements=4"]),  # a mesh table: the mesh checks again
+    (P4, []),
+    (P1, ["damping[0].mu=0.5", "sections.flexible.rhoA=2.0"]),
+    (P1, ["supports[0].dofs=[\"ux\", \"uy\"]"]),
+]
+# values the model rejects: one error, several errors in two tables (the full validation's
+# message lists them all), an unknown key, an unknown top-level key, the schema version
+BAD = [
+    (P4, ["sections.spaghetti.EI1=-1.0"]),
+    (P4, ["analysis.dt=0.0", "sections.spaghetti.GJ=0.0"]),
+    (P4, ["sections.spaghetti.rhoI=-1.0"]),
+    (P4, ["sections.spaghetti.rhoI=[[1.0, 2.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]"]),
+    (P4, ["sections.spaghetti.EII1=3.0"]),
+    (P4, ["loads[0].nodes=\"beam.tip\""]),  # a reference between tables
+    (P4, ["loads[0].amplitude.t0=3.0"]),  # t1 < t0: a check of two keys of one table
+    (P4, ["solver.dt=0.1"]),
+    (P4, ["schema_version=2"]),
+    (P1, ["damping[0].kind=\"viscous\""]),
+]
+FIXED = ["analysis.t_end=0.6"]
+
+
+def _counting(monkeypatch):
+    calls = []
+    real = mf.ModelFileTable.model_validate
+
+    def counted(*a, **k):
+        calls.append(1)
+        return real(*a, **k)
+
+    monkeypatch.setattr(mf.ModelFileTable, "model_validate", counted)
+    return calls
+
+
+@pytest.mark.parametrize("path, sets", VARIANTS)
+def test_a_variant_equals_the_full_validation_field_by_field(path, sets, monkeypatch):
+    """The variant's Model and Analysis are loads_model's (their reprs hold every value, floats by
+    repr, to the bit), and no whole document was validated for it (the shortcut did run)."""
+    text = path.read_text()
+    template = ModelTemplate(text, path.name, FIXED)
+    full = loads_model(text, path.name, FIXED + sets)
+    calls = _counting(monkeypatch)
+    fast = template.variant(sets)
+    assert calls == []  # only the touched keys were validated
+    assert repr(fast) == repr(full)
+    for a, b in zip(fast, full):  # and field by field (dataclasses' equality, arrays by value)
+        for f in a.__dataclass_fields__:
+            assert repr(getattr(a, f)) == repr(getattr(b, f)), f
+
+
+@pytest.mark.parametrize("path, sets", BAD)
+def test_a_bad_variant_fails_with_the_full_validations_message(path, sets):
+    text = path.read_text()
+    template = ModelTemplate(text, path.name, FIXED)
+    with pytest.raises(ModelFileError) as full:
+        loads_model(text, path.name, FIXED + sets)
+    with pytest.raises(ModelFileError) as fast:
+        template.variant(sets)
+    assert str(fast.value) == str(full.value)
+
+
+def test_variants_share_no_object_with_the_template_or_each_other():
+    """run_case and the solver set attributes of a case's Analysis (sections = False) and a Model
+    holds lists: a variant's objects are its own, so what one case changes never reaches the next."""
+    text = P4.read_text()
+    template = ModelTemplate(text, P4.name, FIXED)
+    m1, a1 = template.variant(["sections.spaghetti.EI1=300.0"])
+    a1.sections, a1.output_every, a1.dt = False, 7, 1.0
+    m1.loads.append("spoiled")
+    m1.beams[0].n_elements = 99
+    m2, a2 = template.variant(["sections.spaghetti.EI1=300.0"])
+    assert repr((m2, a2)) == repr(loads_model(text, P4.name, FIXED + ["sections.spaghetti.EI1=300.0"]))
+    for x, y in ((m1, m2), (a1, a2), (m1.beams[0], m2.beams[0]), (m1.loads, m2.loads), (a1.integrator, a2.integrator)):
+        assert x is not y
+
+
+# ---- Section: the checks of a diagonal stiffness and inertia ----------------------------------
+def _old_section_checks(s: Section):
+    """Section.__post_init__'s checks as they were (the eigensolver on every matrix): the message or None."""
+    C = s.C
+    if not np.all(np.isfinite(C)):
+        return f"section {s.name!r}: stiffness must be finite"
+    if not np.allclose(C, C.T, rtol=1e-12, atol=0.0):
+        return f"section {s.name!r}: stiffness matrix C must be symmetric"
+    if np.linalg.eigvalsh(C).min() <= 0.0:
+        return (f"section {s.name!r}: stiffness must be positive definite "
+                "(EA, GA1, GA2, EI1, EI2 and GJ all > 0)")
+    if not (np.isfinite(s.rhoA) and s.rhoA >= 0.0):
+        return f"section {s.name!r}: rhoA must be >= 0 and finite"
+    J = s.inertia
+    if not np.all(np.isfinite(J)) or not np.allclose(J, J.T) or np.linalg.eigvalsh(J).min() < 0:
+        return f"section {s.name!r}: rhoI must be symmetric positive semi-definite"
+    return None
+
+
+def test_section_checks_accept_and_reject_what_the_eigensolver_did():
+    """Random and edge values (zero, -0.0, tiny of either sign, NaN, inf, huge): the same sections
+    accepted and the same message for each rejected one, for the six scalars and rhoI as a number or
+    three numbers (the diagonal shortcut) and as a matrix (the eigensolver).  The values span 1e-100
+    to 1e100: LAPACK's eigvalsh scales a matrix whose norm exceeds about 6.7e145 (dsyev's rmax,
+    sqrt(1 / (safmin / eps))) and then loses entries 1e-162 times smaller (the next test)."""
+    rng = np.random.default_rng(19)
+    edge = [1.0, 0.0, -0.0, 1e-100, -1e-100, math.nan, math.inf, -math.inf, 1e100, -1.0, 2.5e-12]
+    checked = rejected = 0
+    for trial in range(600):
+        pick = (lambda: float(rng.choice(edge))) if trial % 2 else (lambda: float(rng.lognormal(0.0, 3.0)))
+        stiff = {k: pick() if rng.random() < 0.3 else float(rng.lognormal(5.0, 2.0))
+                 for k in ("EA", "GA1", "GA2", "EI1", "EI2", "GJ")}
+        kind = trial % 3
+        rhoI = pick() if kind == 0 else tuple(pick() for _ in range(3)) if kind == 1 else \
+            tuple(tuple(row) for row in np.diag([pick(), pick(), pick()]) + (trial % 5 == 0) * np.eye(3)[::-1])
+        rhoA = pick() if rng.random() < 0.2 else 1.0
+        kw = dict(stiff, rhoA=rhoA, rhoI=rhoI, name="s")
+        try:
+            Section(**kw)
+            new = None
+        except ValueError as e:
+            new = str(e)
+        # the old checks on the same values, bypassing __post_init__
+        obj = object.__new__(Section)
+        for k, v in dict(kw, C_full=None).items():
+            object.__setattr__(obj, k, v)
+        assert new == _old_section_checks(obj), kw
+        checked += 1
+        rejected += new is not None
+    assert rejected > 100 and checked - rejected > 100  # both outcomes exercised
+
+
+def test_the_diagonal_check_is_exact_where_the_eigensolver_underflows():
+    """The one difference: a diagonal stiffness spanning more than LAPACK's range (5e-324 and 1e300)
+    is positive definite, and is now accepted; the eigensolver scaled the 5e-324 to 0 and rejected it."""
+    stiff = dict(EA=1.0, GA1=5e-324, GA2=1e300, EI1=1.0, EI2=1.0, GJ=1.0)
+    assert np.linalg.eigvalsh(np.diag(list(stiff.values()))).min() == 0.0
+    s = Section(**stiff, rhoA=1.0, rhoI=1.0)
+    assert s.C.diagonal().min() == 5e-324 > 0.0
+
+
+def test_a_full_stiffness_matrix_is_still_checked_by_the_eigensolver():
+    C = np.diag([1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+    C[0, 1] = C[1, 0] = 2.0  # symmetric, eigenvalues 3 and -1: indefinite with positive diagonal
+    with pytest.raises(ValueError, match="positive definite"):
+        Section(C_full=C.tolist(), rhoA=1.0, rhoI=1.0, name="c")
+    C[0, 1] = C[1, 0] = 0.5
+    Section(C_full=C.tolist(), rhoA=1.0, rhoI=1.0, name="c")
+    C[1, 0] = 0.4
+    with pytest.raises(ValueError, match="symmetric"):
+        Section(C_full=C.tolist(), rhoA=1.0, rhoI=1.0, name="c")
+
+
+# ---- the mass and its factorisation kept between cases -----------------------------------------
+def _initial_accelerations(system, model):
+    from gebeam.solver import _apply_initial
+
+    state = system.initial_state()
+    _apply_initial(system, state, model)
+    gb.integrators.Newmark().initial_accelerations(system, state)
+    return state.a.copy(), state.A.copy()
+
+
+@pytest.mark.parametrize("path, sets, mass_kept", [
+    (P4, ["sections.spaghetti.EI1=250.0", "loads[0].force[0]=3.0"], True),  # the mass is the base's
+    (P4, ["sections.spaghetti.rhoA=2.0"], False),  # a new mass: factorised again
+    (P1, ["sections.flexible.EI1=900.0", "damping[0].mu=0.7"], True),  # supports, damping, a hat load
+    (P1, ["lumped_mass=true"], False),
+])
+def test_initial_accelerations_with_the_kept_mass_equal_a_fresh_systems(path, sets, mass_kept):
+    """update_model keeps the mass matrix (and initial_accelerations its SuperLU) exactly when the
+    element and point masses are the base's to the bit: the accelerations equal those of a System
+    built fresh for the variant, to the bit (the same factors of the same matrix, the same solve)."""
+    text = path.read_text()
+    base, _ = loads_model(text, path.name)
+    model, _ = loads_model(text, path.name, sets)
+    system = System(base.discretize())
+    _initial_accelerations(system, base)
+    M, lu = system.mass_matrix, system._mass_lu
+    assert lu is not None
+    system.update_model(model)
+    a, A = _initial_accelerations(system, model)
+    assert (system.mass_matrix is M) == mass_kept and (system._mass_lu[2] is lu[2]) == mass_kept
+    fresh = System(model.discretize())
+    a0, A0 = _initial_accelerations(fresh, model)
+    assert a.tobytes() == a0.tobytes() and A.tobytes() == A0.tobytes()
+    assert (fresh.mass_matrix != system.mass_matrix).nnz == 0
+
+
+def test_update_model_refuses_moved_node_sets():
+    """The supports and loads find their nodes by the node sets' names: a variant whose node set
+    holds other nodes gets a new System (the sweep's fallback), not the old nodes."""
+    text = P4.read_text().replace('nodes = "beam.start"', 'nodes = "tip"') + \
+        '\n[[node_sets]]\nname = "tip"\nnear = [[6.0, 0.0, 0.0]]\n'
+    base, _ = loads_model(text, "p4.toml")
+    moved, _ = loads_model(text, "p4.toml", ["node_sets[0].near=[[0.0, 8.0, 0.0]]"])
+    system = System(base.discretize())
+    with pytest.raises(ValueError, match="update_model needs the same node sets"):
+        system.update_model(moved)
+
+
+# ---- the embedded cluster's settings -----------------------------------------------------------
+def test_local_cluster_settings_reach_the_scheduler_and_the_workers():
+    """A real LocalCluster of 2 worker processes: the workers' profiler is off and their memory
+    watched every second, the scheduler steals no work (the sweep keeps two tasks per worker in
+    flight itself)."""
+    pytest.importorskip("distributed")
+    import dask
+    from distributed import Client
+
+    from gebeam.parameter_sweep import CLUSTER_CONFIG, local_cluster
+
+    with local_cluster(2) as cluster, Client(cluster) as client:
+        got = client.run(lambda: (dask.config.get("distributed.worker.profile.enabled"),
+                                  dask.config.get("distributed.worker.memory.monitor-interval")))
+        assert len(got) == 2 and set(got.values()) == {(False, "1s")}
+        assert not client.run_on_scheduler(lambda dask_scheduler: "stealing" in dask_scheduler.extensions)
+    assert dask.config.get("distributed.worker.profile.enabled") is True  # this process' settings untouched
+    assert CLUSTER_CONFIG["distributed.scheduler.work-stealing"] is False
