@@ -7,12 +7,15 @@ t_end = 1.0 (10 steps); with T(k) the wall time per case of k steps, one step co
 and the overhead is T(1) minus one step, in wall time and in this process' CPU time (less sensitive
 to the machine's other jobs): what the case costs that is not stepping (T per case from the
 difference of sweeps of n and n / 3 cases, which removes the sweep's own fixed costs: study, store).  Measured in fresh
-processes for this tree and for the code before this work (commit 1300db2, a worktree given by
-``--before``), alternated, best of ``--rounds``.
+processes for this tree and for the code before (a worktree given by ``--before``), alternated, best
+of ``--rounds``.
 
-Parallel efficiency: N full P4 cases (t_end = 15, 150 steps) serially in one process (workers=0)
-against a LocalCluster of 2 worker processes (started and warmed up before the clock starts):
-efficiency = T_serial / (2 T_2).  The machine is shared: the load average is reported.
+Rates and parallel efficiency (issue 19's definition, as benchmarks/sweeps.py): N full P4 cases
+(t_end = 15, 150 steps; ``--cases``, 300) through LocalClusters of 1 and 2 worker processes, each
+the one ``gebeam sweep`` starts in that tree, started and warmed up before the clock starts:
+efficiency = rate(2) / (2 rate(1)); with the CPU time per case of the sweep's own process and of the
+workers.  Fresh processes per tree, alternated, best of ``--rounds``.  The machine is shared: the load
+average is reported.
 Nothing here asserts a time; the numbers go to ``benchmarks/results-sweep-overhead.json``.
 """
 
@@ -89,83 +92,209 @@ def child(n: int) -> dict:
     return r
 
 
-def _run_child(src: Path, n: int) -> dict:
+def parts(reps: int = 200) -> dict:
+    """In this process: the CPU time per call (best of 5 repetitions of ``reps`` calls) of each part
+    of a P4 case besides its steps, on consecutive cases of an EI study (the way a worker runs them):
+    the case's model (``ModelTemplate.variant``), ``System.update_model``, the initial accelerations,
+    and the whole case (``study.run_case``, 1 step) less its compiled loop."""
+    from gebeam import study as S
+    from gebeam.compiled import kernels_step
+    from gebeam.integrators import Newmark
+    from gebeam.io.model_file import ModelTemplate
+    from gebeam.solver import _apply_initial
+    from gebeam.system import System
+
+    base = _study(Path(tempfile.mkdtemp()), reps, 0.1)
+    st = S.load_study(base)
+    ovs = [st.case_overrides(c) for c in range(reps)]
+    text, source = st.model_text, st.model_source
+    template = ModelTemplate(text, source, list(st.fixed))
+    models = [template.variant(ov)[0] for ov in ovs]
+    system = System(models[0].discretize())
+
+    def best(f):
+        f(0)
+        b = float("inf")
+        for _ in range(5):
+            c0 = time.process_time()
+            for i in range(reps):
+                f(i)
+            b = min(b, (time.process_time() - c0) / reps)
+        return 1e3 * b
+
+    def accelerations(i):
+        system.update_model(models[i])
+        state = system.initial_state()
+        _apply_initial(system, state, models[i])
+        Newmark().initial_accelerations(system, state)
+
+    out = {"variant_ms": best(lambda i: template.variant(ovs[i])),
+           "update_model_ms": best(lambda i: system.update_model(models[i]))}
+    out["initial_accelerations_ms"] = best(accelerations) - out["update_model_ms"]
+    loop = [0.0]
+    real = kernels_step.newmark_march
+
+    def timed(*a):
+        c0 = time.process_time()
+        r = real(*a)
+        loop[0] += time.process_time() - c0
+        return r
+
+    kernels_step.newmark_march = timed
+    try:
+        parts_ = st.parts
+        case = best(lambda i: S.run_case(parts_, ovs[i]))
+        loop[0] = 0.0
+        for i in range(reps):
+            S.run_case(parts_, ovs[i])
+        out["case_1_step_ms"], out["loop_1_step_ms"] = case, 1e3 * loop[0] / reps
+    finally:
+        kernels_step.newmark_march = real
+    out["case_besides_loop_ms"] = out["case_1_step_ms"] - out["loop_1_step_ms"]
+    out["rest_ms"] = out["case_besides_loop_ms"] - out["variant_ms"] - out["update_model_ms"] - \
+        out["initial_accelerations_ms"]
+    return out
+
+
+def _cluster(k: int):
+    """The LocalCluster ``gebeam sweep`` starts in the tree being measured
+    (``parameter_sweep.local_cluster``), or, in a tree without one, the one it started there."""
+    import logging
+
+    from gebeam import parameter_sweep
+
+    if hasattr(parameter_sweep, "local_cluster"):
+        return parameter_sweep.local_cluster(k)
+    from distributed import LocalCluster
+
+    return LocalCluster(n_workers=k, threads_per_worker=1, processes=True, dashboard_address=":0",
+                        silence_logs=logging.ERROR, env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+                                                         "MKL_NUM_THREADS": "1"})
+
+
+def rates(n: int) -> dict:
+    """In this process: N full P4 cases (150 steps) through LocalClusters of 1 and 2 worker
+    processes (each started and warmed up by a sweep of its own before the clock starts), the rate,
+    the parallel efficiency rate(2) / (2 rate(1)), and the CPU time per case of this process (the
+    client, the scheduler, the nannies, the store's writes: with 2 workers on 2 cores, taken from a
+    worker) and of each worker process."""
+    import psutil
+    from distributed import Client
+
+    import gebeam as gb
+
+    def cpu(p):
+        t = p.cpu_times()
+        return t.user + t.system
+
+    me = psutil.Process()
+    out = {"cases": n}
+    with tempfile.TemporaryDirectory() as d:
+        d = Path(d)
+        warm, s = _study(d, 4, 1.0), _study(d, n, 15.0)
+        for k in (1, 2):
+            with _cluster(k) as c, Client(c) as client:
+                gb.sweep(warm, d / "warm.zarr", client=client, overwrite=True)  # imports, kernels loaded
+                kids = [p for p in me.children(recursive=True) if p.pid in set(client.run(os.getpid).values())]
+                k0, m0, load0 = [cpu(p) for p in kids], cpu(me), os.getloadavg()[0]
+                t0 = time.perf_counter()
+                rep = gb.sweep(s, d / f"s{k}.zarr", client=client, overwrite=True)
+                wall = time.perf_counter() - t0
+                main_cpu, worker_cpu = cpu(me) - m0, [cpu(p) - a for p, a in zip(kids, k0)]
+                sec = rep.dataset["seconds"].values
+            out[k] = {"wall": wall, "rate": n / wall, "tasks": rep.tasks, "completed": rep.completed,
+                      "main_cpu_per_case_ms": 1e3 * main_cpu / n, "main_cpu_share": main_cpu / wall,
+                      "worker_cpu_per_case_ms": 1e3 * sum(worker_cpu) / n,
+                      "busy": float(sec.sum()) / (k * wall), "load_average": [load0, os.getloadavg()[0]]}
+    out["efficiency"] = out[2]["rate"] / (2 * out[1]["rate"])
+    return out
+
+
+def _run(src: Path, *args) -> dict:
     env = dict(os.environ, PYTHONPATH=str(src), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
-    p = subprocess.run([sys.executable, "-m", "benchmarks.sweep_overhead", "--child", str(n)], cwd=ROOT, env=env,
+    p = subprocess.run([sys.executable, "-m", "benchmarks.sweep_overhead", *args], cwd=ROOT, env=env,
                        capture_output=True, text=True, timeout=1800)
     if p.returncode:
         raise RuntimeError(p.stderr[-2000:])
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
-def efficiency(n: int) -> dict:
-    """N full P4 cases serially in this process against a warmed 2-worker LocalCluster."""
-    import logging
-
-    from distributed import Client, LocalCluster
-
-    import gebeam as gb
-
-    with tempfile.TemporaryDirectory() as d:
-        d = Path(d)
-        warm, s = _study(d, 4, 1.0), _study(d, n, 15.0)
-        gb.sweep(warm, d / "w0.zarr", workers=0)
-        r = {"cases": n, "load_average_start": os.getloadavg()}
-        t0 = time.perf_counter()
-        gb.sweep(s, d / "serial.zarr", workers=0)
-        r["serial_s"] = time.perf_counter() - t0
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                          silence_logs=logging.ERROR, env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}) as c, \
-                Client(c) as client:
-            gb.sweep(warm, d / "w2.zarr", client=client)
-            t0 = time.perf_counter()
-            gb.sweep(s, d / "two.zarr", client=client)
-            r["two_workers_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        gb.sweep(s, d / "serial2.zarr", workers=0)  # again after: the machine's load moves
-        r["serial_after_s"] = time.perf_counter() - t0
-        r["load_average_end"] = os.getloadavg()
-    serial = min(r["serial_s"], r["serial_after_s"])
-    r.update(serial_rate=n / serial, two_workers_rate=n / r["two_workers_s"],
-             efficiency=serial / (2 * r["two_workers_s"]))
-    return r
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.sweep_overhead", description=__doc__.split("\n")[0])
     ap.add_argument("--child", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--rates-child", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--parts-child", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--quick", action="store_true", help="small sizes (checks that it runs)")
-    ap.add_argument("--before", default="/tmp/wt-before", help="a worktree of the code before (commit 1300db2)")
-    ap.add_argument("--rounds", type=int, default=2, help="alternated rounds of before / after")
+    ap.add_argument("--before", help="a worktree of the code before (its src is put on PYTHONPATH); required")
+    ap.add_argument("--rounds", type=int, default=3, help="alternated rounds of before / after")
+    ap.add_argument("--cases", type=int, default=300, help="full P4 cases per rate measurement")
     ap.add_argument("--json", default=str(HERE / "results-sweep-overhead.json"))
     args = ap.parse_args(argv)
     if args.child:
         print(json.dumps(child(args.child)))
         return 0
-    n = 8 if args.quick else 60
+    if args.parts_child:
+        print(json.dumps(parts(args.parts_child)))
+        return 0
+    if args.rates_child:
+        print(json.dumps(rates(args.rates_child), default=float))
+        return 0
+    if not args.before:
+        ap.error("--before PATH (a worktree of the code to compare with) is required")
+    n, nr = (8, 8) if args.quick else (60, args.cases)
     trees = {"before": Path(args.before) / "src", "after": ROOT / "src"}
     runs = {k: [] for k in trees}
+    rate_runs = {k: [] for k in trees}
+    part_runs = {k: [] for k in trees}
     load0 = os.getloadavg()
     for _ in range(1 if args.quick else args.rounds):
-        for k, src in trees.items():
-            runs[k].append(_run_child(src, n))
+        for k, src in trees.items():  # alternated: the machine's load moves
+            runs[k].append(_run(src, "--child", str(n)))
+            part_runs[k].append(_run(src, "--parts-child", str(40 if args.quick else 200)))
+            rate_runs[k].append(_run(src, "--rates-child", str(nr)))
     best = {k: {c: min((r[c] for r in v), key=lambda x: x["overhead_ms"]) for c in ("cpu", "wall")}
             for k, v in runs.items()}
-    sys.path.insert(0, str(ROOT / "src"))
-    eff = efficiency(8 if args.quick else 40)
-    r = {"quick": args.quick, "cpu_count": os.cpu_count(), "load_average_start": load0, "cases": n,
-         "overhead": best, "all_rounds": runs, "efficiency": eff}
+    # the best rate of each tree and worker count over the rounds (the machine's other jobs only slow a run)
+    best_rates = {}
+    for k, v in rate_runs.items():
+        b = {w: max((r[w] for r in v), key=lambda x: x["rate"]) for w in ("1", "2")}
+        b["efficiency"] = b["2"]["rate"] / (2 * b["1"]["rate"])
+        b["efficiency_per_round"] = [r["efficiency"] for r in v]
+        best_rates[k] = b
+    r = {"quick": args.quick, "cpu_count": os.cpu_count(), "load_average_start": load0,
+         "load_average_end": os.getloadavg(), "cases": n, "rate_cases": nr, "overhead": best, "all_rounds": runs,
+         "rates": best_rates, "all_rate_rounds": rate_runs,
+         "parts": {k: {p: min(r[p] for r in v) for p in v[0]} for k, v in part_runs.items()},
+         "all_part_rounds": part_runs}
     Path(args.json).write_text(json.dumps(r, indent=1, default=float))
-    print(f"P4 through gb.sweep(workers=0), {n} cases; load average {load0[0]:.1f} at the start\n")
+    print(f"P4 through gb.sweep(workers=0), {n} cases; load average {load0[0]:.1f} at the start, "
+          f"{r['load_average_end'][0]:.1f} at the end\n")
     print("| code | clock | ms per case, 1 step | ms per case, 10 steps | ms per step | overhead ms per case |")
     print("|---|---|---|---|---|---|")
     for k, b in best.items():
         for c, x in b.items():
             print(f"| {k} | {c} | {x['per_case_1_step_ms']:.2f} | {x['per_case_10_steps_ms']:.2f} | "
                   f"{x['per_step_ms']:.2f} | {x['overhead_ms']:.2f} |")
-    print(f"\nparallel efficiency, {eff['cases']} P4 cases of 150 steps: serial {eff['serial_rate']:.1f} cases/s, "
-          f"2 workers {eff['two_workers_rate']:.1f} cases/s: {100 * eff['efficiency']:.0f}%; load average "
-          f"{eff['load_average_start'][0]:.1f} -> {eff['load_average_end'][0]:.1f}")
+    print("\nCPU ms per P4 case (1 step) besides its compiled loop, by part, best of the rounds\n")
+    names = [("variant_ms", "the case's model (ModelTemplate.variant)"), ("update_model_ms", "System.update_model"),
+             ("initial_accelerations_ms", "initial accelerations"), ("rest_ms", "the rest (run set-up, recorder, "
+                                                                    "outputs, result)"),
+             ("case_besides_loop_ms", "the case besides its loop"), ("loop_1_step_ms", "the compiled loop, 1 step")]
+    print("| part | before | after |\n|---|---|---|")
+    for key, label in names:
+        print(f"| {label} | {r['parts']['before'][key]:.3f} | {r['parts']['after'][key]:.3f} |")
+    print(f"\n{nr} P4 cases of 150 steps through LocalClusters, best of {len(rate_runs['after'])} alternated rounds\n")
+    print("| code | workers | cases/s | tasks | this process' CPU ms per case (share of a core) | workers' CPU ms "
+          "per case | time in cases | load average |")
+    print("|---|---|---|---|---|---|---|---|")
+    for k, b in best_rates.items():
+        for w in ("1", "2"):
+            x = b[w]
+            print(f"| {k} | {w} | {x['rate']:.1f} | {x['tasks']} | {x['main_cpu_per_case_ms']:.2f} "
+                  f"({100 * x['main_cpu_share']:.1f}%) | {x['worker_cpu_per_case_ms']:.2f} | {100 * x['busy']:.0f}% | "
+                  f"{x['load_average'][0]:.1f} to {x['load_average'][1]:.1f} |")
+        print(f"| {k} | efficiency | {100 * b['efficiency']:.0f}% (rounds: "
+              f"{', '.join(f'{100 * e:.0f}%' for e in b['efficiency_per_round'])}) | | | | | |")
     return 0
 
 
