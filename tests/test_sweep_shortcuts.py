@@ -27,6 +27,8 @@ from gebeam.system import System
 
 P1 = EXAMPLES["p1_damped_cantilever"].cases[0].model_file
 P4 = EXAMPLES["p4_flying_beam"].cases[0].model_file
+LEE = EXAMPLES["lees_frame"].cases[0].model_file  # node sets, an arc-length path analysis
+SPIN = EXAMPLES["spin_up"].cases[0].model_file  # a prescribed rotation given by a formula
 
 # every kind of value a study sets: a section's scalars, its inertia as a number, 3 numbers or a
 # matrix, a full stiffness C, a load's vector entry and amplitude, the time step, the integrator and
@@ -47,6 +49,8 @@ VARIANTS = [
     (P4, []),
     (P1, ["damping[0].mu=0.5", "sections.flexible.rhoA=2.0"]),
     (P1, ["supports[0].dofs=[\"ux\", \"uy\"]"]),
+    (LEE, ["sections.lee.EI1=2.0e6", "analysis.path.max_steps=7"]),
+    (SPIN, ["prescribed[0].amplitude.parameters.W=3.0", "sections.kane.rhoA=2.0"]),
 ]
 # values the model rejects: one error, several errors in two tables (the full validation's
 # message lists them all), an unknown key, an unknown top-level key, the schema version
@@ -102,6 +106,30 @@ def test_a_bad_variant_fails_with_the_full_validations_message(path, sets):
     with pytest.raises(ModelFileError) as fast:
         template.variant(sets)
     assert str(fast.value) == str(full.value)
+
+
+def test_a_base_model_with_a_formula_takes_the_shortcut_too(monkeypatch):
+    """An Expression amplitude pickles as its text (compiled again): a template whose base has one
+    keeps its values like any other, and its variants equal the full load."""
+    import pickle
+
+    from gebeam.amplitudes import Expression
+
+    e = Expression("A * sin(omega * t) if t < T else 0", {"A": 2.0, "omega": 3.0, "T": 5.0})
+    e2 = pickle.loads(pickle.dumps(e))
+    t = np.linspace(0.0, 6.0, 61)
+    assert e2 == e and e2(t).tobytes() == e(t).tobytes()
+    text = P4.read_text().replace('amplitude = {type = "rectangular", t1 = 2.5, value = 1.0, t0 = 0.0}',
+                                  'amplitude = {type = "expression", formula = "A * (t <= T)", '
+                                  'parameters = {A = 1.0, T = 2.5}}')
+    template = ModelTemplate(text, "p4.toml", FIXED)
+    assert template._fields is not None
+    sets = ["sections.spaghetti.EI1=250.0"]
+    full = loads_model(text, "p4.toml", FIXED + sets)
+    calls = _counting(monkeypatch)
+    fast = template.variant(sets)
+    assert calls == [] and repr(fast) == repr(full)
+    assert fast[0].loads[0].amplitude(2.0) == full[0].loads[0].amplitude(2.0) == 1.0
 
 
 def test_variants_share_no_object_with_the_template_or_each_other():

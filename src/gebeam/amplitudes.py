@@ -179,6 +179,9 @@ class Expression(Amplitude):
     def __hash__(self):
         return hash((self.formula, tuple(sorted(self.parameters.items()))))
 
+    def __reduce__(self):  # pickled as its text (the compiled function is not picklable): compiled again
+        return type(self), (self.formula, dict(self.parameters))
+
 
 @dataclass(frozen=True)
 class Function(Amplitude):
