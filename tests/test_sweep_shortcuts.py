@@ -271,8 +271,7 @@ def test_update_model_refuses_moved_node_sets():
 # ---- the embedded cluster's settings -----------------------------------------------------------
 def test_local_cluster_settings_reach_the_scheduler_and_the_workers():
     """A real LocalCluster of 2 worker processes: the workers' profiler is off and their memory
-    watched every second, the scheduler steals no work (the sweep keeps two tasks per worker in
-    flight itself)."""
+    watched every second, the scheduler's event loop ticks every second (Dask's default: 20 ms)."""
     pytest.importorskip("distributed")
     import dask
     from distributed import Client
@@ -283,6 +282,6 @@ def test_local_cluster_settings_reach_the_scheduler_and_the_workers():
         got = client.run(lambda: (dask.config.get("distributed.worker.profile.enabled"),
                                   dask.config.get("distributed.worker.memory.monitor-interval")))
         assert len(got) == 2 and set(got.values()) == {(False, "1s")}
-        assert not client.run_on_scheduler(lambda dask_scheduler: "stealing" in dask_scheduler.extensions)
+        assert client.run_on_scheduler(lambda dask_scheduler: dask_scheduler._tick_interval) == 1.0
     assert dask.config.get("distributed.worker.profile.enabled") is True  # this process' settings untouched
-    assert CLUSTER_CONFIG["distributed.scheduler.work-stealing"] is False
+    assert CLUSTER_CONFIG["distributed.admin.tick.interval"] == "1s"

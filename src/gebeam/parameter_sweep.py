@@ -51,13 +51,12 @@ FLUSH_SHARE = 0.01  # ... or, when a write takes longer, within 1 / FLUSH_SHARE 
 #: (both in this process) or a worker's own threads spend is taken from a worker's cases: with
 #: Dask's defaults an idle 2-worker cluster keeps 4.6% of a core busy in this process and 3.5% in
 #: each worker (the workers' statistical profiler every 10 ms, the nannies' memory monitors every
-#: 100 ms, work stealing's balancing every 100 ms, the event loops' ticks every 20 ms, the system
-#: monitors every 500 ms), 1.0% and 0.2 to 0.6% with these (benchmarks/sweep_overhead.py).  None
-#: of them serves a sweep: no dashboard is shown, the sweep keeps two tasks per worker in flight
-#: itself (nothing to steal), and a worker's memory is still watched, every second.
+#: 100 ms, the event loops' ticks every 20 ms, the system monitors every 500 ms), 1.0% and 0.4 to
+#: 0.6% with these.  None of them serves a sweep: no dashboard is shown, and a worker's memory is
+#: still watched, every second.  Work stealing stays on (0.2% of a core): at the end it moves the
+#: task waiting on a worker slowed by the machine's other jobs to an idle one.
 CLUSTER_CONFIG = {
     "distributed.worker.profile.enabled": False,
-    "distributed.scheduler.work-stealing": False,
     "distributed.worker.memory.monitor-interval": "1s",
     "distributed.admin.system-monitor.interval": "2s",
     "distributed.admin.tick.interval": "1s",
