@@ -228,6 +228,7 @@ def main(argv=None) -> int:
     ap.add_argument("--before", help="a worktree of the code before (its src is put on PYTHONPATH); required")
     ap.add_argument("--rounds", type=int, default=3, help="alternated rounds of before / after")
     ap.add_argument("--cases", type=int, default=300, help="full P4 cases per rate measurement")
+    ap.add_argument("--rates-only", action="store_true", help="only the rates at 1 and 2 workers (a quiet window)")
     ap.add_argument("--json", default=str(HERE / "results-sweep-overhead.json"))
     args = ap.parse_args(argv)
     if args.child:
@@ -249,11 +250,12 @@ def main(argv=None) -> int:
     load0 = os.getloadavg()
     for _ in range(1 if args.quick else args.rounds):
         for k, src in trees.items():  # alternated: the machine's load moves
-            runs[k].append(_run(src, "--child", str(n)))
-            part_runs[k].append(_run(src, "--parts-child", str(40 if args.quick else 200)))
+            if not args.rates_only:
+                runs[k].append(_run(src, "--child", str(n)))
+                part_runs[k].append(_run(src, "--parts-child", str(40 if args.quick else 200)))
             rate_runs[k].append(_run(src, "--rates-child", str(nr)))
     best = {k: {c: min((r[c] for r in v), key=lambda x: x["overhead_ms"]) for c in ("cpu", "wall")}
-            for k, v in runs.items()}
+            for k, v in runs.items() if v}
     # the best rate of each tree and worker count over the rounds (the machine's other jobs only slow a run)
     best_rates = {}
     for k, v in rate_runs.items():
@@ -264,9 +266,14 @@ def main(argv=None) -> int:
     r = {"quick": args.quick, "cpu_count": os.cpu_count(), "load_average_start": load0,
          "load_average_end": os.getloadavg(), "cases": n, "rate_cases": nr, "overhead": best, "all_rounds": runs,
          "rates": best_rates, "all_rate_rounds": rate_runs,
-         "parts": {k: {p: min(r[p] for r in v) for p in v[0]} for k, v in part_runs.items()},
+         # the round whose case cost least besides its loop (its parts add up)
+         "parts": {k: min(v, key=lambda x: x["case_besides_loop_ms"]) for k, v in part_runs.items() if v},
          "all_part_rounds": part_runs}
     Path(args.json).write_text(json.dumps(r, indent=1, default=float))
+    if args.rates_only:
+        print(f"load average {load0[0]:.1f} at the start, {r['load_average_end'][0]:.1f} at the end")
+        best_rates_table(best_rates, rate_runs, nr)
+        return 0
     print(f"P4 through gb.sweep(workers=0), {n} cases; load average {load0[0]:.1f} at the start, "
           f"{r['load_average_end'][0]:.1f} at the end\n")
     print("| code | clock | ms per case, 1 step | ms per case, 10 steps | ms per step | overhead ms per case |")
@@ -275,7 +282,7 @@ def main(argv=None) -> int:
         for c, x in b.items():
             print(f"| {k} | {c} | {x['per_case_1_step_ms']:.2f} | {x['per_case_10_steps_ms']:.2f} | "
                   f"{x['per_step_ms']:.2f} | {x['overhead_ms']:.2f} |")
-    print("\nCPU ms per P4 case (1 step) besides its compiled loop, by part, best of the rounds\n")
+    print("\nCPU ms per P4 case (1 step) besides its compiled loop, by part (the round of the cheapest case)\n")
     names = [("variant_ms", "the case's model (ModelTemplate.variant)"), ("update_model_ms", "System.update_model"),
              ("initial_accelerations_ms", "initial accelerations"), ("rest_ms", "the rest (run set-up, recorder, "
                                                                     "outputs, result)"),
@@ -283,6 +290,11 @@ def main(argv=None) -> int:
     print("| part | before | after |\n|---|---|---|")
     for key, label in names:
         print(f"| {label} | {r['parts']['before'][key]:.3f} | {r['parts']['after'][key]:.3f} |")
+    best_rates_table(best_rates, rate_runs, nr)
+    return 0
+
+
+def best_rates_table(best_rates, rate_runs, nr):
     print(f"\n{nr} P4 cases of 150 steps through LocalClusters, best of {len(rate_runs['after'])} alternated rounds\n")
     print("| code | workers | cases/s | tasks | this process' CPU ms per case (share of a core) | workers' CPU ms "
           "per case | time in cases | load average |")
@@ -295,7 +307,6 @@ def main(argv=None) -> int:
                   f"{x['load_average'][0]:.1f} to {x['load_average'][1]:.1f} |")
         print(f"| {k} | efficiency | {100 * b['efficiency']:.0f}% (rounds: "
               f"{', '.join(f'{100 * e:.0f}%' for e in b['efficiency_per_round'])}) | | | | | |")
-    return 0
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ import dataclasses
 import math
 import os
 import shutil
+import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -214,12 +215,22 @@ class _Writer:
     (and at the end, and when the sweep is interrupted): a write costs a few milliseconds per
     variable, whatever the number of cases in it."""
 
-    def __init__(self, path: Path, study: Study, settings: int = 0, retry: bool = False):
-        _, zarr = _modules()
-        group = zarr.open_group(str(path), mode="r+")
+    def __init__(self, path: Path, study: Study, settings: int = 0, retry: bool = False, create=None):
+        self.path, self.arrays, self.broken = path, None, False
         self.settings, self.retry = settings, retry  # the index of the --set values the cases run with
-        names = [o.name for o in study.outputs] + ["seconds", "newton_iterations", "message", "settings", "status"]
-        self.arrays = {n: group[n] for n in names}
+        self._making = None
+        if create is not None:  # a new store, made in a thread while the first cases run (joined before a write)
+            box = {}
+
+            def make():
+                try:
+                    create()
+                except BaseException as e:  # noqa: BLE001 - raised in this process' thread, at the join
+                    box["error"] = e
+
+            thread = threading.Thread(target=make, name="gebeam-sweep-store", daemon=True)
+            thread.start()
+            self._making = (thread, box)
         self.study = study
         self.written = np.zeros(study.n_cases, dtype=np.int64)
         self.buffer = []
@@ -238,9 +249,25 @@ class _Writer:
             self.flush()
         return batch["case"]
 
+    def _open(self):
+        if self._making is not None:
+            thread, box = self._making
+            thread.join()
+            self._making = None
+            if "error" in box:  # raised once; the store is not there to write
+                self.broken = True
+                raise box["error"]
+        if self.arrays is None and not self.broken:
+            _, zarr = _modules()
+            group = zarr.open_group(str(self.path), mode="r+")
+            names = [o.name for o in self.study.outputs] + ["seconds", "newton_iterations", "message", "settings",
+                                                             "status"]
+            self.arrays = {n: group[n] for n in names}
+
     def flush(self):
         t0 = self.last = time.perf_counter()
-        if not self.buffer:
+        self._open()  # the store is there when a sweep returns, written or not
+        if self.broken or not self.buffer:
             return
         self._write()
         # the next write after FLUSH_SECONDS, or later when a write is slow (a large store): the
@@ -405,11 +432,26 @@ def sweep(study, store=None, *, workers: int | None = None, scheduler: str | Non
             raise StoreError(f"{store}: exists; use --resume to complete it or --overwrite to replace it")
         if not store.parent.exists():
             raise StoreError(f"{store.parent}: no such directory")
-        _create_store(store, study, overwrite)
         todo = np.arange(study.n_cases)
     if batch_size is not None and int(batch_size) < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size}")
-    writer = _Writer(store, study, settings, retry_failed)
+    writer = None
+
+    def open_store(background=True):
+        """The writer of the store, and a new sweep's store: on a cluster made in a thread once the
+        first tasks are submitted, so that the workers start, and the first results are taken and
+        new tasks sent, while it is made (the cases reach it at the first write, a second later)."""
+        nonlocal writer
+        create = None
+        if not (resume or retry_failed):
+            def create():
+                _create_store(store, study, overwrite)
+
+            if not background:
+                create()
+                create = None
+        writer = _Writer(store, study, settings, retry_failed, create=create)
+
     parts = study.parts
     counts = {"completed": 0, "failed": 0, "invalid": 0, "tasks": 0}
     failures = []
@@ -432,14 +474,16 @@ def sweep(study, store=None, *, workers: int | None = None, scheduler: str | Non
     try:
         if client is None and not address and workers == 0:
             where, n_workers = "this process (serial)", 0
+            open_store(background=False)
             for chunk in _batches_serial(todo, batch_size):
                 counts["tasks"] += 1
                 record(run_batch(parts, chunk.tolist(), [study.case_overrides(int(c)) for c in chunk]))
         else:
             where, n_workers = _run_distributed(study, parts, todo, record, counts, workers, address, client,
-                                                batch_size)
+                                                batch_size, open_store)
     finally:  # what completed is in the store, also when interrupted
-        writer.flush()
+        if writer is not None:
+            writer.flush()
     wall = time.perf_counter() - t0
     return SweepReport(store, study.n_cases, int(todo.size), counts["completed"], counts["failed"],
                        counts["invalid"], wall, n_workers, where, counts["tasks"], writer.written, failures)
@@ -466,7 +510,7 @@ def _batches_serial(todo, batch_size):
         yield todo[i:i + n]
 
 
-def _run_distributed(study, parts, todo, record, counts, workers, address, client, batch_size):
+def _run_distributed(study, parts, todo, record, counts, workers, address, client, batch_size, started):
     try:
         from distributed import Client, as_completed
     except ModuleNotFoundError as e:
@@ -515,6 +559,7 @@ def _run_distributed(study, parts, todo, record, counts, workers, address, clien
         for _ in range(2 * n_workers):
             if not submit():
                 break
+        started()  # the store, while the first tasks run
         for fut in pending:
             chunk = in_flight.pop(fut.key)
             try:
