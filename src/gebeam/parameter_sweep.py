@@ -438,9 +438,9 @@ def sweep(study, store=None, *, workers: int | None = None, scheduler: str | Non
     writer = None
 
     def open_store(background=True):
-        """The writer of the store, and a new sweep's store: on a cluster made in a thread once the
-        first tasks are submitted, so that the workers start, and the first results are taken and
-        new tasks sent, while it is made (the cases reach it at the first write, a second later)."""
+        """The writer of the store, and a new sweep's store: on a cluster made in a thread, while the
+        cluster starts and the first tasks go out and run (the cases reach it at the first write, a
+        second later, which waits for it; so does the end of the sweep, also when interrupted)."""
         nonlocal writer
         create = None
         if not (resume or retry_failed):
@@ -479,11 +479,11 @@ def sweep(study, store=None, *, workers: int | None = None, scheduler: str | Non
                 counts["tasks"] += 1
                 record(run_batch(parts, chunk.tolist(), [study.case_overrides(int(c)) for c in chunk]))
         else:
+            open_store(background=True)
             where, n_workers = _run_distributed(study, parts, todo, record, counts, workers, address, client,
-                                                batch_size, open_store)
+                                                batch_size)
     finally:  # what completed is in the store, also when interrupted
-        if writer is not None:
-            writer.flush()
+        writer.flush()
     wall = time.perf_counter() - t0
     return SweepReport(store, study.n_cases, int(todo.size), counts["completed"], counts["failed"],
                        counts["invalid"], wall, n_workers, where, counts["tasks"], writer.written, failures)
@@ -510,7 +510,7 @@ def _batches_serial(todo, batch_size):
         yield todo[i:i + n]
 
 
-def _run_distributed(study, parts, todo, record, counts, workers, address, client, batch_size, started):
+def _run_distributed(study, parts, todo, record, counts, workers, address, client, batch_size):
     try:
         from distributed import Client, as_completed
     except ModuleNotFoundError as e:
@@ -559,7 +559,6 @@ def _run_distributed(study, parts, todo, record, counts, workers, address, clien
         for _ in range(2 * n_workers):
             if not submit():
                 break
-        started()  # the store, while the first tasks run
         for fut in pending:
             chunk = in_flight.pop(fut.key)
             try:
