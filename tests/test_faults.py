@@ -226,6 +226,41 @@ def test_sigkill_at_a_random_moment_then_resume_to_the_bit(p3, tmp_path, seed):
         assert np.array_equal(r.final_state.x, reference.final_state.x)
 
 
+# a run killed in the instant between making its file and storing its first step: the process
+# ends (os._exit, as SIGKILL would: no cleanup) right after the file is made
+KILLED_AFTER_CREATE = textwrap.dedent("""
+    import os, sys
+    from gebeam.io import hdf5
+    made = hdf5.ResultsWriter._create
+    def create_then_die(self, *args):
+        made(self, *args)
+        os._exit(9)
+    hdf5.ResultsWriter._create = create_then_die
+    from gebeam.cli import main
+    sys.exit(main(sys.argv[1:]))
+""")
+
+
+def test_killed_before_its_first_step_resumes_from_the_start(p3, tmp_path):
+    """``--resume`` of a file that holds no complete step runs its stored model from the start, in
+    place: the same rows, to the bit, as the uninterrupted run (a plain ``gebeam run`` would refuse
+    the existing file, and ``load_results`` refuses it: nothing in it to keep)."""
+    model, ref = p3
+    out = tmp_path / "started.h5"
+    p = subprocess.run([sys.executable, "-c", KILLED_AFTER_CREATE, "run", str(model), "-o", str(out), "-q"],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 9 and out.exists(), p.stderr
+    with pytest.raises(Exception, match="no complete step yet"):
+        load_results(out)
+    p = _gebeam("run", "--resume", out, "-q")
+    assert p.returncode == 0, p.stderr
+    with load_results(out) as r, load_results(ref) as reference:
+        assert r.status == "completed"
+        assert r.meta == reference.meta  # the stored model and settings kept
+        _same_rows(r, reference)
+        assert np.array_equal(r.final_state.x, reference.final_state.x)
+
+
 # ------------------------------------------------------------------------------------------
 # every command with stdout a pipe whose reader has gone
 def _closed_stdout(monkeypatch):

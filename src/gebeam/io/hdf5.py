@@ -1000,6 +1000,9 @@ def resume(path, t_end=None, progress=None, *, model=None) -> StoredResult:
     from ..newton import NewtonSettings
     from ..solver import ConvergenceError, continue_dynamic
 
+    started = _started_only(path)
+    if started is not None:  # killed after the file was made, before its first step: start again
+        return _start_over(path, *started, t_end=t_end, progress=progress)
     old = load_results(path)
     try:
         state, march, info = old.final_state, old.march, old.run_info
@@ -1038,5 +1041,58 @@ def resume(path, t_end=None, progress=None, *, model=None) -> StoredResult:
         except BaseException as exc:
             _close_quietly(writer, "failed", f"{type(exc).__name__}: {exc}")
             raise
+    writer.close("completed")
+    return load_results(path)
+
+
+def _started_only(path):
+    """(model text, meta) of a results file that holds no complete step yet (a run killed between
+    making its file and storing its first step), or None for any other file (which
+    :func:`load_results` then opens or refuses with its reason)."""
+    try:
+        f = _open(path)
+    except (OSError, ResultsFileError):
+        return None
+    try:
+        if int(f["progress"][0]) >= 1:
+            return None
+        return _text(f["model_text"][()]), json.loads(_text(f["meta"].attrs.get("meta", "{}")))
+    except (KeyError, ValueError, OSError):
+        return None
+    finally:
+        f.close()
+
+
+def _start_over(path, model_text, meta, *, t_end=None, progress=None) -> StoredResult:
+    """:func:`resume` of a file without a complete step: the run of its stored model file from the
+    start, in place of that file (the same steps as a run never stopped: there was nothing to keep)."""
+    from .. import solver
+    from ..analysis import run
+    from .model_file import ModelFileError, loads_model
+
+    try:
+        model, analysis = loads_model(model_text, f"{path} (stored model)")
+    except ModelFileError as exc:
+        raise ResultsFileError(f"{path}: results file holds no complete step yet, and its stored model "
+                               f"cannot be run again ({exc}); run the model again") from None
+    if analysis.kind != "dynamic":
+        raise ResultsFileError(f"{path}: only dynamic runs can be resumed")
+    if t_end is not None:
+        analysis.t_end = float(t_end)
+    writer = ResultsWriter(path, model_text=model_text, meta=meta, overwrite=True)
+    try:
+        run(model, analysis, observer=writer, progress=progress, keep_history=False)
+    except ResultsWriteError as exc:
+        _close_quietly(writer, "failed", str(exc))
+        raise
+    except solver.ConvergenceError as exc:
+        _close_quietly(writer, "failed", str(exc))
+        raise
+    except KeyboardInterrupt:
+        _close_quietly(writer, "interrupted", "interrupted by the user")
+        raise
+    except BaseException as exc:
+        _close_quietly(writer, "failed", f"{type(exc).__name__}: {exc}")
+        raise
     writer.close("completed")
     return load_results(path)
