@@ -137,3 +137,56 @@ def test_asymmetry_of_the_band_equals_the_dense_matrix():
     assert ref > 1e-6 and K.asymmetry() == pytest.approx(ref, rel=1e-12)  # the same entries compared
     S = system.stiffness(system.initial_state(), factor=0.0)
     assert S.asymmetry() <= 1e-14 and S.is_symmetric()
+
+
+def _span_distance(U, V):
+    """The largest sine of the principal angles between the spans of U and V (columns)."""
+    Qu, _ = np.linalg.qr(U)
+    Qv, _ = np.linalg.qr(V)
+    return float(np.linalg.norm(Qv - Qu @ (Qu.T @ Qv), 2))
+
+
+def test_arnoldi_returns_an_orthonormal_basis_of_a_double_buckling_load():
+    """A round column (EI1 = EI2) buckles at double loads.  ARPACK's Arnoldi returns the two copies
+    with independent but oblique vectors (|cos| 0.84 measured); eigen_pairs replaces each cluster's
+    vectors by an orthonormal basis of their span.  That span is the eigenspace: the block solver's
+    (which returns every copy, B-orthonormal) spans the same plane to 1e-6 (both converge their
+    residuals to TOL = 1e-10 relative; the vectors' error is that over the gap to the next load,
+    a factor 9: 1e-9, and 1e-6 leaves room for the band's round-off)."""
+    model = _column(n=40, EI2=1.0)
+    arpack = gb.solve_buckling(model, n_modes=4)
+    block = gb.solve_buckling(model, n_modes=4, eigensolver="block")
+    fa, fb = np.real(arpack.buckling_factors), np.real(block.buckling_factors)
+    # Euler's cantilever, P = pi^2 EI / (4 L^2) and 9 times it; 40 quadratic elements and shear
+    # (EI / (GA L^2) = 1e-4) put the first at 1 + 4e-8 of it
+    assert np.allclose(fa, np.pi**2 / 4 * np.array([1, 1, 9, 9]), rtol=1e-5)
+    assert np.allclose(fa, fb, rtol=1e-10)
+    for pair in ((0, 1), (2, 3)):
+        Va = arpack.data["buckling_modes"][list(pair)].reshape(2, -1).T
+        Vb = block.data["buckling_modes"][list(pair)].reshape(2, -1).T
+        Va = Va / np.linalg.norm(Va, axis=0)
+        assert abs(Va[:, 0] @ Va[:, 1]) < 1e-12  # orthogonal: an SVD's left vectors, to round-off
+        assert _span_distance(Va, Vb) < 1e-6
+    assert "dependent" not in arpack.info.get("eigensolver", "")
+
+
+def test_dependent_copies_of_a_multiple_eigenvalue_go_to_the_block_solver(monkeypatch):
+    """Where Arnoldi's copies of a multiple eigenvalue came out as one vector (their span smaller
+    than the multiplicity), eigen_pairs answers with the block solver on the same factorisation,
+    for a symmetric problem: every copy, with independent vectors."""
+    from gebeam import eigen
+
+    lam = np.array([1.0, 1.0 + 1e-12, 2.0])
+    v = np.random.default_rng(0).normal(size=(30, 3))
+    v[:, 1] = v[:, 0] * (1 + 1e-9)
+    _, dependent = eigen._cluster_bases(lam, v)
+    assert dependent
+    _, dependent = eigen._cluster_bases(lam, np.random.default_rng(1).normal(size=(30, 3)))
+    assert not dependent
+    model = _column(n=16, EI2=1.0)
+    reference = gb.solve_buckling(model, n_modes=2, eigensolver="block")
+    monkeypatch.setattr(eigen, "_cluster_bases", lambda lam, vec: (vec, True))
+    result = gb.solve_buckling(model, n_modes=2)  # ARPACK first, as by default
+    assert result.info["eigensolver"] == "block"
+    # the same solver on the same operators and factorisation: the same values to round-off
+    assert np.allclose(result.buckling_factors, reference.buckling_factors, rtol=1e-12)

@@ -32,7 +32,9 @@ Two eigensolvers share the factorisation (``method``):
   smaller basis.  Where the block solver does not apply (non-symmetric, an indefinite ``A -
   sigma B`` with an indefinite B) or does not converge within :data:`BLOCK_RESTARTS` thick
   restarts, ARPACK answers; ``info["method"]`` says which solver gave the result and why (no
-  warning).
+  warning).  Arnoldi's vectors of a multiple real eigenvalue are replaced by an
+  orthonormal basis of their span; where they are dependent (fewer directions than copies) and
+  the problem is symmetric, the block solver answers instead.
 
 >>> import numpy as np, gebeam as gb
 >>> sec = gb.Section(EA=1e6, GA1=1e6, GA2=1e6, EI1=1.0, EI2=1.0, GJ=1.0, rhoA=1.0, rhoI=1e-8)
@@ -182,6 +184,16 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
             # a real eigenvector comes out of ARPACK times an arbitrary complex phase: rotate it back
             phase = np.exp(-1j * np.angle(vec[np.argmax(np.abs(vec), axis=0), np.arange(vec.shape[1])]))
             vec = (vec * phase).real
+            vec, dependent = _cluster_bases(lam, vec)
+            if dependent and method == "arpack" and A.is_symmetric(1e-6) and B.is_symmetric(1e-6) \
+                    and lu.n_negative == 0:
+                # a multiple eigenvalue whose copies came out as one vector: the block solver, which
+                # returns every copy, on the same factorisation (buckling of a round section)
+                return eigen_pairs(A, B.symmetric_part(), n, sigma, tol=tol, seed=seed, symmetric=True,
+                                   factorization=lu, semidefinite=False, method="block", block=block, basis=basis,
+                                   max_restarts=max_restarts, info=info)
+            if dependent:
+                how += " (a multiple eigenvalue's copies returned with dependent vectors)"
     if info is not None:
         info["method"] = how
     order = np.argsort(np.abs(lam - sigma), kind="stable")
@@ -191,6 +203,38 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
     big = vec[np.argmax(np.abs(vec), axis=0), np.arange(vec.shape[1])]
     vec /= big
     return lam, vec
+
+
+# real eigenvalues closer than this, relative, are one multiple eigenvalue for _cluster_bases:
+# ARPACK's copies of a double buckling load of a round column agree to 1e-13 (40 quadratic
+# elements), distinct loads of a beam differ by far more; a mixture of two vectors whose values
+# differ by this much is an eigenvector to the same relative accuracy
+CLUSTER = 1e-8
+
+
+def _cluster_bases(lam, vec):
+    """Arnoldi's vectors of a multiple real eigenvalue are independent but not orthogonal (ARPACK
+    measured: |cos| 0.84 between the two buckling modes of a round column): each cluster's are
+    replaced by an orthonormal basis of their span (the SVD's left vectors), which are eigenvectors
+    of that eigenvalue as well.  Returns (vectors, whether a cluster's vectors were dependent:
+    their span smaller than the eigenvalue's multiplicity)."""
+    order = np.argsort(lam, kind="stable")
+    scale = max(float(np.max(np.abs(lam), initial=0.0)), 1e-300)
+    dependent = False
+    vec = np.array(vec)
+    i = 0
+    while i < order.size:
+        j = i + 1
+        while j < order.size and lam[order[j]] - lam[order[j - 1]] <= CLUSTER * max(abs(lam[order[j]]), 1e-12 * scale):
+            j += 1
+        if j - i > 1:
+            idx = order[i:j]
+            V = vec[:, idx] / np.linalg.norm(vec[:, idx], axis=0)
+            U, S, _ = np.linalg.svd(V, full_matrices=False)
+            dependent |= bool(S[-1] < 1e-6 * S[0])
+            vec[:, idx] = U
+        i = j
+    return vec, dependent
 
 
 def block_size(n: int) -> int:
