@@ -67,7 +67,7 @@ def test_tangent_matches_finite_differences(integrator, condense, monkeypatch):
     system.update(target, rng.normal(size=(n, 6)) * 0.3)  # an iterate inside the step
     box = {}
 
-    def capture(evaluate, solve, update, norm, settings):
+    def capture(evaluate, solve, update, norm, settings, **hint):  # hint: converges_at
         box["evaluate"] = evaluate
         return NewtonResult(True, 0)
 

@@ -1,7 +1,8 @@
 """Newton's skipped tangent: where quadratic convergence predicts the next residual converges,
 that residual is evaluated without its tangent.  The iterates are the same as with a tangent
 at every evaluation (bit for bit: the residual does not depend on whether the tangent is built),
-and a failed prediction costs one more evaluation, never a wrong step."""
+and a failed prediction costs one more evaluation, never a wrong step.  The integrators also
+predict convergence at the evaluation where the step before converged."""
 
 from __future__ import annotations
 
@@ -11,12 +12,14 @@ import gebeam as gb
 import gebeam.newton as newton_mod
 
 
-def _run(monkeypatch, predict: bool):
+def _run(monkeypatch, predict: bool, hint: bool = True):
     calls = []
     real = newton_mod.newton
 
     def counting(evaluate, *args, **kw):  # calls: the want_K of each evaluation, per Newton solve
         calls.append([])
+        if not (predict and hint):  # the step before's count (gebeam.newton's converges_at) unused
+            kw["converges_at"] = 0
 
         def ev(want_K=True):
             calls[-1].append(want_K)
@@ -51,6 +54,24 @@ def test_skipped_tangent_gives_the_same_iterates(monkeypatch):
     # skip plus one per miss
     misses = sum(a is False and b is True for c in calls for a, b in zip(c, c[1:]))
     assert sum(map(len, calls)) == sum(map(len, calls_every)) + misses
+
+
+def test_the_step_befores_iterations_predict_the_next_convergence(monkeypatch):
+    """The integrators pass Newton the evaluation at which the step before converged
+    (``converges_at``): the tangent is skipped there too, where the residual's own rate does not
+    foresee the convergence.  The iterates stay those of a tangent at every evaluation, and the
+    skip at the last evaluation happens in more steps than by the rate alone."""
+    hinted, calls = _run(monkeypatch, predict=True)
+    rate_only, calls_rate = _run(monkeypatch, predict=True, hint=False)
+    every, _ = _run(monkeypatch, predict=False)
+    for r in (hinted, rate_only):
+        for key in ("x", "q", "newton_iterations", "newton_residual"):
+            np.testing.assert_array_equal(r.data[key], every.data[key])
+    skipped = sum(not c[-1] for c in calls)
+    assert skipped > sum(not c[-1] for c in calls_rate)
+    # 20 steps: every step but the first (no step before) and those whose count changed
+    changes = int(np.count_nonzero(np.diff(every.data["newton_iterations"][1:])))
+    assert skipped >= 19 - changes, calls
 
 
 def test_prediction_needs_fast_convergence():

@@ -338,10 +338,11 @@ class Newmark:
                 return (system.r, None, *_relative(system, ru + fu, rr + fr))
 
             res = newton(evaluate, lambda K, r: system.solve(), lambda dx, st=st: system.update(st, dx),
-                         _increment_norm(system), settings)
+                         _increment_norm(system), settings, converges_at=getattr(self, "_converges_at", 0))
             total.absorb(res)
             if res.converged:
                 st.aux["newmark_start"] = np.array([float(k if res.iterations <= self.SLOW else 1 - k)])
+                self._converges_at = res.iterations  # the next step's Newton: no tangent there
                 break
         return st, total, cache.get("th")
 
@@ -429,7 +430,9 @@ class GeneralizedAlpha:
             return (system.r, None, *_relative(system, ru + fu, rr + fr))
 
         res = newton(evaluate, lambda K, r: system.solve(), lambda dx: system.update(st, dx),
-                     _increment_norm(system), settings)
+                     _increment_norm(system), settings, converges_at=getattr(self, "_converges_at", 0))
+        if res.converged:
+            self._converges_at = res.iterations  # the next step's Newton: no tangent there
         if "a1" in cache:
             st.aux["a_alg"] = cache["a1"]
             st.aux["A_alg"] = cache["A1"]
@@ -555,9 +558,11 @@ class EnergyMomentum:
             kernels.update_nodes(st.x, st.q, np.ascontiguousarray(dx0))
             if system.prescribed:
                 kernels.update_nodes(st.x, st.q, system.prescribed_increment(st, t1))
-            res = newton(assemble, lambda K, r: system.solve(), update, _increment_norm(system), settings)
+            res = newton(assemble, lambda K, r: system.solve(), update, _increment_norm(system), settings,
+                         converges_at=getattr(self, "_converges_at", 0))
             total.absorb(res)
             if res.converged:
+                self._converges_at = res.iterations  # the next step's Newton: no tangent there
                 break
         res = total
         if res.converged and res.residuals and res.residuals[-1] > 1e-3 * settings.rtol:

@@ -270,7 +270,8 @@ def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
     the Python path must redo, 2 after a stored step, as asked).
 
     ``ip``: [max_iter, SLOW, bw, n_band, condensed, sections, first start (in/out), stop after a
-    stored step, damping force at the start (in/out), generalised-alpha (else Newmark)]; ``fp``:
+    stored step, damping force at the start (in/out), generalised-alpha (else Newmark), the
+    evaluation at which the last step's Newton converged (in/out: gebeam.newton's converges_at)]; ``fp``:
     [beta, gamma, rtol, xtol, L, noise_u, noise_r, t (in/out), E0, scale, largest rotation, largest
     energy jump, w_ext, w_damp (in/out), MAX_STEP_ROTATION, ENERGY_JUMP, the last step's rotation
     and energy jump (out), alpha_m, alpha_f, gamma, beta of generalised-alpha].  ``a0_alg``,
@@ -396,10 +397,13 @@ def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
                 last_inc = inc
                 update_nodes(x, q, dx)
                 update_gauss(conn, N, dNds, Qg, Kg, dx)
-                want_K = not newton_converges_next(r_last, r_prev, n_res, rel_noise, inc, rtol, xtol)
+                # ip[10]: the evaluation at which the step before converged (gebeam.newton's converges_at)
+                want_K = not (it + 1 == ip[10] or newton_converges_next(r_last, r_prev, n_res, rel_noise, inc, rtol,
+                                                                        xtol))
             total_it += its
             if ok:
                 converged = True
+                ip[10] = its
                 if not alpha:
                     ip[6] = k if its <= slow else 1 - k
                 break

@@ -82,7 +82,7 @@ class NewtonResult:
             self.timings[k] += v
 
 
-def newton(evaluate, solve, update, increment_norm, settings: NewtonSettings) -> NewtonResult:
+def newton(evaluate, solve, update, increment_norm, settings: NewtonSettings, converges_at: int = 0) -> NewtonResult:
     """Solve ``r(x) = 0``.
 
     evaluate(want_K) -> (r, K, rel) or (r, K, rel, rel_noise) at the current state: rel is the
@@ -94,7 +94,10 @@ def newton(evaluate, solve, update, increment_norm, settings: NewtonSettings) ->
     The tangent is not asked for where the next evaluation is predicted to converge (see
     :func:`_converges_next`): that residual is evaluated alone, and the tangent is assembled
     only if the prediction fails.  This saves the assembly of a tangent that is never used at the
-    end of every converged solve.
+    end of every converged solve.  ``converges_at`` (> 0): the evaluation at which a like solve
+    converged (a time step's Newton iterations at the step before, which the integrators pass):
+    it is predicted to converge there too.  A prediction decides only whether a tangent is
+    assembled, never the iterates: the residual is the same with or without it.
     """
     res = NewtonResult(False, 0)
     times = res.timings
@@ -138,7 +141,7 @@ def newton(evaluate, solve, update, increment_norm, settings: NewtonSettings) ->
         t0 = perf_counter()
         update(dx)
         times["update"] += perf_counter() - t0
-        want_K = not _converges_next(res.residuals, rel_noise, inc, settings)
+        want_K = not (it + 1 == converges_at or _converges_next(res.residuals, rel_noise, inc, settings))
     res.iterations = settings.max_iter
     res.message = f"no convergence in {settings.max_iter} iterations (relative residual {rel:.3e})"
     return res
