@@ -57,7 +57,7 @@ def test_skipped_tangent_gives_the_same_iterates(monkeypatch):
 
 
 def test_the_step_befores_iterations_predict_the_next_convergence(monkeypatch):
-    """The integrators pass Newton the evaluation at which the step before converged
+    """The integrators pass Newton the evaluation at which the last two steps converged
     (``converges_at``): the tangent is skipped there too, where the residual's own rate does not
     foresee the convergence.  The iterates stay those of a tangent at every evaluation, and the
     skip at the last evaluation happens in more steps than by the rate alone."""
@@ -69,9 +69,10 @@ def test_the_step_befores_iterations_predict_the_next_convergence(monkeypatch):
             np.testing.assert_array_equal(r.data[key], every.data[key])
     skipped = sum(not c[-1] for c in calls)
     assert skipped > sum(not c[-1] for c in calls_rate)
-    # 20 steps: every step but the first (no step before) and those whose count changed
+    # 20 steps: every step but the first two (no two steps before) and, after a change of the
+    # count, the two steps until the last two agree again
     changes = int(np.count_nonzero(np.diff(every.data["newton_iterations"][1:])))
-    assert skipped >= 19 - changes, calls
+    assert skipped >= 18 - 2 * changes, calls
 
 
 def test_prediction_needs_fast_convergence():

@@ -86,7 +86,7 @@ class CompiledNewmark:
         z = system._condensing[0][3] if cond else np.zeros((0, 0))
         self.alpha = isinstance(integrator, GeneralizedAlpha)
         self.ip = np.array([settings.max_iter, Newmark.SLOW, system.block_bandwidth, system.n_band, int(cond),
-                            int(bool(sections)), 0, 0, 0, int(self.alpha), 0], dtype=np.int64)
+                            int(bool(sections)), 0, 0, 0, int(self.alpha), 0, -1], dtype=np.int64)
         self.integrator = integrator  # its Newton hint (gebeam.newton's converges_at) goes in and out
         self.fp = np.zeros(22)
         beta, gamma = (0.0, 0.0) if self.alpha else (integrator.beta, integrator.gamma)
@@ -142,6 +142,7 @@ class CompiledNewmark:
         ip[7] = int(stop_at_store)
         ip[8] = int(fd0 is not None)
         ip[10] = getattr(self.integrator, "_converges_at", 0)
+        ip[11] = getattr(self.integrator, "_last_iterations", -1)
         fp[7] = st.t
         fp[8:14] = (check.E0, check.scale, check.largest["rotation"], check.largest["energy_jump"], w_ext, w_damp)
         amp = np.array([[float(a(float(t))) for t in times] for a, _, _, _ in self.loads]).reshape(-1, times.size)
@@ -171,7 +172,7 @@ class CompiledNewmark:
             s["load_F"], s["load_idx"], s["load_Ffree"], s["load_F2"], f0, fd,
             *self.outputs, self.sect, D["newton_iterations"][i0:], D["newton_residual"][i0:])
         self.seconds += perf_counter() - t0
-        self.integrator._converges_at = int(ip[10])
+        self.integrator._converges_at, self.integrator._last_iterations = int(ip[10]), int(ip[11])
         system._stale = True  # the tangent holds the loop's last assembly
         system._updates += 1  # and the last sweep is not of a state Python has (System.strain_energy)
         done = int(done)

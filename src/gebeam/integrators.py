@@ -160,6 +160,18 @@ def _error_norm(system: System, ex, er) -> float:
     return max(eu, float(np.sqrt(np.max(np.sum(er * er, axis=1)))))
 
 
+def _remember_iterations(integrator, iterations: int):
+    """After a converged step: the evaluation at which the next step's Newton is predicted to
+    converge (gebeam.newton's ``converges_at``), where the last two steps converged at the same
+    one, else none -- a count that alternates would make the prediction miss every other step,
+    and a miss costs a residual evaluation.  Kept on the integrator, outside its settings (it
+    decides only whether tangents are assembled, never a result); the compiled step loop keeps
+    the same two numbers (gebeam.kernels_step.newmark_march, ``ip[10]``, ``ip[11]``)."""
+    last = getattr(integrator, "_last_iterations", -1)
+    integrator._converges_at = iterations if iterations == last else 0
+    integrator._last_iterations = iterations
+
+
 @dataclass
 class Static:
     """Static analysis under a schedule of load factors, or through a load history in pseudo-time.
@@ -342,7 +354,7 @@ class Newmark:
             total.absorb(res)
             if res.converged:
                 st.aux["newmark_start"] = np.array([float(k if res.iterations <= self.SLOW else 1 - k)])
-                self._converges_at = res.iterations  # the next step's Newton: no tangent there
+                _remember_iterations(self, res.iterations)
                 break
         return st, total, cache.get("th")
 
@@ -432,7 +444,7 @@ class GeneralizedAlpha:
         res = newton(evaluate, lambda K, r: system.solve(), lambda dx: system.update(st, dx),
                      _increment_norm(system), settings, converges_at=getattr(self, "_converges_at", 0))
         if res.converged:
-            self._converges_at = res.iterations  # the next step's Newton: no tangent there
+            _remember_iterations(self, res.iterations)
         if "a1" in cache:
             st.aux["a_alg"] = cache["a1"]
             st.aux["A_alg"] = cache["A1"]
@@ -562,7 +574,7 @@ class EnergyMomentum:
                          converges_at=getattr(self, "_converges_at", 0))
             total.absorb(res)
             if res.converged:
-                self._converges_at = res.iterations  # the next step's Newton: no tangent there
+                _remember_iterations(self, res.iterations)
                 break
         res = total
         if res.converged and res.residuals and res.residuals[-1] > 1e-3 * settings.rtol:

@@ -271,7 +271,8 @@ def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
 
     ``ip``: [max_iter, SLOW, bw, n_band, condensed, sections, first start (in/out), stop after a
     stored step, damping force at the start (in/out), generalised-alpha (else Newmark), the
-    evaluation at which the last step's Newton converged (in/out: gebeam.newton's converges_at)]; ``fp``:
+    evaluation at which the next step's Newton is predicted to converge and the last step's
+    iterations (in/out: gebeam.integrators._remember_iterations)]; ``fp``:
     [beta, gamma, rtol, xtol, L, noise_u, noise_r, t (in/out), E0, scale, largest rotation, largest
     energy jump, w_ext, w_damp (in/out), MAX_STEP_ROTATION, ENERGY_JUMP, the last step's rotation
     and energy jump (out), alpha_m, alpha_f, gamma, beta of generalised-alpha].  ``a0_alg``,
@@ -397,13 +398,14 @@ def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
                 last_inc = inc
                 update_nodes(x, q, dx)
                 update_gauss(conn, N, dNds, Qg, Kg, dx)
-                # ip[10]: the evaluation at which the step before converged (gebeam.newton's converges_at)
+                # ip[10]: where the steps before converged (gebeam.newton's converges_at)
                 want_K = not (it + 1 == ip[10] or newton_converges_next(r_last, r_prev, n_res, rel_noise, inc, rtol,
                                                                         xtol))
             total_it += its
             if ok:
                 converged = True
-                ip[10] = its
+                ip[10] = its if its == ip[11] else 0  # integrators._remember_iterations
+                ip[11] = its
                 if not alpha:
                     ip[6] = k if its <= slow else 1 - k
                 break

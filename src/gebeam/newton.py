@@ -94,9 +94,9 @@ def newton(evaluate, solve, update, increment_norm, settings: NewtonSettings, co
     The tangent is not asked for where the next evaluation is predicted to converge (see
     :func:`_converges_next`): that residual is evaluated alone, and the tangent is assembled
     only if the prediction fails.  This saves the assembly of a tangent that is never used at the
-    end of every converged solve.  ``converges_at`` (> 0): the evaluation at which a like solve
-    converged (a time step's Newton iterations at the step before, which the integrators pass):
-    it is predicted to converge there too.  A prediction decides only whether a tangent is
+    end of every converged solve.  ``converges_at`` (> 0): the evaluation at which like solves
+    converged (the integrators pass it where the last two steps converged at the same one): it is
+    predicted to converge there too.  A prediction decides only whether a tangent is
     assembled, never the iterates: the residual is the same with or without it.
     """
     res = NewtonResult(False, 0)
