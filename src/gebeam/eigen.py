@@ -53,7 +53,7 @@ import numpy as np
 from scipy.linalg import eigh
 from scipy.sparse.linalg import LinearOperator, eigs, eigsh
 
-from .linalg import SystemMatrix
+from .linalg import Factorization, SystemMatrix
 
 __all__ = ["EIGENSOLVERS", "eigen_pairs", "quadratic_pairs"]
 
@@ -105,8 +105,9 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
     ``max_restarts`` thick restarts; ARPACK otherwise.  ``info`` (a dict) receives ``"method"``:
     "ARPACK", "block", or "ARPACK (the block solver did not converge within its budget)", and the
     block solver's counts.  Everything runs in the system's ordering (no permutation per product), the
-    products with B by the band kernels (:meth:`SystemMatrix.product`), the first solve checked by
-    its backward error (the others trust it).  ``factorization``: a kept factorisation of ``A -
+    products with B by the band kernels (:meth:`SystemMatrix.product`), the solves trusting the
+    factorisation's check at construction (a factorisation given unchecked: its first solve
+    checked by its backward error).  ``factorization``: a kept factorisation of ``A -
     sigma B`` to use (a driver that has one already); ``semidefinite``: whether B is positive
     semi-definite, where the caller knows it (a mass: True; a geometric stiffness: False; None:
     tested).  ``tol`` is ARPACK's relative accuracy of
@@ -128,11 +129,28 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
     def Bproduct(x):
         return Bc @ x
 
-    lu = factorization or (A.combined(B, 1.0, -sigma).factor() if sigma else A.factor())
-    checked = []
+    v0 = Bproduct(np.random.default_rng(seed).uniform(0.5, 1.5, ndof))  # nothing on fixed DOFs
+    if not np.any(v0):
+        raise ValueError("B is zero: there is no eigenproblem")
+    psd = symmetric and (semidefinite if semidefinite is not None else _semidefinite(B, v0))
+    # A - sigma B is a temporary: where its inertia is never asked for (Lanczos in the B inner
+    # product, ARPACK's or the block solver's), the factorisation takes its blocks over instead of
+    # copying them (30 MB at 120,000 DOFs; the same factors bit for bit)
+    if factorization is not None:
+        lu = factorization
+    elif sigma:
+        lu = Factorization(A.combined(B, 1.0, -sigma), overwrite=psd)
+    else:
+        lu = A.factor()
+    # a factorisation checked at construction (the backward error of a probe solve) is trusted;
+    # one that was not has its first solve checked
+    checked = [True] if getattr(lu, "checked", False) else []
 
-    def solve(x):  # the first solve checked (backward error), the others trust it
-        out = lu.solve_ordered(np.array(x, dtype=float).reshape(ndof, -1), check=not checked)
+    def solve(x):  # ARPACK's vector copied: it is solved in place
+        return solve_fresh(np.array(x, dtype=float))
+
+    def solve_fresh(x):  # x a new array of ours (a product with B): solved in place, no copy
+        out = lu.solve_ordered(x.reshape(ndof, -1), check=not checked)
         checked.append(True)
         return out.reshape(np.shape(x))
 
@@ -141,16 +159,12 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
         checked.append(True)
         return X
 
-    v0 = Bproduct(np.random.default_rng(seed).uniform(0.5, 1.5, ndof))  # nothing on fixed DOFs
-    if not np.any(v0):
-        raise ValueError("B is zero: there is no eigenproblem")
     k = min(n, ndof - 2)
     ncv = ncv or min(ndof - 1, max(2 * k + 1, 20))
 
     def operator(matvec):
         return LinearOperator((ndof, ndof), matvec=matvec, dtype=float)
 
-    psd = symmetric and (semidefinite if semidefinite is not None else _semidefinite(B, v0))
     how = "ARPACK"
     if symmetric and method == "block":
         # the block solver's inner product: B's (a mass), else that of A - sigma B where that
@@ -175,7 +189,7 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
         # eigsh's A enters only through OPinv = (A - sigma B)^-1 in mode 3; the values it returns
         # are sigma + 1 / nu of the Lanczos Ritz values nu, whatever the first operand
     else:
-        mu, vec = eigs(operator(lambda x: solve(Bproduct(x))), k=k, which="LM", v0=v0, tol=tol, ncv=ncv)
+        mu, vec = eigs(operator(lambda x: solve_fresh(Bproduct(x))), k=k, which="LM", v0=v0, tol=tol, ncv=ncv)
         keep = mu != 0
         mu, vec = mu[keep], vec[:, keep]
         lam = sigma + 1.0 / mu

@@ -221,17 +221,29 @@ class Factorization:
     ``n_negative`` is the number of negative eigenvalues of a symmetric matrix (None for a
     non-symmetric one, and for one that needed LAPACK's pivoted LU, whose pivots do not tell it);
     ``method`` says which factorisation holds ("block LU" or "LAPACK gbtrf").  Raises
-    ``numpy.linalg.LinAlgError`` for a singular matrix."""
+    ``numpy.linalg.LinAlgError`` for a singular matrix.
 
-    def __init__(self, matrix: SystemMatrix, check: bool = True):
+    ``check``: the block LU checked at construction by the backward error of a probe solve
+    (LAPACK's pivoted LU where it fails); ``checked`` says whether it was.  ``overwrite=True``
+    lets the factorisation take the matrix's blocks over instead of copying them (30 MB for
+    120,000 DOFs): for a temporary such as ``A.combined(B, 1, -sigma)`` that nothing else reads.
+    The matrix is then consumed -- its band rows hold the factorisation's Schur complements, and
+    ``self.matrix`` is None -- so the symmetry test behind :attr:`n_negative` needs ``symmetric``
+    given (True or False) at construction; the factors and solves are the same bit for bit."""
+
+    def __init__(self, matrix: SystemMatrix, check: bool = True, overwrite: bool = False,
+                 symmetric: bool | None = None):
         s = matrix.system
         self.system = s
-        self.matrix = matrix
-        self._symmetric = None  # asked for only when the inertia is (see n_negative)
+        self.matrix = None if overwrite else matrix
+        self._symmetric = symmetric  # asked for only when the inertia is (see n_negative)
+        self.checked = bool(check)
         self._p = s.node_order
         nb, bw = s._n_band_nodes, s.block_bandwidth
         self._nb, self._bw = nb, bw
-        blocks = matrix.blocks.copy()  # the matrix is left intact; the Schur complements go in here
+        # the Schur complements go in here: a copy (the matrix left intact), or the matrix's own blocks
+        # (overwrite: its interior rows, the Kii read below, are not written by the condensation)
+        blocks = np.ascontiguousarray(matrix.blocks) if overwrite else matrix.blocks.copy()
         sign, logdet = 1.0, 0.0
         self._pivot_blocks = []  # the symmetric inertia's pivots: Kii per condensed group, then P
         # 1. condensation (kernels.condense, as in Newton's solve: X = Kii^-1 Kib, Kbb -= Kbi X), with
@@ -245,7 +257,7 @@ class Factorization:
             Kii = np.empty((ne, m, 6, m, 6))
             for a in range(m):
                 for b in range(m):
-                    Kii[:, a, :, b, :] = matrix.blocks[inner[:, a], bw + inner[:, b] - inner[:, a]]
+                    Kii[:, a, :, b, :] = blocks[inner[:, a], bw + inner[:, b] - inner[:, a]]
             Kii = Kii.reshape(ne, 6 * m, 6 * m)
             Kii_inv = np.empty_like(Kii)
             sg, ld = blockband.inverse_logdet(Kii, Kii_inv)
@@ -254,7 +266,10 @@ class Factorization:
             sign *= sg
             logdet += ld
             self._pivot_blocks.append(Kii)
-            Kbi, X = Kbi.copy(), Kib.copy()
+            if overwrite:  # the couplings consumed too (Kbi read, X = Kii^-1 Kib written over Kib)
+                Kbi, X = np.ascontiguousarray(Kbi), np.ascontiguousarray(Kib)
+            else:
+                Kbi, X = Kbi.copy(), Kib.copy()
             if kernels.condense(g.conn, s.dof0, blocks, bw, Kbi, X, np.zeros(s.ndof), X, np.zeros((ne, 6 * m)),
                                 np.zeros(6 * nb)):
                 raise np.linalg.LinAlgError("singular matrix (interior nodes of a condensed element)")
@@ -298,6 +313,9 @@ class Factorization:
     def symmetric(self) -> bool:
         """Whether the matrix is symmetric (:meth:`SystemMatrix.is_symmetric`)."""
         if self._symmetric is None:
+            if self.matrix is None:
+                raise ValueError("the factorised matrix was overwritten (overwrite=True) and its symmetry was not "
+                                 "given: pass symmetric= to Factorization for its inertia")
             self._symmetric = self.matrix.is_symmetric()
         return self._symmetric
 
