@@ -193,11 +193,12 @@ def solve_buckling(model: Model, settings: BucklingSettings | None = None, prelo
     if not np.any(q):
         raise ValueError(f"buckling needs loads: every load of the model is zero at time {t:g}")
 
-    def tangent(state, factor):
-        """The tangent at ``state`` with the preload on and the buckling loads at ``factor``."""
+    def tangent(state, factor, copy=True):
+        """The tangent at ``state`` with the preload on and the buckling loads at ``factor``;
+        ``copy=False``: the system's own assembly, valid until its next one (System.stiffness)."""
         if preload is None:
-            return system.stiffness(state, t, factor)
-        K = base_system.stiffness(state, t, 1.0)
+            return system.stiffness(state, t, factor, copy=copy)
+        K = base_system.stiffness(state, t, 1.0, copy=copy)  # consumed by the sum below
         Kq = system.load_stiffness(state, t, factor)
         return K + type(K)(base_system, Kq.blocks, Kq.couplings)
 
@@ -213,12 +214,15 @@ def solve_buckling(model: Model, settings: BucklingSettings | None = None, prelo
     plus, minus = base.copy(), base.copy()
     system.update(plus, eps * u)
     system.update(minus, -eps * u)
-    # B = -K_1 of eq. (3) (or (2)): the two tangents' difference times -1 / (2 eps), in place
+    # B = -K_1 of eq. (3) (or (2)): the two tangents' difference times -1 / (2 eps), in place; the
+    # second tangent is the system's own assembly, combined at once (no copy)
     if s.corotated:  # eq. (3): the nodes' prebuckling rotations taken out of the two tangents
-        B = _corotate(tangent(minus, f0 - eps), -eps * u).combined(_corotate(tangent(plus, f0 + eps), eps * u),
-                                                                   1.0, -1.0)
+        Km = _corotate(tangent(minus, f0 - eps), -eps * u)
+        B = Km.combined(_corotate(tangent(plus, f0 + eps, copy=False), eps * u), 1.0, -1.0)
     else:
-        B = tangent(minus, f0 - eps).combined(tangent(plus, f0 + eps), 1.0, -1.0)  # eq. (2)
+        Km = tangent(minus, f0 - eps)
+        B = Km.combined(tangent(plus, f0 + eps, copy=False), 1.0, -1.0)  # eq. (2)
+    del Km
     B *= 0.5 / eps
     sigma = float(s.shift) - (lam0 if preload is None else 0.0)
     # dead loads: K0 and K1 symmetric up to round-off (K1's of the difference (3): relative 2e-8 on

@@ -264,16 +264,17 @@ def modes(system: System, state: State, n_modes: int = 10, *, target: float | No
     beta K`` beside the model's velocity damping.  ``eigensolver``: ``"arpack"`` (default) or
     ``"block"`` for the undamped symmetric problem (:func:`gebeam.eigen.eigen_pairs`)."""
     t = float(state.t) if t is None else float(t)
-    K = system.stiffness(state, t=t, factor=factor)
-    M = system.mass(state)
     alpha, beta = (float(v) for v in rayleigh)
     if not (np.isfinite(alpha) and np.isfinite(beta) and alpha >= 0 and beta >= 0):
         raise ValueError(f"Rayleigh damping coefficients must be >= 0 and finite, got {rayleigh!r}")
+    M = system.mass(state)
     # the velocity operator is exactly zero for a state at rest (no angular velocity: no
     # gyroscopic block) without velocity, angular or strain-rate damping: not assembled there
     moving = bool(np.any(state.W))
     damping = any(system.damping_coefficients(state.t)) or system.stiffness_damping_coefficient(state.t)
     C = system.damping_gyroscopic(state) if moving or damping else None
+    # the stiffness last: the system's own assembly (no copy), which nothing assembles over below
+    K = system.stiffness(state, t=t, factor=factor, copy=False)
     if alpha:
         C = alpha * M if C is None else C + alpha * M
     if beta:

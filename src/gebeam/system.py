@@ -750,12 +750,16 @@ class System:
         it is (:meth:`solve` is the one-shot solve of Newton's iterations, which consumes it)."""
         return SystemMatrix(self, self.K, self.couplings).factor()
 
-    def stiffness(self, state: State, t: float = 0.0, factor: float = 1.0, loads: bool = True) -> SystemMatrix:
+    def stiffness(self, state: State, t: float = 0.0, factor: float = 1.0, loads: bool = True,
+                  copy: bool = True) -> SystemMatrix:
         """The stiffness ``K = dr/dx`` at ``state`` (velocities and accelerations held): material
         and geometric (the element sweep, eqs. 22-23), the load stiffness of the follower loads at
         ``factor`` times their values at time ``t`` (eq. 24; left out with ``loads=False``) and,
         in a moving state, the turning of the inertial and damping moments with the section
-        (``-skew(m)``).  Spatial rotation increments; fixed DOFs: ones on the diagonal."""
+        (``-skew(m)``).  Spatial rotation increments; fixed DOFs: ones on the diagonal.
+        ``copy=False``: the system's own assembly, not a copy of it (30 MB at 120,000 DOFs),
+        valid until the system's next assembly -- for a caller that combines or factorises it
+        before assembling anything else."""
         self.begin()
         self.internal(state)
         if loads:
@@ -767,7 +771,7 @@ class System:
         if mu_k and (np.any(state.v) or np.any(state.W)):  # the strain-rate damping at held velocities
             self.strain_rate_damping(state, mu_k, self._zero_D(), 0.0, 1.0)
         self.finish()
-        return self.matrix()
+        return self.matrix() if copy else SystemMatrix(self, self.K, self.couplings)
 
     def load_stiffness(self, state: State, t: float = 0.0, factor: float = 1.0) -> SystemMatrix:
         """The follower loads' part of :meth:`stiffness` alone: ``-factor dq/dx`` (eq. 24)."""
