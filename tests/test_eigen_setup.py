@@ -111,7 +111,7 @@ def test_buckling_with_the_uncopied_tangent_equals_eq_2_by_copies():
     assert np.allclose(res.buckling_factors[:2] / (np.pi**2 / 4 * np.array([1, 9])), 1.0, rtol=1e-5, atol=0)
 
 
-@pytest.mark.parametrize("order", [1, 2, 4])
+@pytest.mark.parametrize("order", [1, 2, 3])
 def test_nodal_rotary_inertia_equals_the_three_operand_einsum(order):
     """disc.J_node (batched matmul) against the formula it replaced, on the same geometry (a
     tilted line and an arc: every mass point's section frame a general rotation).  Each entry is a
