@@ -11,7 +11,7 @@ import gebeam as gb
 from gebeam import mesh
 from gebeam.eigen import eigen_pairs
 from gebeam.linalg import Factorization
-from gebeam.modal import _mass_normalise
+from gebeam.modal import _mass_normalise, rigid_body_vectors
 
 SEC = gb.Section(EA=2e3, GA1=1e3, GA2=8e2, EI1=3.0, EI2=2.0, GJ=1.5, rhoA=1.3, rhoI=(0.02, 0.03, 0.05))
 
@@ -66,8 +66,9 @@ def test_the_stiffness_without_a_copy_is_the_systems_own_assembly_and_equals_the
 def test_modes_with_the_shortcuts_equal_the_copying_path():
     """gb.solve_modal (the mass assembled before the stiffness, the stiffness not copied, the
     shifted matrix's blocks taken over, no second backward-error check) against the same
-    eigenproblem through a factorisation of a copy, the stiffness assembled first: equal bit for
-    bit (the same numbers through the same arithmetic)."""
+    eigenproblem through a factorisation of a copy, the stiffness assembled first: the frequencies
+    equal bit for bit (the same numbers through the same arithmetic); the shapes' mass
+    normalisation, now by products in the system's ordering, to round-off."""
     model = gb.Model(beams=[gb.Line("b", (0, 0, 0), (2, 0, 0), n_elements=30, order=2, section=SEC)],
                      supports=[gb.Clamped("b.start")])
     res = gb.solve_modal(model, n_modes=6)
@@ -79,7 +80,15 @@ def test_modes_with_the_shortcuts_equal_the_copying_path():
     lam, phi = eigen_pairs(K, M, 6, sigma=sigma, symmetric=True, semidefinite=True,
                            factorization=Factorization(K.combined(M, 1.0, -sigma), check=False))
     assert np.array_equal(res.omega, np.sqrt(lam))
-    assert np.array_equal(res.shapes, _mass_normalise(phi, M).T.reshape(6, -1, 6))
+    # the mass normalisation and the participations, by products in the system's ordering, against
+    # those in node order: the same sums in another order, so equal to round-off -- a sum of n
+    # terms moves by n eps at most (n = 366 DOFs: 8e-14; its square root half that)
+    ref = _mass_normalise(phi, M)
+    assert np.max(np.abs(res.shapes - ref.T.reshape(6, -1, 6))) <= 1e-13 * np.max(np.abs(ref))
+    r = rigid_body_vectors(system, state)
+    eff = np.abs(ref.T @ (M @ r)) ** 2
+    assert np.max(np.abs(res.effective_mass - eff)) <= 1e-13 * np.max(eff)
+    assert np.allclose(res.total_mass, np.einsum("ij,ij->j", r, M @ r), rtol=1e-13, atol=0)
 
 
 def test_buckling_with_the_uncopied_tangent_equals_eq_2_by_copies():

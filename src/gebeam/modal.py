@@ -346,15 +346,19 @@ def modes_of_operators(system: System, state: State, K: SystemMatrix, C: SystemM
     w = np.abs(s)
     key = w if target is None else np.abs(w - 2 * np.pi * target)
     order = np.argsort(key, kind="stable")[:n_modes]
-    s, phi = s[order], phi[:, order]
+    if order.size != s.size or np.any(order != np.arange(order.size)):  # (a copy of the shapes otherwise)
+        s, phi = s[order], phi[:, order]
     rigid = np.abs(s) <= ZERO * w_ref
     s = np.where(rigid, 0.0, s)
-    phi = _mass_normalise(phi, M)
     r = rigid_body_vectors(system, state, reference_point)
-    Mr = M @ r  # M symmetric: phi^H M r
-    participation = phi.conj().T @ Mr  # (m, 6)
+    if np.iscomplexobj(phi):
+        phi = _mass_normalise(phi, M)
+        Mr = M @ r  # M symmetric: phi^H M r
+        participation = phi.conj().T @ Mr  # (m, 6)
+        total = np.einsum("ij,ij->j", r, Mr)
+    else:
+        phi, participation, total = _mass_normalise_real(phi, M, r)
     eff = np.abs(participation) ** 2
-    total = np.einsum("ij,ij->j", r, Mr)
     p = np.asarray(reference_point, float) if reference_point is not None else center_of_mass(system, state)
     n = system.n_nodes
     shapes = phi.T.reshape(-1, n, 6)
@@ -390,6 +394,25 @@ def _rigid_basis(s, phi, M: SystemMatrix, zero):
     ok = lam > 1e-8 * lam.max()
     B = P @ (V[:, ok] / np.sqrt(lam[ok]))
     return np.concatenate([np.zeros(B.shape[1], complex), s[~z]]), np.hstack([B, phi[:, ~z]])
+
+
+def _mass_normalise_real(phi, M: SystemMatrix, r):
+    """Real shapes (ndof, m) in node order scaled in place to ``phi^T M phi = 1`` (M-null ones: to
+    unit length), with the participations ``phi^T M r`` (m, 6) and ``r^T M r`` (6,) of the rigid-body
+    fields r (ndof, 6): the products in the system's ordering (one gather of phi there, none back;
+    M symmetric, so ``phi^T M r = (M phi)^T r``).  The same as :func:`_mass_normalise` and ``M @ r``
+    to round-off (sums in another order: 1e-16 relative)."""
+    p = M.system.node_order
+    dof_at = np.empty_like(p)
+    dof_at[p] = np.arange(p.size)  # the node-order DOF at each position of the system's ordering
+    X = np.take(phi, dof_at, axis=0)
+    R = np.take(r, dof_at, axis=0)
+    MX, MR = M.product(X), M.product(R)
+    m = np.einsum("ij,ij->j", X, MX)
+    m = np.where(m > 0, m, np.einsum("ij,ij->j", phi, phi))  # M-null shapes: unit length
+    scale = 1.0 / np.sqrt(m)
+    phi *= scale
+    return phi, (MX.T @ R) * scale[:, None], np.einsum("ij,ij->j", R, MR)
 
 
 def _mass_normalise(phi, M: SystemMatrix):
