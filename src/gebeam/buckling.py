@@ -249,7 +249,10 @@ def solve_buckling(model: Model, settings: BucklingSettings | None = None, prelo
     rec = Recorder(system, 1, 0, observer=observer)
     rec.run_info = {"analysis": "buckling", "buckling_settings": vars(s).copy(),
                     "newton": vars(_settings(newton)).copy()}
-    rec.critical = [CriticalPoint("buckling", float(np.real(f)), 0.0, 0, base.copy(), m, float(np.real(f)), 0.0, 1)
+    # every mode is about the same base state: one copy of it, shared (n copies of a 10,000-element
+    # state's arrays took 10 ms)
+    at = base.copy()
+    rec.critical = [CriticalPoint("buckling", float(np.real(f)), 0.0, 0, at, m, float(np.real(f)), 0.0, 1)
                     for f, m in zip(factors, modes)]
     rec.store(base, 0.0, 0.0)
     info["critical_points"] = list(rec.critical)
