@@ -138,3 +138,16 @@ def test_nodal_rotary_inertia_equals_the_three_operand_einsum(order):
         np.add.at(J, g["conn"], np.einsum("eq,qa,eqij->eaij", g["wm"], g["Nm"], Jsp))
     assert np.max(np.abs(disc.J_node - J)) <= 1e-14 * np.max(np.abs(J))
     assert np.max(np.abs(J)) > 0
+
+
+def test_in_place_difference_equals_the_combination_bit_for_bit():
+    """``A -= B`` (no new array) against ``A.combined(B, 1, -1)``: x - y is x + (-y) in IEEE
+    arithmetic, so the two are equal exactly."""
+    system = gb.System(_frame(2).discretize())
+    state = system.initial_state()
+    A = system.stiffness(state, factor=0.3)
+    B = system.mass(state)
+    ref = A.combined(B, 1.0, -1.0)
+    A -= B
+    assert np.array_equal(A.blocks, ref.blocks)
+    assert all(np.array_equal(p, r) and np.array_equal(q, s) for (p, q), (r, s) in zip(A.couplings, ref.couplings))

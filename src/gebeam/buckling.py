@@ -214,15 +214,14 @@ def solve_buckling(model: Model, settings: BucklingSettings | None = None, prelo
     plus, minus = base.copy(), base.copy()
     system.update(plus, eps * u)
     system.update(minus, -eps * u)
-    # B = -K_1 of eq. (3) (or (2)): the two tangents' difference times -1 / (2 eps), in place; the
-    # second tangent is the system's own assembly, combined at once (no copy)
+    # B = -K_1 of eq. (3) (or (2)): the two tangents' difference times -1 / (2 eps), in place: the
+    # first tangent a copy of ours, the second the system's own assembly, subtracted at once
     if s.corotated:  # eq. (3): the nodes' prebuckling rotations taken out of the two tangents
-        Km = _corotate(tangent(minus, f0 - eps), -eps * u)
-        B = Km.combined(_corotate(tangent(plus, f0 + eps, copy=False), eps * u), 1.0, -1.0)
+        B = _corotate(tangent(minus, f0 - eps), -eps * u)
+        B -= _corotate(tangent(plus, f0 + eps, copy=False), eps * u)
     else:
-        Km = tangent(minus, f0 - eps)
-        B = Km.combined(tangent(plus, f0 + eps, copy=False), 1.0, -1.0)  # eq. (2)
-    del Km
+        B = tangent(minus, f0 - eps)
+        B -= tangent(plus, f0 + eps, copy=False)  # eq. (2)
     B *= 0.5 / eps
     sigma = float(s.shift) - (lam0 if preload is None else 0.0)
     # dead loads: K0 and K1 symmetric up to round-off (K1's of the difference (3): relative 2e-8 on

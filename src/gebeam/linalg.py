@@ -108,6 +108,17 @@ class SystemMatrix:
         self._csr = self._ordered = None
         return self
 
+    def __isub__(self, other):
+        """``A -= B`` in place (no new 30 MB array; bit for bit ``A - B``)."""
+        if not isinstance(other, SystemMatrix) or other.system is not self.system:
+            raise TypeError("only matrices of the same System combine")
+        self.blocks -= other.blocks
+        for (p, q), (r, s) in zip(self.couplings, other.couplings):
+            p -= r
+            q -= s
+        self._csr = self._ordered = None
+        return self
+
     def __neg__(self):
         return self * -1.0
 
