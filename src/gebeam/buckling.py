@@ -204,7 +204,9 @@ def solve_buckling(model: Model, settings: BucklingSettings | None = None, prelo
 
     K0 = tangent(base, base_factor if preload is None else 0.0)
     lu0 = K0.factor()  # kept: the eigensolver's factorisation too where the shift is zero
-    u = lu0.solve(q.reshape(-1)).reshape(q.shape)  # the linear prebuckling solution
+    # the linear prebuckling solution; the factorisation was checked at construction (a probe's
+    # backward error), so this solve is not checked again
+    u = lu0.solve(q.reshape(-1), check=False).reshape(q.shape)
     L = system.disc.length
     size = float(max(np.max(np.abs(u[:, :3])) / L, np.max(np.abs(u[:, 3:]))))
     if not (np.isfinite(size) and size > 0):
