@@ -998,7 +998,7 @@ def resume(path, t_end=None, progress=None, *, model=None) -> StoredResult:
     """
     from ..integrators import INTEGRATORS
     from ..newton import NewtonSettings
-    from ..solver import ConvergenceError, continue_dynamic
+    from ..solver import continue_dynamic
 
     started = _started_only(path)
     if started is not None:  # killed after the file was made, before its first step: start again
@@ -1025,24 +1025,30 @@ def resume(path, t_end=None, progress=None, *, model=None) -> StoredResult:
             from ..rotating import frame_of_state
 
             system = frame_of_state(model, state)
-        try:
-            continue_dynamic(model, state, march, t_end, integrator, NewtonSettings(**info["newton"]),
-                             sections=info.get("sections", True), progress=progress, observer=writer,
-                             keep_history=False, system=system)
-        except ResultsWriteError as exc:
-            _close_quietly(writer, "failed", str(exc))
-            raise
-        except ConvergenceError as exc:
-            _close_quietly(writer, "failed", str(exc))  # a write error here: the convergence one first
-            raise
-        except KeyboardInterrupt:
-            _close_quietly(writer, "interrupted", "interrupted by the user")
-            raise
-        except BaseException as exc:
-            _close_quietly(writer, "failed", f"{type(exc).__name__}: {exc}")
-            raise
+        _closed_with_outcome(writer, lambda: continue_dynamic(
+            model, state, march, t_end, integrator, NewtonSettings(**info["newton"]),
+            sections=info.get("sections", True), progress=progress, observer=writer, keep_history=False,
+            system=system))
     writer.close("completed")
     return load_results(path)
+
+
+def _closed_with_outcome(writer, march):
+    """``march()``, whose results go to ``writer``; a failure closes the file with its status and
+    message (failed, interrupted) before it propagates."""
+    from ..solver import ConvergenceError
+
+    try:
+        march()
+    except (ResultsWriteError, ConvergenceError) as exc:
+        _close_quietly(writer, "failed", str(exc))  # a write error here: the convergence one first
+        raise
+    except KeyboardInterrupt:
+        _close_quietly(writer, "interrupted", "interrupted by the user")
+        raise
+    except BaseException as exc:
+        _close_quietly(writer, "failed", f"{type(exc).__name__}: {exc}")
+        raise
 
 
 def _started_only(path):
@@ -1066,7 +1072,6 @@ def _started_only(path):
 def _start_over(path, model_text, meta, *, t_end=None, progress=None) -> StoredResult:
     """:func:`resume` of a file without a complete step: the run of its stored model file from the
     start, in place of that file (the same steps as a run never stopped: there was nothing to keep)."""
-    from .. import solver
     from ..analysis import run
     from .model_file import ModelFileError, loads_model
 
@@ -1080,19 +1085,6 @@ def _start_over(path, model_text, meta, *, t_end=None, progress=None) -> StoredR
     if t_end is not None:
         analysis.t_end = float(t_end)
     writer = ResultsWriter(path, model_text=model_text, meta=meta, overwrite=True)
-    try:
-        run(model, analysis, observer=writer, progress=progress, keep_history=False)
-    except ResultsWriteError as exc:
-        _close_quietly(writer, "failed", str(exc))
-        raise
-    except solver.ConvergenceError as exc:
-        _close_quietly(writer, "failed", str(exc))
-        raise
-    except KeyboardInterrupt:
-        _close_quietly(writer, "interrupted", "interrupted by the user")
-        raise
-    except BaseException as exc:
-        _close_quietly(writer, "failed", f"{type(exc).__name__}: {exc}")
-        raise
+    _closed_with_outcome(writer, lambda: run(model, analysis, observer=writer, progress=progress, keep_history=False))
     writer.close("completed")
     return load_results(path)
