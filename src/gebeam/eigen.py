@@ -149,15 +149,10 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
     def solve(x):  # ARPACK's vector copied: it is solved in place
         return solve_fresh(np.array(x, dtype=float))
 
-    def solve_fresh(x):  # x a new array of ours (a product with B): solved in place, no copy
-        out = lu.solve_ordered(x.reshape(ndof, -1), check=not checked)
+    def solve_fresh(x):  # x (ndof,) or (ndof, b), a C-contiguous array of ours: solved in place, no copy
+        lu.solve_ordered(x.reshape(ndof, -1), check=not checked)
         checked.append(True)
-        return out.reshape(np.shape(x))
-
-    def solve_block(X):  # in place, X (ndof, b) C-contiguous
-        lu.solve_ordered(X, check=not checked)
-        checked.append(True)
-        return X
+        return x
 
     k = min(n, ndof - 2)
     ncv = ncv or min(ndof - 1, max(2 * k + 1, 20))
@@ -172,7 +167,7 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
         inner = "B" if psd else ("A" if lu.n_negative == 0 else None)
         out = None
         if inner is not None:
-            out = _block_shift_invert(solve_block, Bc, ndof, k, inner, tol=tol, seed=seed, block=block, basis=basis,
+            out = _block_shift_invert(solve_fresh, Bc, ndof, k, inner, tol=tol, seed=seed, block=block, basis=basis,
                                       restarts=max_restarts, info=info)
         if out is not None:
             how = "block"
