@@ -118,15 +118,26 @@ def stiff_column(ne=24, EI2=2.0):
     return gb.Model(beams=[col], supports=[gb.Clamped("c.start")], loads=[gb.PointLoad("c.end", force=(-1.0, 0, 0))])
 
 
-def test_buckling_of_a_stiff_column_in_the_stiffness_inner_product():
+def test_buckling_of_a_stiff_column_in_the_stiffness_inner_product(monkeypatch):
     """Buckling's B = -K_G is indefinite: the block solver works in the K inner product, computed
     from products with B alone.  On the stiff column (EA / EI = 1e7, where ARPACK's Lanczos in the
-    K inner product lost 4e-7) it agrees with Arnoldi to 1e-10, and with Euler's loads."""
+    K inner product lost 4e-7) it agrees with Arnoldi to 1e-10, and with Euler's loads; so does
+    the default path, Lanczos on the symmetric standard form (gebeam.buckling, eq. 4), to the
+    round-off of its other solve."""
+    from gebeam import buckling
+
     model = stiff_column()
+    standard = gb.solve_buckling(model, n_modes=8)
+    monkeypatch.setattr(buckling, "STANDARD_FORM", False)
     arnoldi = gb.solve_buckling(model, n_modes=8)
     block = gb.solve_buckling(model, n_modes=8, eigensolver="block")
     assert block.info["eigensolver"] == "block" and arnoldi.info["eigensolver"] == "ARPACK"
     np.testing.assert_allclose(block.buckling_factors, arnoldi.buckling_factors, rtol=1e-10)
+    # the standard form solves through the two halves of the Cholesky factor, the others through
+    # the LU's substitutions: on this ill-conditioned K_0 that moves the factors by 2e-10
+    # (Arnoldi itself moves as much with the other solve: tests/test_buckling_standard_form.py)
+    assert "standard form" in standard.info["eigensolver"]
+    np.testing.assert_allclose(standard.buckling_factors, arnoldi.buckling_factors, rtol=1e-9)
     # (2k - 1)^2 pi^2 EI / (4 L^2) in both planes (EI = 1, 2), the 8 lowest: 24 quadratic elements
     # leave a discretisation error growing as ((2k - 1) h)^4, measured 3.3e-4 at the highest (k = 5,
     # EI = 1), 2e-7 at the lowest; 5e-4 bounds it
@@ -152,8 +163,9 @@ def test_buckling_double_loads_and_the_indefinite_fallback():
     for i in (0, 2, 4):
         a, b = res.buckling_modes[i].reshape(-1), res.buckling_modes[i + 1].reshape(-1)
         assert abs(a @ b) ** 2 / ((a @ a) * (b @ b)) <= 1e-8  # two planes: orthogonal shapes
-    # the lowest load once more from Arnoldi
-    assert lam[0] == pytest.approx(gb.solve_buckling(model, n_modes=2).buckling_factors[0], rel=1e-10)
+    # the lowest load once more from the default path (Lanczos on the standard form: its solve's
+    # round-off on this stiff K_0, 2e-10 measured, see test_buckling_standard_form.py)
+    assert lam[0] == pytest.approx(gb.solve_buckling(model, n_modes=2).buckling_factors[0], rel=1e-9)
     past = gb.solve_buckling(model, n_modes=2, eigensolver="block", shift=1.5 * lam[0])
     assert past.info["eigensolver"] == "ARPACK"
     # Arnoldi's Euclidean residual test bounds the eigenvalue's error by the residual times the

@@ -146,13 +146,19 @@ def _span_distance(U, V):
     return float(np.linalg.norm(Qv - Qu @ (Qu.T @ Qv), 2))
 
 
-def test_arnoldi_returns_an_orthonormal_basis_of_a_double_buckling_load():
+@pytest.mark.parametrize("standard_form", [False, True])
+def test_arnoldi_returns_an_orthonormal_basis_of_a_double_buckling_load(monkeypatch, standard_form):
     """A round column (EI1 = EI2) buckles at double loads.  ARPACK's Arnoldi returns the two copies
     with independent but oblique vectors (|cos| 0.84 measured); eigen_pairs replaces each cluster's
     vectors by an orthonormal basis of their span.  That span is the eigenspace: the block solver's
     (which returns every copy, B-orthonormal) spans the same plane to 1e-6 (both converge their
     residuals to TOL = 1e-10 relative; the vectors' error is that over the gap to the next load,
-    a factor 9: 1e-9, and 1e-6 leaves room for the band's round-off)."""
+    a factor 9: 1e-9, and 1e-6 leaves room for the band's round-off).  The same holds for the
+    default path of dead loads, Lanczos on the symmetric standard form (buckling.STANDARD_FORM,
+    whose copies come out K_0-orthogonal and are made an orthonormal basis the same way)."""
+    from gebeam import buckling
+
+    monkeypatch.setattr(buckling, "STANDARD_FORM", standard_form)
     model = _column(n=40, EI2=1.0)
     arpack = gb.solve_buckling(model, n_modes=4)
     block = gb.solve_buckling(model, n_modes=4, eigensolver="block")
@@ -168,14 +174,16 @@ def test_arnoldi_returns_an_orthonormal_basis_of_a_double_buckling_load():
         assert abs(Va[:, 0] @ Va[:, 1]) < 1e-12  # orthogonal: an SVD's left vectors, to round-off
         assert _span_distance(Va, Vb) < 1e-6
     assert "dependent" not in arpack.info.get("eigensolver", "")
+    assert ("standard form" in arpack.info["eigensolver"]) == standard_form
 
 
 def test_dependent_copies_of_a_multiple_eigenvalue_go_to_the_block_solver(monkeypatch):
     """Where Arnoldi's copies of a multiple eigenvalue came out as one vector (their span smaller
     than the multiplicity), eigen_pairs answers with the block solver on the same factorisation,
     for a symmetric problem: every copy, with independent vectors."""
-    from gebeam import eigen
+    from gebeam import buckling, eigen
 
+    monkeypatch.setattr(buckling, "STANDARD_FORM", False)  # Arnoldi's path (eigen_pairs)
     lam = np.array([1.0, 1.0 + 1e-12, 2.0])
     v = np.random.default_rng(0).normal(size=(30, 3))
     v[:, 1] = v[:, 0] * (1 + 1e-9)

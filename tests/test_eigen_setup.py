@@ -91,11 +91,17 @@ def test_modes_with_the_shortcuts_equal_the_copying_path():
     assert np.allclose(res.total_mass, np.einsum("ij,ij->j", r, M @ r), rtol=1e-13, atol=0)
 
 
-def test_buckling_with_the_uncopied_tangent_equals_eq_2_by_copies():
+@pytest.mark.parametrize("standard_form", [False, True])
+def test_buckling_with_the_uncopied_tangent_equals_eq_2_by_copies(monkeypatch, standard_form):
     """The column's buckling factors by solve_buckling (the second tangent of eq. 2 not copied)
-    equal those of eq. (2) built from copies, bit for bit; and Euler's (2n - 1)^2 pi^2 EI / (4 L^2)
-    within the shear deformation's and the discretisation's error (Timoshenko's P / GA: 2.5e-7 and
-    2.2e-6 for the first two; 1e-5 leaves room for 24 quadratic elements)."""
+    equal those of eq. (2) built from copies, bit for bit, on Arnoldi's path; and Euler's (2n -
+    1)^2 pi^2 EI / (4 L^2) within the shear deformation's and the discretisation's error
+    (Timoshenko's P / GA: 2.5e-7 and 2.2e-6 for the first two; 1e-5 leaves room for 24 quadratic
+    elements).  The default path for dead loads (Lanczos on the symmetric standard form, K_0
+    neither copied nor probed) gives Arnoldi's factors to round-off: see the tolerance below."""
+    from gebeam import buckling
+
+    monkeypatch.setattr(buckling, "STANDARD_FORM", standard_form)
     sec = gb.Section(EA=1e7, GA1=1e7, GA2=1e7, EI1=1.0, EI2=1.0, GJ=1.0)
     col = gb.Line("c", (0, 0, 0), (1, 0, 0), n_elements=24, order=2, section=sec)
     model = gb.Model(beams=[col], supports=[gb.Clamped("c.start"), gb.Support("all", ("uz", "rx", "ry"))],
@@ -116,7 +122,16 @@ def test_buckling_with_the_uncopied_tangent_equals_eq_2_by_copies():
     B = Km.combined(Kp, 1.0, -1.0)
     B *= 0.5 / eps
     mu, _ = eigen_pairs(K0, B, 3, factorization=lu0, semidefinite=False)
-    assert np.array_equal(res.buckling_factors, mu)
+    if standard_form:
+        assert "standard form" in res.info["eigensolver"]
+        # the two paths solve with different halves of one factorisation (F^-T F^-1 against the
+        # LU's substitutions), and this column's K_0 is ill-conditioned (EA / EI = 1e7): Arnoldi
+        # itself, with its solves through the Cholesky factor, moves by 2.1e-10 from Arnoldi with
+        # the LU's (measured), and the standard form is 1e-13 from that (tests/
+        # test_buckling_standard_form.py); 1e-9 is that round-off with room
+        assert np.allclose(res.buckling_factors, mu, rtol=1e-9, atol=0)
+    else:
+        assert np.array_equal(res.buckling_factors, mu)
     assert np.allclose(res.buckling_factors[:2] / (np.pi**2 / 4 * np.array([1, 9])), 1.0, rtol=1e-5, atol=0)
 
 

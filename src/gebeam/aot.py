@@ -82,6 +82,8 @@ SIGNATURES = {
         "expand": "void(i8[:, ::1], i8[::1], f8[:, :, ::1], f8[:, ::1], f8[::1])",
         "condense_columns": "void(i8[:, ::1], i8[::1], f8[:, :, ::1], f8[:, :, ::1], f8[:, ::1])",
         "expand_columns": "void(i8[:, ::1], i8[::1], f8[:, :, ::1], f8[:, ::1])",
+        "condense_cholesky": "void(i8[:, ::1], i8[::1], f8[:, :, ::1], f8[:, :, ::1], f8[:, ::1])",
+        "expand_cholesky": "void(i8[:, ::1], i8[::1], f8[:, :, ::1], f8[:, :, ::1], f8[:, ::1])",
     },
     "kernels_em": {
         "cayley_increments": "void(f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[:, :, ::1])",
@@ -101,6 +103,11 @@ SIGNATURES = {
         "inverse_logdet": "UniTuple(f8, 2)(f8[:, :, ::1], f8[:, :, ::1])",
         "csr_arrays": "void(f8[:, :, :, ::1], i8, i8[:, ::1], i8[::1], f8[:, :, ::1], f8[:, :, ::1], i8[::1], "
                       "i8[::1], f8[::1])",
+        "cholesky_blocks": "i8(f8[:, :, ::1], f8[:, :, ::1])",
+        "band_cholesky": "i8(f8[:, :, ::1], f8[:, :, :, ::1], i8, f8[:, :, ::1], f8[:, :, :, ::1])",
+        "cholesky_forward": "void(f8[:, :, ::1], f8[:, :, :, ::1], i8, f8[:, :, ::1])",
+        "cholesky_back": "void(f8[:, :, ::1], f8[:, :, :, ::1], i8, f8[:, :, ::1])",
+        "band_symmetrize": "void(f8[:, :, :, ::1], i8)",
     },
     "kernels_step": {
         "newton_converged": "b1(f8, f8, i8, f8, f8, f8)",

@@ -561,3 +561,154 @@ def band_asymmetry(K, m):
                         if t > diff:
                             diff = t
     return diff, big
+
+
+# ---------------------------------------------------------------------------------------------
+# The symmetric positive definite case (gebeam.linalg.CholeskyFactor): the block LU above of a
+# symmetric matrix is A = U^T D U (U unit upper with the blocks G_k,k+j = W[k, m + j], D the pivot
+# blocks P_k), so with D_k = C_k C_k^T (Cholesky) A = F F^T, F = U^T C block lower: F_kk = C_k,
+# F_k+j,k = H_k,j^T with H_k,j = C_k^T G_k,k+j.  F^-1 and F^-T are the two halves of a solve; the
+# symmetric standard form F^-1 B F^-T of a pencil is what symmetric Lanczos needs.  C is stored
+# with the reciprocals of its diagonal (the substitutions multiply).
+
+
+@njit(cache=True, nogil=True)
+def cholesky_blocks(A, L):
+    """``L[e]`` the Cholesky factor (lower) of the symmetric part of each square block ``A[e]``,
+    with the reciprocals of its diagonal on the diagonal.  Returns 0, or ``e + 1`` if block e is
+    not positive definite (a pivot not above zero)."""
+    ne, n = A.shape[0], A.shape[1]
+    for e in range(ne):
+        Ae, Le = A[e], L[e]
+        for j in range(n):
+            d = Ae[j, j]
+            for s in range(j):
+                d -= Le[j, s] * Le[j, s]
+            if not d > 0.0:
+                return e + 1
+            cjj = np.sqrt(d)
+            inv = 1.0 / cjj
+            Le[j, j] = inv
+            for i in range(j + 1, n):
+                a = 0.5 * (Ae[i, j] + Ae[j, i])
+                for s in range(j):
+                    a -= Le[i, s] * Le[j, s]
+                Le[i, j] = a * inv
+            for i in range(j):
+                Le[i, j] = 0.0
+    return 0
+
+
+@njit(cache=True, nogil=True)
+def band_cholesky(P, W, m, C, H):
+    """From the block LU of a symmetric band (``W``, ``P`` of :func:`factor`): ``C[k]`` the Cholesky
+    factor of the pivot block P_k (:func:`cholesky_blocks`' storage) and ``H[k, j - 1] = C_k^T
+    G_k,k+j`` (zero past the last row).  Returns 0, or ``k + 1`` if P_k is not positive definite
+    (the matrix is not: Sylvester's law of inertia)."""
+    nn = P.shape[0]
+    bad = cholesky_blocks(P, C)
+    if bad:
+        return bad
+    for k in range(nn):
+        Ck = C[k]
+        for j in range(1, m + 1):
+            Hk = H[k, j - 1]
+            if k + j >= nn:
+                for r in range(6):
+                    for c in range(6):
+                        Hk[r, c] = 0.0
+                continue
+            G = W[k, m + j]
+            for r in range(6):  # (C^T G)[r, c] = sum_s C[s, r] G[s, c], s >= r; C[r, r] = 1 / stored
+                for c in range(6):
+                    acc = G[r, c] / Ck[r, r]
+                    for s in range(r + 1, 6):
+                        acc += Ck[s, r] * G[s, c]
+                    Hk[r, c] = acc
+    return 0
+
+
+@njit(cache=True, nogil=True)
+def cholesky_forward(C, H, m, B):
+    """``B <- F^-1 B`` in place for ``B`` (nn, 6, nc) (C, H of :func:`band_cholesky`):
+    ``z_k = C_k^-1 (b_k - sum_i H_k-i,i^T z_k-i)``."""
+    nn, nc = B.shape[0], B.shape[2]
+    for k in range(nn):
+        Bk = B[k]
+        Ck = C[k]
+        for c in range(nc):
+            b0, b1, b2, b3, b4, b5 = Bk[0, c], Bk[1, c], Bk[2, c], Bk[3, c], Bk[4, c], Bk[5, c]
+            for i in range(1, min(m, k) + 1):
+                Hb = H[k - i, i - 1]
+                Y = B[k - i]
+                for s in range(6):
+                    y = Y[s, c]
+                    b0 -= Hb[s, 0] * y
+                    b1 -= Hb[s, 1] * y
+                    b2 -= Hb[s, 2] * y
+                    b3 -= Hb[s, 3] * y
+                    b4 -= Hb[s, 4] * y
+                    b5 -= Hb[s, 5] * y
+            b0 = b0 * Ck[0, 0]
+            b1 = (b1 - Ck[1, 0] * b0) * Ck[1, 1]
+            b2 = (b2 - Ck[2, 0] * b0 - Ck[2, 1] * b1) * Ck[2, 2]
+            b3 = (b3 - Ck[3, 0] * b0 - Ck[3, 1] * b1 - Ck[3, 2] * b2) * Ck[3, 3]
+            b4 = (b4 - Ck[4, 0] * b0 - Ck[4, 1] * b1 - Ck[4, 2] * b2 - Ck[4, 3] * b3) * Ck[4, 4]
+            b5 = (b5 - Ck[5, 0] * b0 - Ck[5, 1] * b1 - Ck[5, 2] * b2 - Ck[5, 3] * b3 - Ck[5, 4] * b4) * Ck[5, 5]
+            Bk[0, c], Bk[1, c], Bk[2, c], Bk[3, c], Bk[4, c], Bk[5, c] = b0, b1, b2, b3, b4, b5
+
+
+@njit(cache=True, nogil=True)
+def cholesky_back(C, H, m, B):
+    """``B <- F^-T B`` in place for ``B`` (nn, 6, nc): ``x_k = C_k^-T (y_k - sum_j H_k,j x_k+j)``,
+    the exact transpose of :func:`cholesky_forward`'s operations."""
+    nn, nc = B.shape[0], B.shape[2]
+    for k in range(nn - 1, -1, -1):
+        Bk = B[k]
+        Ck = C[k]
+        for c in range(nc):
+            b0, b1, b2, b3, b4, b5 = Bk[0, c], Bk[1, c], Bk[2, c], Bk[3, c], Bk[4, c], Bk[5, c]
+            for j in range(1, m + 1):
+                if k + j >= nn:
+                    break
+                Hb = H[k, j - 1]
+                X = B[k + j]
+                for s in range(6):
+                    x = X[s, c]
+                    b0 -= Hb[0, s] * x
+                    b1 -= Hb[1, s] * x
+                    b2 -= Hb[2, s] * x
+                    b3 -= Hb[3, s] * x
+                    b4 -= Hb[4, s] * x
+                    b5 -= Hb[5, s] * x
+            b5 = b5 * Ck[5, 5]
+            b4 = (b4 - Ck[5, 4] * b5) * Ck[4, 4]
+            b3 = (b3 - Ck[4, 3] * b4 - Ck[5, 3] * b5) * Ck[3, 3]
+            b2 = (b2 - Ck[3, 2] * b3 - Ck[4, 2] * b4 - Ck[5, 2] * b5) * Ck[2, 2]
+            b1 = (b1 - Ck[2, 1] * b2 - Ck[3, 1] * b3 - Ck[4, 1] * b4 - Ck[5, 1] * b5) * Ck[1, 1]
+            b0 = (b0 - Ck[1, 0] * b1 - Ck[2, 0] * b2 - Ck[3, 0] * b3 - Ck[4, 0] * b4 - Ck[5, 0] * b5) * Ck[0, 0]
+            Bk[0, c], Bk[1, c], Bk[2, c], Bk[3, c], Bk[4, c], Bk[5, c] = b0, b1, b2, b3, b4, b5
+
+
+@njit(cache=True, nogil=True)
+def band_symmetrize(K, m):
+    """``K <- (K + K^T) / 2`` in place for the whole block band ``K``: block (I, I + d) and the
+    transpose of block (I + d, I) replaced by their mean."""
+    nn = K.shape[0]
+    for k in range(nn):
+        D = K[k, m]
+        for r in range(6):
+            for s in range(r + 1, 6):
+                a = 0.5 * (D[r, s] + D[s, r])
+                D[r, s] = a
+                D[s, r] = a
+        for d in range(1, m + 1):
+            if k + d >= nn:
+                break
+            U = K[k, m + d]
+            L = K[k + d, m - d]
+            for r in range(6):
+                for s in range(6):
+                    a = 0.5 * (U[r, s] + L[s, r])
+                    U[r, s] = a
+                    L[s, r] = a

@@ -63,7 +63,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .eigen import EIGENSOLVERS, eigen_pairs
+from .eigen import EIGENSOLVERS, TOL, eigen_pairs
+from .linalg import Factorization
 from .model import Model
 from .newton import TIMED
 from .solver import Recorder, _settings, solve_static
@@ -73,6 +74,9 @@ from .system import System
 __all__ = ["BucklingSettings", "solve_buckling"]
 
 STEP = 1e-4  # eps u of eq. (2), relative to the model size (rotations: radians)
+# dead loads about a positive definite K_0 at shift zero: the symmetric standard form (eq. 4,
+# _standard_pairs); False: shift-invert Arnoldi there too (the path before it, kept for tests)
+STANDARD_FORM = True
 
 
 @dataclass
@@ -146,6 +150,57 @@ def _corotate(K, du):
     return type(K)(system, out, couplings)
 
 
+def _standard_pairs(chol, B, n: int, tol: float = TOL, seed: int = 0, ncv: int | None = None, info=None):
+    """The ``n`` eigenpairs of ``K_0 phi = mu B phi`` (K_0 symmetric positive definite, B
+    symmetric: buckling under dead loads about a stable state) of smallest ``|mu|``, as
+    :func:`gebeam.eigen.eigen_pairs` returns them (sorted by ``|mu|``, vectors (ndof, n) in node
+    order scaled to unit largest entry), by ARPACK's symmetric Lanczos (``eigsh``) on the
+    standard form
+
+        C y = theta y,   C = F^-1 B F^-T,   theta = 1 / mu,   phi = F^-T y                    (4)
+
+    with ``K_0 = F F^T`` (:class:`gebeam.linalg.CholeskyFactor`).  C is symmetric in the
+    Euclidean inner product: Lanczos needs no product with K_0 (whose axial stiffness spoils a
+    K_0 inner product, EA / EI = 1e7: measured 1e-4 off with ARPACK's mode 2) nor with B in
+    it, each step applies F^-T, B and F^-1 once -- the data of one shift-invert solve -- and
+    ARPACK's symmetric iteration and Ritz vectors cost about a quarter less than Arnoldi's on
+    the same count of steps (benchmarks/eigen.py, docs/performance.md section 15).  The
+    eigenvalues are those of shift-invert Arnoldi on ``K_0^-1 B``, to round-off, and the
+    vectors of a multiple eigenvalue are K_0-orthogonal (then made an orthonormal basis of
+    their span, as eigen_pairs does)."""
+    from scipy.sparse.linalg import LinearOperator, eigsh
+
+    from .eigen import _cluster_bases
+
+    system = chol.system
+    ndof = system.ndof
+    Bc = B.ordered_csr()
+
+    def op(y):  # C y; ARPACK's vector is copied (solved in place)
+        x = chol.back(np.array(y, dtype=float))
+        return chol.forward(Bc @ x)
+
+    v0 = chol.forward(Bc @ np.random.default_rng(seed).uniform(0.5, 1.5, ndof))  # in C's range
+    if not np.any(v0):
+        raise ValueError("B is zero: there is no eigenproblem")
+    k = min(int(n), ndof - 2)
+    ncv = ncv or min(ndof - 1, max(2 * k + 1, 20))
+    theta, Y = eigsh(LinearOperator((ndof, ndof), matvec=op, dtype=float), k=k, which="LM", v0=v0, tol=tol,
+                     ncv=ncv)
+    keep = theta != 0
+    theta, Y = theta[keep], Y[:, keep]
+    lam = 1.0 / theta
+    vec = chol.back(np.ascontiguousarray(Y))  # phi = F^-T y, eq. (4)
+    vec, _ = _cluster_bases(lam, vec)  # independent (K_0-orthogonal): an orthonormal basis of each cluster
+    order = np.argsort(np.abs(lam), kind="stable")
+    lam, vec = lam[order], vec[:, order]
+    vec = system.expand_ties(np.take(np.ascontiguousarray(vec), system.node_order, axis=0))
+    vec /= vec[np.argmax(np.abs(vec), axis=0), np.arange(vec.shape[1])]
+    if info is not None:
+        info["method"] = "ARPACK (Lanczos, standard form)"
+    return lam, vec
+
+
 def _follower_or_moment(system: System, t: float) -> bool:
     """Whether a load active at ``t`` is a follower load or an applied moment (whose tangent is
     non-symmetric by its physics, eq. 24)."""
@@ -202,10 +257,32 @@ def solve_buckling(model: Model, settings: BucklingSettings | None = None, prelo
         Kq = system.load_stiffness(state, t, factor)
         return K + type(K)(base_system, Kq.blocks, Kq.couplings)
 
-    K0 = tangent(base, base_factor if preload is None else 0.0)
-    lu0 = K0.factor()  # kept: the eigensolver's factorisation too where the shift is zero
+    sigma = float(s.shift) - (lam0 if preload is None else 0.0)
+    # dead loads (no follower load, no applied moment): a symmetric pencil, solved in its
+    # symmetric standard form where K0 (shift zero) is positive definite (see _standard_pairs)
+    dead = (not _follower_or_moment(system, t)
+            and not (preload is not None and _follower_or_moment(base_system, t)))
+    standard = STANDARD_FORM and s.eigensolver == "arpack" and sigma == 0.0 and dead
+    # there K0 is not copied: its factorisation is all the eigensolve needs (a copy is made below
+    # where that path does not apply after all)
+    K0 = tangent(base, base_factor if preload is None else 0.0, copy=not standard)
+    own = standard and K0.blocks is system.K
+    chol = None
+    if standard:
+        symmetric0 = K0.is_symmetric(1e-6)
+        lu0 = Factorization(K0, check=False, symmetric=symmetric0)
+        # a Cholesky factor exists exactly where K0 is positive definite, and then the block LU
+        # is backward stable without the probe (CholeskyFactor); else the probe as ever
+        chol = lu0.cholesky() if symmetric0 else None
+        if chol is None:
+            lu0.verify()
+            standard = False
+            if own:
+                K0 = system.matrix()  # still the assembly of K0: nothing assembled since
+    else:
+        lu0 = K0.factor()  # kept: the eigensolver's factorisation too where the shift is zero
     # the linear prebuckling solution; the factorisation was checked at construction (a probe's
-    # backward error), so this solve is not checked again
+    # backward error) or needs none (positive definite), so this solve is not checked again
     u = lu0.solve(q.reshape(-1), check=False).reshape(q.shape)
     L = system.disc.length
     size = float(max(np.max(np.abs(u[:, :3])) / L, np.max(np.abs(u[:, 3:]))))
@@ -225,21 +302,23 @@ def solve_buckling(model: Model, settings: BucklingSettings | None = None, prelo
         B = tangent(minus, f0 - eps)
         B -= tangent(plus, f0 + eps, copy=False)  # eq. (2)
     B *= 0.5 / eps
-    sigma = float(s.shift) - (lam0 if preload is None else 0.0)
     # dead loads: K0 and K1 symmetric up to round-off (K1's of the difference (3): relative 2e-8 on
     # a stiff column, EA / EI = 1e7; 1e-6 leaves room, and the symmetric part's eigenvalues differ
     # from the whole's by the square of the skew part); follower loads and applied moments make
     # them non-symmetric by their physics.  ARPACK's Arnoldi serves both alike (its default); the
     # block solver (eigensolver = "block") takes the symmetric ones where K0 - shift K1 is
     # positive definite (gebeam.eigen.eigen_pairs)
-    symmetric = (s.eigensolver == "block" and not _follower_or_moment(system, t)
-                 and not (preload is not None and _follower_or_moment(base_system, t))
-                 and K0.is_symmetric(1e-6) and B.is_symmetric(1e-6))
-    if symmetric:
-        B = B.symmetric_part()
     eig_info = {}
-    mu, vec = eigen_pairs(K0, B, s.n_modes, sigma=sigma, factorization=lu0 if sigma == 0.0 else None,
-                          symmetric=symmetric, semidefinite=False, method=s.eigensolver, info=eig_info)
+    if standard and B.is_symmetric(1e-6):
+        mu, vec = _standard_pairs(chol, B.symmetrize(), s.n_modes, info=eig_info)
+    else:
+        if own:  # K0's assembly was overwritten by the two tangents of eq. (3): assembled again
+            K0 = tangent(base, base_factor if preload is None else 0.0)
+        symmetric = (s.eigensolver == "block" and dead and K0.is_symmetric(1e-6) and B.is_symmetric(1e-6))
+        if symmetric:
+            B = B.symmetric_part()
+        mu, vec = eigen_pairs(K0, B, s.n_modes, sigma=sigma, factorization=lu0 if sigma == 0.0 else None,
+                              symmetric=symmetric, semidefinite=False, method=s.eigensolver, info=eig_info)
     factors = mu + (lam0 if preload is None else 0.0)
     n = system.n_nodes
     modes = np.real(vec).T.reshape(-1, n, 6)

@@ -926,3 +926,142 @@ def expand_columns(conn, dof0, X, B):
                     f = Xe[i, 6 * bb + j]
                     for c in range(nc):
                         B[d0 + i, c] -= f * B[db + j, c]
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _condense_cholesky_6(conn, dof0, X, L, B):
+    """:func:`condense_cholesky` for one interior node (quadratic elements) and one column, the
+    element's 12 sums and its 6 unknowns in registers (the same operations in the same order)."""
+    ne, nen = conn.shape
+    for e in range(ne):
+        d0 = dof0[conn[e, 1]]
+        da = dof0[conn[e, 0]]
+        db = dof0[conn[e, nen - 1]]
+        Xe = X[e]
+        Le = L[e]
+        w0, w1, w2, w3, w4, w5 = B[d0, 0], B[d0 + 1, 0], B[d0 + 2, 0], B[d0 + 3, 0], B[d0 + 4, 0], B[d0 + 5, 0]
+        for i in range(12):  # (X^T w)_i = sum_j X[j, i] w_j, j in order
+            acc = Xe[0, i] * w0
+            acc += Xe[1, i] * w1
+            acc += Xe[2, i] * w2
+            acc += Xe[3, i] * w3
+            acc += Xe[4, i] * w4
+            acc += Xe[5, i] * w5
+            if i < 6:
+                B[da + i, 0] -= acc
+            else:
+                B[db + i - 6, 0] -= acc
+        z0 = w0 * Le[0, 0]
+        z1 = (w1 - Le[1, 0] * z0) * Le[1, 1]
+        z2 = ((w2 - Le[2, 0] * z0) - Le[2, 1] * z1) * Le[2, 2]
+        z3 = (((w3 - Le[3, 0] * z0) - Le[3, 1] * z1) - Le[3, 2] * z2) * Le[3, 3]
+        z4 = ((((w4 - Le[4, 0] * z0) - Le[4, 1] * z1) - Le[4, 2] * z2) - Le[4, 3] * z3) * Le[4, 4]
+        z5 = (((((w5 - Le[5, 0] * z0) - Le[5, 1] * z1) - Le[5, 2] * z2) - Le[5, 3] * z3) - Le[5, 4] * z4) * Le[5, 5]
+        B[d0, 0], B[d0 + 1, 0], B[d0 + 2, 0], B[d0 + 3, 0], B[d0 + 4, 0], B[d0 + 5, 0] = z0, z1, z2, z3, z4, z5
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _expand_cholesky_6(conn, dof0, X, L, B):
+    """:func:`expand_cholesky` for one interior node and one column, in registers."""
+    ne, nen = conn.shape
+    for e in range(ne):
+        d0 = dof0[conn[e, 1]]
+        da = dof0[conn[e, 0]]
+        db = dof0[conn[e, nen - 1]]
+        Xe = X[e]
+        Le = L[e]
+        y0, y1, y2, y3, y4, y5 = B[d0, 0], B[d0 + 1, 0], B[d0 + 2, 0], B[d0 + 3, 0], B[d0 + 4, 0], B[d0 + 5, 0]
+        z5 = y5 * Le[5, 5]
+        z4 = (y4 - Le[5, 4] * z5) * Le[4, 4]
+        z3 = ((y3 - Le[4, 3] * z4) - Le[5, 3] * z5) * Le[3, 3]
+        z2 = (((y2 - Le[3, 2] * z3) - Le[4, 2] * z4) - Le[5, 2] * z5) * Le[2, 2]
+        z1 = ((((y1 - Le[2, 1] * z2) - Le[3, 1] * z3) - Le[4, 1] * z4) - Le[5, 1] * z5) * Le[1, 1]
+        z0 = (((((y0 - Le[1, 0] * z1) - Le[2, 0] * z2) - Le[3, 0] * z3) - Le[4, 0] * z4) - Le[5, 0] * z5) * Le[0, 0]
+        a0, a1, a2, a3, a4, a5 = B[da, 0], B[da + 1, 0], B[da + 2, 0], B[da + 3, 0], B[da + 4, 0], B[da + 5, 0]
+        b0, b1, b2, b3, b4, b5 = B[db, 0], B[db + 1, 0], B[db + 2, 0], B[db + 3, 0], B[db + 4, 0], B[db + 5, 0]
+        B[d0, 0] = z0 - _dot12(Xe[0], a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5)
+        B[d0 + 1, 0] = z1 - _dot12(Xe[1], a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5)
+        B[d0 + 2, 0] = z2 - _dot12(Xe[2], a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5)
+        B[d0 + 3, 0] = z3 - _dot12(Xe[3], a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5)
+        B[d0 + 4, 0] = z4 - _dot12(Xe[4], a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5)
+        B[d0 + 5, 0] = z5 - _dot12(Xe[5], a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5)
+
+
+@njit(cache=True, inline="always", no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _dot12(Xi, a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5):
+    """``sum_j Xi[j] v_j`` over the 12 values ``v = (a, b)``, in order."""
+    acc = Xi[0] * a0
+    acc += Xi[1] * a1
+    acc += Xi[2] * a2
+    acc += Xi[3] * a3
+    acc += Xi[4] * a4
+    acc += Xi[5] * a5
+    acc += Xi[6] * b0
+    acc += Xi[7] * b1
+    acc += Xi[8] * b2
+    acc += Xi[9] * b3
+    acc += Xi[10] * b4
+    acc += Xi[11] * b5
+    return acc
+
+
+@njit(cache=True, nogil=True)
+def condense_cholesky(conn, dof0, X, L, B):
+    """The condensed part of ``F^-1`` for a symmetric positive definite matrix ``A = F F^T``
+    (:class:`gebeam.linalg.CholeskyFactor`): with ``X = Kii^-1 Kib`` and ``Kii = L L^T``, ``F =
+    [[F_s, X^T L], [0, L]]`` (F_s the band's factor), so ``F^-1 b`` is ``b_b -= X^T b_i`` (which is
+    ``Kbi Kii^-1 b_i``) and ``b_i <- L^-1 b_i`` per element, before the band's forward pass.  ``L``
+    holds the reciprocals of its diagonal (blockband.cholesky_blocks); B (ndof, nc)."""
+    ne, nen = conn.shape
+    m6 = 6 * (nen - 2)
+    nc = B.shape[1]
+    if nc == 1 and m6 == 6:
+        _condense_cholesky_6(conn, dof0, X, L, B)
+        return
+    for e in range(ne):
+        d0 = dof0[conn[e, 1]]
+        Xe = X[e]
+        Le = L[e]
+        for c in range(nc):
+            for aa in range(2):
+                da = dof0[conn[e, aa * (nen - 1)]]
+                for i in range(6):
+                    acc = 0.0
+                    for j in range(m6):
+                        acc += Xe[j, 6 * aa + i] * B[d0 + j, c]
+                    B[da + i, c] -= acc
+            for r in range(m6):
+                acc = B[d0 + r, c]
+                for s in range(r):
+                    acc -= Le[r, s] * B[d0 + s, c]
+                B[d0 + r, c] = acc * Le[r, r]
+
+
+@njit(cache=True, nogil=True)
+def expand_cholesky(conn, dof0, X, L, B):
+    """The condensed part of ``F^-T`` (see :func:`condense_cholesky`), after the band's back pass:
+    ``x_i = L^-T y_i - X x_b`` per element, in place in B (ndof, nc): the transpose of
+    :func:`condense_cholesky`'s operations."""
+    ne, nen = conn.shape
+    m6 = 6 * (nen - 2)
+    nc = B.shape[1]
+    if nc == 1 and m6 == 6:
+        _expand_cholesky_6(conn, dof0, X, L, B)
+        return
+    for e in range(ne):
+        d0 = dof0[conn[e, 1]]
+        Xe = X[e]
+        Le = L[e]
+        for c in range(nc):
+            for r in range(m6 - 1, -1, -1):
+                acc = B[d0 + r, c]
+                for s in range(r + 1, m6):
+                    acc -= Le[s, r] * B[d0 + s, c]
+                B[d0 + r, c] = acc * Le[r, r]
+            for i in range(m6):
+                acc = 0.0
+                for bb in range(2):
+                    db = dof0[conn[e, bb * (nen - 1)]]
+                    for j in range(6):
+                        acc += Xe[i, 6 * bb + j] * B[db + j, c]
+                B[d0 + i, c] -= acc

@@ -194,6 +194,22 @@ class SystemMatrix:
             couplings.append((avg, np.ascontiguousarray(np.swapaxes(avg, -1, -2)) if Kbi.size else Kib.copy()))
         return SystemMatrix(self.system, out, couplings)
 
+    def symmetrize(self) -> SystemMatrix:
+        """``A <- (A + A^T) / 2`` in place (:meth:`symmetric_part` without a copy: the band in one
+        compiled pass, :func:`blockband.band_symmetrize`); returns the matrix."""
+        blocks = self.blocks
+        if not blocks.flags.c_contiguous:
+            raise ValueError("symmetrize needs C-contiguous blocks")
+        blockband.band_symmetrize(blocks, self.system.block_bandwidth)
+        for Kbi, Kib in self.couplings:
+            if Kbi.size:
+                KibT = np.swapaxes(Kib, -1, -2)
+                Kbi += KibT
+                Kbi *= 0.5
+                KibT[...] = Kbi
+        self._csr = self._ordered = None
+        return self
+
     def asymmetry(self) -> float:
         """``max |A - A^T| / max |A|``: 0 for a symmetric matrix (up to round-off).  From the block
         band itself, block (I, J) against the transpose of block (J, I) diagonal by diagonal, and
@@ -249,6 +265,7 @@ class Factorization:
         self.matrix = None if overwrite else matrix
         self._symmetric = symmetric  # asked for only when the inertia is (see n_negative)
         self.checked = bool(check)
+        self._cholesky = ...
         self._p = s.node_order
         nb, bw = s._n_band_nodes, s.block_bandwidth
         self._nb, self._bw = nb, bw
@@ -260,6 +277,7 @@ class Factorization:
         # 1. condensation (kernels.condense, as in Newton's solve: X = Kii^-1 Kib, Kbb -= Kbi X), with
         # Kii^-1 kept for the right-hand sides (kernels.condense_columns, kernels.expand_columns)
         self._condensed = []
+        self._interior = []  # the condensed groups' Kii, for cholesky()
         for g, (Kbi, Kib), c in zip(s.disc.groups, matrix.couplings, s.condensed):
             if not c:
                 continue
@@ -285,9 +303,11 @@ class Factorization:
                                 np.zeros(6 * nb)):
                 raise np.linalg.LinAlgError("singular matrix (interior nodes of a condensed element)")
             self._condensed.append((g.conn, Kbi, Kii_inv, X))
+            self._interior.append(Kii)
         self._condensed_det = (sign, logdet)  # the interior blocks' part of the determinant
         band = blocks[:nb]
         self._band = band
+        self._P = None
         # 2. the band: block LU, checked; LAPACK's pivoted LU where it breaks down or is inaccurate
         self.method = "block LU"
         self._W = np.empty_like(band)
@@ -300,12 +320,36 @@ class Factorization:
             self.det_sign = int(sign * (-1) ** (swaps + int(np.count_nonzero(d < 0))))
             self.log_abs_det = logdet + float(np.sum(np.log(np.abs(d))))
             self._pivot_blocks.append(P)
+            self._P = P
             self._n_negative = ...  # counted on first use (n_negative)
-            if check:  # a solve of a right-hand side with every entry of the matrix's scale
-                probe = np.linspace(1.0, 2.0, 6 * nb)
-                ok = self._backward_error(probe, self._band_solve_lu(probe.copy())) <= blockband.BACKWARD_ERROR
+            if check:
+                ok = self._probe_ok()
         if not ok:
             self._lapack(sign, logdet)
+
+    def _probe_ok(self) -> bool:
+        """Whether the block LU solves a right-hand side with every entry of the matrix's scale
+        within :data:`blockband.BACKWARD_ERROR`."""
+        probe = np.linspace(1.0, 2.0, 6 * self._nb)
+        return self._backward_error(probe, self._band_solve_lu(probe.copy())) <= blockband.BACKWARD_ERROR
+
+    def verify(self):
+        """The check at construction, for a factorisation made with ``check=False``: the probe's
+        backward error, LAPACK's pivoted LU where it fails (see :class:`Factorization`)."""
+        if not self.checked and self.method == "block LU" and not self._probe_ok():
+            self._lapack(*self._condensed_det)
+        self.checked = True
+        return self
+
+    def cholesky(self) -> CholeskyFactor | None:
+        """The factor ``F`` of ``A = F F^T`` for a symmetric positive definite matrix, from this
+        block LU (:class:`CholeskyFactor`); None where the matrix is not symmetric, not positive
+        definite, or was factorised by LAPACK.  Made on first use and kept."""
+        if self._cholesky is ...:
+            self._cholesky = None
+            if self.method == "block LU" and self.symmetric:
+                self._cholesky = CholeskyFactor.of(self)
+        return self._cholesky
 
     def _lapack(self, sign, logdet):
         ab, kl, ku = blockband.to_lapack(self._band, self._bw, self._nb)
@@ -318,6 +362,7 @@ class Factorization:
         self.log_abs_det = logdet + float(np.sum(np.log(np.abs(d))))
         self._n_negative = None
         self.method = "LAPACK gbtrf"
+        self._cholesky = None
         self._lu, self._lu_piv, self._kl, self._ku = lu, piv, kl, ku
 
     @property
@@ -390,3 +435,66 @@ class Factorization:
         B[self._p] = cols  # to the system's ordering
         self.solve_ordered(B, check)
         return self.system.expand_ties(np.take(B, self._p, axis=0)).reshape(b.shape)  # ties: masters' values
+
+
+class CholeskyFactor:
+    """``A = F F^T`` for a symmetric positive definite :class:`SystemMatrix`, from its block LU
+    (:meth:`Factorization.cholesky`): the two halves of a solve, ``F^-1`` (:meth:`forward`) and
+    ``F^-T`` (:meth:`back`), each the exact transpose of the other's operations, for the
+    symmetric standard form ``F^-1 B F^-T`` of a pencil (symmetric Lanczos without products with
+    A or B in its inner product: :func:`gebeam.buckling.solve_buckling`).
+
+    With the condensed interior blocks ``Kii = L L^T``, ``X = Kii^-1 Kib`` (kept by the
+    factorisation) and the band's Schur complement ``S = U^T D U`` (the block LU of a symmetric
+    matrix: U unit upper with the blocks ``G = D_k^-1 S_k,k+j``, D the pivot blocks),
+    ``D_k = C_k C_k^T``:
+
+        F = [[F_s, X^T L], [0, L]],   F_s = U^T C   (block lower: F_kk = C_k, F_k+j,k = (C_k^T G_k,k+j)^T)
+
+    (``F F^T = [[S + X^T Kii X, X^T Kii], [Kii X, Kii]]`` is A: ``Kii X = Kib``, ``X^T Kii X =
+    Kbi Kii^-1 Kib``).  Positive definiteness is tested on the way: every Kii and every pivot
+    block has a Cholesky factor exactly when A is positive definite (Sylvester's law of inertia
+    and Haynsworth's additivity, as for :attr:`Factorization.n_negative`).  Block elimination
+    without pivoting between blocks is backward stable for such a matrix (no growth: the pivot
+    blocks are Schur complements of a positive definite matrix), so the factor needs no probe."""
+
+    def __init__(self, lu, interior, C, H):
+        self.lu = lu
+        self.system = lu.system
+        self._interior = interior  # (conn, X, L) per condensed group
+        self._C, self._H = C, H
+
+    @classmethod
+    def of(cls, lu: Factorization) -> CholeskyFactor | None:
+        interior = []
+        for (conn, _, _, X), Kii in zip(lu._condensed, lu._interior):
+            L = np.empty_like(Kii)
+            if blockband.cholesky_blocks(Kii, L):
+                return None
+            interior.append((conn, X, L))
+        nb, bw = lu._nb, lu._bw
+        C = np.empty((nb, 6, 6))
+        H = np.empty((nb, bw, 6, 6))
+        if blockband.band_cholesky(lu._P, lu._W, bw, C, H):
+            return None
+        return cls(lu, interior, C, H)
+
+    def forward(self, B):
+        """``B <- F^-1 B`` in place for B (ndof,) or (ndof, k) C-contiguous in the system's ordering."""
+        B2 = B.reshape(B.shape[0], -1)
+        dof0 = self.system.dof0
+        for conn, X, L in self._interior:
+            kernels.condense_cholesky(conn, dof0, X, L, B2)
+        nb = self.lu._nb
+        blockband.cholesky_forward(self._C, self._H, self.lu._bw, B2[:6 * nb].reshape(nb, 6, -1))
+        return B
+
+    def back(self, B):
+        """``B <- F^-T B`` in place for B (ndof,) or (ndof, k) C-contiguous in the system's ordering."""
+        B2 = B.reshape(B.shape[0], -1)
+        nb = self.lu._nb
+        blockband.cholesky_back(self._C, self._H, self.lu._bw, B2[:6 * nb].reshape(nb, 6, -1))
+        dof0 = self.system.dof0
+        for conn, X, L in self._interior:
+            kernels.expand_cholesky(conn, dof0, X, L, B2)
+        return B

@@ -1,0 +1,180 @@
+"""Buckling under dead loads by symmetric Lanczos on the standard form ``F^-1 B F^-T`` (gebeam.buckling
+eq. 4, the default where K_0 is positive definite at shift zero), and the factor ``K_0 = F F^T``
+it stands on (gebeam.linalg.CholeskyFactor) -- each against the path it replaces (shift-invert
+Arnoldi on the block LU) or a dense computation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import gebeam as gb
+from gebeam import buckling
+from gebeam.eigen import eigen_pairs
+from gebeam.linalg import Factorization
+from gebeam.system import System
+
+
+def _column(ne=24, order=2, EA=1e4, EI2=2.0, follower=False):
+    sec = gb.Section(EA=EA, GA1=EA, GA2=EA, EI1=1.0, EI2=EI2, GJ=1.0, rhoA=1.0, rhoI=(1e-3, 1e-3, 2e-3))
+    col = gb.Line("c", (0, 0, 0), (1, 0, 0), n_elements=ne, order=order, section=sec)
+    return gb.Model(beams=[col], supports=[gb.Clamped("c.start")],
+                    loads=[gb.PointLoad("c.end", force=(-1.0, 0, 0), follower=follower)])
+
+
+def _tied_frame():
+    """A quadratic beam (condensed) and a linear one tied to its end in all DOFs but rz."""
+    sec = gb.Section(EA=1e4, GA1=1e4, GA2=1e4, EI1=1.0, EI2=1.0, GJ=1.0, rhoA=1.0, rhoI=(1e-3, 1e-3, 2e-3))
+    a = gb.Line("a", (0, 0, 0), (1, 0, 0), n_elements=6, order=2, section=sec)
+    b = gb.Line("b", (1 + 1e-6, 0, 0), (1 + 1e-6, 1, 0), n_elements=5, order=1, section=sec)
+    return gb.Model(beams=[a, b], supports=[gb.Clamped("a.start"), gb.Clamped("b.end")],
+                    constraints=[gb.Tie("b.start", "a.end", ("ux", "uy", "uz", "rx", "ry"))])
+
+
+def _dense_ordered(A):
+    return A.ordered_csr().toarray()
+
+
+@pytest.mark.parametrize("model", [_column(ne=10, order=1), _column(ne=10, order=2), _column(ne=6, order=3),
+                                   _tied_frame()], ids=["linear", "quadratic", "cubic", "tied"])
+def test_cholesky_factor_of_a_positive_definite_matrix(model):
+    """``F^-1 A F^-T = I`` (dense, in the system's ordering), ``F^-T F^-1 = A^-1`` (the LU's solve),
+    forward and back transposes of each other, one column as many: K + 3 M is positive definite
+    and well conditioned (1e4 / h against 3 h), so all of these hold to 1e-10 of its scale."""
+    system = System(model.discretize(), condense=True)
+    st = system.initial_state()
+    A = system.stiffness(st) + 3.0 * system.mass(st)
+    lu = A.factor()
+    ch = lu.cholesky()
+    assert ch is not None and lu.n_negative == 0
+    n = system.ndof
+    Finv = ch.forward(np.eye(n))  # F^-1 applied to the identity's columns
+    FinvT = ch.back(np.eye(n))
+    dense = _dense_ordered(A)
+    assert np.abs(Finv @ dense @ Finv.T - np.eye(n)).max() <= 1e-10
+    # back is the transpose of forward (the same operations transposed): to round-off
+    assert np.abs(FinvT - Finv.T).max() <= 1e-12 * np.abs(Finv).max()
+    b = np.random.default_rng(3).normal(size=(n, 2))
+    x = ch.back(ch.forward(b.copy()))
+    ref = lu.solve_ordered(b.copy(), check=False)
+    assert np.abs(x - ref).max() <= 1e-10 * np.abs(ref).max()
+    # the one-column kernels (registers, quadratic elements) against the many-column ones
+    one = ch.forward(np.ascontiguousarray(b[:, :1]))
+    assert np.allclose(one[:, 0], ch.forward(b.copy())[:, 0], rtol=0, atol=1e-14 * np.abs(one).max())
+    one = ch.back(np.ascontiguousarray(b[:, :1]))
+    assert np.allclose(one[:, 0], ch.back(b.copy())[:, 0], rtol=0, atol=1e-14 * np.abs(one).max())
+
+
+def test_no_cholesky_factor_of_an_indefinite_or_non_symmetric_matrix():
+    """An indefinite matrix (K - s M past the first eigenvalue) has no Cholesky factor, nor has a
+    non-symmetric one (a follower load's tangent)."""
+    system = System(_column(ne=10).discretize(), condense=True)
+    st = system.initial_state()
+    K, M = system.stiffness(st), system.mass(st)
+    lu = (K - 1e3 * M).factor()
+    assert lu.n_negative > 0 and lu.cholesky() is None
+    system = System(_column(ne=10, follower=True).discretize(), condense=True)
+    st = system.initial_state()
+    system.update(st, np.full((system.n_nodes, 6), 1e-3))
+    K = system.stiffness(st)
+    assert not K.is_symmetric() and K.factor().cholesky() is None
+
+
+def test_verify_is_the_check_at_construction():
+    """``Factorization(check=False).verify()`` is the probe of ``check=True``: the same method and
+    the same solve, bit for bit."""
+    system = System(_column(ne=10).discretize(), condense=True)
+    K = system.stiffness(system.initial_state())
+    a, b = Factorization(K), Factorization(K, check=False)
+    assert not b.checked and b.verify().checked
+    x = np.random.default_rng(4).normal(size=system.ndof)
+    assert a.method == b.method and np.array_equal(a.solve(x), b.solve(x))
+
+
+def test_symmetrize_is_the_symmetric_part_in_place():
+    """``A.symmetrize()`` equals ``A.symmetric_part()`` bit for bit (each entry the same mean)."""
+    system = System(_column(ne=10, follower=True).discretize(), condense=True)
+    st = system.initial_state()
+    system.update(st, np.full((system.n_nodes, 6), 1e-3))
+    K = system.stiffness(st)
+    ref = K.symmetric_part()
+    K.symmetrize()
+    assert np.array_equal(K.blocks, ref.blocks)
+    for (p, q), (r, s) in zip(K.couplings, ref.couplings):
+        assert np.array_equal(p, r) and np.array_equal(q, s)
+    assert K.asymmetry() == 0.0
+
+
+@pytest.mark.parametrize("order", [1, 2, 3])
+def test_standard_form_equals_arnoldi(monkeypatch, order):
+    """The default path (Lanczos on the standard form) against shift-invert Arnoldi on the block LU
+    (``STANDARD_FORM = False``, the path before it), on a column of moderate stiffness (EA / EI
+    = 1e4): both converge their Ritz residuals to TOL = 1e-10; a symmetric eigenvalue's error is
+    the residual's square over the gap and Arnoldi's the residual times its condition, both far
+    below the solves' round-off here, measured 3e-13 on the factors; 1e-11 leaves room.  The
+    vectors' error is the residual over the gap (1e-10 / 0.1 at the sixth); 1e-8 on the modes."""
+    model = _column(ne=30, order=order)
+    res = gb.solve_buckling(model, n_modes=6)
+    monkeypatch.setattr(buckling, "STANDARD_FORM", False)
+    ref = gb.solve_buckling(model, n_modes=6)
+    assert "standard form" in res.info["eigensolver"] and ref.info["eigensolver"] == "ARPACK"
+    np.testing.assert_allclose(res.buckling_factors, ref.buckling_factors, rtol=1e-11)
+    for a, b in zip(res.buckling_modes, ref.buckling_modes):  # both scaled to unit largest entry
+        assert min(np.abs(a - b).max(), np.abs(a + b).max()) <= 1e-8
+    # Euler's cantilever, (2k - 1)^2 pi^2 EI / (4 L^2), EI = 1 and 2: the two lowest within the
+    # shear deformation (P / GA = 2.5e-4 of EA = 1e4 at the first) and the discretisation: 1e-3
+    np.testing.assert_allclose(res.buckling_factors[:2], np.pi**2 / 4 * np.array([1.0, 2.0]), rtol=1e-3)
+
+
+def test_standard_form_on_a_stiff_column_is_arnoldi_with_the_same_solve():
+    """On the benchmark's stiff column (EA / EI = 1e7) the two paths differ by the round-off of
+    their solves on an ill-conditioned K_0 (the Cholesky halves against the LU's substitutions):
+    Arnoldi run with its solves through the Cholesky factor, ``(F F^T)^-1 B``, gives the standard
+    form's factors to 1e-12 (measured 1e-13), and Arnoldi with the LU's solve 2e-10 from both;
+    the difference is the solve's, not the eigensolver's."""
+    from scipy.sparse.linalg import LinearOperator, eigs
+
+    model = _column(ne=24, EA=1e7, EI2=1.0)
+    model.supports.append(gb.Support("all", ("uz", "rx", "ry")))
+    res = gb.solve_buckling(model, n_modes=3)
+    system = System(model.discretize())
+    base = system.initial_state()
+    q = system.load_vector(base, 0.0)
+    K0 = system.stiffness(base, 0.0, 0.0)
+    lu0 = K0.factor()
+    ch = lu0.cholesky()
+    u = lu0.solve(q.reshape(-1)).reshape(q.shape)
+    eps = res.info["derivative_step"]
+    plus, minus = base.copy(), base.copy()
+    system.update(plus, eps * u)
+    system.update(minus, -eps * u)
+    B = system.stiffness(minus, 0.0, -eps).combined(system.stiffness(plus, 0.0, eps), 1.0, -1.0)
+    B *= 0.5 / eps
+    B.symmetrize()
+    Bc, n = B.ordered_csr(), system.ndof
+
+    def op(x):
+        return ch.back(ch.forward(Bc @ x))
+
+    v0 = Bc @ np.random.default_rng(0).uniform(0.5, 1.5, n)
+    mu, _ = eigs(LinearOperator((n, n), matvec=op, dtype=float), k=3, which="LM", v0=v0, tol=1e-10, ncv=20)
+    np.testing.assert_allclose(res.buckling_factors, np.sort(1.0 / mu.real), rtol=1e-12)
+    lu_mu, _ = eigen_pairs(K0, B, 3, factorization=lu0, semidefinite=False)
+    np.testing.assert_allclose(res.buckling_factors, lu_mu, rtol=1e-9)
+
+
+def test_arnoldi_where_the_standard_form_does_not_apply(monkeypatch):
+    """Past the first critical load (K_0 indefinite: no Cholesky factor), with a shift, and under a
+    follower load, the path is Arnoldi's as before, bit for bit."""
+    model = _column(ne=16, EI2=1.0)
+    lam = gb.solve_buckling(model, n_modes=2).buckling_factors
+    runs = [dict(preload_factor=1.5 * lam[0]), dict(shift=0.5 * lam[0])]
+    new = [gb.solve_buckling(model, n_modes=2, **kw) for kw in runs]
+    follower = _column(ne=16, follower=True)
+    new.append(gb.solve_buckling(follower, n_modes=2))
+    monkeypatch.setattr(buckling, "STANDARD_FORM", False)
+    old = [gb.solve_buckling(model, n_modes=2, **kw) for kw in runs] + [gb.solve_buckling(follower, n_modes=2)]
+    for a, b in zip(new, old):
+        assert a.info["eigensolver"] == b.info["eigensolver"] == "ARPACK"
+        assert np.array_equal(a.buckling_factors, b.buckling_factors)
+        assert np.array_equal(a.buckling_modes, b.buckling_modes)
