@@ -178,3 +178,15 @@ def test_arnoldi_where_the_standard_form_does_not_apply(monkeypatch):
         assert a.info["eigensolver"] == b.info["eigensolver"] == "ARPACK"
         assert np.array_equal(a.buckling_factors, b.buckling_factors)
         assert np.array_equal(a.buckling_modes, b.buckling_modes)
+
+
+def test_asymmetry_of_the_couplings_equals_the_dense_matrix():
+    """The couplings' part of ``asymmetry`` (one compiled pass): a symmetric matrix whose
+    condensed coupling Kbi alone is disturbed measures as its dense form does."""
+    system = System(_column(ne=8).discretize(), condense=True)
+    K = system.stiffness(system.initial_state())
+    Kbi = next(Kbi for Kbi, _ in K.couplings if Kbi.size)
+    Kbi[3, 2, 1] += 1e-3 * np.abs(Kbi).max()
+    dense = K.tocsr().toarray()
+    ref = np.abs(dense - dense.T).max() / np.abs(dense).max()
+    assert ref > 1e-5 and K.asymmetry() == pytest.approx(ref, rel=1e-12)

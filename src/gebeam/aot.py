@@ -108,6 +108,7 @@ SIGNATURES = {
         "cholesky_forward": "void(f8[:, :, ::1], f8[:, :, :, ::1], i8, f8[:, :, ::1])",
         "cholesky_back": "void(f8[:, :, ::1], f8[:, :, :, ::1], i8, f8[:, :, ::1])",
         "band_symmetrize": "void(f8[:, :, :, ::1], i8)",
+        "coupling_asymmetry": "UniTuple(f8, 2)(f8[:, :, ::1], f8[:, :, ::1])",
     },
     "kernels_step": {
         "newton_converged": "b1(f8, f8, i8, f8, f8, f8)",

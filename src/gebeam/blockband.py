@@ -712,3 +712,24 @@ def band_symmetrize(K, m):
                     a = 0.5 * (U[r, s] + L[s, r])
                     U[r, s] = a
                     L[s, r] = a
+
+
+@njit(cache=True, nogil=True)
+def coupling_asymmetry(Kbi, Kib):
+    """``(max |Kbi - Kib^T|, max(|Kbi|, |Kib|))`` of one condensed group's couplings in one pass
+    (:meth:`gebeam.linalg.SystemMatrix.asymmetry`; no temporaries)."""
+    diff, big = 0.0, 0.0
+    ne, nb, ni = Kbi.shape[0], Kbi.shape[1], Kbi.shape[2]
+    for e in range(ne):
+        for r in range(nb):
+            for s in range(ni):
+                a = Kbi[e, r, s]
+                b = Kib[e, s, r]
+                t = abs(a - b)
+                if t > diff:
+                    diff = t
+                if abs(a) > big:
+                    big = abs(a)
+                if abs(b) > big:
+                    big = abs(b)
+    return diff, big

@@ -170,7 +170,7 @@ def _standard_pairs(chol, B, n: int, tol: float = TOL, seed: int = 0, ncv: int |
     their span, as eigen_pairs does)."""
     from scipy.sparse.linalg import LinearOperator, eigsh
 
-    from .eigen import _cluster_bases
+    from .eigen import CLUSTER, _cluster_bases
 
     system = chol.system
     ndof = system.ndof
@@ -187,15 +187,22 @@ def _standard_pairs(chol, B, n: int, tol: float = TOL, seed: int = 0, ncv: int |
     ncv = ncv or min(ndof - 1, max(2 * k + 1, 20))
     theta, Y = eigsh(LinearOperator((ndof, ndof), matvec=op, dtype=float), k=k, which="LM", v0=v0, tol=tol,
                      ncv=ncv)
-    keep = theta != 0
-    theta, Y = theta[keep], Y[:, keep]
+    if not np.all(theta):
+        keep = theta != 0
+        theta, Y = theta[keep], np.ascontiguousarray(Y[:, keep])
     lam = 1.0 / theta
     vec = chol.back(np.ascontiguousarray(Y))  # phi = F^-T y, eq. (4)
-    vec, _ = _cluster_bases(lam, vec)  # independent (K_0-orthogonal): an orthonormal basis of each cluster
+    srt = np.sort(lam)  # _cluster_bases' test of a cluster, to skip its copy where there is none
+    if np.any(np.diff(srt) <= CLUSTER * np.maximum(np.abs(srt[1:]), 1e-12 * max(np.abs(srt).max(), 1e-300))):
+        vec, _ = _cluster_bases(lam, vec)  # K_0-orthogonal copies: an orthonormal basis of each cluster
     order = np.argsort(np.abs(lam), kind="stable")
-    lam, vec = lam[order], vec[:, order]
-    vec = system.expand_ties(np.take(np.ascontiguousarray(vec), system.node_order, axis=0))
-    vec /= vec[np.argmax(np.abs(vec), axis=0), np.arange(vec.shape[1])]
+    lam = lam[order]
+    # the shapes as rows (mode, DOF): one transposing gather, then node order and the scaling along
+    # contiguous rows; returned as their (ndof, n) view, which the caller's (mode, node, 6) reshape reads as is
+    rows = np.take(np.ascontiguousarray(vec.T[order]), system.node_order, axis=1)
+    system.expand_ties(rows.T)
+    rows /= rows[np.arange(rows.shape[0]), np.argmax(np.abs(rows), axis=1)][:, None]
+    vec = rows.T
     if info is not None:
         info["method"] = "ARPACK (Lanczos, standard form)"
     return lam, vec

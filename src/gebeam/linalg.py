@@ -218,9 +218,9 @@ class SystemMatrix:
         one compiled pass (:func:`blockband.band_asymmetry`)."""
         diff, big = blockband.band_asymmetry(np.ascontiguousarray(self.blocks), self.system.block_bandwidth)
         for Kbi, Kib in self.couplings:
-            if Kbi.size:
-                big = max(big, float(np.max(np.abs(Kbi))), float(np.max(np.abs(Kib))))
-                diff = max(diff, float(np.max(np.abs(Kbi - np.swapaxes(Kib, -1, -2)))))
+            if Kbi.size:  # one compiled pass too (numpy's |Kbi - Kib^T| made 12 MB of temporaries)
+                d, b = blockband.coupling_asymmetry(np.ascontiguousarray(Kbi), np.ascontiguousarray(Kib))
+                diff, big = max(diff, d), max(big, b)
         return diff / big if big > 0 else 0.0
 
     def is_symmetric(self, rtol: float = 1e-10) -> bool:
@@ -271,7 +271,13 @@ class Factorization:
         self._nb, self._bw = nb, bw
         # the Schur complements go in here: a copy (the matrix left intact), or the matrix's own blocks
         # (overwrite: its interior rows, the Kii read below, are not written by the condensation)
-        blocks = np.ascontiguousarray(matrix.blocks) if overwrite else matrix.blocks.copy()
+        if overwrite:
+            blocks = np.ascontiguousarray(matrix.blocks)
+        else:  # the band rows, and of the condensed nodes' rows only their elements' Kii (all that is read)
+            blocks = np.empty_like(matrix.blocks)
+            blocks[:nb] = matrix.blocks[:nb]
+            h = s._interior_half_band
+            blocks[nb:, bw - h:bw + h + 1] = matrix.blocks[nb:, bw - h:bw + h + 1]
         sign, logdet = 1.0, 0.0
         self._pivot_blocks = []  # the symmetric inertia's pivots: Kii per condensed group, then P
         # 1. condensation (kernels.condense, as in Newton's solve: X = Kii^-1 Kib, Kbb -= Kbi X), with
