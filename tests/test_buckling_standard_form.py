@@ -190,3 +190,106 @@ def test_asymmetry_of_the_couplings_equals_the_dense_matrix():
     dense = K.tocsr().toarray()
     ref = np.abs(dense - dense.T).max() / np.abs(dense).max()
     assert ref > 1e-5 and K.asymmetry() == pytest.approx(ref, rel=1e-12)
+
+
+def _plain_one_column_solve(W, piv, m, b):
+    """The one-column block LU substitutions as plain loops in Python floats (the kernel's former
+    form, ``_solve_factored_1`` with ``_lu6_solve``): each row's sum from 0 in order, then
+    subtracted; the pivot block's row exchanges, unit lower and upper substitutions."""
+    nn = b.shape[0]
+    x = [[float(v) for v in b[k, :, 0]] for k in range(nn)]
+    for k in range(nn):
+        for i in range(1, min(m, k) + 1):
+            L = W[k, m - i]
+            for r in range(6):
+                acc = 0.0
+                for s in range(6):
+                    acc += float(L[r, s]) * x[k - i][s]
+                x[k][r] -= acc
+        D, p, v = W[k, m], piv[k], x[k]
+        for kk in range(6):
+            q = int(p[kk])
+            v[kk], v[q] = v[q], v[kk]
+        for kk in range(6):
+            for i in range(kk + 1, 6):
+                v[i] -= float(D[i, kk]) * v[kk]
+        for kk in range(5, -1, -1):
+            inv = 1.0 / float(D[kk, kk])
+            acc = v[kk]
+            for j in range(kk + 1, 6):
+                acc -= float(D[kk, j]) * v[j]
+            v[kk] = acc * inv
+    for k in range(nn - 1, -1, -1):
+        for j in range(1, m + 1):
+            if k + j >= nn:
+                break
+            G = W[k, m + j]
+            for r in range(6):
+                acc = 0.0
+                for s in range(6):
+                    acc += float(G[r, s]) * x[k + j][s]
+                x[k][r] -= acc
+    return np.array(x)[:, :, None]
+
+
+@pytest.mark.parametrize("m", [1, 2])
+def test_one_column_band_solve_in_registers_is_the_plain_loops_bit_for_bit(m):
+    """The one-column substitutions (solve_factored's nc == 1 path, a node's unknowns in registers)
+    give the plain loops' result bit for bit, row exchanges included (pivot blocks heavy on their
+    anti-diagonal: every block exchanges rows)."""
+    from gebeam.compiled import blockband
+
+    rng = np.random.default_rng(5)
+    nn = 40
+    K = rng.normal(size=(nn, 2 * m + 1, 6, 6))
+    K[:, m] += 8.0 * np.eye(6)[::-1]
+    W, piv, P = np.empty_like(K), np.zeros((nn, 6), dtype=np.int64), np.empty((nn, 6, 6))
+    assert blockband.factor(K, m, W, piv, P) == 0 and np.any(piv != np.arange(6))
+    b = rng.normal(size=(nn, 6, 1))
+    x = b.copy()
+    blockband.solve_factored(W, piv, m, x)
+    assert np.array_equal(x, _plain_one_column_solve(W, piv, m, b))
+
+
+def test_one_column_condensation_in_registers_is_the_plain_loops_bit_for_bit():
+    """condense_columns / expand_columns for one column and quadratic elements (their unknowns in
+    registers) give the plain loops' results bit for bit: per element ``z = Kii^-1 b_i`` (each
+    sum from 0 in order), ``b_b -= Kbi z``; after the band, ``x_i -= X_a x_a``, then ``X_b x_b``."""
+    from gebeam.compiled import kernels
+
+    system = System(_column(ne=7).discretize(), condense=True)
+    lu = system.stiffness(system.initial_state()).factor()
+    conn, Kbi, Kinv, X = lu._condensed[0]
+    dof0 = system.dof0
+    b = np.random.default_rng(6).normal(size=(system.ndof, 1))
+    ref = [float(v) for v in b[:, 0]]
+    for e in range(conn.shape[0]):
+        d0 = int(dof0[conn[e, 1]])
+        z = []
+        for i in range(6):
+            acc = 0.0
+            for j in range(6):
+                acc += float(Kinv[e, i, j]) * ref[d0 + j]
+            z.append(acc)
+        ref[d0:d0 + 6] = z
+        for aa in range(2):
+            da = int(dof0[conn[e, 2 * aa]])
+            for i in range(6):
+                acc = 0.0
+                for j in range(6):
+                    acc += float(Kbi[e, 6 * aa + i, j]) * z[j]
+                ref[da + i] -= acc
+    x = b.copy()
+    kernels.condense_columns(conn, dof0, Kbi, Kinv, x)
+    assert np.array_equal(x[:, 0], np.array(ref))
+    for e in range(conn.shape[0]):
+        d0 = int(dof0[conn[e, 1]])
+        for bb in range(2):
+            db = int(dof0[conn[e, 2 * bb]])
+            for i in range(6):
+                acc = 0.0
+                for j in range(6):
+                    acc += float(X[e, i, 6 * bb + j]) * ref[db + j]
+                ref[d0 + i] -= acc
+    kernels.expand_columns(conn, dof0, X, x)
+    assert np.array_equal(x[:, 0], np.array(ref))

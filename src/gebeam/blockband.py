@@ -329,31 +329,90 @@ def factor(K, m, W, piv, P):
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _solve_factored_1(W, piv, m, B):
-    """:func:`solve_factored` for one right-hand side ``B`` (nn, 6, 1)."""
+    """:func:`solve_factored` for one right-hand side ``B`` (nn, 6, 1): the operations of the
+    plain loops (each row's sum from 0 in order, then subtracted; ``_lu6_solve``'s row exchanges,
+    unit lower and upper substitutions), in the same order, so the same result bit for bit, with a
+    node's six unknowns in registers (through memory, every step of the substitutions' chain
+    waited for a store and a reload)."""
     nn = B.shape[0]
+    t = np.empty(6)
     for k in range(nn):
         Bk = B[k]
+        b0, b1, b2, b3, b4, b5 = Bk[0, 0], Bk[1, 0], Bk[2, 0], Bk[3, 0], Bk[4, 0], Bk[5, 0]
         for i in range(1, min(m, k) + 1):
             L = W[k, m - i]
             Y = B[k - i]
-            for r in range(6):
-                acc = 0.0
-                for s in range(6):
-                    acc += L[r, s] * Y[s, 0]
-                Bk[r, 0] -= acc
-        _lu6_solve(W[k, m], piv[k], Bk, 1)
+            y0, y1, y2, y3, y4, y5 = Y[0, 0], Y[1, 0], Y[2, 0], Y[3, 0], Y[4, 0], Y[5, 0]
+            b0 -= _dot6(L[0], y0, y1, y2, y3, y4, y5)
+            b1 -= _dot6(L[1], y0, y1, y2, y3, y4, y5)
+            b2 -= _dot6(L[2], y0, y1, y2, y3, y4, y5)
+            b3 -= _dot6(L[3], y0, y1, y2, y3, y4, y5)
+            b4 -= _dot6(L[4], y0, y1, y2, y3, y4, y5)
+            b5 -= _dot6(L[5], y0, y1, y2, y3, y4, y5)
+        D = W[k, m]
+        p = piv[k]
+        if p[0] != 0 or p[1] != 1 or p[2] != 2 or p[3] != 3 or p[4] != 4 or p[5] != 5:
+            t[0], t[1], t[2], t[3], t[4], t[5] = b0, b1, b2, b3, b4, b5
+            for kk in range(6):
+                q = p[kk]
+                if q != kk:
+                    tmp = t[kk]
+                    t[kk] = t[q]
+                    t[q] = tmp
+            b0, b1, b2, b3, b4, b5 = t[0], t[1], t[2], t[3], t[4], t[5]
+        # unit lower, column by column as _lu6_solve
+        b1 -= D[1, 0] * b0
+        b2 -= D[2, 0] * b0
+        b3 -= D[3, 0] * b0
+        b4 -= D[4, 0] * b0
+        b5 -= D[5, 0] * b0
+        b2 -= D[2, 1] * b1
+        b3 -= D[3, 1] * b1
+        b4 -= D[4, 1] * b1
+        b5 -= D[5, 1] * b1
+        b3 -= D[3, 2] * b2
+        b4 -= D[4, 2] * b2
+        b5 -= D[5, 2] * b2
+        b4 -= D[4, 3] * b3
+        b5 -= D[5, 3] * b3
+        b5 -= D[5, 4] * b4
+        # upper, row by row from the last, the row's sum left to right, times 1 / U_kk
+        b5 = b5 * (1.0 / D[5, 5])
+        b4 = (b4 - D[4, 5] * b5) * (1.0 / D[4, 4])
+        b3 = ((b3 - D[3, 4] * b4) - D[3, 5] * b5) * (1.0 / D[3, 3])
+        b2 = (((b2 - D[2, 3] * b3) - D[2, 4] * b4) - D[2, 5] * b5) * (1.0 / D[2, 2])
+        b1 = ((((b1 - D[1, 2] * b2) - D[1, 3] * b3) - D[1, 4] * b4) - D[1, 5] * b5) * (1.0 / D[1, 1])
+        b0 = (((((b0 - D[0, 1] * b1) - D[0, 2] * b2) - D[0, 3] * b3) - D[0, 4] * b4) - D[0, 5] * b5) * (1.0 / D[0, 0])
+        Bk[0, 0], Bk[1, 0], Bk[2, 0], Bk[3, 0], Bk[4, 0], Bk[5, 0] = b0, b1, b2, b3, b4, b5
     for k in range(nn - 1, -1, -1):
         Bk = B[k]
+        b0, b1, b2, b3, b4, b5 = Bk[0, 0], Bk[1, 0], Bk[2, 0], Bk[3, 0], Bk[4, 0], Bk[5, 0]
         for j in range(1, m + 1):
             if k + j >= nn:
                 break
             G = W[k, m + j]
             X = B[k + j]
-            for r in range(6):
-                acc = 0.0
-                for s in range(6):
-                    acc += G[r, s] * X[s, 0]
-                Bk[r, 0] -= acc
+            x0, x1, x2, x3, x4, x5 = X[0, 0], X[1, 0], X[2, 0], X[3, 0], X[4, 0], X[5, 0]
+            b0 -= _dot6(G[0], x0, x1, x2, x3, x4, x5)
+            b1 -= _dot6(G[1], x0, x1, x2, x3, x4, x5)
+            b2 -= _dot6(G[2], x0, x1, x2, x3, x4, x5)
+            b3 -= _dot6(G[3], x0, x1, x2, x3, x4, x5)
+            b4 -= _dot6(G[4], x0, x1, x2, x3, x4, x5)
+            b5 -= _dot6(G[5], x0, x1, x2, x3, x4, x5)
+        Bk[0, 0], Bk[1, 0], Bk[2, 0], Bk[3, 0], Bk[4, 0], Bk[5, 0] = b0, b1, b2, b3, b4, b5
+
+
+@njit(cache=True, inline="always", no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _dot6(row, x0, x1, x2, x3, x4, x5):
+    """``sum_s row[s] x_s`` from 0, in order (the plain loop's sum)."""
+    acc = 0.0
+    acc += row[0] * x0
+    acc += row[1] * x1
+    acc += row[2] * x2
+    acc += row[3] * x3
+    acc += row[4] * x4
+    acc += row[5] * x5
+    return acc
 
 
 @njit(cache=True, nogil=True)

@@ -844,6 +844,59 @@ def expand(conn, dof0, X, z, dx):
             dx[d0 + k] = acc
 
 
+@njit(cache=True, inline="always", no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _dot6(row, o, x0, x1, x2, x3, x4, x5):
+    """``sum_s row[o + s] x_s`` from 0, in order (the plain loop's sum)."""
+    acc = 0.0
+    acc += row[o] * x0
+    acc += row[o + 1] * x1
+    acc += row[o + 2] * x2
+    acc += row[o + 3] * x3
+    acc += row[o + 4] * x4
+    acc += row[o + 5] * x5
+    return acc
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _condense_columns_6(conn, dof0, Kbi, Kii_inv, B):
+    """:func:`condense_columns` for one column and one interior node: the plain loops' operations
+    in their order (so the same result bit for bit), the element's values in registers."""
+    ne, nen = conn.shape
+    for e in range(ne):
+        d0 = dof0[conn[e, 1]]
+        Ke = Kii_inv[e]
+        w0, w1, w2, w3, w4, w5 = B[d0, 0], B[d0 + 1, 0], B[d0 + 2, 0], B[d0 + 3, 0], B[d0 + 4, 0], B[d0 + 5, 0]
+        z0 = _dot6(Ke[0], 0, w0, w1, w2, w3, w4, w5)
+        z1 = _dot6(Ke[1], 0, w0, w1, w2, w3, w4, w5)
+        z2 = _dot6(Ke[2], 0, w0, w1, w2, w3, w4, w5)
+        z3 = _dot6(Ke[3], 0, w0, w1, w2, w3, w4, w5)
+        z4 = _dot6(Ke[4], 0, w0, w1, w2, w3, w4, w5)
+        z5 = _dot6(Ke[5], 0, w0, w1, w2, w3, w4, w5)
+        B[d0, 0], B[d0 + 1, 0], B[d0 + 2, 0], B[d0 + 3, 0], B[d0 + 4, 0], B[d0 + 5, 0] = z0, z1, z2, z3, z4, z5
+        Kb = Kbi[e]
+        for aa in range(2):
+            da = dof0[conn[e, aa * (nen - 1)]]
+            for i in range(6):
+                B[da + i, 0] -= _dot6(Kb[6 * aa + i], 0, z0, z1, z2, z3, z4, z5)
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _expand_columns_6(conn, dof0, X, B):
+    """:func:`expand_columns` for one column and one interior node, bit for bit its plain loops
+    (the two end nodes' terms subtracted in turn), the end nodes' values in registers."""
+    ne, nen = conn.shape
+    for e in range(ne):
+        d0 = dof0[conn[e, 1]]
+        da = dof0[conn[e, 0]]
+        db = dof0[conn[e, nen - 1]]
+        Xe = X[e]
+        a0, a1, a2, a3, a4, a5 = B[da, 0], B[da + 1, 0], B[da + 2, 0], B[da + 3, 0], B[da + 4, 0], B[da + 5, 0]
+        b0, b1, b2, b3, b4, b5 = B[db, 0], B[db + 1, 0], B[db + 2, 0], B[db + 3, 0], B[db + 4, 0], B[db + 5, 0]
+        for i in range(6):
+            Xi = Xe[i]
+            B[d0 + i, 0] = (B[d0 + i, 0] - _dot6(Xi, 0, a0, a1, a2, a3, a4, a5)) - _dot6(Xi, 6, b0, b1, b2, b3, b4, b5)
+
+
 @njit(cache=True, nogil=True)
 def condense_columns(conn, dof0, Kbi, Kii_inv, B):
     """The condensation of right-hand sides ``B`` (ndof, k) in the system's ordering for a kept
@@ -854,6 +907,9 @@ def condense_columns(conn, dof0, Kbi, Kii_inv, B):
     m6 = 6 * (nen - 2)
     nc = B.shape[1]
     z = np.empty((m6, nc))
+    if nc == 1 and m6 == 6:  # one column, one interior node (quadratic elements): all in registers
+        _condense_columns_6(conn, dof0, Kbi, Kii_inv, B)
+        return
     if nc == 1:  # one column: the sums in registers
         for e in range(ne):
             d0 = dof0[conn[e, 1]]
@@ -904,6 +960,9 @@ def expand_columns(conn, dof0, X, B):
     ne, nen = conn.shape
     m6 = 6 * (nen - 2)
     nc = B.shape[1]
+    if nc == 1 and m6 == 6:
+        _expand_columns_6(conn, dof0, X, B)
+        return
     if nc == 1:
         for e in range(ne):
             d0 = dof0[conn[e, 1]]
