@@ -168,9 +168,8 @@ def _standard_pairs(chol, B, n: int, tol: float = TOL, seed: int = 0, ncv: int |
     eigenvalues are those of shift-invert Arnoldi on ``K_0^-1 B``, to round-off, and the
     vectors of a multiple eigenvalue are K_0-orthogonal (then made an orthonormal basis of
     their span, as eigen_pairs does)."""
-    from scipy.sparse.linalg import LinearOperator, eigsh
-
     from .eigen import CLUSTER, _cluster_bases
+    from .lanczos import largest_pairs
 
     system = chol.system
     ndof = system.ndof
@@ -185,26 +184,26 @@ def _standard_pairs(chol, B, n: int, tol: float = TOL, seed: int = 0, ncv: int |
         raise ValueError("B is zero: there is no eigenproblem")
     k = min(int(n), ndof - 2)
     ncv = ncv or min(ndof - 1, max(2 * k + 1, 20))
-    theta, Y = eigsh(LinearOperator((ndof, ndof), matvec=op, dtype=float), k=k, which="LM", v0=v0, tol=tol,
-                     ncv=ncv)
+    theta, rows = largest_pairs(op, v0, k, tol, ncv=ncv, info=info)  # y as orthonormal rows
     if not np.all(theta):
         keep = theta != 0
-        theta, Y = theta[keep], np.ascontiguousarray(Y[:, keep])
+        theta, rows = theta[keep], rows[keep]
     lam = 1.0 / theta
-    vec = chol.back(np.ascontiguousarray(Y))  # phi = F^-T y, eq. (4)
+    for r in rows:  # phi = F^-T y, eq. (4): each row in place
+        chol.back(r)
     srt = np.sort(lam)  # _cluster_bases' test of a cluster, to skip its copy where there is none
     if np.any(np.diff(srt) <= CLUSTER * np.maximum(np.abs(srt[1:]), 1e-12 * max(np.abs(srt).max(), 1e-300))):
-        vec, _ = _cluster_bases(lam, vec)  # K_0-orthogonal copies: an orthonormal basis of each cluster
+        rows = np.ascontiguousarray(_cluster_bases(lam, rows.T)[0].T)  # K_0-orthogonal: an orthonormal basis
     order = np.argsort(np.abs(lam), kind="stable")
     lam = lam[order]
-    # the shapes as rows (mode, DOF): one transposing gather, then node order and the scaling along
-    # contiguous rows; returned as their (ndof, n) view, which the caller's (mode, node, 6) reshape reads as is
-    rows = np.take(np.ascontiguousarray(vec.T[order]), system.node_order, axis=1)
+    # the shapes as rows (mode, DOF): node order and the scaling along contiguous rows; returned as
+    # their (ndof, n) view, which the caller's (mode, node, 6) reshape reads as it is
+    rows = np.take(rows[order], system.node_order, axis=1)
     system.expand_ties(rows.T)
     rows /= rows[np.arange(rows.shape[0]), np.argmax(np.abs(rows), axis=1)][:, None]
     vec = rows.T
     if info is not None:
-        info["method"] = "ARPACK (Lanczos, standard form)"
+        info["method"] = "Lanczos (standard form)"
     return lam, vec
 
 
