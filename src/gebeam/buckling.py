@@ -41,10 +41,12 @@ not the sections' turning.  Where the prebuckling path turns no section (a strai
 is (2); ``corotated=False`` gives (2) as it is.
 
 (1) is solved as ``K_0 phi = mu (-K_1) phi`` for the ``n`` eigenvalues ``mu`` nearest a shift
-(default 0) through the band factorisation (:func:`gebeam.eigen.eigen_pairs`; at a zero shift the
-factorisation of ``K_0`` that gave ``u`` serves again); dead loads give a symmetric problem,
-follower loads a non-symmetric one (complex eigenvalues there mean flutter, which a static
-analysis cannot see), both solved by shift-invert Arnoldi.
+(default 0) through the band factorisation (at a zero shift the factorisation of ``K_0`` that
+gave ``u`` serves again); dead loads give a symmetric problem, follower loads a non-symmetric one
+(complex eigenvalues there mean flutter, which a static analysis cannot see).  Dead loads about a
+stable state at a zero shift (``K_0`` positive definite) are solved in the symmetric standard form
+(eq. 4, :func:`_standard_pairs`: thick-restart Lanczos, :mod:`gebeam.lanczos`), everything else by
+shift-invert Arnoldi (:func:`gebeam.eigen.eigen_pairs`).
 
 >>> import numpy as np, gebeam as gb
 >>> sec = gb.Section(EA=1e7, GA1=1e7, GA2=1e7, EI1=1.0, EI2=1.0, GJ=1.0)
@@ -154,20 +156,19 @@ def _standard_pairs(chol, B, n: int, tol: float = TOL, seed: int = 0, ncv: int |
     """The ``n`` eigenpairs of ``K_0 phi = mu B phi`` (K_0 symmetric positive definite, B
     symmetric: buckling under dead loads about a stable state) of smallest ``|mu|``, as
     :func:`gebeam.eigen.eigen_pairs` returns them (sorted by ``|mu|``, vectors (ndof, n) in node
-    order scaled to unit largest entry), by ARPACK's symmetric Lanczos (``eigsh``) on the
-    standard form
+    order scaled to unit largest entry), by thick-restart Lanczos (:mod:`gebeam.lanczos`) on the
+    symmetric standard form
 
         C y = theta y,   C = F^-1 B F^-T,   theta = 1 / mu,   phi = F^-T y                    (4)
 
     with ``K_0 = F F^T`` (:class:`gebeam.linalg.CholeskyFactor`).  C is symmetric in the
     Euclidean inner product: Lanczos needs no product with K_0 (whose axial stiffness spoils a
-    K_0 inner product, EA / EI = 1e7: measured 1e-4 off with ARPACK's mode 2) nor with B in
-    it, each step applies F^-T, B and F^-1 once -- the data of one shift-invert solve -- and
-    ARPACK's symmetric iteration and Ritz vectors cost about a quarter less than Arnoldi's on
-    the same count of steps (benchmarks/eigen.py, docs/performance.md section 15).  The
-    eigenvalues are those of shift-invert Arnoldi on ``K_0^-1 B``, to round-off, and the
-    vectors of a multiple eigenvalue are K_0-orthogonal (then made an orthonormal basis of
-    their span, as eigen_pairs does)."""
+    K_0 inner product, EA / EI = 1e7: measured 1e-4 off with ARPACK's mode 2); each step applies
+    F^-T, B and F^-1 once -- the data of one shift-invert solve, in passes that keep a node's
+    unknowns in registers.  The eigenvalues are those of shift-invert Arnoldi on ``K_0^-1 B`` to
+    round-off; the vectors of a multiple eigenvalue come out K_0-orthogonal (then made an
+    orthonormal basis of their span, as eigen_pairs does).  ``info`` receives the Lanczos counts
+    and ``"method"``."""
     from .eigen import CLUSTER, _cluster_bases
     from .lanczos import largest_pairs
 

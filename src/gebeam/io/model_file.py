@@ -877,8 +877,10 @@ class BucklingTable(_Table):
     preload_steps: Int = key(BucklingSettings.preload_steps, "load steps of the preload", ge=1)
     corotated: Bool = key(BucklingSettings.corotated, "take the nodes' prebuckling rotations out of the "
                           "derivative of the tangent (docs/stability.md, eq. 3)")
-    eigensolver: Literal[EIGENSOLVERS] = key(BucklingSettings.eigensolver, "\"arpack\" (Arnoldi) or \"block\" "
-                                             "(block Krylov for dead loads; docs/stability.md)")
+    eigensolver: Literal[EIGENSOLVERS] = key(BucklingSettings.eigensolver, "\"arpack\" (the default: Lanczos on "
+                                             "the symmetric standard form for dead loads about a stable state, "
+                                             "ARPACK's Arnoldi elsewhere) or \"block\" (block Krylov for dead "
+                                             "loads; docs/stability.md)")
     time: Float = key(BucklingSettings.time, "time at which the amplitudes are evaluated", "time")
 
     def build(self):
