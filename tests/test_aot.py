@@ -78,9 +78,12 @@ def _runs(model):
     (K + M).factor().solve(np.ones((system.ndof, 2)))
     K.is_symmetric()  # the band's symmetry test, and the CSR that the eigensolvers' products use
     M @ np.ones(system.ndof)
-    # buckling under the dead load alone: the symmetric standard form (the Cholesky factor's
+    # buckling under an axial dead load: the symmetric standard form (the Cholesky factor's
     # kernels, gebeam.buckling eq. 4)
-    out.append(gb.solve_buckling(replace(model, loads=model.loads[1:], damping=[]), n_modes=2))
+    axial = replace(model, loads=[gb.PointLoad("tip.end", force=(-1.0, 0, 0))], damping=[])
+    res = gb.solve_buckling(axial, n_modes=2)
+    assert res.info["eigensolver"] == "Lanczos (standard form)"
+    out.append(res)
     return out
 
 
