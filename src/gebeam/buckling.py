@@ -186,8 +186,10 @@ def _standard_pairs(chol, B, n: int, tol: float = TOL, seed: int = 0, ncv: int |
     k = min(int(n), ndof - 2)
     ncv = ncv or min(ndof - 1, max(2 * k + 1, 20))
     theta, rows = largest_pairs(op, v0, k, tol, ncv=ncv, info=info)  # y as orthonormal rows
-    if not np.all(theta):
-        keep = theta != 0
+    # directions in C's null space (fixed DOFs; where fewer than n eigenvalues are not zero)
+    # come out at round-off: they are no buckling modes (as eigen_pairs drops mu = 0)
+    keep = np.abs(theta) > 1e-12 * np.abs(theta).max(initial=0.0)
+    if not np.all(keep):
         theta, rows = theta[keep], rows[keep]
     lam = 1.0 / theta
     for r in rows:  # phi = F^-T y, eq. (4): each row in place
@@ -312,13 +314,18 @@ def solve_buckling(model: Model, settings: BucklingSettings | None = None, prelo
     # dead loads: K0 and K1 symmetric up to round-off (K1's of the difference (3): relative 2e-8 on
     # a stiff column, EA / EI = 1e7; 1e-6 leaves room, and the symmetric part's eigenvalues differ
     # from the whole's by the square of the skew part); follower loads and applied moments make
-    # them non-symmetric by their physics.  ARPACK's Arnoldi serves both alike (its default); the
-    # block solver (eigensolver = "block") takes the symmetric ones where K0 - shift K1 is
-    # positive definite (gebeam.eigen.eigen_pairs)
+    # them non-symmetric by their physics.  The symmetric ones about a positive definite K0 at
+    # shift zero go to the standard form (eq. 4); everything else to ARPACK's Arnoldi, or, with
+    # eigensolver = "block", the symmetric ones where K0 - shift K1 is positive definite to the
+    # block solver (gebeam.eigen.eigen_pairs)
     eig_info = {}
+    mu = None
     if standard and B.is_symmetric(1e-6):
-        mu, vec = _standard_pairs(chol, B.symmetrize(), s.n_modes, info=eig_info)
-    else:
+        try:
+            mu, vec = _standard_pairs(chol, B.symmetrize(), s.n_modes, info=eig_info)
+        except RuntimeError:  # Lanczos did not converge (not met): Arnoldi on B's symmetric part
+            eig_info.clear()
+    if mu is None:
         if own:  # K0's assembly was overwritten by the two tangents of eq. (3): assembled again
             K0 = tangent(base, base_factor if preload is None else 0.0)
         symmetric = (s.eigensolver == "block" and dead and K0.is_symmetric(1e-6) and B.is_symmetric(1e-6))
