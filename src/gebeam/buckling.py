@@ -176,7 +176,7 @@ def _standard_pairs(chol, B, n: int, tol: float = TOL, seed: int = 0, ncv: int |
     ndof = system.ndof
     Bc = B.ordered_csr()
 
-    def op(y):  # C y; ARPACK's vector is copied (solved in place)
+    def op(y):  # C y; the basis vector is copied (the halves solve in place)
         x = chol.back(np.array(y, dtype=float))
         return chol.forward(Bc @ x)
 
