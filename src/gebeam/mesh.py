@@ -125,6 +125,11 @@ class Discretization:
     length: float  # characteristic model size (bounding-box diagonal, or total length)
     model: Model = field(repr=False, default=None)
     point_mass: np.ndarray = None  # (n,) masses of PointMass items (translational inertia, lumped)
+    # the mesh's key (model's beams and points, pickled; None: unpicklable) and, per element group,
+    # its elements by section: (positions in the group, section name or object) -- what
+    # System.update_model needs to give a variant on the same mesh its section values alone
+    mesh_key: bytes = field(repr=False, default=None)
+    section_sets: list = field(repr=False, default=None)
 
     @property
     def n_nodes(self):
@@ -224,10 +229,7 @@ def discretize(model: Model, share_mesh: bool = False) -> Discretization:
     (a parameter study's next case) computes only the values; each Discretization has arrays of
     its own (with ``share_mesh``, the mesh's arrays are the kept ones, not copies: for a caller
     that reads them only, :meth:`gebeam.system.System.update_model`)."""
-    try:
-        key = pickle.dumps((model.beams, model.points), protocol=pickle.HIGHEST_PROTOCOL)
-    except Exception:  # noqa: BLE001 - something unpicklable in a beam: no cache
-        key = None
+    key = mesh_key(model)
     geo = _GEOMETRY.get(key) if key is not None else None
     if geo is None:
         geo = _geometry(model)
@@ -235,7 +237,16 @@ def discretize(model: Model, share_mesh: bool = False) -> Discretization:
             if len(_GEOMETRY) >= 4:
                 _GEOMETRY.clear()
             _GEOMETRY[key] = geo
-    return _discretization(model, geo if share_mesh else copy.deepcopy(geo))
+    return _discretization(model, geo if share_mesh else copy.deepcopy(geo), key)
+
+
+def mesh_key(model: Model):
+    """What the mesh of ``model`` depends on, to the bit: its beams and points, pickled (None if
+    something in them cannot be pickled)."""
+    try:
+        return pickle.dumps((model.beams, model.points), protocol=pickle.HIGHEST_PROTOCOL)
+    except Exception:  # noqa: BLE001 - something unpicklable in a beam: no cache
+        return None
 
 
 def _geometry(model: Model) -> dict:
@@ -320,9 +331,18 @@ def _geometry(model: Model) -> dict:
                 sec_of[(local >= first) & (local <= last)] = len(names) - 1
             sec_of[sec_of < 0] = 0
             for i, name in enumerate(names):
-                sections.append((np.arange(k.start, k.stop)[sec_of == i], name))
+                sel = np.arange(k.start, k.stop)[sec_of == i]
+                if sel.size and sel[-1] - sel[0] + 1 == sel.size:  # consecutive: a slice (cheaper to index)
+                    sel = slice(int(sel[0]), int(sel[-1]) + 1)
+                sections.append((sel, name))
         wm = w_m[None, :] * Jm  # (ne, nq_m) mass quadrature weights
         Rm = so3.quat_to_matrix(Qm.reshape(-1, 4)).reshape(ne, p + 1, 3, 3)
+        # per section entry: the section frame of its mass points where they all have the same one
+        # to the bit (a straight segment), else None
+        frames = []
+        for sel, _ in sections:
+            R = Rm[sel]
+            frames.append(R[0, 0].copy() if R.size and np.all(R == R[0, 0]) else None)
         wn = np.einsum("eq,qa->ea", wm, Nm)
         for beam in model.beams:
             if beam.order == p:
@@ -333,7 +353,7 @@ def _geometry(model: Model) -> dict:
         Gamma0[..., 2] -= 1.0
         groups.append(dict(order=p, conn=conn, elements=ids, N=Nk, dNds=np.ascontiguousarray(dNds),
                            wJ=w_k[None, :] * Jk, Q0=Q0, K0=K0, Gamma0=Gamma0, length=lengths, sections=sections,
-                           wm=wm, Nm=Nm, Rm=Rm, Me_unit=np.einsum("eq,qa,qb->eab", wm, Nm, Nm)))
+                           frames=frames, wm=wm, Nm=Nm, Rm=Rm, Me_unit=np.einsum("eq,qa,qb->eab", wm, Nm, Nm)))
 
     # points: nodes of their own after the beams' nodes, outside every element
     n_beam_nodes = n
@@ -342,19 +362,33 @@ def _geometry(model: Model) -> dict:
         Q0n = np.vstack([Q0n, np.tile([1.0, 0.0, 0.0, 0.0], (len(model.points), 1))])
         n = X.shape[0]
         w_node_beam = {k: np.concatenate([w, np.zeros(n - n_beam_nodes)]) for k, w in w_node_beam.items()}
+    # the lumping's sums onto the nodes as one np.bincount over the groups in turn, the elements and
+    # their nodes in order: the sums np.add.at formed, in the same order (so the same to the bit),
+    # without its per-entry cost
+    conns = [g["conn"] for g in groups]
+    m_index = np.concatenate([c.reshape(-1) for c in conns])
+    J_index = (9 * m_index[:, None] + np.arange(9)).reshape(-1)
+    # each beam's nodes (its elements are consecutive), sorted: a mask of the nodes, not np.unique's sort
+    beam_nodes = {}
+    for b in model.beams:
+        ids = beam_elements[b.name]
+        mask = np.zeros(n, dtype=np.bool_)
+        mask[element_nodes.of_range(ids[0], ids[-1])] = True
+        beam_nodes[b.name] = np.flatnonzero(mask)
+    total_length = sum(g["length"].sum() for g in groups)
+    size = max(np.linalg.norm(np.ptp(X, axis=0)), total_length / max(len(model.beams), 1))
     return dict(X=X, Q0=Q0n, groups=groups, beam_elements=beam_elements, element_nodes=element_nodes,
-                w_node_beam=w_node_beam, n_elem=n_elem, n_beam_nodes=n_beam_nodes)
+                w_node_beam=w_node_beam, n_elem=n_elem, n_beam_nodes=n_beam_nodes, m_index=m_index,
+                J_index=J_index, beam_nodes=beam_nodes, size=float(size))
 
 
-def _discretization(model: Model, geo: dict) -> Discretization:
-    """The Discretization of ``model`` on its mesh ``geo`` (:func:`_geometry`): the sections' values,
-    the masses and inertias, the node sets."""
+def _discretization(model: Model, geo: dict, key: bytes | None = None) -> Discretization:
+    """The Discretization of ``model`` on its mesh ``geo`` (:func:`_geometry`, whose key is ``key``):
+    the sections' values, the masses and inertias, the node sets."""
     X, n_beam_nodes, beam_elements, element_nodes = geo["X"], geo["n_beam_nodes"], geo["beam_elements"], \
         geo["element_nodes"]
-    J_node = np.zeros((n_beam_nodes, 3, 3))
-    m_node = np.zeros(n_beam_nodes)
     rhoA_elem = np.zeros(geo["n_elem"])
-    groups = []
+    groups, J_lumped, m_lumped = [], [], []
     for g in geo["groups"]:
         p, ids, conn = g["order"], g["elements"], g["conn"]
         ne = ids.size
@@ -367,24 +401,36 @@ def _discretization(model: Model, geo: dict) -> Discretization:
             rhoA[sel] = sec.rhoA
             Jsec[sel] = sec.inertia
         rhoA_elem[ids] = rhoA
-        wm, Nm, Rm = g["wm"], g["Nm"], g["Rm"]
+        wm, Rm = g["wm"], g["Rm"]
         Me = rhoA[:, None, None] * g["Me_unit"]
         # Lambda0 rhoI Lambda0^T per mass point and its lumping sum_q w_q N_a(q) onto the nodes, by
-        # batched matmul (3-operand einsums were 2.5 times slower; the same to round-off, 3e-16)
-        Jsp = (Rm @ Jsec[:, None]) @ np.swapaxes(Rm, -1, -2)
+        # batched matmul (3-operand einsums were 2.5 times slower; the same to round-off, 3e-16).
+        # Where the mass points of a section's elements share one frame to the bit (a straight
+        # segment), the product is formed once: matmul gives each 3x3 of a stack what it gives that
+        # 3x3 alone (tests/test_mesh_cache.py), so the same numbers without the stack's products.
         ne, nq = wm.shape
-        lump = np.swapaxes(wm[:, :, None] * Nm[None], 1, 2)  # (ne, p + 1, nq): w_q N_a(q)
-        np.add.at(J_node, conn, (lump @ Jsp.reshape(ne, nq, 9)).reshape(ne, -1, 3, 3))
+        if all(f is None for f in g["frames"]):
+            Jsp = (Rm @ Jsec[:, None]) @ np.swapaxes(Rm, -1, -2)
+        else:
+            Jsp = np.empty((ne, nq, 3, 3))
+            for (sel, _), R0 in zip(g["sections"], g["frames"]):
+                if R0 is None:
+                    Rs = Rm[sel]
+                    Jsp[sel] = (Rs @ Jsec[sel][:, None]) @ np.swapaxes(Rs, -1, -2)
+                elif Jsec[sel].size:
+                    Jsp[sel] = (R0 @ Jsec[sel][0]) @ R0.T
+        lump = np.swapaxes(wm[:, :, None] * g["Nm"][None], 1, 2)  # (ne, p + 1, nq): w_q N_a(q)
+        J_lumped.append((lump @ Jsp.reshape(ne, nq, 9)).reshape(-1))
         if model.lumped_mass:
             Me = np.einsum("ea,ab->eab", Me.sum(axis=2), np.eye(p + 1))
-        np.add.at(m_node, conn, Me.sum(axis=2))
+        m_lumped.append(Me.sum(axis=2).reshape(-1))
         groups.append(ElementGroup(
             order=p, conn=conn, elements=ids, N=g["N"], dNds=g["dNds"], wJ=g["wJ"], Q0=g["Q0"], K0=g["K0"],
             Gamma0=g["Gamma0"], C=C, Me=Me, length=g["length"]))
     n = X.shape[0]
-    if n > n_beam_nodes:  # the points' nodes
-        J_node = np.concatenate([J_node, np.zeros((n - n_beam_nodes, 3, 3))])
-        m_node = np.concatenate([m_node, np.zeros(n - n_beam_nodes)])
+    # the points' nodes (after the beams') get no element's inertia
+    J_node = np.bincount(geo["J_index"], np.concatenate(J_lumped), minlength=9 * n).reshape(n, 3, 3)
+    m_node = np.bincount(geo["m_index"], np.concatenate(m_lumped), minlength=n)
     Q0n, w_node_beam = geo["Q0"], geo["w_node_beam"]
 
     # node sets
@@ -395,8 +441,7 @@ def _discretization(model: Model, geo: dict) -> Discretization:
         sets[p.name] = np.array([n_beam_nodes + k])
     for beam in model.beams:
         ids = beam_elements[beam.name]
-        nodes = np.unique(element_nodes.of_range(ids[0], ids[-1]))  # a beam's elements are consecutive
-        sets[beam.name] = nodes
+        sets[beam.name] = geo["beam_nodes"][beam.name]
         sets[beam.name + ".start"] = np.array([element_nodes[ids[0]][0]])
         sets[beam.name + ".end"] = np.array([element_nodes[ids[-1]][-1]])
     if len(model.beams) == 1:
@@ -428,9 +473,8 @@ def _discretization(model: Model, geo: dict) -> Discretization:
         point_mass[idx] += pm.mass
         m_node[idx] += pm.mass
         J_node[idx] += np.asarray(pm.J)
-    total_length = sum(g.length.sum() for g in groups)
-    size = max(np.linalg.norm(np.ptp(X, axis=0)), total_length / max(len(model.beams), 1))
     return Discretization(
         X=X, Q0=Q0n, groups=groups, node_sets=sets, beam_elements=beam_elements,
         element_nodes=element_nodes, J_node=J_node, m_node=m_node, w_node_beam=w_node_beam,
-        rhoA_elem=rhoA_elem, length=float(size), model=model, point_mass=point_mass)
+        rhoA_elem=rhoA_elem, length=geo["size"], model=model, point_mass=point_mass, mesh_key=key,
+        section_sets=[g["sections"] for g in geo["groups"]])
