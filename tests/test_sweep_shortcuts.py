@@ -7,6 +7,10 @@
   the eigensolver: the same sections accepted, the same messages, on the edge values;
 * ``System.update_model`` keeps the translational mass and ``initial_accelerations`` its SuperLU
   factors where the masses do not change: the accelerations equal a fresh System's to the bit;
+* ``System.update_model`` of a variant whose Discretization would differ in the sections' stiffness
+  alone (the mesh, masses, inertias and node sets the same to the bit) copies the stiffness without
+  discretising, and keeps the loads' arrays where the loads are the same: every array of the System
+  and of its Discretization equals a fresh System's, to the bit, along a chain of variants;
 * the embedded LocalCluster's Dask settings (``parameter_sweep.local_cluster``) reach the scheduler
   and the worker processes.
 """
@@ -266,6 +270,105 @@ def test_update_model_refuses_moved_node_sets():
     system = System(base.discretize())
     with pytest.raises(ValueError, match="update_model needs the same node sets"):
         system.update_model(moved)
+
+
+# ---- update_model without a discretisation -------------------------------------------------------
+def _arrays(obj, path, out, depth=0):
+    """Every array, number and string reachable from a System or Discretization (not the model)."""
+    import dataclasses
+
+    if isinstance(obj, np.ndarray):
+        out[path] = (obj.dtype.str, obj.shape, obj.tobytes())
+    elif isinstance(obj, dict):
+        for k, v in obj.items():
+            _arrays(v, f"{path}.{k}", out, depth + 1)
+    elif isinstance(obj, (list, tuple)) and depth < 6:
+        for i, v in enumerate(obj):
+            _arrays(v, f"{path}[{i}]", out, depth + 1)
+    elif dataclasses.is_dataclass(obj) and not isinstance(obj, gb.Model) and depth < 6:
+        for f in dataclasses.fields(obj):
+            if f.name != "model":
+                _arrays(getattr(obj, f.name), f"{path}.{f.name}", out, depth + 1)
+    elif isinstance(obj, (int, float, bool, str, bytes)) or obj is None:
+        out[path] = repr(obj)
+    return out
+
+
+def _system_arrays(system):
+    out = _arrays(system.disc, "disc", {})
+    for k, v in vars(system).items():
+        if k not in ("disc", "_mass", "_mass_lu", "_values_key", "_loads_key", "loads"):
+            _arrays(v, k, out)
+    for i, (_, follower, nodes, F) in enumerate(system.loads):  # the amplitudes: the model's own
+        _arrays((follower, nodes, F), f"loads[{i}]", out)
+    return out
+
+
+# consecutive cases of one System: what changes, and whether the stiffness-only path applies (None:
+# update_model refuses the variant, or none was made for the model yet, and a new System is made)
+CHAIN = [
+    (P4, ["sections.spaghetti.EI1=250.0", "sections.spaghetti.EI2=250.0"], True),
+    (P4, ["sections.spaghetti.EI1=900.0", "sections.spaghetti.GJ=7.5"], True),
+    (P4, ["sections.spaghetti.C=[[1e4,0,0,0,0,0],[0,1e4,0,0,0,0],[0,0,2e4,0,0,0],[0,0,0,500.0,0,0],"
+          "[0,0,0,0,400.0,0],[0,0,0,0,0,500.0]]"], True),
+    (P4, ["loads[0].force[0]=4.0", "loads[0].amplitude.t1=1.5"], True),  # new loads: their arrays again
+    (P4, ["loads[0].force[0]=4.0", "loads[0].amplitude.t1=1.5", "sections.spaghetti.EA=2e4"], True),
+    (P4, ["sections.spaghetti.rhoA=2.0"], False),  # a new mass: discretised
+    (P4, ["sections.spaghetti.rhoA=2.0", "sections.spaghetti.EI1=300.0"], True),
+    (P4, ["sections.spaghetti.rhoI=[1.0, 2.0, 3.0]"], False),
+    (P4, ["lumped_mass=true"], False),
+    (P4, ["lumped_mass=true", "sections.spaghetti.EI2=100.0"], True),
+    (P4, ["masses=[{nodes = \"beam.end\", mass = 3.0, J = [1.0, 1.0, 2.0]}]"], None),  # refused: a new System
+    (P4, ["masses=[{nodes = \"beam.end\", mass = 3.0, J = [1.0, 1.0, 2.0]}]", "sections.spaghetti.EI1=1e3"], True),
+    (P4, ["masses=[{nodes = \"beam.end\", mass = 2.0, J = [1.0, 1.0, 2.0]}]"], False),
+    (P4, ["analysis.dt=0.05", "sections.spaghetti.EI1=1e3"], None),  # no point masses: a new System
+    (P4, ["analysis.dt=0.02", "sections.spaghetti.EI1=2e3"], True),
+    (P1, ["sections.flexible.EI1=900.0", "damping[0].mu=0.7"], None),  # another model: a System of its own
+    (P1, ["sections.flexible.EI1=800.0", "damping[0].mu=0.1"], True),
+    (P1, ["sections.flexible.rhoA=2.0"], False),
+    (LEE, ["sections.lee.EI1=2.0e6"], False),
+    (LEE, ["sections.lee.EI1=3.0e6", "loads[0].force[1]=-2.0"], True),
+]
+
+
+def test_update_model_of_a_stiffness_variant_equals_a_fresh_system(monkeypatch):
+    """Along a chain of variants of one System (as a sweep's worker runs them), every array of the
+    updated System and of its Discretization is a fresh System's for that variant, to the bit; and
+    the variants whose masses, inertias, node sets and mesh are the last case's take the path that
+    does not discretise (mesh.discretize not called)."""
+    from gebeam import mesh
+
+    calls = []
+    real = mesh.discretize
+
+    def counted(*a, **k):
+        calls.append(1)
+        return real(*a, **k)
+
+    systems = {}
+    for path, sets, shortcut in CHAIN:
+        model, _ = loads_model(path.read_text(), path.name, sets)
+        system = systems.get(path)
+        if system is not None:
+            monkeypatch.setattr(mesh, "discretize", counted)
+            calls.clear()
+            try:
+                system.update_model(model)
+            except ValueError as e:
+                assert shortcut is None and str(e).startswith("update_model needs"), (sets, e)
+                system = None
+            else:
+                assert shortcut is not None and (calls == []) == shortcut, sets
+            monkeypatch.setattr(mesh, "discretize", real)
+        if system is None:
+            systems[path] = system = System(model.discretize())
+        fresh = System(model.discretize())
+        a, b = _system_arrays(system), _system_arrays(fresh)
+        assert a.keys() == b.keys()
+        for k in a:
+            assert a[k] == b[k], (sets, k)
+        assert [ld[0] for ld in system.loads] == [ld.amplitude for ld in model.loads]
+        assert all(x is y for x, y in zip((ld[0] for ld in system.loads), (ld.amplitude for ld in model.loads)))
 
 
 # ---- the embedded cluster's settings -----------------------------------------------------------

@@ -6,6 +6,7 @@ forces with their tangents, and for the multiplicative state update.
 
 from __future__ import annotations
 
+import pickle
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -93,6 +94,24 @@ def _tie_terms(disc: Discretization):
         return e, e, e, e, np.zeros(0)
     sn, sk, mn, mk, c = (np.array(v) for v in zip(*terms))
     return sn.astype(np.int64), sk.astype(np.int64), mn.astype(np.int64), mk.astype(np.int64), c.astype(float)
+
+
+def _pickled(obj):
+    """``obj`` pickled (what it holds, to the bit), or None if something in it cannot be."""
+    try:
+        return pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+    except Exception:  # noqa: BLE001 - e.g. a formula's compiled code: no shortcut
+        return None
+
+
+def _values_key(model, disc: Discretization):
+    """What a Discretization takes from ``model`` besides its mesh (its beams and points), to the
+    bit: the mass lumping, each element group's sections' mass and inertia (their stiffness is
+    copied by System.update_model), the point masses and the node sets (None: not picklable)."""
+    if disc.section_sets is None:
+        return None
+    inertia = [(s.rhoA, s.rhoI) for sets in disc.section_sets for _, name in sets for s in (model.section_of(name),)]
+    return _pickled((model.lumped_mass, inertia, model.masses, model.node_sets))
 
 
 def _touched(shape):
@@ -298,6 +317,8 @@ class System:
         self._fixed_diagonal = np.ravel_multi_index((node, np.full_like(node, bw), k, k), self.K.shape)
         self.fixed_by_node = fixed[self.dof0[:, None] + np.arange(6)]  # (n, 6), node order
 
+        self._values_key = _values_key(model, disc)  # see update_model
+        self._loads_key = None
         self._bind(model, disc)
 
     @property
@@ -309,10 +330,20 @@ class System:
             self._W_band = _touched((self._n_band_nodes, 2 * self.block_bandwidth + 1, 6, 6))
         return self._W_band
 
-    def _bind(self, model, disc):
+    def _bind(self, model, disc, same_values=False):
         """What a model gives beyond its mesh and supports: loads grouped into arrays, damping and
-        the residual's round-off floor (from the section values)."""
+        the residual's round-off floor (from the section values).  ``same_values``: ``disc``'s node
+        sets, masses and nodal weights are those of the last call's; the loads' arrays are then
+        kept where the loads are the last call's to the bit (pickled), with the new model's
+        amplitude objects."""
         n = disc.n_nodes
+        key = _pickled(model.loads)
+        if same_values and key is not None and key == self._loads_key:
+            self.loads = [(ld.amplitude, follower, nodes, F) for ld, (_, follower, nodes, F) in zip(model.loads,
+                                                                                                   self.loads)]
+            self._bind_rest(model, disc)
+            return
+        self._loads_key = key
         self.loads = []
         for ld in model.loads:
             if isinstance(ld, PointLoad):
@@ -344,6 +375,10 @@ class System:
             idx = self.dof0[nodes][:, None] + np.arange(6)
             self._load_dofs.append((idx, F * ~self.fixed[idx], float(np.sum(F[:, :3] ** 2)),
                                     float(np.sum(F[:, 3:] ** 2))))
+        self._bind_rest(model, disc)
+
+    def _bind_rest(self, model, disc):
+        """:meth:`_bind` after the loads: damping and the residual's round-off floor."""
         self.damping = list(model.damping)
         self._strain_rate_damping = [d for d in self.damping if d.kind == "stiffness"]  # (often none)
         # Round-off floor of the residual: strains come from differences of nodal coordinates of
@@ -364,16 +399,31 @@ class System:
         one it was built for with the same mesh, supports, prescribed motions and ties: new section
         values, point masses, loads and damping.  For parameter studies: no re-ordering and no
         re-allocation, only the discretisation's values are computed again."""
-        from .mesh import discretize
+        from .mesh import discretize, mesh_key
 
-        disc = discretize(model, share_mesh=True)  # read only: its values are copied into this system's
         old = self.disc
+        same_setup = (model.supports, model.prescribed, model.constraints) == (old.model.supports,
+                                                                               old.model.prescribed,
+                                                                               old.model.constraints)
+        values = _values_key(model, old) if same_setup else None
+        if (values is not None and values == self._values_key and old.mesh_key is not None
+                and mesh_key(model) == old.mesh_key):
+            # The mesh (beams and points) and everything else of the Discretization but the
+            # sections' stiffness (mass lumping, sections' inertia, point masses, node sets) are
+            # this system's to the bit: a Discretization computed anew would differ from the kept
+            # one in C alone, which is copied here as _discretization forms it (tests/test_sweep_shortcuts.py)
+            for g, sets in zip(old.groups, old.section_sets):
+                for sel, name in sets:
+                    g.C[sel] = model.section_of(name).C
+            old.model = model
+            self._bind(model, old, same_values=True)
+            return self
+        disc = discretize(model, share_mesh=True)  # read only: its values are copied into this system's
         same = (disc.X.shape == old.X.shape and np.array_equal(disc.X, old.X) and len(disc.groups) == len(old.groups)
                 and all(np.array_equal(a.conn, b.conn) for a, b in zip(disc.groups, old.groups)))
         if not same:
             raise ValueError("update_model needs a model with the same mesh (beams, element counts and orders)")
-        if (model.supports, model.prescribed, model.constraints) != (old.model.supports, old.model.prescribed,
-                                                                     old.model.constraints):
+        if not same_setup:
             raise ValueError("update_model needs the same supports, prescribed motions and ties")
         if disc.node_sets.keys() != old.node_sets.keys() or not all(
                 np.array_equal(v, old.node_sets[k]) for k, v in disc.node_sets.items()):
@@ -395,6 +445,7 @@ class System:
         old.model = model
         if not same_mass:
             self._mass = self._mass_lu = None
+        self._values_key = _values_key(model, old)
         self._bind(model, old)
         return self
 
