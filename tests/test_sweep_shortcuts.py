@@ -3,6 +3,8 @@
 * ``ModelTemplate.variant`` re-validates only the top-level keys a case's overrides touch: the same
   Model and Analysis as ``loads_model`` with every ``--set`` value, field by field, for every kind of
   parameter a study can have, or the same error message (all of the document's errors);
+* an override's value that is a plain decimal number is read by ``int`` / ``float``, not by parsing a
+  TOML document: the same value and type as tomllib's, to the bit, for study values and edge strings;
 * ``Section``'s checks of a diagonal stiffness / inertia read the entries' signs instead of calling
   the eigensolver: the same sections accepted, the same messages, on the edge values;
 * ``System.update_model`` keeps the translational mass and ``initial_accelerations`` its SuperLU
@@ -149,6 +151,29 @@ def test_variants_share_no_object_with_the_template_or_each_other():
     assert repr((m2, a2)) == repr(loads_model(text, P4.name, FIXED + ["sections.spaghetti.EI1=300.0"]))
     for x, y in ((m1, m2), (a1, a2), (m1.beams[0], m2.beams[0]), (m1.loads, m2.loads), (a1.integrator, a2.integrator)):
         assert x is not y
+
+
+def test_plain_numbers_are_read_as_tomllib_reads_them():
+    """_parse_value's shortcut for plain decimal numbers (what study.toml_value writes) against
+    tomllib on the same text: equal values of the same type, floats to the bit (their reprs, with
+    the sign of zero); texts the shortcut does not match go to tomllib as before."""
+    import tomllib
+
+    from gebeam.study import toml_value
+
+    rng = np.random.default_rng(7)
+    values = list(rng.normal(size=200) * 10.0 ** rng.integers(-300, 300, size=200)) + \
+        [0.0, -0.0, 1.0, -1.0, 250.0, 1e-320, 5e-324, 1.7976931348623157e308, 0.1, 1 / 3]
+    texts = [toml_value(float(v)) for v in values] + [toml_value(int(k)) for k in (0, 7, -12, 10**18, -(10**20))]
+    texts += ["1e5", "1E-5", "+1.5", "-0", "+0.0", "007", "1_000", "1.", ".5", "0x1f", "1e", "nan", "inf", "-inf",
+              "1.0 # c", "true", "newmark", "[1.0, 2.0]", "\"text\""]
+    for text in texts:
+        fast = mf._parse_value(text)
+        try:
+            ref = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            ref = text
+        assert type(fast) is type(ref) and repr(fast) == repr(ref), text
 
 
 # ---- Section: the checks of a diagonal stiffness and inertia ----------------------------------

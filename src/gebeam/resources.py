@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 import os
 import resource
+import time
 
 __all__ = ["ResourceError", "estimate", "limit", "check", "n_elements"]
 
@@ -69,7 +70,20 @@ def estimate(model, stored_steps: int = 1) -> dict:
             "nodes": nodes, "elements": n_elements(model)}
 
 
-def _meminfo_available():
+_MEMINFO = [-math.inf, None]  # (monotonic time of the last reading, MemAvailable then)
+
+
+def _meminfo_available(max_age: float = 1.0):
+    """The machine's available memory (``MemAvailable``), read at most once every ``max_age``
+    seconds: a parameter study checks a model per case (reading /proc/meminfo was 50 us of a
+    1.5 ms case), and the available memory of a second ago is as good an estimate of the next."""
+    now = time.monotonic()
+    if now - _MEMINFO[0] >= max_age:
+        _MEMINFO[:] = now, _read_meminfo()
+    return _MEMINFO[1]
+
+
+def _read_meminfo():
     try:
         with open("/proc/meminfo") as f:
             for line in f:

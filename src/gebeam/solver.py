@@ -107,8 +107,11 @@ class Recorder:
         D["x"][k] = state.x
         D["v"][k] = state.v
         D["a"][k] = state.a
-        sysm.begin(want_K=False)
-        energy, _, _ = sysm.internal(state, want_K=False, sections=self._sect)
+        if self.sections:
+            sysm.begin(want_K=False)
+            energy, _, _ = sysm.internal(state, want_K=False, sections=self._sect)
+        else:  # the last sweep's where that was of this state (the same sum), else a sweep
+            energy = sysm.strain_energy(state)
         D["strain_energy"][k] = energy
         p = sysm._nodal_momenta(state)
         # q * Q0, omega, alpha, and the rotational parts of the kinetic energy and angular momentum
@@ -562,7 +565,9 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
     tol = float(march.get("tolerance", 0.0)) or None  # error control (see solve_dynamic)
     times = _grid(t0, dt, float(state.t), t_end)
     n_steps = times.size
-    n_stored = sum(1 for k in range(n_steps) if (step0 + k + 1) % oe == 0 or k == n_steps - 1)
+    stored = (step0 + np.arange(1, n_steps + 1)) % oe == 0  # the user steps stored: every oe-th and the last
+    stored[-1:] = True
+    n_stored = int(np.count_nonzero(stored))
     rec = Recorder(system, n_stored + 2, n_steps, sections, observer=observer, keep_history=keep_history)
     rec.march = march
     rec.run_info = {"analysis": "dynamic", "integrator": integrator.name,
@@ -587,8 +592,6 @@ def _march(system, state, t_end, integrator, settings, march, sections, progress
     info.update(tolerance=tol, error_rejections=0, tolerance_misses=0, largest_error=0.0)
     # the compiled loop takes the full-size steps of the models it covers (gebeam.fast_march)
     fast = compiled_march(system, integrator, settings, tol, rec, sections)
-    stored = (step0 + np.arange(1, n_steps + 1)) % oe == 0
-    stored[-1:] = True
     k = 0
     while k < n_steps:
         if fast is not None and sub.level == 0:

@@ -551,7 +551,8 @@ class System:
         return x
 
     def internal(self, state: State, want_K=True, sections=None):
-        """Add internal forces (and tangent); return (strain energy, ref_u^2, ref_r^2)."""
+        """Add internal forces (and tangent); return (strain energy, ref_u^2, ref_r^2).  The strain
+        energy is kept for :meth:`strain_energy` (the same sum whatever is asked besides it)."""
         e = ru = rr = 0.0
         first = self._sweep_first_writers(want_K)
         for k, g in enumerate(self.disc.groups):
@@ -564,6 +565,7 @@ class System:
             e += de
             ru += du
             rr += dr
+        self.last_strain_energy = (e, state, self._updates)
         return e, ru, rr
 
     def internal_inertia(self, state: State, D, ca, cv, want_K=True):
@@ -659,8 +661,9 @@ class System:
 
     def strain_energy(self, state: State) -> float:
         """The strain energy of ``state``: from the last element sweep of :meth:`internal_inertia`
-        where that was of this state in this configuration (a time step's last Newton evaluation
-        is of its converged state), else from a sweep of its own."""
+        or :meth:`internal` where that was of this state in this configuration (a time step's last
+        Newton evaluation is of its converged state; the initial accelerations' sweep is of the
+        initial state), else from a sweep of its own."""
         e, st, updates = self.last_strain_energy
         if st is state and updates == self._updates:  # no update since that sweep
             return float(e)

@@ -78,6 +78,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import difflib
+import functools
 import inspect
 import json
 import math
@@ -1393,6 +1394,7 @@ class ModelTemplate:
         self.source = source
         data = _parse(text, source)
         self.data = apply_overrides(data, list(overrides), source) if overrides else data
+        self._tables = {k: pickle.dumps(v, protocol=pickle.HIGHEST_PROTOCOL) for k, v in self.data.items()}
         _validate(copy.deepcopy(self.data), source)  # raises for the template itself
         # the validated top-level keys (their built values), pickled: each variant unpickles objects
         # of its own (the solver and run_case set attributes of an Analysis), re-validates the keys
@@ -1407,9 +1409,11 @@ class ModelTemplate:
     def variant(self, overrides):
         """(Model, Analysis) of the template with ``overrides`` (``"key.path=value"``) applied."""
         touched = {ov.partition("=")[0].strip().split(".")[0].split("[")[0] for ov in overrides}
-        # a copy of the document: the touched top-level values copied whole, the others shared
-        # (read only: validation does not change its input)
-        data = {k: copy.deepcopy(v) if k in touched else v for k, v in self.data.items()}
+        # a copy of the document: the touched top-level values copied whole (unpickled: TOML's
+        # values, dicts, lists, numbers, strings and dates, come back equal and of their types, 5
+        # times faster than copy.deepcopy), the others shared (read only: validation does not
+        # change its input)
+        data = {k: pickle.loads(self._tables[k]) if k in touched else v for k, v in self.data.items()}
         data = _apply_overrides(data, list(overrides), self.source)
         check_mesh = bool(touched & MESH_TABLES)
         if self._fields is None or not touched <= _FIELDS:  # the version, an unknown key: the full check
@@ -1573,7 +1577,20 @@ def load_model(path, overrides: list[str] | None = None):
 _SEGMENT = re.compile(r"^([A-Za-z0-9_\-]+)((?:\[\d+\])*)$")
 
 
+@functools.lru_cache(maxsize=1024)
+def _split_path_cached(path: str):
+    parts = _split_path_uncached(path)
+    return None if parts is None else tuple(parts)
+
+
 def _split_path(path: str):
+    """The key path ``a.b[0].c`` as ``["a", "b", 0, "c"]`` (None if it is not one); the cases of a
+    study set the same few paths again and again."""
+    parts = _split_path_cached(path)
+    return None if parts is None else list(parts)
+
+
+def _split_path_uncached(path: str):
     parts = []
     for seg in path.split("."):
         m = _SEGMENT.match(seg)
@@ -1584,7 +1601,15 @@ def _split_path(path: str):
     return parts
 
 
+# a TOML decimal integer or float without underscores (what a study's values are written as,
+# study.toml_value): Python's int and float read these as tomllib does (tomllib: int(text, 0),
+# float(text)), 20 times faster than parsing a document
+_PLAIN_NUMBER = re.compile(r"[+-]?(?:0|[1-9][0-9]*)(?:\.[0-9]+)?(?:[eE][+-]?[0-9]+)?")
+
+
 def _parse_value(text: str):
+    if _PLAIN_NUMBER.fullmatch(text):
+        return float(text) if any(c in text for c in ".eE") else int(text)
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
