@@ -322,7 +322,7 @@ def _arrays(obj, path, out, depth=0):
 def _system_arrays(system):
     out = _arrays(system.disc, "disc", {})
     for k, v in vars(system).items():
-        if k not in ("disc", "_mass", "_mass_lu", "_values_key", "_loads_key", "loads"):
+        if k not in ("disc", "_mass", "_mass_lu", "loads"):
             _arrays(v, k, out)
     for i, (_, follower, nodes, F) in enumerate(system.loads):  # the amplitudes: the model's own
         _arrays((follower, nodes, F), f"loads[{i}]", out)
@@ -394,6 +394,28 @@ def test_update_model_of_a_stiffness_variant_equals_a_fresh_system(monkeypatch):
             assert a[k] == b[k], (sets, k)
         assert [ld[0] for ld in system.loads] == [ld.amplitude for ld in model.loads]
         assert all(x is y for x, y in zip((ld[0] for ld in system.loads), (ld.amplitude for ld in model.loads)))
+
+
+def test_identical_means_the_same_values_to_the_bit():
+    """system.identical, which lets update_model keep what it computed for the last model: the same
+    types, numbers with the same sign of zero, containers, arrays and dataclasses element by element;
+    a NaN only as the same object."""
+    from gebeam.system import identical
+
+    nan = float("nan")
+    same = [(1.0, 1.0), (np.float64(2.5), np.float64(2.5)), ((1, "a", [2.0, None]), (1, "a", [2.0, None])),
+            ({"a": 1.0, "b": [True]}, {"a": 1.0, "b": [True]}), (np.arange(3.0), np.arange(3.0)), (nan, nan),
+            (gb.Section(EA=1, GA1=1, GA2=1, EI1=1, EI2=1, GJ=1, rhoI=(1.0, 2.0, 3.0)),
+             gb.Section(EA=1, GA1=1, GA2=1, EI1=1, EI2=1, GJ=1, rhoI=(1.0, 2.0, 3.0)))]
+    other = [(0.0, -0.0), (1.0, np.float64(1.0)), (1, 1.0), (1, True), (float("nan"), float("nan")), ([1.0], (1.0,)),
+             ({"a": 1, "b": 2}, {"b": 2, "a": 1}), (np.arange(3.0), np.arange(3)), (np.zeros(2), np.zeros((1, 2))),
+             (np.array([0.0]), np.array([-0.0])), ([1.0, 2.0], [1.0, 2.0, 3.0]), (object(), object()),
+             (gb.Section(EA=1, GA1=1, GA2=1, EI1=1, EI2=1, GJ=1, rhoI=1.0),
+              gb.Section(EA=1, GA1=1, GA2=1, EI1=1, EI2=1, GJ=1, rhoI=1))]
+    for a, b in same:
+        assert identical(a, b) and identical(b, a), (a, b)
+    for a, b in other:
+        assert not identical(a, b) and not identical(b, a), (a, b)
 
 
 # ---- the embedded cluster's settings -----------------------------------------------------------

@@ -72,7 +72,7 @@ def initial_accelerations(system: System, state: State):
         state.a[:] = _mass_lu(system, M, free).solve(np.ascontiguousarray(f[:, :3]).reshape(-1)).reshape(n, 3)
         JR = np.einsum("nij,njk,nlk->nil", R, system.disc.J_node, R)  # R J R^T
         JR *= free[:, None, 3:] * free[:, 3:, None]
-        JR[:, [0, 1, 2], [0, 1, 2]] += ~free[:, 3:]
+        JR.reshape(n, 9)[:, ::4] += ~free[:, 3:]  # the diagonal (a view: no fancy index)
         omega_dot = np.linalg.solve(JR, f[:, 3:, None])[:, :, 0]
     except (RuntimeError, np.linalg.LinAlgError):  # singular mass: SuperLU raises RuntimeError
         state.a[:], state.A[:] = a0, A0

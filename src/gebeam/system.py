@@ -6,8 +6,8 @@ forces with their tangents, and for the multiplicative state update.
 
 from __future__ import annotations
 
-import pickle
-from dataclasses import dataclass, field, replace
+import math
+from dataclasses import dataclass, field, fields, is_dataclass, replace
 
 import numpy as np
 from scipy.linalg import lapack
@@ -96,22 +96,39 @@ def _tie_terms(disc: Discretization):
     return sn.astype(np.int64), sk.astype(np.int64), mn.astype(np.int64), mk.astype(np.int64), c.astype(float)
 
 
-def _pickled(obj):
-    """``obj`` pickled (what it holds, to the bit), or None if something in it cannot be."""
-    try:
-        return pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
-    except Exception:  # noqa: BLE001 - e.g. a formula's compiled code: no shortcut
-        return None
+def identical(a, b) -> bool:
+    """Whether ``a`` and ``b`` hold the same values to the bit, so that whatever is computed from
+    one is computed from the other: the same types throughout, numbers equal with the same sign
+    of zero (a NaN only to itself: its payload is not compared), strings, containers and arrays equal element by
+    element, dataclasses field by field; any other object only to itself.  Used where a variant
+    of a model may keep what was computed for the last one (:meth:`System.update_model`); 10 to
+    50 times faster than comparing pickles (a numpy scalar pickles in 3 us)."""
+    if a is b:
+        return True
+    t = type(a)
+    if t is not type(b):
+        return False
+    if t is float or t is np.float64:
+        return a == b and (a != 0.0 or math.copysign(1.0, a) == math.copysign(1.0, b))
+    if t in (int, str, bool, bytes, np.int64, np.bool_) or a is None:
+        return a == b
+    if t is tuple or t is list:
+        return len(a) == len(b) and all(identical(x, y) for x, y in zip(a, b))
+    if t is dict:
+        return list(a) == list(b) and all(identical(a[k], b[k]) for k in a)
+    if t is np.ndarray:
+        return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+    if is_dataclass(a):
+        return all(identical(getattr(a, f.name), getattr(b, f.name)) for f in fields(a))
+    return False
 
 
-def _values_key(model, disc: Discretization):
-    """What a Discretization takes from ``model`` besides its mesh (its beams and points), to the
-    bit: the mass lumping, each element group's sections' mass and inertia (their stiffness is
-    copied by System.update_model), the point masses and the node sets (None: not picklable)."""
-    if disc.section_sets is None:
-        return None
-    inertia = [(s.rhoA, s.rhoI) for sets in disc.section_sets for _, name in sets for s in (model.section_of(name),)]
-    return _pickled((model.lumped_mass, inertia, model.masses, model.node_sets))
+def _inertia(model, disc: Discretization):
+    """What a Discretization takes from ``model`` besides its mesh (its beams and points) and the
+    sections' stiffness: the mass lumping, each element group's sections' mass and inertia, the
+    point masses and the node sets."""
+    return (model.lumped_mass, [(s.rhoA, s.rhoI) for sets in disc.section_sets for _, name in sets
+                                for s in (model.section_of(name),)], model.masses, model.node_sets)
 
 
 def _touched(shape):
@@ -317,8 +334,7 @@ class System:
         self._fixed_diagonal = np.ravel_multi_index((node, np.full_like(node, bw), k, k), self.K.shape)
         self.fixed_by_node = fixed[self.dof0[:, None] + np.arange(6)]  # (n, 6), node order
 
-        self._values_key = _values_key(model, disc)  # see update_model
-        self._loads_key = None
+        self._mesh_scales = None  # elements, shortest element, extent (_bind_rest)
         self._bind(model, disc)
 
     @property
@@ -330,20 +346,18 @@ class System:
             self._W_band = _touched((self._n_band_nodes, 2 * self.block_bandwidth + 1, 6, 6))
         return self._W_band
 
-    def _bind(self, model, disc, same_values=False):
+    def _bind(self, model, disc, last=None):
         """What a model gives beyond its mesh and supports: loads grouped into arrays, damping and
-        the residual's round-off floor (from the section values).  ``same_values``: ``disc``'s node
-        sets, masses and nodal weights are those of the last call's; the loads' arrays are then
-        kept where the loads are the last call's to the bit (pickled), with the new model's
+        the residual's round-off floor (from the section values).  ``last``: the model of the last
+        call, where ``disc``'s node sets, masses and nodal weights are still its; the loads' arrays
+        are then kept if the loads are identical (:func:`identical`), with the new model's
         amplitude objects."""
         n = disc.n_nodes
-        key = _pickled(model.loads)
-        if same_values and key is not None and key == self._loads_key:
+        if last is not None and identical(model.loads, last.loads):
             self.loads = [(ld.amplitude, follower, nodes, F) for ld, (_, follower, nodes, F) in zip(model.loads,
                                                                                                    self.loads)]
             self._bind_rest(model, disc)
             return
-        self._loads_key = key
         self.loads = []
         for ld in model.loads:
             if isinstance(ld, PointLoad):
@@ -385,9 +399,11 @@ class System:
         # size |x| over elements of length h, so their round-off is ~eps |x| / h and that of the
         # internal forces ~eps EA |x| / h (EA the largest stiffness); a residual below that floor
         # (with a safety factor of 10) cannot be reduced by iterating.
-        ne = sum(g.n_elements for g in disc.groups)
-        h_min = min(float(g.length.min()) for g in disc.groups)
-        extent = float(np.max(np.abs(disc.X))) + disc.length
+        if self._mesh_scales is None:  # the mesh's: the same for every variant (update_model)
+            self._mesh_scales = (sum(g.n_elements for g in disc.groups),
+                                 min(float(g.length.min()) for g in disc.groups),
+                                 float(np.max(np.abs(disc.X))) + disc.length)
+        ne, h_min, extent = self._mesh_scales
         cn = max(float(np.max(np.abs(g.C[:, :3, :3]))) for g in disc.groups)
         cm = max(float(np.max(np.abs(g.C[:, 3:, 3:]))) for g in disc.groups)
         eps = np.finfo(float).eps
@@ -399,15 +415,14 @@ class System:
         one it was built for with the same mesh, supports, prescribed motions and ties: new section
         values, point masses, loads and damping.  For parameter studies: no re-ordering and no
         re-allocation, only the discretisation's values are computed again."""
-        from .mesh import discretize, mesh_key
+        from .mesh import discretize
 
         old = self.disc
-        same_setup = (model.supports, model.prescribed, model.constraints) == (old.model.supports,
-                                                                               old.model.prescribed,
-                                                                               old.model.constraints)
-        values = _values_key(model, old) if same_setup else None
-        if (values is not None and values == self._values_key and old.mesh_key is not None
-                and mesh_key(model) == old.mesh_key):
+        last = old.model
+        same_setup = (model.supports, model.prescribed, model.constraints) == (last.supports, last.prescribed,
+                                                                               last.constraints)
+        if (same_setup and old.section_sets is not None and identical(model.beams, last.beams)
+                and identical(model.points, last.points) and identical(_inertia(model, old), _inertia(last, old))):
             # The mesh (beams and points) and everything else of the Discretization but the
             # sections' stiffness (mass lumping, sections' inertia, point masses, node sets) are
             # this system's to the bit: a Discretization computed anew would differ from the kept
@@ -416,7 +431,7 @@ class System:
                 for sel, name in sets:
                     g.C[sel] = model.section_of(name).C
             old.model = model
-            self._bind(model, old, same_values=True)
+            self._bind(model, old, last=last)
             return self
         disc = discretize(model, share_mesh=True)  # read only: its values are copied into this system's
         same = (disc.X.shape == old.X.shape and np.array_equal(disc.X, old.X) and len(disc.groups) == len(old.groups)
@@ -445,7 +460,6 @@ class System:
         old.model = model
         if not same_mass:
             self._mass = self._mass_lu = None
-        self._values_key = _values_key(model, old)
         self._bind(model, old)
         return self
 
