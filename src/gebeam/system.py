@@ -289,6 +289,7 @@ class System:
             base += key.size
         self._first_writers = _first_occurrences(keys)
         self._mass = None
+        self._momenta = None  # (mass matrix, state, its velocities' bytes, M v): _nodal_momenta
         self._mass_lu = None  # (mass_matrix, free DOFs, its SuperLU), integrators.initial_accelerations
         # a rotating frame (gebeam.rotating.RotatingFrame) whose inertial forces the dynamic
         # assembly adds (transient runs in the rotating frame, gebeam.rotating.solve_dynamic); None:
@@ -1009,7 +1010,17 @@ class System:
 
     # ---------------------------------------------------------------- derived quantities
     def _nodal_momenta(self, state: State):
-        return self.mass_matrix @ state.v
+        """The nodes' linear momenta ``M v`` (n, 3), read only: the last product is given again for
+        the same state and mass with the same velocities to the bit (a stored step's recorder and
+        step check both ask; a sparse product costs 20 us on a small mesh)."""
+        M = self.mass_matrix
+        last = self._momenta
+        v = state.v
+        if last is not None and last[0] is M and last[1] is state and last[2] == v.tobytes():
+            return last[3]
+        p = M @ v
+        self._momenta = (M, state, v.tobytes(), p)
+        return p
 
     @property
     def mass_matrix(self):
