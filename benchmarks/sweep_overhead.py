@@ -156,6 +156,110 @@ def parts(reps: int = 200) -> dict:
     return out
 
 
+# the parts of a case that splits() times, each by the function that does it (module, attribute path),
+# exclusive of the other parts it calls; a tree without one of them has nothing under its name
+SPLITS = [
+    ("variant", "the case's model (ModelTemplate.variant)", "gebeam.io.model_file", "ModelTemplate.variant"),
+    ("update_model", "System.update_model", "gebeam.system", "System.update_model"),
+    ("initial_accelerations", "initial accelerations", "gebeam.integrators", "initial_accelerations"),
+    ("recorder", "recorder (made, initial step stored, result)", "gebeam.solver", "Recorder.__init__"),
+    ("recorder", None, "gebeam.solver", "Recorder.store"),
+    ("recorder", None, "gebeam.solver", "Recorder.result"),
+    ("step_check", "step check's set-up (initial energy)", "gebeam.solver", "StepCheck.__init__"),
+    ("compiled_setup", "compiled loop's set-up and Python (fast_march, another part's)", "gebeam.solver",
+     "compiled_march"),
+    ("compiled_setup", None, "gebeam.fast_march", "CompiledNewmark.run"),
+    ("loop", "the compiled loop, 1 step (kernels_step.newmark_march)", "gebeam.compiled", "kernels_step.newmark_march"),
+    ("outputs", "the outputs (Output.evaluate)", "gebeam.study", "Output.evaluate"),
+]
+
+
+def splits(reps: int = 300) -> dict:
+    """In this process: wall time per P4 case (1 step) of each part of ``study.run_case`` (SPLITS:
+    perf_counter around each function, exclusive of the other parts it calls), and ``rest``: the
+    case less its parts (run_case's, analysis.run's and solve_dynamic's own work, the state, the
+    grid).  Best of 5 repetitions of ``reps`` consecutive cases of the EI study, as a worker runs them."""
+    import importlib
+
+    from gebeam import study as S
+
+    st = S.load_study(_study(Path(tempfile.mkdtemp()), reps, 0.1))
+    parts_, ovs = st.parts, [st.case_overrides(c) for c in range(reps)]
+    acc, stack = {}, []
+
+    def wrap(owner, name, key):
+        f = getattr(owner, name)
+
+        def timed(*a, **k):
+            stack.append(0.0)
+            t0 = time.perf_counter()
+            try:
+                return f(*a, **k)
+            finally:
+                dt = time.perf_counter() - t0
+                inner = stack.pop()
+                acc[key] = acc.get(key, 0.0) + dt - inner
+                if stack:
+                    stack[-1] += dt
+        setattr(owner, name, timed)
+        return owner, name, f
+
+    undo = []
+    for key, _, module, path in SPLITS:
+        try:
+            owner = importlib.import_module(module)
+            *chain, name = path.split(".")
+            for c in chain:
+                owner = getattr(owner, c)
+            getattr(owner, name)
+        except (ImportError, AttributeError):
+            continue
+        undo.append(wrap(owner, name, key))
+    try:
+        for i in range(min(20, reps)):
+            S.run_case(parts_, ovs[i])
+        best = None
+        for _ in range(5):
+            acc.clear()
+            t0 = time.perf_counter()
+            for ov in ovs:
+                S.run_case(parts_, ov)
+            total = time.perf_counter() - t0
+            if best is None or total < best[0]:
+                best = (total, dict(acc))
+    finally:
+        for owner, name, f in reversed(undo):
+            setattr(owner, name, f)
+    total, a = best
+    out = {k: 1e3 * v / reps for k, v in a.items()}
+    out["case_ms"] = 1e3 * total / reps
+    out["rest"] = out["case_ms"] - sum(v for k, v in out.items() if k != "case_ms")
+    return out
+
+
+def profile(reps: int = 300, top: int = 25) -> list:
+    """cProfile of ``reps`` consecutive P4 cases (1 step) in this process: the ``top`` functions by
+    their own time, (calls, own ms per case, cumulative ms per case, function)."""
+    import cProfile
+    import pstats
+
+    from gebeam import study as S
+
+    st = S.load_study(_study(Path(tempfile.mkdtemp()), reps, 0.1))
+    parts_, ovs = st.parts, [st.case_overrides(c) for c in range(reps)]
+    for i in range(min(20, reps)):
+        S.run_case(parts_, ovs[i])
+    pr = cProfile.Profile()
+    pr.enable()
+    for ov in ovs:
+        S.run_case(parts_, ov)
+    pr.disable()
+    stats = pstats.Stats(pr).stats
+    rows = sorted(((v[1], 1e3 * v[2] / reps, 1e3 * v[3] / reps, f"{Path(k[0]).name}:{k[1]}({k[2]})")
+                   for k, v in stats.items()), key=lambda r: -r[1])
+    return rows[:top]
+
+
 def _cluster(k: int):
     """The LocalCluster ``gebeam sweep`` starts in the tree being measured
     (``parameter_sweep.local_cluster``), or, in a tree without one, the one it started there."""
@@ -224,6 +328,9 @@ def main(argv=None) -> int:
     ap.add_argument("--child", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--rates-child", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--parts-child", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--splits-child", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--profile-child", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--no-rates", action="store_true", help="leave out the LocalCluster rates (a quick split)")
     ap.add_argument("--quick", action="store_true", help="small sizes (checks that it runs)")
     ap.add_argument("--before", help="a worktree of the code before (its src is put on PYTHONPATH); required")
     ap.add_argument("--rounds", type=int, default=3, help="alternated rounds of before / after")
@@ -237,6 +344,12 @@ def main(argv=None) -> int:
     if args.parts_child:
         print(json.dumps(parts(args.parts_child)))
         return 0
+    if args.splits_child:
+        print(json.dumps(splits(args.splits_child)))
+        return 0
+    if args.profile_child:
+        print(json.dumps(profile(args.profile_child)))
+        return 0
     if args.rates_child:
         print(json.dumps(rates(args.rates_child), default=float))
         return 0
@@ -247,18 +360,24 @@ def main(argv=None) -> int:
     runs = {k: [] for k in trees}
     rate_runs = {k: [] for k in trees}
     part_runs = {k: [] for k in trees}
+    split_runs = {k: [] for k in trees}
     load0 = os.getloadavg()
     for _ in range(1 if args.quick else args.rounds):
         for k, src in trees.items():  # alternated: the machine's load moves
             if not args.rates_only:
                 runs[k].append(_run(src, "--child", str(n)))
                 part_runs[k].append(_run(src, "--parts-child", str(40 if args.quick else 200)))
-            rate_runs[k].append(_run(src, "--rates-child", str(nr)))
+                split_runs[k].append(_run(src, "--splits-child", str(40 if args.quick else 300)))
+            if not args.no_rates:
+                rate_runs[k].append(_run(src, "--rates-child", str(nr)))
+    top = [] if args.rates_only else _run(trees["after"], "--profile-child", str(40 if args.quick else 300))
     best = {k: {c: min((r[c] for r in v), key=lambda x: x["overhead_ms"]) for c in ("cpu", "wall")}
             for k, v in runs.items() if v}
     # the best rate of each tree and worker count over the rounds (the machine's other jobs only slow a run)
     best_rates = {}
     for k, v in rate_runs.items():
+        if not v:
+            continue
         b = {w: max((r[w] for r in v), key=lambda x: x["rate"]) for w in ("1", "2")}
         b["efficiency"] = b["2"]["rate"] / (2 * b["1"]["rate"])
         b["efficiency_per_round"] = [r["efficiency"] for r in v]
@@ -268,7 +387,12 @@ def main(argv=None) -> int:
          "rates": best_rates, "all_rate_rounds": rate_runs,
          # the round whose case cost least besides its loop (its parts add up)
          "parts": {k: min(v, key=lambda x: x["case_besides_loop_ms"]) for k, v in part_runs.items() if v},
-         "all_part_rounds": part_runs}
+         "all_part_rounds": part_runs,
+         # the round whose case took least (its parts add up to it)
+         "splits": {k: min(v, key=lambda x: x["case_ms"]) for k, v in split_runs.items() if v},
+         "all_split_rounds": split_runs,
+         "profile_after": [dict(zip(("calls", "own_ms_per_case", "cumulative_ms_per_case", "function"), r))
+                           for r in top]}
     Path(args.json).write_text(json.dumps(r, indent=1, default=float))
     if args.rates_only:
         print(f"load average {load0[0]:.1f} at the start, {r['load_average_end'][0]:.1f} at the end")
@@ -290,8 +414,26 @@ def main(argv=None) -> int:
     print("| part | before | after |\n|---|---|---|")
     for key, label in names:
         print(f"| {label} | {r['parts']['before'][key]:.3f} | {r['parts']['after'][key]:.3f} |")
-    best_rates_table(best_rates, rate_runs, nr)
+    splits_table(r["splits"])
+    print("\ncProfile of this tree, 300 P4 cases of 1 step: the functions with the most own time\n")
+    print("| calls per case | own ms per case | cumulative ms per case | function |\n|---|---|---|---|")
+    for row in top[:20]:
+        print(f"| {row[0] / 300:.0f} | {row[1]:.4f} | {row[2]:.4f} | `{row[3]}` |")
+    if best_rates:
+        best_rates_table(best_rates, rate_runs, nr)
     return 0
+
+
+def splits_table(sp):
+    print("\nWall ms per P4 case (1 step) by part, perf_counter around each function (exclusive), the round of the "
+          "cheapest case\n")
+    print("| part | before | after |\n|---|---|---|")
+    labels = [(k, label) for k, label, _, _ in SPLITS if label] + [("rest", "the rest (run_case, run, solve_dynamic "
+                                                                          "and _march's own work)"),
+                                                                 ("case_ms", "**the case**")]
+    for key, label in labels:
+        b, a = (sp.get(t, {}).get(key, 0.0) for t in ("before", "after"))
+        print(f"| {label} | {b:.3f} | {a:.3f} |")
 
 
 def best_rates_table(best_rates, rate_runs, nr):

@@ -75,7 +75,8 @@ class Recorder:
         if sections:
             for key in ("strain", "stress", "stress_spatial"):
                 self.data[key] = np.full((n_store, ne, nq, 6), np.nan)
-        self._sect = [np.zeros((g.n_elements, g.N.shape[0], 18)) for g in d.groups]
+        # the element sweep's section outputs, when they are stored (else store takes the strain energy alone)
+        self._sect = [np.zeros((g.n_elements, g.N.shape[0], 18)) for g in d.groups] if sections else []
         self.n_step = 0
         self.observer = observer
         self.march = None  # stepping record of a dynamic run (see solve_dynamic), for restarts
