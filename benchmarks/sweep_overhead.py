@@ -10,6 +10,11 @@ difference of sweeps of n and n / 3 cases, which removes the sweep's own fixed c
 processes for this tree and for the code before (a worktree given by ``--before``), alternated, best
 of ``--rounds``.
 
+Splits: each part of a one-step case (SPLITS: the case's model, System.update_model, the initial
+accelerations, the recorder, the step check, the compiled loop's set-up and the loop, the outputs),
+wall time by perf_counter around the function that does it, exclusive of the other parts, in each
+tree (a part a tree lacks is 0); and a cProfile of this tree's cases (``profile_after``).
+
 Rates and parallel efficiency (issue 19's definition, as benchmarks/sweeps.py): N full P4 cases
 (t_end = 15, 150 steps; ``--cases``, 300) through LocalClusters of 1 and 2 worker processes, each
 the one ``gebeam sweep`` starts in that tree, started and warmed up before the clock starts:
