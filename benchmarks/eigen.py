@@ -1,5 +1,5 @@
 """The eigensolver targets of issues 17 (part 8) and 18 (part 7), side by side in one run:
-``python -m benchmarks.eigen [--base TREE] [--block] [--reps 3] [--quick] [--json F]``.
+``python -m benchmarks.eigen [--base TREE] [--block] [--only CASE] [--reps 3] [--quick] [--json F]``.
 
   buckling  the lowest 10 buckling modes of a 10,000-element column (benchmarks.stability's column:
             quadratic elements, condensed, 120,006 DOFs; ``gb.solve_buckling(model, n_modes=10)``)
@@ -96,6 +96,8 @@ def main(argv=None) -> int:
     p.add_argument("--quick", action="store_true", help="tiny sizes (checks that it runs)")
     p.add_argument("--block", action="store_true",
                    help="also this tree with the block eigensolver (eigensolver=\"block\")")
+    p.add_argument("--only", choices=("buckling", "modes"),
+                   help="one case alone (default: both); the JSON keeps the other case's record")
     p.add_argument("--json", default=str(HERE / "results-eigen.json"))
     a = p.parse_args(argv)
     ne = 200 if a.quick else 10000
@@ -106,7 +108,7 @@ def main(argv=None) -> int:
     print("| case | tree | DOFs | eigen [s] | of which mesh + System [s] | n Newton iterations [s] | "
           "ratio (target <= 1) | without mesh + System |")
     print("|---|---|---|---|---|---|---|---|")
-    for case in ("buckling", "modes"):
+    for case in (a.only,) if a.only else ("buckling", "modes"):
         best = {}
         for _ in range(runs):
             for name, (tree, eigensolver) in trees.items():  # the trees alternate
@@ -120,6 +122,14 @@ def main(argv=None) -> int:
             print(f"| {case} {b['n']} modes | {name} | {b['ndof']:,} | {b['eigen']:.3f} | {b['setup']:.3f} | "
                   f"{b['newton']:.3f} | {b['ratio']:.2f} | {b['ratio_without_setup']:.2f} |", flush=True)
         out["cases"][case] = best
+    if a.only and Path(a.json).exists():  # one case measured: the other's record kept, each with its run's settings
+        kept = json.loads(Path(a.json).read_text())
+        settings = kept.pop("settings", {})
+        for case in kept.get("cases", {}):
+            if case != a.only:
+                settings.setdefault(case, {k: kept.get(k) for k in ("quick", "elements", "reps", "runs")})
+        settings[a.only] = {k: out[k] for k in ("quick", "elements", "reps", "runs")}
+        out = {**out, "cases": {**kept.get("cases", {}), **out["cases"]}, "settings": settings}
     Path(a.json).write_text(json.dumps(out, indent=1))
     return 0
 

@@ -48,7 +48,8 @@ def test_cantilever_frequencies_against_arpack_and_exact():
     info = {}
     lam, vec = eigen_pairs(K, M, 8, sigma=sigma, symmetric=True, semidefinite=True, method="block", info=info)
     assert info["method"] == "block" and info["restarts"] == 0
-    ref, _ = eigen_pairs(K, M, 8, sigma=sigma, symmetric=True, semidefinite=True, tol=0.0)  # machine precision
+    ref, _ = eigen_pairs(K, M, 8, sigma=sigma, symmetric=True, semidefinite=True, tol=0.0,  # machine precision
+                         lanczos=False)  # ARPACK
     # the same discrete eigenvalues: the convergence test (residual 1e-10 |theta|) bounds the
     # eigenvalues' error by the residual's square over the gap, far below 1e-10 here (all simple)
     np.testing.assert_allclose(lam, ref, rtol=1e-10)
@@ -93,7 +94,7 @@ def test_free_beam_six_rigid_body_modes_and_double_frequencies():
 
 def test_restart_and_fallback():
     system, K, M = operators(beam(slender(EI2=2.0), n=40, supports=[gb.Clamped("b.start")]))
-    ref, _ = eigen_pairs(K, M, 10, sigma=-1.0, symmetric=True, semidefinite=True, tol=0.0)
+    ref, _ = eigen_pairs(K, M, 10, sigma=-1.0, symmetric=True, semidefinite=True, tol=0.0, lanczos=False)
     # a basis of 24 vectors for 10 pairs: thick restarts needed (three, measured)
     info = {}
     lam, vec = eigen_pairs(K, M, 10, sigma=-1.0, symmetric=True, semidefinite=True, method="block", block=6,

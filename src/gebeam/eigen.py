@@ -14,8 +14,13 @@ Used by linearised buckling (``A = K``, ``B = -K_G``) and modal analysis (``A = 
 
 Two eigensolvers share the factorisation (``method``):
 
-* ``"arpack"`` (default): ARPACK's single-vector Lanczos (symmetric A, positive semi-definite B:
-  vibration) or Arnoldi (everything else), one solve per Krylov step;
+* ``"arpack"`` (default): single-vector Krylov, one solve per step -- for a symmetric A and a
+  positive semi-definite B (vibration) gebeam's lean shift-invert Lanczos (:func:`_lanczos`: full
+  reorthogonalisation by one Gram-Schmidt pass with ``B V`` kept, Rayleigh-Ritz on the projection
+  as computed; half of ARPACK's reads of the basis and a third of its products with B; the whole
+  modal call for 20 modes of 120,006 DOFs 0.41 s where it took 0.62 s with ARPACK,
+  docs/performance.md section 15), ARPACK's Lanczos (``eigsh``) where
+  it does not converge within its basis; ARPACK's Arnoldi (``eigs``) for everything else;
 * ``"block"``: a block shift-invert Krylov method with full reorthogonalisation by matrix products,
   explicit Rayleigh-Ritz and thick restarts (in the spirit of the shifted block Lanczos of Grimes,
   Lewis & Simon 1994), for the real symmetric problems -- vibration in the B inner product,
@@ -51,6 +56,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.linalg import eigh
+from scipy.linalg.blas import daxpy, dgemv, dger
 from scipy.sparse.linalg import LinearOperator, eigs, eigsh
 
 from .linalg import Factorization, SystemMatrix
@@ -74,11 +80,19 @@ BLOCK_RESTARTS = 30
 # vector put in its place); 1e-12 is below TOL, so a direction that matters is never dropped
 DEFLATE = 1e-12
 
+# the lean Lanczos' basis cap, as a multiple of the wanted pairs (plus a constant for few pairs):
+# ARPACK's default ncv, 2 n + 1 (at least 20), holds the 20 modes of the P3 bar at 120,006 DOFs
+# without a restart, and the Lanczos converges within it (41 vectors; the test below stops it at
+# the first step whose n Ritz pairs pass); past 3 n + 30 a Lanczos without restarts costs more in its
+# O(m^2 ndof) Gram-Schmidt than ARPACK's restarted iteration, which answers instead
+LANCZOS_BASIS = (3, 30)
+
 
 def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex = 0.0, tol: float = TOL,
                 seed: int = 0, ncv: int | None = None, symmetric: bool = False, factorization=None,
                 semidefinite: bool | None = None, method: str = "arpack", block: int | None = None,
-                basis: int | None = None, max_restarts: int = BLOCK_RESTARTS, info: dict | None = None):
+                basis: int | None = None, max_restarts: int = BLOCK_RESTARTS, info: dict | None = None,
+                lanczos: bool = True, ordered: bool = False):
     """The ``n`` eigenpairs of ``A phi = lambda B phi`` nearest ``sigma``, sorted by distance
     from it: (values (n,), vectors (ndof, n) in node order, each scaled to unit largest entry).
 
@@ -111,7 +125,13 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
     sigma B`` to use (a driver that has one already); ``semidefinite``: whether B is positive
     semi-definite, where the caller knows it (a mass: True; a geometric stiffness: False; None:
     tested).  ``tol`` is ARPACK's relative accuracy of
-    the Ritz values (0: machine precision; default :data:`TOL`).  Raises ``ValueError`` if ``n`` is not below the number
+    the Ritz values (0: machine precision; default :data:`TOL`).  ``lanczos`` (for
+    ``method="arpack"`` with a positive semi-definite B, the vibration problem): the lean Lanczos of
+    :func:`_lanczos` first (``info["method"]`` "Lanczos"), ARPACK's ``eigsh`` where it does not
+    converge within its basis (False: ARPACK's alone).  ``ordered=True``: the vectors as rows (n,
+    ndof) in the system's ordering (:func:`node_order_vectors` takes them to node order), real ones
+    B-normalised (``x^T B x = 1``; a B-null one to unit length), complex ones as they come; for a
+    caller that normalises them itself (modal analysis).  Raises ``ValueError`` if ``n`` is not below the number
     of DOFs, ``numpy.linalg.LinAlgError`` if ``sigma`` is itself an eigenvalue (choose another)."""
     ndof = A.shape[0]
     n = int(n)
@@ -177,12 +197,22 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
         theta, vec = out
         lam = sigma + 1.0 / theta
     elif psd:
-        # mode 3, in the B inner product
-        Bop = operator(Bproduct)
-        lam, vec = eigsh(Bop, k=k, M=Bop, sigma=sigma, which="LM", v0=v0, tol=tol, ncv=ncv, OPinv=operator(solve),
-                         mode="normal")
-        # eigsh's A enters only through OPinv = (A - sigma B)^-1 in mode 3; the values it returns
-        # are sigma + 1 / nu of the Lanczos Ritz values nu, whatever the first operand
+        out = _lanczos(solve_fresh, Bc, ndof, k, v0, tol=tol, least=ncv) if lanczos and method == "arpack" else None
+        if out is not None:
+            theta, vecT, steps = out
+            lam = sigma + 1.0 / theta
+            how = "Lanczos"
+            if info is not None:
+                info["solves"] = steps
+        else:
+            if lanczos and method == "arpack":
+                how = "ARPACK (the Lanczos did not converge within its basis)"
+            # mode 3, in the B inner product
+            Bop = operator(Bproduct)
+            lam, vec = eigsh(Bop, k=k, M=Bop, sigma=sigma, which="LM", v0=v0, tol=tol, ncv=ncv,
+                             OPinv=operator(solve), mode="normal")
+            # eigsh's A enters only through OPinv = (A - sigma B)^-1 in mode 3; the values it returns
+            # are sigma + 1 / nu of the Lanczos Ritz values nu, whatever the first operand
     else:
         mu, vec = eigs(operator(lambda x: solve_fresh(Bproduct(x))), k=k, which="LM", v0=v0, tol=tol, ncv=ncv)
         keep = mu != 0
@@ -200,18 +230,56 @@ def eigen_pairs(A: SystemMatrix, B: SystemMatrix, n: int, sigma: float | complex
                 # returns every copy, on the same factorisation (buckling of a round section)
                 return eigen_pairs(A, B.symmetric_part(), n, sigma, tol=tol, seed=seed, symmetric=True,
                                    factorization=lu, semidefinite=False, method="block", block=block, basis=basis,
-                                   max_restarts=max_restarts, info=info)
+                                   max_restarts=max_restarts, info=info, ordered=ordered)
             if dependent:
                 how += " (a multiple eigenvalue's copies returned with dependent vectors)"
     if info is not None:
         info["method"] = how
+    if how != "Lanczos":
+        vecT = np.ascontiguousarray(vec.T)  # one vector per row (ARPACK's are in Fortran's order: no copy)
+        if ordered and not np.iscomplexobj(vecT):
+            vecT *= _b_scale(vecT, Bc)[:, None]
     order = np.argsort(np.abs(lam - sigma), kind="stable")
-    lam, vec = lam[order], vec[:, order]
-    # node order (from rows in the order of C, ARPACK's vectors are in Fortran's); ties: masters' values
-    vec = system.expand_ties(np.take(np.ascontiguousarray(vec), system.node_order, axis=0))
-    big = vec[np.argmax(np.abs(vec), axis=0), np.arange(vec.shape[1])]
-    vec /= big
+    if np.any(order != np.arange(order.size)):
+        lam, vecT = lam[order], vecT[order]
+    if ordered:
+        return lam, vecT
+    vec = node_order_vectors(system, vecT)
+    vec /= vec[largest_entries(vec.T), np.arange(vec.shape[1])]
     return lam, vec
+
+
+def _b_scale(XT, Bc):
+    """``1 / ||x||_B`` of real rows x (``1 / ||x||`` for a B-null row)."""
+    m = np.einsum("ij,ji->i", XT, Bc @ XT.T)
+    m = np.where(m > 0, m, np.einsum("ij,ij->i", XT, XT))
+    return 1.0 / np.sqrt(m)
+
+
+def node_order_vectors(system, XT):
+    """Vectors given as rows (k, ndof) in the system's ordering as columns (ndof, k) in node order
+    (a Fortran-ordered array: each row gathered along its length), the ties' slaves given their
+    masters' values."""
+    k = XT.shape[0]
+    dof0 = system.dof0
+    if XT.shape[1] == 6 * dof0.size and not np.any(dof0 % 6):
+        # each node's six DOFs consecutive in the system's ordering: gathered six at a time (twice
+        # as fast as one by one)
+        out = np.take(XT.reshape(k, -1, 6), dof0 // 6, axis=1).reshape(k, -1)
+    else:
+        out = np.take(XT, system.node_order, axis=1)
+    return system.expand_ties(out.T)
+
+
+def largest_entries(XT):
+    """Per row of XT (k, n), the index of its entry of largest magnitude (the first of equal
+    ones): ``argmax(|x|)``, from the largest and the smallest entry (no array of magnitudes)."""
+    rows = np.arange(XT.shape[0])
+    if np.iscomplexobj(XT):
+        return np.argmax(np.abs(XT), axis=1)
+    hi, lo = np.argmax(XT, axis=1), np.argmin(XT, axis=1)
+    a, b = np.abs(XT[rows, hi]), np.abs(XT[rows, lo])
+    return np.where(a > b, hi, np.where(b > a, lo, np.minimum(hi, lo)))
 
 
 # real eigenvalues closer than this, relative, are one multiple eigenvalue for _cluster_bases:
@@ -409,6 +477,122 @@ def _block_shift_invert(solve, Bc, ndof, n, inner, tol=TOL, seed=0, block=None, 
             H[q:q + b, p:q] = Rn
             p, q, lo = q, q + b, p
         V[:, p:q], NV[:, p:q] = Qn, NQn
+
+
+def _lanczos(solve, Bc, ndof, n, start, tol=TOL, basis=None, least=0):
+    """The ``n`` largest-magnitude eigenpairs ``(theta, X^T)`` of ``OP = (A - sigma B)^-1 B`` for
+    a symmetric A and a positive semi-definite B (a mass), by shift-invert Lanczos in the B inner
+    product (Ericsson & Ruhe 1980) with full reorthogonalisation and no restart, in the system's
+    ordering: theta (n,) by decreasing magnitude, ``X^T`` (n, ndof) C-ordered (one Ritz vector per
+    row, B-orthonormal: normalised from the recurrence's own numbers, no product with B), and the
+    count of solves; None where it did not converge within ``basis`` vectors (default
+    :data:`LANCZOS_BASIS`) or met an invariant subspace holding fewer than n pairs (ARPACK then
+    answers).
+
+    ``solve(x)``: ``x <- (A - sigma B)^-1 x`` in place for a C-contiguous x (ndof,); ``Bc``: B as
+    CSR; ``start``: ``B r`` of a random r (the first vector is ``OP r``: in OP's range, as ARPACK's
+    ``dgetv0`` makes it).  Step j, with ``v_j`` and ``B v_j`` kept (``V^T B V = I``):
+
+    1. ``w = OP v_j`` (one solve of ``B v_j``), ``alpha_j = (B v_j)^T w``;
+    2. ``w -= alpha_j v_j + beta_j v_j-1`` (the three-term recurrence), then one pass of classical
+       Gram-Schmidt against the whole basis, ``h = (B V)^T w``, ``w -= V h`` (full
+       reorthogonalisation: the recurrence leaves w B-orthogonal to V in exact arithmetic, so this
+       pass only takes out round-off -- the second pass of CGS2, "twice is enough", Giraud et al.
+       2005; with ``B V`` kept beside V, each step reads ``B V`` once and V once, as ARPACK's
+       reads its basis two to four times (its DGKS test), and multiplies by B once, where
+       ARPACK's multiplies two or three times); column j of the projection ``H = V^T B OP V``
+       is ``h`` plus ``alpha_j`` and ``beta_j`` on its diagonal and above;
+    3. ``beta_j+1 = ||w||_B``, ``v_j+1 = w / beta_j+1``;
+    4. H symmetrised (:func:`_projection`) and diagonalised, ``H S = S Theta`` -- Rayleigh-Ritz on
+       the projection as computed, not the tridiagonal of alpha and beta alone: the Gram-Schmidt's
+       coefficients, of round-off size against the largest Ritz value, are not against the small
+       ones (measured at 120,006 DOFs: the 20 frequencies' largest error 2.4e-10 with them, 8.7e-10
+       without, ARPACK's 8.7e-10; errors against the block solver at tol 1e-14): a Ritz
+       pair's residual is ``OP x - theta x = beta_j+1 s_j v_j+1`` (``s_j``: its vector's last
+       entry), converged where ``beta_j+1 |s_j| <= tol max(|theta|, eps^(2/3))`` -- ARPACK's test
+       (``dsconv``), at every step once the basis holds ``least`` vectors (the caller: ARPACK's
+       ncv, the Krylov space that ARPACK's Lanczos builds before its first test) and n at least;
+       the iteration stops at the first step where the n largest pass;
+    5. the Ritz vectors ``X = V S`` (one matrix product) purified, ``x + beta_j+1 s_j v_j+1 /
+       theta = OP x / theta`` (Ericsson & Ruhe 1980; ARPACK's ``dseupd`` does the same): no
+       component left in B's null space.
+
+    A multiple eigenvalue's copies after the first come out of round-off, amplified by OP, as
+    they do in ARPACK's Lanczos: a Krylov space of a single start vector holds one direction of
+    each eigenspace in exact arithmetic, and a test at the first step where n Ritz pairs pass can
+    come before a copy has grown out of round-off (measured: a cantilever's second copy of its
+    third bending frequency missing at 6 pairs asked and 13 vectors); so the test waits for
+    ``least`` vectors, the space ARPACK accepts from its first Lanczos pass."""
+    tol = tol if tol > 0 else np.finfo(float).eps  # 0: machine precision, as ARPACK takes it
+    rank = int(np.count_nonzero(np.diff(Bc.indptr)))  # B's rank is at most its nonzero rows
+    if basis is None:
+        basis = LANCZOS_BASIS[0] * n + LANCZOS_BASIS[1]
+    m = int(min(basis, rank - 1))
+    if m <= n:
+        return None
+    V = np.empty((m + 1, ndof))  # the basis, one vector per row: V[:j].T @ h is one BLAS-2 call
+    BV = np.empty((m + 1, ndof))  # B V, kept: the projections BV[:j] @ w without a product with B
+    H = np.zeros((m, m))  # column j: V^T B OP v_j, the recurrence's and the Gram-Schmidt's coefficients
+    beta = np.zeros(m + 1)
+    eps23 = np.finfo(float).eps ** (2.0 / 3.0)
+    w = solve(np.array(start, dtype=float))
+    Bw = Bc @ w
+    b = np.sqrt(max(float(w @ Bw), 0.0))
+    if not b > 0.0:
+        return None
+    np.divide(w, b, out=V[0])
+    np.divide(Bw, b, out=BV[0])
+    for j in range(m):
+        w = solve(BV[j].copy())
+        a = float(BV[j] @ w)
+        w = daxpy(V[j], w, a=-a)  # w -= a v_j in place (no temporary)
+        if j:
+            w = daxpy(V[j - 1], w, a=-beta[j])
+        h = BV[:j + 1] @ w  # V^T B w (B symmetric)
+        w = dgemv(-1.0, V[:j + 1].T, h, 1.0, w, overwrite_y=True)  # w -= V^T h in place
+        h[j] += a
+        if j:
+            h[j - 1] += beta[j]
+        H[:j + 1, j] = h
+        Bw = Bc @ w
+        b = np.sqrt(max(float(w @ Bw), 0.0))
+        beta[j + 1] = b
+        if j + 1 < max(n, least):
+            if not b > DEFLATE * np.abs(H[:j + 1, :j + 1]).max():  # an invariant subspace of fewer than n pairs
+                return None
+            np.divide(w, b, out=V[j + 1])
+            np.divide(Bw, b, out=BV[j + 1])
+            continue
+        theta, S = eigh(_projection(H[:j + 1, :j + 1], beta[1:j + 1]))
+        order = np.argsort(-np.abs(theta), kind="stable")[:n]
+        theta, S = theta[order], S[:, order]
+        conv = b * np.abs(S[j]) <= tol * np.maximum(np.abs(theta), eps23)
+        if np.all(conv):
+            # the Ritz vectors x = V s purified, x + c w = OP x / theta (c = s_j / theta, w = beta_j+1
+            # v_j+1), B-normalised: w is B-orthogonal to V, so ||x + c w||_B^2 = 1 + (c beta_j+1)^2
+            # (1 + tol^2 at most); the scale folded into S and c, the purification a rank-one update
+            c = S[j] / theta
+            scale = 1.0 / np.sqrt(1.0 + (c * b) ** 2)
+            XT = (S * scale).T @ V[:j + 1]  # (n, ndof): one Ritz vector per row
+            XT = dger(1.0, w, c * scale, a=XT.T, overwrite_a=True).T  # XT += (c scale) w^T, in place (XT.T: Fortran)
+            return theta, XT, j + 2  # solves: the start and j + 1 steps
+        if not b > DEFLATE * np.abs(theta).max():
+            return None
+        np.divide(w, b, out=V[j + 1])
+        np.divide(Bw, b, out=BV[j + 1])
+    return None
+
+
+def _projection(U, beta):
+    """The symmetric projection ``V^T B OP V`` of the Lanczos: the upper triangle from the columns
+    U (the recurrence's ``alpha_j``, ``beta_j`` plus the Gram-Schmidt's coefficients), the
+    coupling of ``v_j`` and ``v_j+1`` the mean of ``U[j, j+1]`` and the norm ``beta_j+1`` (equal in
+    exact arithmetic)."""
+    T = np.triu(U)
+    T += np.triu(U, 1).T
+    k = np.arange(U.shape[0] - 1)
+    T[k + 1, k] = T[k, k + 1] = 0.5 * (U[k, k + 1] + beta)  # beta[k] = ||w||_B after step k
+    return T
 
 
 def _semidefinite(B: SystemMatrix, x) -> bool:

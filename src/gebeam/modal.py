@@ -12,7 +12,8 @@ ones in K and zeros in M, so their eigenvalues are infinite and never come out).
 * Without a velocity operator the problem is ``K phi = omega^2 M phi``, solved by shift-invert
   through the band factorisation (:func:`gebeam.eigen.eigen_pairs`; Lanczos where K is
   symmetric, so that a free beam's six rigid-body modes, which share the eigenvalue 0, come out
-  M-orthonormal).
+  M-orthonormal); a multiple frequency's shapes in a basis that does not depend on the solver
+  (:func:`_canonical_basis`: echelon form by their participation in the rigid-body fields).
 * With one, the quadratic problem ``(K + s C + s^2 M) phi = 0`` in first-order form
   (:func:`gebeam.eigen.quadratic_pairs`): complex eigenvalues ``s = -zeta omega +- i omega
   sqrt(1 - zeta^2)``, complex shapes.
@@ -38,7 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import so3
-from .eigen import EIGENSOLVERS, eigen_pairs, quadratic_pairs
+from .eigen import CLUSTER, EIGENSOLVERS, eigen_pairs, largest_entries, node_order_vectors, quadratic_pairs
 from .linalg import SystemMatrix
 from .system import State, System
 
@@ -210,11 +211,13 @@ def rigid_body_vectors(system: System, state: State, point=None) -> np.ndarray:
     n = system.n_nodes
     p = np.asarray(point, float) if point is not None else center_of_mass(system, state)
     r = np.zeros((n, 6, 6))
-    for d in range(3):
-        e = np.eye(3)[d]
-        r[:, d, d] = 1.0
-        r[:, :3, 3 + d] = np.cross(e, state.x - p)
-        r[:, 3 + d, 3 + d] = 1.0
+    d = state.x - p
+    k = np.arange(6)
+    r[:, k, k] = 1.0  # the translations, and the rotations' own DOFs
+    # the rotations' displacements e_k x d: about x (0, -dz, dy), about y (dz, 0, -dx), about z (-dy, dx, 0)
+    r[:, 1, 3], r[:, 2, 3] = -d[:, 2], d[:, 1]
+    r[:, 0, 4], r[:, 2, 4] = d[:, 2], -d[:, 0]
+    r[:, 0, 5], r[:, 1, 5] = -d[:, 1], d[:, 0]
     r[system.fixed_by_node] = 0.0
     return r.reshape(6 * n, 6)
 
@@ -320,14 +323,20 @@ def modes_of_operators(system: System, state: State, K: SystemMatrix, C: SystemM
     # eigenvalues differ from the whole's by the square of the skew part
     sym = K.is_symmetric(1e-6) if symmetric is None else symmetric
     info = dict(info or {})
+    rows = None  # the undamped real shapes as rows in the system's ordering
     if not damped:
         # lowest: a shift below zero, of the order of the lowest eigenvalue (a free beam's K is singular)
         sigma = (2 * np.pi * target) ** 2 if target is not None else -w_ref**2
         eig_info = {}
-        lam, phi = eigen_pairs(K, M, n_modes, sigma=sigma, symmetric=sym, semidefinite=True,  # M: a mass
-                               method=eigensolver, info=eig_info)
+        # the vectors as rows in the system's ordering, mass-normalised (real ones): taken to node
+        # order once, at the end
+        lam, rows = eigen_pairs(K, M, n_modes, sigma=sigma, symmetric=sym, semidefinite=True,  # M: a mass
+                                method=eigensolver, info=eig_info, ordered=True)
         info["eigensolver"] = eig_info["method"]
         s = _s_of_lambda(np.asarray(lam))
+        if np.iscomplexobj(rows):  # a non-symmetric K's complex pairs (flutter): as the damped ones
+            phi, rows = node_order_vectors(system, rows), None
+            phi = phi / phi[largest_entries(phi.T), np.arange(phi.shape[1])]
     else:
         # lowest: a real shift below zero; near a target frequency: the complex shift i omega_t
         sigma = -w_ref if target is None else 2j * np.pi * target
@@ -347,21 +356,26 @@ def modes_of_operators(system: System, state: State, K: SystemMatrix, C: SystemM
     key = w if target is None else np.abs(w - 2 * np.pi * target)
     order = np.argsort(key, kind="stable")[:n_modes]
     if order.size != s.size or np.any(order != np.arange(order.size)):  # (a copy of the shapes otherwise)
-        s, phi = s[order], phi[:, order]
+        s = s[order]
+        if rows is not None:
+            rows = rows[order]
+        else:
+            phi = phi[:, order]
     rigid = np.abs(s) <= ZERO * w_ref
     s = np.where(rigid, 0.0, s)
     r = rigid_body_vectors(system, state, reference_point)
-    if np.iscomplexobj(phi):
+    n = system.n_nodes
+    if rows is not None:
+        shapes, participation, total = _normalised_rows(rows, M, r, np.abs(s))
+        shapes = shapes.reshape(-1, n, 6)
+    else:
         phi = _mass_normalise(phi, M)
         Mr = M @ r  # M symmetric: phi^H M r
         participation = phi.conj().T @ Mr  # (m, 6)
         total = np.einsum("ij,ij->j", r, Mr)
-    else:
-        phi, participation, total = _mass_normalise_real(phi, M, r)
+        shapes = phi.T.reshape(-1, n, 6)
     eff = np.abs(participation) ** 2
     p = np.asarray(reference_point, float) if reference_point is not None else center_of_mass(system, state)
-    n = system.n_nodes
-    shapes = phi.T.reshape(-1, n, 6)
     if not np.iscomplexobj(shapes) or (not damped and sym):
         shapes = np.real(shapes)
     d = system.disc
@@ -396,23 +410,71 @@ def _rigid_basis(s, phi, M: SystemMatrix, zero):
     return np.concatenate([np.zeros(B.shape[1], complex), s[~z]]), np.hstack([B, phi[:, ~z]])
 
 
-def _mass_normalise_real(phi, M: SystemMatrix, r):
-    """Real shapes (ndof, m) in node order scaled in place to ``phi^T M phi = 1`` (M-null ones: to
-    unit length), with the participations ``phi^T M r`` (m, 6) and ``r^T M r`` (6,) of the rigid-body
-    fields r (ndof, 6): the products in the system's ordering (one gather of phi there, none back;
-    M symmetric, so ``phi^T M r = (M phi)^T r``).  The same as :func:`_mass_normalise` and ``M @ r``
-    to round-off (sums in another order: 1e-16 relative)."""
+def _canonical_basis(P, tol):
+    """An orthogonal U (k, k) for the k shapes of one multiple frequency with participations P (k,
+    6): the shapes ``U @ X`` in echelon form by the rigid-body fields in order (x, y, z, rx, ry,
+    rz) -- the first shape holds all of the span's participation in the first field it
+    participates in, the others none, and so on (a Householder reflection per field); fields with
+    participation below ``tol`` are passed over, shapes past the last such field keep their basis.
+    Any basis of an eigenspace is one of eigenvectors; this one does not depend on the solver or
+    its start vector (a round beam's two bending planes come out pure, the in-plane one first)."""
+    k = P.shape[0]
+    U = np.eye(k)
+    A = np.array(P, dtype=float)
+    row = 0
+    for f in range(A.shape[1]):
+        if row >= k - 1:
+            break
+        a = A[row:, f]
+        size = float(np.linalg.norm(a))
+        if size <= tol:
+            continue
+        v = a.copy()
+        v[0] += np.copysign(size, a[0])  # H a = -sign(a_0) |a| e_1, no cancellation
+        H = np.eye(a.size) - (2.0 / float(v @ v)) * np.outer(v, v)
+        A[row:] = H @ A[row:]
+        U[row:] = H @ U[row:]
+        row += 1
+    return U
+
+
+def _normalised_rows(rows, M: SystemMatrix, r, omega=None):
+    """Mass-normalised real shapes given as rows (m, ndof) in the system's ordering
+    (:func:`gebeam.eigen.eigen_pairs` with ``ordered=True``): the shapes as rows in node order, each
+    signed so that its entry of largest magnitude is positive (as the shapes scaled to a unit
+    largest entry and then mass-normalised), with the participations ``phi^T M r`` (m, 6) and ``r^T M
+    r`` (6,) of the rigid-body fields r (ndof, 6, node order): the products in the system's
+    ordering (M symmetric, so ``phi^T M r = phi^T (M r)``: one product with the six fields, none with
+    the shapes).  The same as :func:`_mass_normalise` and ``M @ r`` to round-off."""
     p = M.system.node_order
     dof_at = np.empty_like(p)
     dof_at[p] = np.arange(p.size)  # the node-order DOF at each position of the system's ordering
-    X = np.take(phi, dof_at, axis=0)
     R = np.take(r, dof_at, axis=0)
-    MX, MR = M.product(X), M.product(R)
-    m = np.einsum("ij,ij->j", X, MX)
-    m = np.where(m > 0, m, np.einsum("ij,ij->j", phi, phi))  # M-null shapes: unit length
-    scale = 1.0 / np.sqrt(m)
-    phi *= scale
-    return phi, (MX.T @ R) * scale[:, None], np.einsum("ij,ij->j", R, MR)
+    MR = M.product(R)
+    participation = rows @ MR
+    if omega is not None:  # each multiple frequency's shapes in the basis of _canonical_basis
+        tol = 1e-6 * max(float(np.abs(participation).max(initial=0.0)), 1e-300)
+        order = np.argsort(omega, kind="stable")
+        w = omega[order]
+        scale = max(float(w.max(initial=0.0)), 1e-300)
+        i = 0
+        while i < w.size:
+            j = i + 1
+            while j < w.size and w[j] - w[j - 1] <= CLUSTER * max(w[j], 1e-12 * scale):
+                j += 1
+            if j - i > 1:
+                idx = order[i:j]
+                if np.all(np.diff(idx) == 1):  # consecutive rows (the usual case): a slice, no gather
+                    idx = slice(idx[0], idx[-1] + 1)
+                U = _canonical_basis(participation[idx], tol)
+                rows[idx] = U @ rows[idx]
+                participation[idx] = U @ participation[idx]
+            i = j
+    phi = node_order_vectors(M.system, rows).T  # (m, ndof) C-ordered, node order
+    sign = np.sign(phi[np.arange(phi.shape[0]), largest_entries(phi)])
+    sign[sign == 0] = 1.0
+    phi *= sign[:, None]
+    return phi, participation * sign[:, None], np.einsum("ij,ij->j", R, MR)
 
 
 def _mass_normalise(phi, M: SystemMatrix):

@@ -874,8 +874,12 @@ class System:
             kernels.mass_apply(g.conn, g.Me, self._zero_n3(), 1.0, self.dof0, self.fixed, self.r, self.K,
                                self.block_bandwidth, True, Kbi, Kib)
         self.point_mass_apply(self._zero_n3(), 1.0)
-        R = so3.quat_to_matrix(state.q)
-        self._add_node_blocks(R @ self.disc.J_node @ np.swapaxes(R, 1, 2))  # batched (a 3-operand einsum: 10x slower)
+        q = state.q
+        if np.all(q[:, 0] == 1.0) and not np.any(q[:, 1:]):  # no node turned (the reference): R J R^T = J exactly
+            self._add_node_blocks(self.disc.J_node)
+        else:
+            R = so3.quat_to_matrix(q)
+            self._add_node_blocks(R @ self.disc.J_node @ np.swapaxes(R, 1, 2))  # batched (3-operand einsum: 10x slower)
         return self._eliminated()
 
     def damping_gyroscopic(self, state: State) -> SystemMatrix:
@@ -965,11 +969,23 @@ class System:
         return np.zeros((self.n_nodes, 3))
 
     def _add_node_blocks(self, B):
-        """Add nodal 3x3 blocks (n, 3, 3) to the rotational diagonal blocks, fixed DOFs left out."""
-        free = ~self.fixed_by_node[:, 3:]
-        B = B * (free[:, :, None] & free[:, None, :])
+        """Add nodal 3x3 blocks (n, 3, 3) to the rotational diagonal blocks, fixed DOFs left out:
+        by flat positions in the tangent's storage (kept: one gather and one scatter; the 4-index
+        fancy indexing ``K[perm, bw, 3:, 3:] += B`` took three times as long), the fixed DOFs'
+        rows and columns of B zeroed."""
         self.tangent_for_adding()
-        self.K[self.perm, self.block_bandwidth, 3:, 3:] += B
+        at = getattr(self, "_node_block_at", None)
+        if at is None:
+            _, width, d, _ = self.K.shape
+            k = np.arange(3, 6)
+            at = ((self.perm[:, None, None] * width + self.block_bandwidth) * d + k[:, None]) * d + k[None, :]
+            self._node_block_at = at = at.reshape(-1)
+        vals = np.array(B, dtype=float).reshape(-1, 3, 3)
+        nodes, dofs = np.nonzero(self.fixed_by_node[:, 3:])
+        vals[nodes, dofs, :] = 0.0
+        vals[nodes, :, dofs] = 0.0
+        flat = self.K.reshape(-1)  # a view: the tangent is C-contiguous
+        flat[at] += vals.reshape(-1)
 
     def _to_dofs(self, f):
         out = np.empty(self.ndof)
