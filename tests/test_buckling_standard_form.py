@@ -296,17 +296,14 @@ def test_one_column_condensation_in_registers_is_the_plain_loops_bit_for_bit():
 
 
 def test_arnoldi_answers_where_lanczos_does_not_converge(monkeypatch):
-    """A Lanczos that gives up (RuntimeError) leaves the answer to Arnoldi on B's symmetric part:
-    the factors of the Arnoldi path to round-off (the skew part's square, 1e-13 measured here)."""
-    from gebeam import lanczos
+    """A Lanczos that does not converge within its basis (None) leaves the answer to Arnoldi on B's
+    symmetric part: the factors of the Arnoldi path to round-off (the skew part's square, 1e-13
+    measured here)."""
+    from gebeam import eigen
 
     model = _column(ne=16)
     ref = gb.solve_buckling(model, n_modes=3)
-
-    def give_up(*args, **kwargs):
-        raise RuntimeError("Lanczos did not converge")
-
-    monkeypatch.setattr(lanczos, "largest_pairs", give_up)
+    monkeypatch.setattr(eigen, "_lanczos", lambda *args, **kwargs: None)
     res = gb.solve_buckling(model, n_modes=3)
     assert res.info["eigensolver"] == "ARPACK"
     np.testing.assert_allclose(res.buckling_factors, ref.buckling_factors, rtol=1e-11)

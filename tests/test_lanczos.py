@@ -1,12 +1,13 @@
-"""gebeam.lanczos (thick-restart Lanczos) against ARPACK's eigsh and exact spectra."""
+"""gebeam.eigen._lanczos with B = I (the standard form of buckling, gebeam.buckling eq. 4) against
+ARPACK's eigsh and exact spectra; its vibration form (a mass inner product) is tested in
+tests/test_modal_lanczos.py."""
 
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from scipy.sparse.linalg import eigsh
 
-from gebeam.lanczos import largest_pairs
+from gebeam.eigen import _lanczos
 
 
 def _operator(theta, seed=0):
@@ -16,52 +17,45 @@ def _operator(theta, seed=0):
     return (Q * theta) @ Q.T, Q
 
 
-@pytest.mark.parametrize("ncv", [None, 14])
-def test_largest_pairs_against_the_exact_spectrum_and_arpack(ncv):
+def test_standard_form_against_the_exact_spectrum_and_arpack():
     """A shift-invert-like spectrum (|theta| falling as k^-2, both signs, 300 of them): the 8 of
-    largest magnitude, with restarts (ncv 14 needs several).  Residuals converge to tol = 1e-10
-    relative; a symmetric eigenvalue's error is the residual's square over the gap, so the
-    values match the exact ones to round-off (1e-12) and ARPACK's as well; the rows are
-    orthonormal to round-off (full reorthogonalisation) and each is its eigenvector to the
-    residual over the gap (the smallest relative gap here 0.1: 1e-8)."""
+    largest magnitude.  Residuals converge to tol = 1e-10 relative; a symmetric eigenvalue's
+    error is the residual's square over the gap, so the values match the exact ones to round-off
+    (1e-12) and ARPACK's as well; the rows are orthonormal to round-off (full
+    reorthogonalisation) and each is its eigenvector to the residual over the gap (the smallest
+    relative gap here 0.1: 1e-8)."""
     k = np.arange(1, 301)
     theta = (-1.0) ** k / k**2 * (1 + 0.03 * np.sin(k))
     A, Q = _operator(theta)
-    v0 = A @ np.random.default_rng(1).uniform(0.5, 1.5, theta.size)
-    info = {}
-    th, X = largest_pairs(lambda x: A @ x, v0, 8, 1e-10, ncv=ncv, info=info)
+    r = np.random.default_rng(1).uniform(0.5, 1.5, theta.size)
+    th, X, solves = _lanczos(lambda x: A @ x, None, theta.size, 8, r, tol=1e-10, least=17)
     exact = theta[np.argsort(-np.abs(theta))][:8]
     np.testing.assert_allclose(th, exact, rtol=1e-12)
-    ref = eigsh(A, k=8, which="LM", v0=v0, tol=1e-10, ncv=ncv)[0]
+    ref = eigsh(A, k=8, which="LM", v0=A @ r, tol=1e-10, ncv=17)[0]
     np.testing.assert_allclose(np.sort(th), np.sort(ref), rtol=1e-12)
     assert np.abs(X @ X.T - np.eye(8)).max() < 1e-13
     for t, x in zip(th, X):
         assert np.linalg.norm(A @ x - t * x) <= 1e-10 * abs(t) * 1.01
         q = Q[:, np.argmin(np.abs(theta - t))]
         assert min(np.abs(x - q).max(), np.abs(x + q).max()) < 1e-8
-    assert info["products"] > 0 and (ncv is None or info["restarts"] >= 1)
+    assert 17 <= solves <= 60
 
 
-def test_an_invariant_subspace_continues_from_a_fresh_direction():
-    """A rank-5 operator: the Krylov space of any start vector is invariant after 5 products; the
-    iteration continues from a random orthogonal direction and returns the 3 nonzero eigenvalues
-    of largest magnitude exactly."""
+def test_an_invariant_subspace_holding_the_pairs_gives_them_exactly():
+    """A rank-5 operator: the Krylov space of any start vector is invariant after 5 products, and
+    holds the 3 nonzero eigenvalues of largest magnitude, returned exactly."""
     theta = np.zeros(120)
     theta[:5] = [5.0, -4.0, 3.0, 2.0, 1.0]
     A, _ = _operator(theta, seed=2)
-    v0 = A @ np.ones(120)
-    th, X = largest_pairs(lambda x: A @ x, v0, 3, 1e-10, ncv=12)
+    th, X, _ = _lanczos(lambda x: A @ x, None, 120, 3, np.ones(120), tol=1e-10)
     np.testing.assert_allclose(th, [5.0, -4.0, 3.0], rtol=1e-12)
     assert np.abs(X @ X.T - np.eye(3)).max() < 1e-13
 
 
-def test_no_convergence_and_bad_arguments_raise():
+def test_no_convergence_within_the_basis_gives_none():
+    """A slowly decaying spectrum (1/k) and a basis of 12 vectors for 10 pairs at tol 1e-14: no
+    answer (None: the caller's Arnoldi takes over), never an unconverged one."""
     k = np.arange(1, 401)
     A, _ = _operator(1.0 / k, seed=3)
-    v0 = np.random.default_rng(4).uniform(size=400)
-    with pytest.raises(RuntimeError, match="did not converge"):
-        largest_pairs(lambda x: A @ x, v0, 10, 1e-14, ncv=12, max_restarts=1)
-    with pytest.raises(ValueError, match="k must be"):
-        largest_pairs(lambda x: A @ x, v0, 20, 1e-10, ncv=12)
-    with pytest.raises(ValueError, match="zero"):
-        largest_pairs(lambda x: A @ x, np.zeros(400), 2, 1e-10)
+    r = np.random.default_rng(4).uniform(size=400)
+    assert _lanczos(lambda x: A @ x, None, 400, 10, r, tol=1e-14, basis=12) is None

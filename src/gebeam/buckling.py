@@ -45,7 +45,7 @@ is (2); ``corotated=False`` gives (2) as it is.
 gave ``u`` serves again); dead loads give a symmetric problem, follower loads a non-symmetric one
 (complex eigenvalues there mean flutter, which a static analysis cannot see).  Dead loads about a
 stable state at a zero shift (``K_0`` positive definite) are solved in the symmetric standard form
-(eq. 4, :func:`_standard_pairs`: thick-restart Lanczos, :mod:`gebeam.lanczos`), everything else by
+(eq. 4, :func:`_standard_pairs`: the Lanczos of :func:`gebeam.eigen._lanczos`), everything else by
 shift-invert Arnoldi (:func:`gebeam.eigen.eigen_pairs`).
 
 >>> import numpy as np, gebeam as gb
@@ -156,7 +156,7 @@ def _standard_pairs(chol, B, n: int, tol: float = TOL, seed: int = 0, ncv: int |
     """The ``n`` eigenpairs of ``K_0 phi = mu B phi`` (K_0 symmetric positive definite, B
     symmetric: buckling under dead loads about a stable state) of smallest ``|mu|``, as
     :func:`gebeam.eigen.eigen_pairs` returns them (sorted by ``|mu|``, vectors (ndof, n) in node
-    order scaled to unit largest entry), by thick-restart Lanczos (:mod:`gebeam.lanczos`) on the
+    order scaled to unit largest entry), by Lanczos (:func:`gebeam.eigen._lanczos`, B = I) on the
     symmetric standard form
 
         C y = theta y,   C = F^-1 B F^-T,   theta = 1 / mu,   phi = F^-T y                    (4)
@@ -169,23 +169,27 @@ def _standard_pairs(chol, B, n: int, tol: float = TOL, seed: int = 0, ncv: int |
     round-off; the vectors of a multiple eigenvalue come out K_0-orthogonal (then made an
     orthonormal basis of their span, as eigen_pairs does).  ``info`` receives the Lanczos counts
     and ``"method"``."""
-    from .eigen import CLUSTER, _cluster_bases
-    from .lanczos import largest_pairs
+    from .eigen import CLUSTER, _cluster_bases, _lanczos
 
     system = chol.system
     ndof = system.ndof
     Bc = B.ordered_csr()
-
-    def op(y):  # C y; the basis vector is copied (the halves solve in place)
-        x = chol.back(np.array(y, dtype=float))
-        return chol.forward(Bc @ x)
-
-    v0 = chol.forward(Bc @ np.random.default_rng(seed).uniform(0.5, 1.5, ndof))  # in C's range
-    if not np.any(v0):
+    if Bc.nnz == 0 or not np.any(Bc.data):
         raise ValueError("B is zero: there is no eigenproblem")
+
+    def op(x):  # C x (x a copy the Lanczos gives away: the halves solve in place)
+        return chol.forward(Bc @ chol.back(x))
+
     k = min(int(n), ndof - 2)
     ncv = ncv or min(ndof - 1, max(2 * k + 1, 20))
-    theta, rows = largest_pairs(op, v0, k, tol, ncv=ncv, info=info)  # y as orthonormal rows
+    # the vibration problem's Lanczos (gebeam.eigen._lanczos) with B = I: C's start vector C r is in
+    # its range; the test waits for ARPACK's first Krylov space of ncv vectors, as there
+    out = _lanczos(op, None, ndof, k, np.random.default_rng(seed).uniform(0.5, 1.5, ndof), tol=tol, least=ncv)
+    if out is None:
+        raise RuntimeError("the standard form's Lanczos did not converge within its basis")
+    theta, rows, solves = out  # y as orthonormal rows
+    if info is not None:
+        info["solves"] = solves
     # directions in C's null space (fixed DOFs; where fewer than n eigenvalues are not zero)
     # come out at round-off: they are no buckling modes (as eigen_pairs drops mu = 0)
     keep = np.abs(theta) > 1e-12 * np.abs(theta).max(initial=0.0)

@@ -357,7 +357,8 @@ def _block_shift_invert(solve, Bc, ndof, n, inner, tol=TOL, seed=0, block=None, 
     ``info`` gets the solves (blocks), restarts, block size and basis cap."""
     rng = np.random.default_rng(seed)
     b = int(block or block_size(n))
-    rank = int(np.count_nonzero(np.diff(Bc.indptr)))  # B's rank is at most its nonzero rows
+    # B's rank is at most its nonzero rows (Bc None: B = I, a symmetric standard operator OP)
+    rank = ndof if Bc is None else int(np.count_nonzero(np.diff(Bc.indptr)))
     m = int(basis or 2 * n + 8 * b)
     m = min(m, rank - b)
     if m < n + b:
@@ -490,7 +491,8 @@ def _lanczos(solve, Bc, ndof, n, start, tol=TOL, basis=None, least=0):
     answers).
 
     ``solve(x)``: ``x <- (A - sigma B)^-1 x`` in place for a C-contiguous x (ndof,); ``Bc``: B as
-    CSR; ``start``: ``B r`` of a random r (the first vector is ``OP r``: in OP's range, as ARPACK's
+    CSR, or None for B = I: then ``solve`` applies any symmetric operator OP (the standard form of
+    buckling, :func:`gebeam.buckling._standard_pairs`) and the inner product is the Euclidean one; ``start``: ``B r`` of a random r (the first vector is ``OP r``: in OP's range, as ARPACK's
     ``dgetv0`` makes it).  Step j, with ``v_j`` and ``B v_j`` kept (``V^T B V = I``):
 
     1. ``w = OP v_j`` (one solve of ``B v_j``), ``alpha_j = (B v_j)^T w``;
@@ -524,24 +526,26 @@ def _lanczos(solve, Bc, ndof, n, start, tol=TOL, basis=None, least=0):
     third bending frequency missing at 6 pairs asked and 13 vectors); so the test waits for
     ``least`` vectors, the space ARPACK accepts from its first Lanczos pass."""
     tol = tol if tol > 0 else np.finfo(float).eps  # 0: machine precision, as ARPACK takes it
-    rank = int(np.count_nonzero(np.diff(Bc.indptr)))  # B's rank is at most its nonzero rows
+    # B's rank is at most its nonzero rows (Bc None: B = I, a symmetric standard operator OP)
+    rank = ndof if Bc is None else int(np.count_nonzero(np.diff(Bc.indptr)))
     if basis is None:
         basis = LANCZOS_BASIS[0] * n + LANCZOS_BASIS[1]
     m = int(min(basis, rank - 1))
     if m <= n:
         return None
     V = np.empty((m + 1, ndof))  # the basis, one vector per row: V[:j].T @ h is one BLAS-2 call
-    BV = np.empty((m + 1, ndof))  # B V, kept: the projections BV[:j] @ w without a product with B
+    BV = V if Bc is None else np.empty((m + 1, ndof))  # B V, kept: BV[:j] @ w without a product with B
     H = np.zeros((m, m))  # column j: V^T B OP v_j, the recurrence's and the Gram-Schmidt's coefficients
     beta = np.zeros(m + 1)
     eps23 = np.finfo(float).eps ** (2.0 / 3.0)
     w = solve(np.array(start, dtype=float))
-    Bw = Bc @ w
+    Bw = w if Bc is None else Bc @ w
     b = np.sqrt(max(float(w @ Bw), 0.0))
     if not b > 0.0:
         return None
     np.divide(w, b, out=V[0])
-    np.divide(Bw, b, out=BV[0])
+    if Bc is not None:
+        np.divide(Bw, b, out=BV[0])
     for j in range(m):
         w = solve(BV[j].copy())
         a = float(BV[j] @ w)
@@ -554,14 +558,15 @@ def _lanczos(solve, Bc, ndof, n, start, tol=TOL, basis=None, least=0):
         if j:
             h[j - 1] += beta[j]
         H[:j + 1, j] = h
-        Bw = Bc @ w
+        Bw = w if Bc is None else Bc @ w
         b = np.sqrt(max(float(w @ Bw), 0.0))
         beta[j + 1] = b
         if j + 1 < max(n, least):
             if not b > DEFLATE * np.abs(H[:j + 1, :j + 1]).max():  # an invariant subspace of fewer than n pairs
                 return None
             np.divide(w, b, out=V[j + 1])
-            np.divide(Bw, b, out=BV[j + 1])
+            if Bc is not None:
+                np.divide(Bw, b, out=BV[j + 1])
             continue
         theta, S = eigh(_projection(H[:j + 1, :j + 1], beta[1:j + 1]))
         order = np.argsort(-np.abs(theta), kind="stable")[:n]
@@ -579,7 +584,8 @@ def _lanczos(solve, Bc, ndof, n, start, tol=TOL, basis=None, least=0):
         if not b > DEFLATE * np.abs(theta).max():
             return None
         np.divide(w, b, out=V[j + 1])
-        np.divide(Bw, b, out=BV[j + 1])
+        if Bc is not None:
+            np.divide(Bw, b, out=BV[j + 1])
     return None
 
 
