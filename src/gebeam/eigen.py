@@ -492,7 +492,8 @@ def _lanczos(solve, Bc, ndof, n, start, tol=TOL, basis=None, least=0):
 
     ``solve(x)``: ``x <- (A - sigma B)^-1 x`` in place for a C-contiguous x (ndof,); ``Bc``: B as
     CSR, or None for B = I: then ``solve`` applies any symmetric operator OP (the standard form of
-    buckling, :func:`gebeam.buckling._standard_pairs`) and the inner product is the Euclidean one; ``start``: ``B r`` of a random r (the first vector is ``OP r``: in OP's range, as ARPACK's
+    buckling, :func:`gebeam.buckling._standard_pairs`) and the inner product is the Euclidean one;
+    ``start``: ``B r`` of a random r (the first vector is ``OP r``: in OP's range, as ARPACK's
     ``dgetv0`` makes it).  Step j, with ``v_j`` and ``B v_j`` kept (``V^T B V = I``):
 
     1. ``w = OP v_j`` (one solve of ``B v_j``), ``alpha_j = (B v_j)^T w``;
