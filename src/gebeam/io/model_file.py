@@ -902,8 +902,10 @@ class ModalTable(_Table):
                                   default_doc="the lowest")
     rayleigh_alpha: Float = key(0.0, "Rayleigh damping alpha M + beta K: alpha", "1/time", ge=0)
     rayleigh_beta: Float = key(0.0, "Rayleigh damping: beta", "time", ge=0)
-    eigensolver: Literal[EIGENSOLVERS] = key(ModalSettings.eigensolver, "\"arpack\" (Lanczos) or \"block\" "
-                                             "(block Krylov, undamped modes; docs/modal.md)")
+    eigensolver: Literal[EIGENSOLVERS] = key(ModalSettings.eigensolver, "\"arpack\" (the default: single-vector "
+                                             "Lanczos, ARPACK's where gebeam's own does not converge within its "
+                                             "basis; Arnoldi for damped, gyroscopic or follower-load problems) "
+                                             "or \"block\" (block Krylov, undamped modes; docs/modal.md)")
     rotation_speed: Float | None = key(None, "modes in a frame rotating at this rate (centrifugal stiffening, "
                                        "spin softening, Coriolis; docs/modal.md)", "rad/time")
     rotation_axis: NonzeroVec3 = key(ModalSettings.rotation_axis, "the rotation's axis")
