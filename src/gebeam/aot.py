@@ -50,6 +50,7 @@ _MARCH_ARGS = ", ".join(
     + [_F2] * 6 + [_F3] * 2 + [_F2] * 2  # the state
     + [_I2, _F3, _F3, _F2, _F3, _F2, _F3, _F3, _F3, _F2, "b1[:, ::1]", "b1[:, :, ::1]", _F3, _F3, _F2, _I1]  # group
     + [_I1, _I1, "b1[::1]", "b1[:, ::1]", _I1, _F1, _F4, _F4, _I2, _F1, _F3]  # the system's arrays
+    + [_I1, _F4, _F4, _I2, _F1]  # the compact solve's (System.compact_solve)
     + [_I1, _I1, _F1]  # the mass matrix (CSR)
     + [_I1, _I1, _I1, _F2, _I2, _F2, _F2]  # the loads
     + [_F2, _F2]  # forces at the start
@@ -96,6 +97,8 @@ SIGNATURES = {
     },
     "blockband": {
         "solve": "f8(f8[:, :, :, ::1], i8, f8[::1], f8[:, :, :, ::1], i8[:, ::1], f8[::1])",
+        "solve_compact": "f8(f8[:, :, :, ::1], i8, f8[::1], i8[::1], f8[:, :, :, ::1], f8[:, :, :, ::1], "
+                         "i8[:, ::1], f8[::1], f8[::1])",
         "factor": "i8(f8[:, :, :, ::1], i8, f8[:, :, :, ::1], i8[:, ::1], f8[:, :, ::1])",
         "solve_factored": "void(f8[:, :, :, ::1], i8[:, ::1], i8, f8[:, :, ::1])",
         "backward_error": "f8(f8[:, :, :, ::1], i8, f8[:, :, ::1], f8[:, :, ::1])",

@@ -258,6 +258,190 @@ def solve(K, m, b, W, piv, x):
     return num / den if den > 0.0 else 0.0
 
 
+# ---------------------------------------------------------------------------------------------
+# The solve over the free DOFs alone, where every node of the band has the same ones (a plane
+# model: uz rx ry fixed at every node, k = 3 free of 6).  The assembly leaves the rows and columns
+# of fixed DOFs empty with a one on the diagonal (``System.finish``; the kernels skip them), so the
+# matrix is, in a permuted order, the k x k block band of the free DOFs beside an identity: its
+# solution is the compact system's on the free DOFs and ``x = b`` on the fixed ones.  The compact
+# system's block LU with k x k pivot blocks costs (k / 6)^3 of the 6x6 one's flops, an eighth for
+# k = 3.
+
+
+# Every entry is read and written by its four indices (no block views): in a kernel this small
+# the reference counting of a view, or of a call's array arguments, costs more than the
+# arithmetic.  The helpers are inlined into the solve (numba's IR inlining), which passes the
+# block size k as a constant for k = 3 (the plane models): its loops are then unrolled.
+
+
+@njit(inline="always")
+def _compact_lu(W, i, m, piv, k):
+    """LU with partial pivoting of the k x k pivot block ``W[i, m]`` in place (``piv[i, c]`` the
+    row exchanged with c), as :func:`_lu6`; returns False if a pivot is exactly zero."""
+    for c in range(k):
+        q = c
+        big = abs(W[i, m, c, c])
+        for r in range(c + 1, k):
+            if abs(W[i, m, r, c]) > big:
+                big = abs(W[i, m, r, c])
+                q = r
+        piv[i, c] = q
+        if big == 0.0:
+            return False
+        if q != c:
+            for j in range(k):
+                t = W[i, m, c, j]
+                W[i, m, c, j] = W[i, m, q, j]
+                W[i, m, q, j] = t
+        inv = 1.0 / W[i, m, c, c]
+        for r in range(c + 1, k):
+            W[i, m, r, c] *= inv
+            f = W[i, m, r, c]
+            for j in range(c + 1, k):
+                W[i, m, r, j] -= f * W[i, m, c, j]
+    return True
+
+
+@njit(inline="always")
+def _compact_lu_solve(W, i, m, piv, y, o, k):
+    """``y[o:o + k] <- D_i^-1 y[o:o + k]`` with the LU of :func:`_compact_lu`."""
+    for r in range(k):
+        q = piv[i, r]
+        if q != r:
+            t = y[o + r]
+            y[o + r] = y[o + q]
+            y[o + q] = t
+    for r in range(k):
+        for s in range(r + 1, k):
+            y[o + s] -= W[i, m, s, r] * y[o + r]
+    for r in range(k - 1, -1, -1):
+        acc = y[o + r]
+        for s in range(r + 1, k):
+            acc -= W[i, m, r, s] * y[o + s]
+        y[o + r] = acc / W[i, m, r, r]
+
+
+@njit(inline="always")
+def _compact_lu_solve_block(W, i, m, piv, e, k):
+    """``W[i, e] <- D_i^-1 W[i, e]`` (k x k) with the LU of :func:`_compact_lu`."""
+    for c in range(k):
+        for r in range(k):
+            q = piv[i, r]
+            if q != r:
+                t = W[i, e, r, c]
+                W[i, e, r, c] = W[i, e, q, c]
+                W[i, e, q, c] = t
+        for r in range(k):
+            for s in range(r + 1, k):
+                W[i, e, s, c] -= W[i, m, s, r] * W[i, e, r, c]
+        for r in range(k - 1, -1, -1):
+            acc = W[i, e, r, c]
+            for s in range(r + 1, k):
+                acc -= W[i, m, r, s] * W[i, e, s, c]
+            W[i, e, r, c] = acc / W[i, m, r, r]
+
+
+@njit(inline="always")
+def _solve_compact(K, m, b, free, A, W, piv, y, x, k):
+    """:func:`solve_compact` with the block size ``k`` (= free.size) given apart."""
+    nn = x.size // 6
+    for i in range(nn):  # gather the compact blocks into A (kept for the check) and W
+        for d in range(max(-m, -i), min(m, nn - 1 - i) + 1):
+            e = m + d
+            for r in range(k):
+                fr = free[r]
+                for c in range(k):
+                    v = K[i, e, fr, free[c]]
+                    A[i, e, r, c] = v
+                    W[i, e, r, c] = v
+        for c in range(6):  # the fixed DOFs' rows: 1 x = b (the free ones overwritten below)
+            x[6 * i + c] = b[6 * i + c]
+    # right-looking block elimination with the forward substitution, as solve's:
+    # D_i = P L U; y_i = D_i^-1 (b_i - sum_j L_i,i-j y_i-j); G_i,i+j = D_i^-1 A_i,i+j (skipped where
+    # A_i,i+j is zero: an uncondensed interior node's blocks two nodes away); A_i+j,. -= L G
+    for i in range(nn):
+        if not _compact_lu(W, i, m, piv, k):
+            return np.inf
+        o = k * i
+        for r in range(k):
+            acc = b[6 * i + free[r]]
+            for j in range(1, min(m, i) + 1):
+                for s in range(k):
+                    acc -= W[i, m - j, r, s] * y[o - k * j + s]
+            y[o + r] = acc
+        _compact_lu_solve(W, i, m, piv, y, o, k)
+        for jj in range(1, m + 1):
+            if i + jj >= nn:
+                break
+            e = m + jj
+            nonzero = False
+            for r in range(k):
+                for c in range(k):
+                    if W[i, e, r, c] != 0.0:
+                        nonzero = True
+            if not nonzero:
+                continue
+            _compact_lu_solve_block(W, i, m, piv, e, k)
+            for j in range(1, m + 1):
+                if i + j >= nn:
+                    break
+                el, et = m - j, m + jj - j
+                for r in range(k):
+                    for s in range(k):
+                        f = W[i + j, el, r, s]
+                        if f != 0.0:
+                            for c in range(k):
+                                W[i + j, et, r, c] -= f * W[i, e, s, c]
+    for i in range(nn - 1, -1, -1):  # back: x_i = y_i - sum_j G_i,i+j x_i+j
+        for r in range(k):
+            acc = y[k * i + r]
+            for j in range(1, m + 1):
+                if i + j >= nn:
+                    break
+                o = k * (i + j)
+                for s in range(k):
+                    acc -= W[i, m + j, r, s] * y[o + s]
+            y[k * i + r] = acc
+    # the check on the compact system's untouched blocks, and the solution scattered
+    num = 0.0
+    den = 0.0
+    for i in range(nn):
+        d0, d1 = max(-m, -i), min(m, nn - 1 - i)
+        for r in range(k):
+            res = b[6 * i + free[r]]
+            mag = abs(res)
+            for d in range(d0, d1 + 1):
+                o = k * (i + d)
+                for c in range(k):
+                    t = A[i, m + d, r, c] * y[o + c]
+                    res -= t
+                    mag += abs(t)
+            a = abs(res)
+            if not a <= num:
+                if a != a:  # NaN
+                    return np.inf
+                num = a
+            if mag > den:
+                den = mag
+            x[6 * i + free[r]] = y[k * i + r]
+    return num / den if den > 0.0 else 0.0
+
+
+@njit(cache=True, nogil=True)
+def solve_compact(K, m, b, free, A, W, piv, y, x):
+    """:func:`solve` over the free DOFs alone, the same ``free`` (k,) of the 6 at every node
+    (sorted, 0 < k < 6): ``A`` and ``W`` (nn, 2m + 1, k, k), ``piv`` (nn, k) and ``y`` (nn k) are
+    work arrays (``A`` receives the compact blocks ``K[i, m + d][free][:, free]``, ``W`` their
+    LU, ``y`` the compact solution); ``x = b`` on the fixed DOFs.  Returns the normwise backward
+    error of the compact solution (the fixed DOFs' rows are solved exactly), infinite after a
+    breakdown.  The caller makes sure that the fixed DOFs' rows and columns of the matrix are
+    those of the identity (:meth:`gebeam.system.System.compact_solve`)."""
+    k = free.size
+    if k == 3:  # a plane model: the loops unrolled
+        return _solve_compact(K, m, b, free, A, W, piv, y, x, 3)
+    return _solve_compact(K, m, b, free, A, W, piv, y, x, k)
+
+
 def entries(K, m, nn):
     """The entries of the first ``nn`` block rows and columns of the block band ``K`` as flat
     arrays ``(rows, cols, values)`` of the matrix they form (blocks outside it left out)."""

@@ -113,6 +113,7 @@ class CompiledNewmark:
             dof0=system.dof0, perm=system.perm, fixed=system.fixed, fixed_by_node=system.fixed_by_node,
             fixed_diagonal=np.ascontiguousarray(system._fixed_diagonal, dtype=np.int64), r=system.r, K=system.K,
             Wband=system._W, piv=system._piv, band_x=system._band_x, Kn=system._Kn,
+            compact=system.compact_solve,
             m_indptr=M.indptr.astype(np.int64), m_indices=M.indices.astype(np.int64), m_data=_f8(M.data),
             load_kind=np.array(kinds, dtype=np.int64), load_ptr=np.array(ptr, dtype=np.int64),
             load_nodes=cat(nodes).astype(np.int64) if nodes else np.zeros(0, dtype=np.int64),
@@ -168,6 +169,7 @@ class CompiledNewmark:
             s["conn"], s["K0"], s["Gamma0"], s["N"], s["dNds"], s["wJ"], s["C"], s["Me"], s["J"], s["Q0"],
             s["own"], s["first"], s["Kbi"], s["Kib"], s["z"], s["elements"], s["dof0"], s["perm"], s["fixed"],
             s["fixed_by_node"], s["fixed_diagonal"], s["r"], s["K"], s["Wband"], s["piv"], s["band_x"], s["Kn"],
+            *s["compact"],
             s["m_indptr"], s["m_indices"], s["m_data"], s["load_kind"], s["load_ptr"], s["load_nodes"],
             s["load_F"], s["load_idx"], s["load_Ffree"], s["load_F2"], f0, fd,
             *self.outputs, self.sect, D["newton_iterations"][i0:], D["newton_residual"][i0:])

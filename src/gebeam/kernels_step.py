@@ -28,6 +28,7 @@ from numba import njit
 
 from .blockband import BACKWARD_ERROR
 from .blockband import solve as band_solve
+from .blockband import solve_compact as band_solve_compact
 from .kernels import (
     _qmat_into,
     beam_internal,
@@ -259,6 +260,7 @@ def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
                   x0, q0, v0, a0, W0, A0, Qg0, Kg0, a0_alg, A0_alg,
                   conn, K0, Gamma0, N, dNds, wJ, C, Me, J, Q0, own, first, Kbi, Kib, z, elements,
                   dof0, perm, fixed, fixed_by_node, fixed_diagonal, r, K, Wband, piv, band_x, Kn,
+                  free, Ac, Wc, pivc, yc,
                   m_indptr, m_indices, m_data,
                   load_kind, load_ptr, load_nodes, load_F, load_idx, load_Ffree, load_F2,
                   f0, fd0,
@@ -281,7 +283,9 @@ def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
     ``amp`` (loads, steps): the load amplitudes at the step times; ``mu_v``, ``mu_w``: the damping
     coefficients there; ``store_slot[j]``: the recorder row of step j (-1: not stored); the
     ``out_*`` arrays are the recorder's, ``out_iterations``/``out_residual`` its per-step Newton
-    record (rows from 0 for this call's steps)."""
+    record (rows from 0 for this call's steps).  ``free``, ``Ac``, ``Wc``, ``pivc``, ``yc``: the
+    band solve over the free DOFs alone (``System.compact_solve``; ``free`` empty: the 6x6 block
+    LU with ``Wband``, ``piv``)."""
     n = x0.shape[0]
     ndof = r.size
     max_iter, slow, bw, nb = ip[0], ip[1], ip[2], ip[3]
@@ -381,7 +385,10 @@ def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
                     if condense(conn, dof0, K, bw, Kbi, Kib, r, Kib, z, rhs):
                         its = it  # a singular tangent ends the try
                         break
-                eta = band_solve(K, bw, rhs, Wband, piv, band_x)
+                if free.size:  # the free DOFs alone (System.compact_solve)
+                    eta = band_solve_compact(K, bw, rhs, free, Ac, Wc, pivc, yc, band_x)
+                else:
+                    eta = band_solve(K, bw, rhs, Wband, piv, band_x)
                 if not eta <= BACKWARD_ERROR:  # LAPACK's pivoted solve: the Python path's
                     return j, 1
                 dxs[:nb] = band_x

@@ -240,6 +240,7 @@ class System:
         self._piv = np.zeros((nb, 6), dtype=np.int64)
         self._band_x = np.zeros(6 * nb)
         self.block_lu = True  # False: LAPACK's gbsv alone (for comparisons)
+        self._compact = None  # the work arrays of the solve over the free DOFs (compact_solve)
         self.pivoted_solves = 0  # solves the block LU handed to gbsv (counted for diagnostics)
         # per group: the end-interior couplings Kbi (ne, 12, 6m) and Kib (ne, 6m, 12) that the
         # kernels fill (empty arrays: not condensed); per condensed group also the condensation's
@@ -797,15 +798,40 @@ class System:
         out = np.take(dx.reshape(-1, 6), self.perm, axis=0)  # node order; 2-5 times faster than [perm]
         return self.expand_ties(out) if self._tie_c.size else out
 
+    @property
+    def compact_solve(self):
+        """The work arrays of the band solve over the free DOFs alone
+        (:func:`gebeam.blockband.solve_compact`): ``(free, A, W, piv, y)``, where every node of the
+        band has the same free DOFs ``free`` (k of the 6, 0 < k < 6: a plane model has 3) and no
+        ties; empty arrays otherwise (the 6x6 block LU solves).  The assembly leaves the fixed
+        DOFs' rows and columns of the tangent empty with a one on the diagonal (the kernels skip
+        them, :meth:`finish` sets the ones), so the compact system and ``x = b`` on the fixed DOFs
+        solve the band system.  Made on first use, for the supports the system was built with."""
+        if self._compact is None:
+            nb, bw = self._n_band_nodes, self.block_bandwidth
+            pattern = self.fixed[:6 * nb].reshape(nb, 6)
+            free = np.nonzero(~pattern[0])[0] if nb else np.zeros(0, dtype=np.int64)
+            if not (0 < free.size < 6 and np.all(pattern == pattern[0]) and self._tie_c.size == 0):
+                free = np.zeros(0, dtype=np.int64)
+            k = free.size
+            self._compact = (free.astype(np.int64), np.zeros((nb, 2 * bw + 1, k, k)),
+                             np.zeros((nb, 2 * bw + 1, k, k)), np.zeros((nb, k), dtype=np.int64), np.zeros(nb * k))
+        return self._compact
+
     def _band_solve(self, b):
         """Solve the band system of the end nodes' DOFs (the first ``n_band / 6`` block rows of
-        ``K``) for the right-hand side b: block LU (:mod:`gebeam.blockband`); if its backward error
+        ``K``) for the right-hand side b: block LU (:mod:`gebeam.blockband`), over the free DOFs
+        alone where every node has the same ones (:attr:`compact_solve`); if its backward error
         is too large, LAPACK's gbsv with partial pivoting on the same matrix (which the block LU
         leaves as it is).  ``block_lu = False`` solves with gbsv alone."""
         bw = self.block_bandwidth
         if self.block_lu:
             x = self._band_x
-            eta = blockband.solve(self.K, bw, b, self._W, self._piv, x)
+            free, A, W, piv, y = self.compact_solve
+            if free.size:
+                eta = blockband.solve_compact(self.K, bw, b, free, A, W, piv, y, x)
+            else:
+                eta = blockband.solve(self.K, bw, b, self._W, self._piv, x)
             if eta <= blockband.BACKWARD_ERROR:
                 return x
             self.pivoted_solves += 1
