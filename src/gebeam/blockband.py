@@ -259,8 +259,8 @@ def solve(K, m, b, W, piv, x):
 
 
 # ---------------------------------------------------------------------------------------------
-# The solve over the free DOFs alone, where every node of the band has the same ones (a plane
-# model: uz rx ry fixed at every node, k = 3 free of 6).  The assembly leaves the rows and columns
+# The solve over the DOFs that are free at some node, where the others are fixed at every node of
+# the band (a plane model: uz rx ry, k = 3 of 6 left).  The assembly leaves the rows and columns
 # of fixed DOFs empty with a one on the diagonal (``System.finish``; the kernels skip them), so the
 # matrix is, in a permuted order, the k x k block band of the free DOFs beside an identity: its
 # solution is the compact system's on the free DOFs and ``x = b`` on the fixed ones.  The compact
@@ -429,13 +429,13 @@ def _solve_compact(K, m, b, free, A, W, piv, y, x, k):
 
 @njit(cache=True, nogil=True)
 def solve_compact(K, m, b, free, A, W, piv, y, x):
-    """:func:`solve` over the free DOFs alone, the same ``free`` (k,) of the 6 at every node
-    (sorted, 0 < k < 6): ``A`` and ``W`` (nn, 2m + 1, k, k), ``piv`` (nn, k) and ``y`` (nn k) are
-    work arrays (``A`` receives the compact blocks ``K[i, m + d][free][:, free]``, ``W`` their
-    LU, ``y`` the compact solution); ``x = b`` on the fixed DOFs.  Returns the normwise backward
-    error of the compact solution (the fixed DOFs' rows are solved exactly), infinite after a
-    breakdown.  The caller makes sure that the fixed DOFs' rows and columns of the matrix are
-    those of the identity (:meth:`gebeam.system.System.compact_solve`)."""
+    """:func:`solve` over the DOFs ``free`` (k,) of every node alone (sorted, 0 < k < 6), the
+    others fixed at every node: ``A`` and ``W`` (nn, 2m + 1, k, k), ``piv`` (nn, k) and ``y``
+    (nn k) are work arrays (``A`` receives the compact blocks ``K[i, m + d][free][:, free]``,
+    ``W`` their LU, ``y`` the compact solution); ``x = b`` on the other DOFs.  Returns the normwise
+    backward error of the compact solution (the other DOFs' rows are solved exactly), infinite
+    after a breakdown.  The caller makes sure that the rows and columns of the DOFs outside
+    ``free`` are those of the identity (:attr:`gebeam.system.System.compact_solve`)."""
     k = free.size
     if k == 3:  # a plane model: the loops unrolled
         return _solve_compact(K, m, b, free, A, W, piv, y, x, 3)

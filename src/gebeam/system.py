@@ -801,17 +801,17 @@ class System:
     @property
     def compact_solve(self):
         """The work arrays of the band solve over the free DOFs alone
-        (:func:`gebeam.blockband.solve_compact`): ``(free, A, W, piv, y)``, where every node of the
-        band has the same free DOFs ``free`` (k of the 6, 0 < k < 6: a plane model has 3) and no
-        ties; empty arrays otherwise (the 6x6 block LU solves).  The assembly leaves the fixed
-        DOFs' rows and columns of the tangent empty with a one on the diagonal (the kernels skip
-        them, :meth:`finish` sets the ones), so the compact system and ``x = b`` on the fixed DOFs
-        solve the band system.  Made on first use, for the supports the system was built with."""
+        (:func:`gebeam.blockband.solve_compact`): ``(free, A, W, piv, y)``, where some DOFs are
+        fixed at every node of the band (a plane model: uz rx ry) and nothing is tied; ``free``
+        the k others (0 < k < 6).  Empty arrays otherwise (the 6x6 block LU solves).  The assembly
+        leaves the fixed DOFs' rows and columns of the tangent empty with a one on the diagonal
+        (the kernels skip them, :meth:`finish` sets the ones), so the compact system (in which a
+        DOF fixed at some nodes only is such a row too) and ``x = b`` on the DOFs outside it solve
+        the band system.  Made on first use, for the supports the system was built with."""
         if self._compact is None:
             nb, bw = self._n_band_nodes, self.block_bandwidth
-            pattern = self.fixed[:6 * nb].reshape(nb, 6)
-            free = np.nonzero(~pattern[0])[0] if nb else np.zeros(0, dtype=np.int64)
-            if not (0 < free.size < 6 and np.all(pattern == pattern[0]) and self._tie_c.size == 0):
+            free = np.nonzero(~np.all(self.fixed[:6 * nb].reshape(nb, 6), axis=0))[0]
+            if not (0 < free.size < 6 and self._tie_c.size == 0):
                 free = np.zeros(0, dtype=np.int64)
             k = free.size
             self._compact = (free.astype(np.int64), np.zeros((nb, 2 * bw + 1, k, k)),
