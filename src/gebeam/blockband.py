@@ -275,9 +275,59 @@ def solve(K, m, b, W, piv, x):
 
 
 @njit(inline="always")
+def _compact_lu3(W, i, m, piv):
+    """:func:`_compact_lu` for k = 3, the block in registers: the same operations."""
+    a00, a01, a02 = W[i, m, 0, 0], W[i, m, 0, 1], W[i, m, 0, 2]
+    a10, a11, a12 = W[i, m, 1, 0], W[i, m, 1, 1], W[i, m, 1, 2]
+    a20, a21, a22 = W[i, m, 2, 0], W[i, m, 2, 1], W[i, m, 2, 2]
+    q = 0
+    big = abs(a00)
+    if abs(a10) > big:
+        big = abs(a10)
+        q = 1
+    if abs(a20) > big:
+        big = abs(a20)
+        q = 2
+    piv[i, 0] = q
+    if big == 0.0:
+        return False
+    if q == 1:
+        a00, a01, a02, a10, a11, a12 = a10, a11, a12, a00, a01, a02
+    elif q == 2:
+        a00, a01, a02, a20, a21, a22 = a20, a21, a22, a00, a01, a02
+    inv = 1.0 / a00
+    a10 *= inv
+    a11 -= a10 * a01
+    a12 -= a10 * a02
+    a20 *= inv
+    a21 -= a20 * a01
+    a22 -= a20 * a02
+    q = 1
+    big = abs(a11)
+    if abs(a21) > big:
+        big = abs(a21)
+        q = 2
+    piv[i, 1] = q
+    if big == 0.0:
+        return False
+    if q == 2:
+        a10, a11, a12, a20, a21, a22 = a20, a21, a22, a10, a11, a12
+    inv = 1.0 / a11
+    a21 *= inv
+    a22 -= a21 * a12
+    piv[i, 2] = 2
+    W[i, m, 0, 0], W[i, m, 0, 1], W[i, m, 0, 2] = a00, a01, a02
+    W[i, m, 1, 0], W[i, m, 1, 1], W[i, m, 1, 2] = a10, a11, a12
+    W[i, m, 2, 0], W[i, m, 2, 1], W[i, m, 2, 2] = a20, a21, a22
+    return a22 != 0.0
+
+
+@njit(inline="always")
 def _compact_lu(W, i, m, piv, k):
     """LU with partial pivoting of the k x k pivot block ``W[i, m]`` in place (``piv[i, c]`` the
     row exchanged with c), as :func:`_lu6`; returns False if a pivot is exactly zero."""
+    if k == 3:
+        return _compact_lu3(W, i, m, piv)
     for c in range(k):
         q = c
         big = abs(W[i, m, c, c])
@@ -322,8 +372,36 @@ def _compact_lu_solve(W, i, m, piv, y, o, k):
 
 
 @njit(inline="always")
+def _compact_lu_solve_block3(W, i, m, piv, e):
+    """:func:`_compact_lu_solve_block` for k = 3, a column and the factors in registers: the same
+    operations."""
+    p0, p1 = piv[i, 0], piv[i, 1]
+    l10, l20, l21 = W[i, m, 1, 0], W[i, m, 2, 0], W[i, m, 2, 1]
+    u00, u01, u02 = W[i, m, 0, 0], W[i, m, 0, 1], W[i, m, 0, 2]
+    u11, u12, u22 = W[i, m, 1, 1], W[i, m, 1, 2], W[i, m, 2, 2]
+    for c in range(3):
+        b0, b1, b2 = W[i, e, 0, c], W[i, e, 1, c], W[i, e, 2, c]
+        if p0 == 1:
+            b0, b1 = b1, b0
+        elif p0 == 2:
+            b0, b2 = b2, b0
+        if p1 == 2:
+            b1, b2 = b2, b1
+        b1 -= l10 * b0
+        b2 -= l20 * b0
+        b2 -= l21 * b1
+        b2 = b2 / u22
+        b1 = (b1 - u12 * b2) / u11
+        b0 = ((b0 - u01 * b1) - u02 * b2) / u00
+        W[i, e, 0, c], W[i, e, 1, c], W[i, e, 2, c] = b0, b1, b2
+
+
+@njit(inline="always")
 def _compact_lu_solve_block(W, i, m, piv, e, k):
     """``W[i, e] <- D_i^-1 W[i, e]`` (k x k) with the LU of :func:`_compact_lu`."""
+    if k == 3:
+        _compact_lu_solve_block3(W, i, m, piv, e)
+        return
     for c in range(k):
         for r in range(k):
             q = piv[i, r]
