@@ -272,3 +272,172 @@ def test_block_lu_equals_plain_loops_bit_for_bit(m):
         A[6 * k:6 * k + 6, 6 * k:6 * k + 6] += 40.0 * np.eye(6)[rng.permutation(6)]
     x, _ = _solve(A, b, m)
     np.testing.assert_array_equal(x, _plain_block_lu_solve(_blocks(A, m), m, b))
+
+
+# ---------------------------------------------------------------------------------------------
+# The solve over the free DOFs alone (blockband.solve_compact, System.compact_solve)
+
+
+def _with_fixed(A, fixed):
+    """A with the rows and columns of the DOFs ``fixed`` (bool, 6 nn) those of the identity, as the
+    assembly leaves them (the kernels skip them, System.finish puts the ones)."""
+    A = A.copy()
+    A[fixed] = 0.0
+    A[:, fixed] = 0.0
+    A[fixed, fixed] = 1.0
+    return A
+
+
+def _solve_compact(A, b, m, free):
+    nn, k = A.shape[0] // 6, free.size
+    K = _blocks(A, m)
+    K0 = K.copy()
+    x = np.full(b.size, np.nan)
+    work = (np.zeros((nn, 2 * m + 1, k, k)), np.zeros((nn, 2 * m + 1, k, k)), np.zeros((nn, k), np.int64),
+            np.zeros(nn * k))
+    eta = blockband.solve_compact(K, m, b, free, *work, x)
+    assert np.array_equal(K, K0, equal_nan=True)  # the matrix is left for the fallback
+    return x, eta
+
+
+@pytest.mark.parametrize("free", [[0, 1, 5], [0, 2, 4], [0, 1], [0, 1, 2, 3, 4]])
+@pytest.mark.parametrize("m", [1, 2, 3])
+@pytest.mark.parametrize("nn", [1, 2, 7])
+def test_compact_solve_equals_dense_solve(free, m, nn):
+    """The DOFs outside ``free`` fixed at every node, and at the first node all of them (a clamp:
+    identity rows inside the compact system too): the solution of the whole system, to the
+    round-off of a dense solve (1e-12 relative, as above: condition numbers under 1e3), ``x = b``
+    on the DOFs outside ``free`` to the bit (their rows are ``1 x = b``), and a backward error
+    near eps.  k = 3 runs the kernel's unrolled loops, the other sizes its general ones."""
+    free = np.array(free, dtype=np.int64)
+    rng = np.random.default_rng(100 * m + nn + free.size)
+    fixed = np.ones((nn, 6), dtype=bool)
+    fixed[:, free] = False
+    fixed[0] = True  # the clamped node
+    fixed = fixed.reshape(-1)
+    A = _with_fixed(_random_block_band(nn, m, rng), fixed)
+    b = rng.standard_normal(6 * nn)
+    b[fixed] = 0.0
+    b[6 * np.arange(nn)[:, None] + np.setdiff1d(np.arange(6), free)] = 0.5  # x = b on them, exactly
+    x, eta = _solve_compact(A, b, m, free)
+    ref = np.linalg.solve(A, b)
+    assert np.max(np.abs(x - ref)) <= 1e-12 * np.max(np.abs(ref))
+    outside = np.ones((nn, 6), dtype=bool)
+    outside[:, free] = False
+    np.testing.assert_array_equal(x[outside.reshape(-1)], b[outside.reshape(-1)])
+    assert eta <= 1e-14
+
+
+def test_compact_solve_pivots_and_reports_a_breakdown_and_nan():
+    free = np.array([0, 1, 5])
+    fixed = np.ones((4, 6), dtype=bool)
+    fixed[:, free] = False
+    fixed = fixed.reshape(-1)
+    rng = np.random.default_rng(5)
+    # pivot blocks with a zero diagonal (a permutation inside each 3x3): the pivoting inside them
+    A = _random_block_band(4, 1, rng, dominance=0.0)
+    for k in range(4):
+        blk = A[6 * k:6 * k + 6, 6 * k:6 * k + 6]
+        blk[np.ix_(free, free)] = 40.0 * np.eye(3)[[2, 0, 1]] + 0.1 * blk[np.ix_(free, free)]
+        blk[free, free] = 0.0
+    A = _with_fixed(A, fixed)
+    b = rng.standard_normal(24)
+    b[fixed] = 0.0
+    x, eta = _solve_compact(A, b, 1, free)
+    assert np.max(np.abs(x - np.linalg.solve(A, b))) <= 1e-12 * np.max(np.abs(x)) and eta <= 1e-14
+    # a zero first pivot block (nonsingular: [[0, I], [I, 0]] on the free DOFs of two nodes)
+    Z = np.eye(12)
+    Z[np.ix_(free, free)] = 0.0
+    Z[np.ix_(free, 6 + free)] = Z[np.ix_(6 + free, free)] = np.eye(3)
+    assert _solve_compact(Z, np.ones(12), 1, free)[1] == np.inf
+    A[6, 7] = np.nan  # in the compact system (free DOFs 0 and 1 of node 1)
+    assert _solve_compact(A, b, 1, free)[1] == np.inf
+
+
+def _plane_model(supports, ties=()):
+    beam = gb.Line("b", (0, 0, 0), (2.0, 0.3, 0.0), n_elements=4, order=2, section=SEC)
+    return gb.Model(beams=[beam], supports=supports, constraints=list(ties),
+                    loads=[gb.PointLoad("b.end", force=(0, 3, 0), moment=(0, 0, 0.5), follower=True)],
+                    damping=[gb.Damping(mu=0.3, kind="linear"), gb.Damping(mu=0.2, kind="angular")])
+
+
+PLANE = gb.Support("all", ["uz", "rx", "ry"])
+
+
+@pytest.mark.parametrize("supports, free", [
+    ([PLANE], [0, 1, 5]),  # free flying in its plane (P4)
+    ([PLANE, gb.Clamped("b.start")], [0, 1, 5]),  # a plane cantilever (P1, P3): the clamp inside
+    ([gb.Clamped("b.start")], []),  # 3D: all six free somewhere
+    ([gb.Support("all", ["rx"])], [0, 1, 2, 4, 5]),
+])
+def test_which_systems_solve_compactly(supports, free):
+    system = System(_plane_model(supports).discretize())
+    assert system.compact_solve[0].tolist() == free
+    system = System(_plane_model(supports).discretize())
+    system.compact_lu = False
+    assert system.compact_solve[0].size == 0
+
+
+def test_compact_solve_of_a_dynamic_tangent_is_the_6x6_one():
+    """The assumption the compact solve rests on, on a real assembly: a plane cantilever's dynamic
+    tangent (elements, inertia and damping, a follower load's stiffness) at a state off the
+    reference has the rows and columns of uz, rx, ry those of the identity, and the compact solve
+    gives the 6x6 block LU's solution to round-off (its condition number: ~1e4 here; 1e-12 is
+    that times eps times 1e1) -- not the same bits: another elimination order."""
+    model = _plane_model([PLANE, gb.Clamped("b.start")])
+    system = System(model.discretize())
+    st = system.initial_state()
+    rng = np.random.default_rng(2)
+    system.update(st, 0.05 * rng.standard_normal((system.n_nodes, 6)) * ~system.fixed_by_node)
+    st.v[:, :2] = rng.standard_normal((system.n_nodes, 2))
+    st.W[:, 2] = rng.standard_normal(system.n_nodes)
+    system.begin()
+    system.internal_inertia(st, np.tile(np.eye(3), (system.n_nodes, 1, 1)), 400.0, 20.0)
+    system.external(st, 0.0)
+    system.finish()
+    K = dense_tangent(system)
+    out = np.ones((system.n_nodes, 6), dtype=bool)
+    out[:, [0, 1, 5]] = False
+    out = out.reshape(-1)
+    np.testing.assert_array_equal(K[out][:, ~out], 0.0)
+    np.testing.assert_array_equal(K[~out][:, out], 0.0)
+    np.testing.assert_array_equal(K[np.ix_(out, out)], np.eye(out.sum()))
+    nb, bw = system.n_band, system.block_bandwidth
+    b = -system.r[:nb]
+    x6 = np.zeros(nb)
+    eta6 = blockband.solve(system.K, bw, b, system._W, system._piv, x6)
+    x = np.zeros(nb)
+    eta = blockband.solve_compact(system.K, bw, b, *system.compact_solve, x)
+    assert eta <= 1e-14 and eta6 <= 1e-14
+    assert np.max(np.abs(x - x6)) <= 1e-12 * np.max(np.abs(x6))
+
+
+@pytest.mark.parametrize("name, t_end", [("p4_flying_beam", 15.0), ("p1_damped_cantilever", 16.0)])
+def test_seed_runs_solved_compactly_are_the_6x6_runs_to_round_off(name, t_end):
+    """The seed's P4 (150 steps, free flying) and P1 (320 steps, clamped, damped) with the compact
+    solve and with the 6x6 block LU: the same Newton iterations at every step, and states and
+    energies equal to round-off.  Each solve differs by ~1e-15 relative (another elimination
+    order), carried by the steps: measured 2e-14 (x), 5e-14 (q, energies) and 3e-13 (v, whose
+    Newmark update divides the increment by h) relative to the fields' largest values; 1e-11
+    leaves more than a factor 30."""
+    from gebeam.examples import EXAMPLES, load_case
+
+    model, analysis = load_case(EXAMPLES[name].cases[0])
+    runs = []
+    for compact in (True, False):
+        system = System(model.discretize())
+        system.compact_lu = compact
+        runs.append(gb.solve_dynamic(model, t_end=t_end, dt=analysis.dt, integrator=analysis.integrator,
+                                     system=system, sections=False))
+        assert (system.compact_solve[0].size == 3) == compact
+    a, b = runs
+    np.testing.assert_array_equal(a.data["newton_iterations"], b.data["newton_iterations"])
+    for key in ("x", "q", "v", "omega", "strain_energy", "kinetic_energy"):
+        scale = np.max(np.abs(b.data[key]))
+        np.testing.assert_allclose(a.data[key], b.data[key], rtol=0, atol=1e-11 * scale, err_msg=key)
+
+
+def test_tied_systems_solve_with_6x6_blocks():
+    tie = gb.Tie("b.start", "b.end", dofs=["ux"])
+    system = System(_plane_model([PLANE], ties=[tie]).discretize())
+    assert system.compact_solve[0].size == 0

@@ -240,6 +240,7 @@ class System:
         self._piv = np.zeros((nb, 6), dtype=np.int64)
         self._band_x = np.zeros(6 * nb)
         self.block_lu = True  # False: LAPACK's gbsv alone (for comparisons)
+        self.compact_lu = True  # False: the block LU over all 6 DOFs of every node (for comparisons)
         self._compact = None  # the work arrays of the solve over the free DOFs (compact_solve)
         self.pivoted_solves = 0  # solves the block LU handed to gbsv (counted for diagnostics)
         # per group: the end-interior couplings Kbi (ne, 12, 6m) and Kib (ne, 6m, 12) that the
@@ -807,11 +808,12 @@ class System:
         leaves the fixed DOFs' rows and columns of the tangent empty with a one on the diagonal
         (the kernels skip them, :meth:`finish` sets the ones), so the compact system (in which a
         DOF fixed at some nodes only is such a row too) and ``x = b`` on the DOFs outside it solve
-        the band system.  Made on first use, for the supports the system was built with."""
+        the band system.  Made on first use, for the supports the system was built with
+        (``compact_lu = False`` before it: the 6x6 block LU always)."""
         if self._compact is None:
             nb, bw = self._n_band_nodes, self.block_bandwidth
             free = np.nonzero(~np.all(self.fixed[:6 * nb].reshape(nb, 6), axis=0))[0]
-            if not (0 < free.size < 6 and self._tie_c.size == 0):
+            if not (self.compact_lu and 0 < free.size < 6 and self._tie_c.size == 0):
                 free = np.zeros(0, dtype=np.int64)
             k = free.size
             self._compact = (free.astype(np.int64), np.zeros((nb, 2 * bw + 1, k, k)),
