@@ -66,6 +66,12 @@ def _runs(model):
         run = gb.solve_dynamic(_one_group(), t_end=0.1, dt=0.02, integrator=INTEGRATORS[name]())
         assert run.info["compiled_steps"] == 5
         out.append(run)
+    # a plane model (uz rx ry fixed at every node): the band solve over the free DOFs
+    # (blockband.solve_compact), on the Python path and in the compiled loop
+    plane = replace(_one_group(), supports=[gb.Clamped("arm.start"), gb.Support("all", ["uz", "rx", "ry"])],
+                    loads=[gb.PointLoad("arm.end", force=(0, 2.0, 0), moment=(0, 0, 0.2), follower=True)])
+    out.append(gb.solve_static(plane, n_steps=2))
+    out.append(gb.solve_dynamic(plane, t_end=0.1, dt=0.02))
     # strain-rate damping (gebeam.kernels_damping) in a rotating frame (gebeam.kernels_frame)
     from gebeam.rotating import Rotation
     from gebeam.rotating import solve_dynamic as solve_rotating
