@@ -112,8 +112,8 @@ class CompiledNewmark:
             Kbi=Kbi, Kib=Kib, z=z, elements=np.ascontiguousarray(g.elements, dtype=np.int64),
             dof0=system.dof0, perm=system.perm, fixed=system.fixed, fixed_by_node=system.fixed_by_node,
             fixed_diagonal=np.ascontiguousarray(system._fixed_diagonal, dtype=np.int64), r=system.r, K=system.K,
-            Wband=system._W, piv=system._piv, band_x=system._band_x, Kn=system._Kn,
-            compact=system.compact_solve,
+            Wband=system._W if not system.compact_solve[0].size else np.zeros((0, 0, 6, 6)),  # 6x6 LU unused
+            piv=system._piv, band_x=system._band_x, Kn=system._Kn, compact=system.compact_solve,
             m_indptr=M.indptr.astype(np.int64), m_indices=M.indices.astype(np.int64), m_data=_f8(M.data),
             load_kind=np.array(kinds, dtype=np.int64), load_ptr=np.array(ptr, dtype=np.int64),
             load_nodes=cat(nodes).astype(np.int64) if nodes else np.zeros(0, dtype=np.int64),
