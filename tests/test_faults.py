@@ -25,7 +25,7 @@ pytest.importorskip("h5py")
 
 from gebeam.cli import main  # noqa: E402
 from gebeam.examples import MODEL_DIR  # noqa: E402
-from gebeam.io.hdf5 import ResultsWriteError, load_results  # noqa: E402
+from gebeam.io.hdf5 import ResultsFileError, ResultsWriteError, load_results  # noqa: E402
 
 # seed P3 (follower load), 21 nodes, 5.2 kB per stored row with the sections, 0.85 MB of empty
 # chunks and mesh: to t = 2 the file grows to 1.9 MB
@@ -214,9 +214,12 @@ def test_sigkill_at_a_random_moment_then_resume_to_the_bit(p3, tmp_path, seed):
         if not out.exists():
             args = ("run", model, "-o", out, "-q")
         else:
-            with load_results(out) as r:
-                if r.status == "completed":
-                    break
+            try:
+                with load_results(out) as r:
+                    if r.status == "completed":
+                        break
+            except ResultsFileError as exc:  # killed between making its file and its first row:
+                assert "no complete step yet" in str(exc)  # --resume runs it from the start
             args = ("run", "--resume", out, "-q")
         p = _gebeam(*args)
         assert p.returncode == 0, p.stderr

@@ -59,3 +59,23 @@ def test_no_convergence_within_the_basis_gives_none():
     A, _ = _operator(1.0 / k, seed=3)
     r = np.random.default_rng(4).uniform(size=400)
     assert _lanczos(lambda x: A @ x, None, 400, 10, r, tol=1e-14, basis=12) is None
+
+
+def test_an_invariant_space_before_the_test_continues_from_a_fresh_direction():
+    """A start vector in the span of two eigenvectors (of the 4th and 5th largest): its Krylov
+    space is invariant after 2 steps, before the test's 12 vectors; the iteration goes on from a
+    random direction of the range and still returns the 3 largest exactly.  A rank-5 operator
+    asked 3 pairs with the test at 12 vectors: the range is spanned after 5 steps, no fresh
+    direction is left, and the pairs it holds are exact (a plane column's geometric stiffness,
+    which acts on the lateral DOFs alone, is such an operator: tests/test_sweep_spectral.py)."""
+    theta = np.concatenate([[5.0, -4.0, 3.0, 2.0, 1.5], 1e-3 / np.arange(1, 96)])
+    A, Q = _operator(theta, seed=5)
+    start = Q[:, 3] + Q[:, 4]
+    th, X, solves = _lanczos(lambda x: A @ x, None, 100, 3, start, tol=1e-10, least=12)
+    np.testing.assert_allclose(th, [5.0, -4.0, 3.0], rtol=1e-12)
+    assert np.abs(X @ X.T - np.eye(3)).max() < 1e-13 and solves > 12
+    theta = np.zeros(120)
+    theta[:5] = [5.0, -4.0, 3.0, 2.0, 1.0]
+    A, _ = _operator(theta, seed=2)
+    th, X, _ = _lanczos(lambda x: A @ x, None, 120, 3, np.ones(120), tol=1e-10, least=12)
+    np.testing.assert_allclose(th, [5.0, -4.0, 3.0], rtol=1e-12)

@@ -480,7 +480,7 @@ def _block_shift_invert(solve, Bc, ndof, n, inner, tol=TOL, seed=0, block=None, 
         V[:, p:q], NV[:, p:q] = Qn, NQn
 
 
-def _lanczos(solve, Bc, ndof, n, start, tol=TOL, basis=None, least=0):
+def _lanczos(solve, Bc, ndof, n, start, tol=TOL, basis=None, least=0, seed=0):
     """The ``n`` largest-magnitude eigenpairs ``(theta, X^T)`` of ``OP = (A - sigma B)^-1 B`` for
     a symmetric A and a positive semi-definite B (a mass), by shift-invert Lanczos in the B inner
     product (Ericsson & Ruhe 1980) with full reorthogonalisation and no restart, in the system's
@@ -525,7 +525,11 @@ def _lanczos(solve, Bc, ndof, n, start, tol=TOL, basis=None, least=0):
     each eigenspace in exact arithmetic, and a test at the first step where n Ritz pairs pass can
     come before a copy has grown out of round-off (measured: a cantilever's second copy of its
     third bending frequency missing at 6 pairs asked and 13 vectors); so the test waits for
-    ``least`` vectors, the space ARPACK accepts from its first Lanczos pass."""
+    ``least`` vectors, the space ARPACK accepts from its first Lanczos pass.  A Krylov space that
+    becomes invariant before that (OP of low rank, as a geometric stiffness acting on a plane
+    column's lateral DOFs alone) continues from a random direction in OP's range, B-orthogonal to
+    it and coupled to nothing (ARPACK's ``dgetv0`` does the same); where none is left (OP's range
+    exhausted) the pairs it holds are exact and are tested as they are."""
     tol = tol if tol > 0 else np.finfo(float).eps  # 0: machine precision, as ARPACK takes it
     # B's rank is at most its nonzero rows (Bc None: B = I, a symmetric standard operator OP)
     rank = ndof if Bc is None else int(np.count_nonzero(np.diff(Bc.indptr)))
@@ -539,6 +543,7 @@ def _lanczos(solve, Bc, ndof, n, start, tol=TOL, basis=None, least=0):
     H = np.zeros((m, m))  # column j: V^T B OP v_j, the recurrence's and the Gram-Schmidt's coefficients
     beta = np.zeros(m + 1)
     eps23 = np.finfo(float).eps ** (2.0 / 3.0)
+    solves = 0  # beyond one a step: the fresh directions' solves
     w = solve(np.array(start, dtype=float))
     Bw = w if Bc is None else Bc @ w
     b = np.sqrt(max(float(w @ Bw), 0.0))
@@ -563,12 +568,19 @@ def _lanczos(solve, Bc, ndof, n, start, tol=TOL, basis=None, least=0):
         b = np.sqrt(max(float(w @ Bw), 0.0))
         beta[j + 1] = b
         if j + 1 < max(n, least):
-            if not b > DEFLATE * np.abs(H[:j + 1, :j + 1]).max():  # an invariant subspace of fewer than n pairs
+            if b > DEFLATE * np.abs(H[:j + 1, :j + 1]).max():
+                np.divide(w, b, out=V[j + 1])
+                if Bc is not None:
+                    np.divide(Bw, b, out=BV[j + 1])
+                continue
+            # an invariant Krylov space: on from a fresh direction (the docstring's last paragraph)
+            solves += 1
+            if _fresh_direction(solve, Bc, V, BV, j + 1, np.random.default_rng(seed + j)):
+                beta[j + 1] = 0.0
+                continue
+            if j + 1 < n:  # OP's range holds fewer than n pairs
                 return None
-            np.divide(w, b, out=V[j + 1])
-            if Bc is not None:
-                np.divide(Bw, b, out=BV[j + 1])
-            continue
+            b = beta[j + 1] = 0.0  # the basis spans OP's range: its pairs are exact
         theta, S = eigh(_projection(H[:j + 1, :j + 1], beta[1:j + 1]))
         order = np.argsort(-np.abs(theta), kind="stable")[:n]
         theta, S = theta[order], S[:, order]
@@ -581,13 +593,32 @@ def _lanczos(solve, Bc, ndof, n, start, tol=TOL, basis=None, least=0):
             scale = 1.0 / np.sqrt(1.0 + (c * b) ** 2)
             XT = (S * scale).T @ V[:j + 1]  # (n, ndof): one Ritz vector per row
             XT = dger(1.0, w, c * scale, a=XT.T, overwrite_a=True).T  # XT += (c scale) w^T, in place (XT.T: Fortran)
-            return theta, XT, j + 2  # solves: the start and j + 1 steps
+            return theta, XT, j + 2 + solves  # solves: the start, j + 1 steps and the fresh directions
         if not b > DEFLATE * np.abs(theta).max():
             return None
         np.divide(w, b, out=V[j + 1])
         if Bc is not None:
             np.divide(Bw, b, out=BV[j + 1])
     return None
+
+
+def _fresh_direction(solve, Bc, V, BV, k, rng) -> bool:
+    """``V[k]`` (and ``BV[k]``) <- a random direction in OP's range (``OP r = solve(B r)``),
+    B-orthogonal to ``V[:k]`` by two Gram-Schmidt passes ("twice is enough") and B-normalised;
+    False where nothing is left of it (relative 1e-8: OP's range is spanned by ``V[:k]``)."""
+    r = rng.uniform(-1.0, 1.0, V.shape[1])
+    w = solve(r if Bc is None else Bc @ r)
+    size = np.sqrt(max(float(w @ (w if Bc is None else Bc @ w)), 0.0))
+    for _ in range(2):
+        w -= V[:k].T @ (BV[:k] @ w)
+    Bw = w if Bc is None else Bc @ w
+    b = np.sqrt(max(float(w @ Bw), 0.0))
+    if not b > 1e-8 * size:
+        return False
+    np.divide(w, b, out=V[k])
+    if Bc is not None:
+        np.divide(Bw, b, out=BV[k])
+    return True
 
 
 def _projection(U, beta):
