@@ -162,8 +162,9 @@ def main(argv=None):
     kernels_step._evaluate(True, 0, h, beta, gamma, ca, cv, 0.0, 0.0, *ev[5:20], False, *ev[20:])  # a tangent
     b = -s["r"][:system.n_band].copy()
     xs = np.zeros(system.n_band)
+    # the 6x6 block LU's own work arrays (the loop's are empty where it solves over the free DOFs)
     out["band solve, 6x6 blocks (blockband.solve)"] = _best(_time_solve, s["K"], system.block_bandwidth, b,
-                                                           s["Wband"], s["piv"], xs)
+                                                           system._W, system._piv.copy(), xs)
     x6 = xs.copy()
     free, Ac, Wc, pivc, yc = system.compact_solve
     out[f"band solve over the free DOFs, {free.size}x{free.size} blocks (blockband.solve_compact)"] = _best(
