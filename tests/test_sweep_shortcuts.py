@@ -13,6 +13,9 @@
   alone (the mesh, masses, inertias and node sets the same to the bit) copies the stiffness without
   discretising, and keeps the loads' arrays where the loads are the same: every array of the System
   and of its Discretization equals a fresh System's, to the bit, along a chain of variants;
+* a case whose outputs all read the last step (``stat = "final"``) stores its first and last steps
+  alone (``study.FINAL_ONLY``): its outputs equal a ``gebeam.run`` storing every step, to the bit,
+  with damping, generalised-alpha, step cuts, a prescribed rotation and a follower load;
 * the embedded LocalCluster's Dask settings (``parameter_sweep.local_cluster``) reach the scheduler
   and the worker processes.
 """
@@ -435,3 +438,63 @@ def test_local_cluster_settings_reach_the_scheduler_and_the_workers():
         assert client.run_on_scheduler(lambda dask_scheduler: dask_scheduler._tick_interval) == 1.0
     assert dask.config.get("distributed.worker.profile.enabled") is True  # this process' settings untouched
     assert CLUSTER_CONFIG["distributed.admin.tick.interval"] == "1s"
+
+
+FINAL_OUTPUTS = "".join(
+    f'[[outputs]]\nname = "{q}"\nquantity = "{q}"\nstat = "final"\n'
+    for q in ("kinetic_energy", "strain_energy", "total_energy", "external_work", "damping_work", "linear_momentum_x",
+              "linear_momentum_y", "angular_momentum_z"))
+P3F = EXAMPLES["p3_follower_vs_dead"].cases[0].model_file  # a follower load
+# (model, fixed --set values, the parameter's key and values, a node): damping, generalised-alpha,
+# a time step that Newton cuts (P4 at dt = 2.5: sub-steps on the Python path), a prescribed
+# rotation given by a formula, a follower load
+FINAL_CASES = [
+    (P1, ["analysis.t_end=1.0", "analysis.dt=0.25"], "damping[0].mu", [0.1, 0.5], "beam.end"),
+    (P1, ["analysis.t_end=1.0", "analysis.dt=0.25", "analysis.integrator=generalized_alpha"],
+     "sections.flexible.EI1", [1.0, 2.0], "beam.end"),
+    (P4, ["analysis.t_end=5.0", "analysis.dt=2.5"], "sections.spaghetti.EI1", [250.0, 500.0], "beam.end"),
+    (SPIN, ["analysis.t_end=0.2"], "sections.kane.rhoA", [1.0, 2.0], "beam.end"),
+    (P3F, ["analysis.t_end=0.05"], "loads[0].force[1]", [-1.0, -2.0], "beam.end"),
+]
+
+
+@pytest.mark.parametrize("path, fixed, key, vals, node", FINAL_CASES)
+def test_a_case_of_final_outputs_stores_two_steps_and_equals_a_full_run(path, fixed, key, vals, node,
+                                                                          monkeypatch):
+    """Stored steps do not steer the march: a case whose outputs read the last step alone runs with
+    ``output_every = FINAL_ONLY`` (checked: two steps stored) and its outputs equal, to the bit, the
+    last stored step of ``gebeam.run`` storing every step with the same --set values.  With a
+    rotation among the outputs the case stores every step: ``rz`` of the last step alone differs
+    from ``rz`` of the whole history in its last bits (a matrix product over the stored steps)."""
+    from gebeam import analysis as an
+    from gebeam import study as S
+
+    stored, real = [], an.run
+
+    def run(model, analysis, **kw):
+        res = real(model, analysis, **kw)
+        stored.append((analysis.output_every, res.t.size))
+        return res
+
+    monkeypatch.setattr(an, "run", run)
+    for extra, final_only in (("ux", True), ("rz", False)):
+        text = (f'model = "{path.as_posix()}"\nset = {fixed!r}\n[[parameters]]\nkey = "{key}"\n'
+                f'values = {vals!r}\n' + FINAL_OUTPUTS +
+                f'[[outputs]]\nname = "x_end"\nquantity = "x"\nnode = "{node}"\nstat = "final"\n'
+                f'[[outputs]]\nname = "extra"\nquantity = "{extra}"\nnode = "{node}"\nstat = "final"\n'
+                ).replace("'", '"')
+        study = S.loads_study(text)
+        cuts = 0
+        for case in range(study.n_cases):
+            row = S.run_case(study.parts, study.case_overrides(case))
+            assert row["status"] == "completed", row["message"]
+            model, analysis = loads_model(path.read_text(), path.name, study.overrides(case))
+            full = real(model, analysis)
+            assert analysis.output_every == 1 and full.t.size > 2
+            assert stored[-1] == ((S.FINAL_ONLY, 2) if final_only else (1, full.t.size))
+            cuts += int(full.info["step_cuts"])
+            for o in study.outputs:
+                assert row["outputs"][o.name] == o.evaluate(full), (case, o.name)
+            assert row["newton_iterations"] == int(np.sum(full.data["newton_iterations"]))
+        if path == P4:
+            assert cuts > 0  # the step cuts' Python path was taken

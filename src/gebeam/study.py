@@ -758,6 +758,21 @@ def _modes(model, analysis, result, outputs):
     return solve_modal(model, max(wanted), about=result)
 
 
+FINAL_ONLY = 2**62  # analysis.output_every of a case whose outputs read its last step alone
+
+
+def _final_only(outputs) -> bool:
+    """The outputs read the run's last step alone, and read it the same whatever the steps stored
+    before it: final values of the stored fields (positions, displacements -- one subtraction per
+    entry --, velocities, accelerations, energies, momenta) or a frequency about the final state.
+    Not the rotations: ``rx ry rz`` go through a matrix product over all stored steps (whose last
+    bits depend on their number) and ``angle_z`` is unwrapped along the history."""
+    from .results import QUANTITIES
+
+    return all(o.spectral or (o.stat == "final" and QUANTITIES.get(o.quantity, ("",))[0] not in ("rotvec", "angle_z"))
+               for o in outputs)
+
+
 def run_case(study_or_parts, overrides) -> dict:
     """Run one case: the base model with the study's fixed ``--set`` values and the case's own
     ``overrides`` (:meth:`Study.case_overrides`; equal to ``loads_model`` with both, see
@@ -782,6 +797,10 @@ def run_case(study_or_parts, overrides) -> dict:
         status, message = "invalid", f"{type(e).__name__}: {e}"
     else:
         analysis.sections = False  # no output reads strains or stresses: not stored (the motion is the same)
+        if analysis.kind == "dynamic" and _final_only(outputs):
+            # outputs of the last step alone: the run stores its first and last steps (the last user
+            # step is always stored) and marches as it does storing every step, to the bit
+            analysis.output_every = FINAL_ONLY
         try:
             if analysis.kind in ("static", "dynamic"):
                 result = _run_reusing(run, model_source, model, analysis)
