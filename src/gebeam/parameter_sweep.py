@@ -479,10 +479,16 @@ def sweep(study, store=None, *, workers: int | None = None, scheduler: str | Non
                 counts["tasks"] += 1
                 record(run_batch(parts, chunk.tolist(), [study.case_overrides(int(c)) for c in chunk]))
         else:
-            open_store(background=True)
+            # a cluster to start: the store is made in a thread meanwhile; an existing one: after the
+            # first tasks are out, while the workers run them (idle, they would wait for it)
+            own = client is None and not address
+            if own:
+                open_store(background=True)
             where, n_workers = _run_distributed(study, parts, todo, record, counts, workers, address, client,
-                                                batch_size)
+                                                batch_size, started=None if own else open_store)
     finally:  # what completed is in the store, also when interrupted
+        if writer is None:  # interrupted before the first tasks went out
+            open_store(background=False)
         writer.flush()
     wall = time.perf_counter() - t0
     return SweepReport(store, study.n_cases, int(todo.size), counts["completed"], counts["failed"],
@@ -510,7 +516,8 @@ def _batches_serial(todo, batch_size):
         yield todo[i:i + n]
 
 
-def _run_distributed(study, parts, todo, record, counts, workers, address, client, batch_size):
+def _run_distributed(study, parts, todo, record, counts, workers, address, client, batch_size, started=None):
+    """Run the cases ``todo`` on the cluster (``started()`` is called once the first tasks are out)."""
     try:
         from distributed import Client, as_completed
     except ModuleNotFoundError as e:
@@ -527,10 +534,8 @@ def _run_distributed(study, parts, todo, record, counts, workers, address, clien
                         else len(client.scheduler_info()["workers"]))
         where = (f"{n_workers} local worker processes" if own_cluster is not None
                  else f"the cluster at {client.scheduler.address} ({n_workers} workers)")
-        # a copy on every worker, under keys of this sweep alone: content-hashed keys would be shared
-        # with an earlier sweep's data the scheduler may still be releasing, and then not replicated,
-        # so that a killed worker could take the only copy with it
-        parts_f = client.scatter(parts, broadcast=True, hash=False)
+        # the study's parts (a few kB: the model's text, the outputs) go with each task: nothing a
+        # killed worker could take with it, and no round trip to place them before the first task
         queue = deque(int(c) for c in todo)
         seconds = []  # per completed case, for the batch size
         pending = as_completed()
@@ -549,7 +554,7 @@ def _run_distributed(study, parts, todo, record, counts, workers, address, clien
                 tail = max(1, int(TAIL_SECONDS / max(per_case, 1e-6)), math.ceil(len(queue) / (2 * n_workers)))
                 n = min(n, tail)  # the last tasks spread over all workers
             chunk = [queue.popleft() for _ in range(min(n, len(queue)))]
-            fut = client.submit(run_batch, parts_f, chunk, [study.case_overrides(c) for c in chunk], pure=False,
+            fut = client.submit(run_batch, parts, chunk, [study.case_overrides(c) for c in chunk], pure=False,
                                 retries=2)
             in_flight[fut.key] = chunk
             pending.add(fut)
@@ -559,6 +564,8 @@ def _run_distributed(study, parts, todo, record, counts, workers, address, clien
         for _ in range(2 * n_workers):
             if not submit():
                 break
+        if started is not None:
+            started()
         for fut in pending:
             chunk = in_flight.pop(fut.key)
             try:
