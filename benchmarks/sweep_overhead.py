@@ -242,6 +242,102 @@ def splits(reps: int = 300) -> dict:
     return out
 
 
+# the sweep layer's own parts around the cases (PHASES = these and SPLITS), each by the function that does it
+SWEEP_SPLITS = [
+    ("study", "the study file (load_study: parse, check, design)", "gebeam.parameter_sweep", "load_study"),
+    ("store_create", "the store's creation (xarray to_zarr of the empty dataset)", "gebeam.parameter_sweep",
+     "_create_store"),
+    ("overrides", "the cases' --set strings (Study.case_overrides)", "gebeam.study", "Study.case_overrides"),
+    ("batch", "run_batch's own work (the cases' rows stacked)", "gebeam.parameter_sweep", "run_batch"),
+    ("run_case", "run_case, analysis.run, solve_dynamic and _march: their own work", "gebeam.parameter_sweep",
+     "run_case"),
+    ("store_write", "the store's writes (_Writer.flush: open, write)", "gebeam.parameter_sweep", "_Writer.flush"),
+    ("record", "the driver's bookkeeping per batch (record: writer.add, counts, progress)", "gebeam.parameter_sweep",
+     "_Writer.add"),
+]
+PHASES = SWEEP_SPLITS + SPLITS
+
+
+def _wrap_parts(entries, acc, stack):
+    """perf_counter around each function of ``entries`` (exclusive of the others it calls), into ``acc``."""
+    import importlib
+
+    def wrap(owner, name, key):
+        f = getattr(owner, name)
+
+        def timed(*a, **k):
+            stack.append(0.0)
+            t0 = time.perf_counter()
+            try:
+                return f(*a, **k)
+            finally:
+                dt = time.perf_counter() - t0
+                inner = stack.pop()
+                acc[key] = acc.get(key, 0.0) + dt - inner
+                if stack:
+                    stack[-1] += dt
+        setattr(owner, name, timed)
+        return owner, name, f
+
+    undo = []
+    for key, _, module, path in entries:
+        try:
+            owner = importlib.import_module(module)
+            *chain, name = path.split(".")
+            for c in chain:
+                owner = getattr(owner, c)
+            getattr(owner, name)
+        except (ImportError, AttributeError):
+            continue
+        undo.append(wrap(owner, name, key))
+    return undo
+
+
+def phases(n: int = 300, t_end: float = 15.0) -> dict:
+    """In this process: wall ms per case of each phase of ``gb.sweep(study, store, workers=0)`` over
+    ``n`` P4 cases to ``t_end`` (150 steps at 15), warm (a sweep before), best of 3 sweeps: the
+    sweep layer's parts (SWEEP_SPLITS) and a case's (SPLITS), each exclusive of the others, and
+    ``rest``: the sweep less its parts (the driver's loop)."""
+    import gebeam as gb
+
+    d = Path(tempfile.mkdtemp())
+    study = _study(d, n, t_end)
+    gb.sweep(_study(d, 4, 1.0), d / "warm.zarr", workers=0)
+    acc, stack = {}, []
+    undo = _wrap_parts(PHASES, acc, stack)
+    best = None
+    try:
+        for _ in range(3):
+            acc.clear()
+            t0 = time.perf_counter()
+            gb.sweep(study, d / "s.zarr", workers=0, overwrite=True)
+            total = time.perf_counter() - t0
+            if best is None or total < best[0]:
+                best = (total, dict(acc))
+    finally:
+        for owner, name, f in reversed(undo):
+            setattr(owner, name, f)
+    total, a = best
+    out = {k: 1e3 * v / n for k, v in a.items()}
+    out["sweep_ms"] = 1e3 * total / n
+    out["rest"] = out["sweep_ms"] - sum(v for k, v in out.items() if k != "sweep_ms")
+    out["t_end"], out["cases"] = t_end, n
+    return out
+
+
+def phases_table(runs: dict) -> None:
+    keys = list(dict.fromkeys(k for k, label, _, _ in PHASES if label))
+    labels = {k: label for k, label, _, _ in PHASES if label}
+    labels.update(rest="the rest (the driver's loop)", sweep_ms="**the sweep, per case**")
+    print("\nWall ms per P4 case (150 steps) of gb.sweep(..., workers=0) by phase, perf_counter around each "
+          "function (exclusive), the sweep of the rounds that took least\n")
+    names = list(runs)
+    print("| phase | " + " | ".join(names) + " |\n|---|" + "---|" * len(names))
+    for key in keys + ["rest", "sweep_ms"]:
+        label = labels[key]
+        print(f"| {label} | " + " | ".join(f"{runs[t].get(key, 0.0):.3f}" for t in names) + " |")
+
+
 def profile(reps: int = 300, top: int = 25) -> list:
     """cProfile of ``reps`` consecutive P4 cases (1 step) in this process: the ``top`` functions by
     their own time, (calls, own ms per case, cumulative ms per case, function)."""
@@ -334,6 +430,9 @@ def main(argv=None) -> int:
     ap.add_argument("--rates-child", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--parts-child", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--splits-child", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--phases-child", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--phases", action="store_true", help="only the per-phase wall time of in-process sweeps of "
+                                                           "--cases full P4 cases, both trees, best of --rounds")
     ap.add_argument("--profile-child", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--no-rates", action="store_true", help="leave out the LocalCluster rates (a quick split)")
     ap.add_argument("--quick", action="store_true", help="small sizes (checks that it runs)")
@@ -352,6 +451,9 @@ def main(argv=None) -> int:
     if args.splits_child:
         print(json.dumps(splits(args.splits_child)))
         return 0
+    if args.phases_child:
+        print(json.dumps(phases(args.phases_child)))
+        return 0
     if args.profile_child:
         print(json.dumps(profile(args.profile_child)))
         return 0
@@ -362,6 +464,18 @@ def main(argv=None) -> int:
         ap.error("--before PATH (a worktree of the code to compare with) is required")
     n, nr = (8, 8) if args.quick else (60, args.cases)
     trees = {"before": Path(args.before) / "src", "after": ROOT / "src"}
+    if args.phases:
+        load0 = os.getloadavg()
+        runs = {k: [] for k in trees}
+        for _ in range(1 if args.quick else args.rounds):
+            for k, src in trees.items():
+                runs[k].append(_run(src, "--phases-child", str(nr)))
+        best = {k: min(v, key=lambda x: x["sweep_ms"]) for k, v in runs.items()}
+        Path(args.json).write_text(json.dumps({"load_average_start": load0, "load_average_end": os.getloadavg(),
+                                               "phases": best, "all_phase_rounds": runs}, indent=1))
+        print(f"load average {load0[0]:.1f} at the start, {os.getloadavg()[0]:.1f} at the end")
+        phases_table(best)
+        return 0
     runs = {k: [] for k in trees}
     rate_runs = {k: [] for k in trees}
     part_runs = {k: [] for k in trees}
