@@ -415,6 +415,63 @@ def rates(n: int) -> dict:
     return out
 
 
+def _timed_batch(*args):
+    """run_batch with the worker's process id and the batch's start and end on the machine's clock
+    (perf_counter is CLOCK_MONOTONIC: the same in every process of the machine)."""
+    import os
+    import time
+
+    from gebeam.parameter_sweep import run_batch
+
+    t0 = time.perf_counter()
+    out = run_batch(*args)
+    out["_clock"] = (os.getpid(), t0, time.perf_counter())
+    return out
+
+
+def timeline(n: int, k: int = 2, reps: int = 4) -> dict:
+    """In this process: ``reps`` sweeps of ``n`` full P4 cases on a warm LocalCluster of ``k``
+    workers, with each batch's start and end where it ran: how long after the sweep starts each
+    worker's first case starts, how long before the sweep ends its last one ends, the tasks and the
+    rate.  The median over the workers and the sweeps."""
+    import numpy as np
+    from distributed import Client
+
+    import gebeam as gb
+    from gebeam import parameter_sweep as P
+
+    d = Path(tempfile.mkdtemp())
+    study = _study(d, n, 15.0)
+    real, add = P.run_batch, P._Writer.add
+    seen = []
+
+    def logged(self, batch):
+        seen.append(batch["_clock"])
+        return add(self, batch)
+
+    P.run_batch, P._Writer.add = _timed_batch, logged
+    starts, ends, rates, tasks = [], [], [], []
+    try:
+        with _cluster(k) as c, Client(c) as client:
+            gb.sweep(_study(d, 4, 1.0), d / "warm.zarr", client=client)
+            for _ in range(reps):
+                seen.clear()
+                t0 = time.perf_counter()
+                rep = gb.sweep(study, d / "s.zarr", client=client, overwrite=True)
+                t1 = time.perf_counter()
+                by = {}
+                for pid, a, b in seen:
+                    by.setdefault(pid, []).append((a, b))
+                starts += [min(a for a, _ in v) - t0 for v in by.values()]
+                ends += [t1 - max(b for _, b in v) for v in by.values()]
+                rates.append(n / (t1 - t0))
+                tasks.append(rep.tasks)
+    finally:
+        P.run_batch, P._Writer.add = real, add
+    return {"first_case_ms": 1e3 * float(np.median(starts)), "idle_at_end_ms": 1e3 * float(np.median(ends)),
+            "rates": rates, "tasks": tasks, "workers": k, "cases": n}
+
+
 def _run(src: Path, *args) -> dict:
     env = dict(os.environ, PYTHONPATH=str(src), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
     p = subprocess.run([sys.executable, "-m", "benchmarks.sweep_overhead", *args], cwd=ROOT, env=env,
@@ -431,6 +488,9 @@ def main(argv=None) -> int:
     ap.add_argument("--parts-child", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--splits-child", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--phases-child", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--timeline-child", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--timeline", action="store_true", help="only when the workers' first and last cases run in "
+                                                             "sweeps of --cases full P4 cases at 2 workers, both trees")
     ap.add_argument("--phases", action="store_true", help="only the per-phase wall time of in-process sweeps of "
                                                            "--cases full P4 cases, both trees, best of --rounds")
     ap.add_argument("--profile-child", type=int, help=argparse.SUPPRESS)
@@ -454,6 +514,9 @@ def main(argv=None) -> int:
     if args.phases_child:
         print(json.dumps(phases(args.phases_child)))
         return 0
+    if args.timeline_child:
+        print(json.dumps(timeline(args.timeline_child)))
+        return 0
     if args.profile_child:
         print(json.dumps(profile(args.profile_child)))
         return 0
@@ -464,6 +527,25 @@ def main(argv=None) -> int:
         ap.error("--before PATH (a worktree of the code to compare with) is required")
     n, nr = (8, 8) if args.quick else (60, args.cases)
     trees = {"before": Path(args.before) / "src", "after": ROOT / "src"}
+    if args.timeline:
+        load0 = os.getloadavg()
+        runs = {k: [] for k in trees}
+        for _ in range(1 if args.quick else args.rounds):
+            for k, src in trees.items():
+                runs[k].append(_run(src, "--timeline-child", str(nr)))
+        Path(args.json).write_text(json.dumps({"load_average_start": load0, "load_average_end": os.getloadavg(),
+                                               "timeline": runs}, indent=1))
+        print(f"load average {load0[0]:.1f} at the start, {os.getloadavg()[0]:.1f} at the end; {nr} P4 cases, "
+              "2 workers, 4 sweeps per round\n")
+        print("| code | first case starts, ms after the sweep (median per round) | idle at the end, ms | tasks | "
+              "cases/s |\n|---|---|---|---|---|")
+        for k, v in runs.items():
+            first = ", ".join(f"{r['first_case_ms']:.0f}" for r in v)
+            idle = ", ".join(f"{r['idle_at_end_ms']:.0f}" for r in v)
+            tasks = ", ".join(str(sorted(r["tasks"])[len(r["tasks"]) // 2]) for r in v)
+            best = ", ".join(f"{max(r['rates']):.0f}" for r in v)
+            print(f"| {k} | {first} | {idle} | {tasks} | {best} |")
+        return 0
     if args.phases:
         load0 = os.getloadavg()
         runs = {k: [] for k in trees}

@@ -209,8 +209,10 @@ def side_by_side(base: str, n: int, quick: bool, rounds: int, path: str) -> dict
                 env = dict(os.environ, GEBEAM_JIT="1", OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1",
                            PYTHONPATH=os.pathsep.join([str(tree / "src"), str(HERE.parent)]))
                 cmd = [sys.executable, "-m", "benchmarks.sweeps", "--cases", str(n), "--json", str(out)]
-                subprocess.run(cmd + (["--quick"] if quick else []), cwd=HERE.parent, env=env, check=True,
-                               capture_output=True, text=True)
+                p = subprocess.run(cmd + (["--quick"] if quick else []), cwd=HERE.parent, env=env,
+                                   capture_output=True, text=True)
+                if p.returncode:
+                    raise RuntimeError(f"{tree}: {p.stderr[-3000:]}")
                 runs[k].append(json.loads(out.read_text()))
     best = {}
     for k, v in runs.items():
