@@ -68,6 +68,16 @@ class StoreError(ValueError):
     """The results store cannot be written or resumed (exists, belongs to another study, ...)."""
 
 
+def _require_modules():
+    """Fail now, naming the extra, if xarray or zarr is missing; without importing them (about 1 s,
+    which a sweep on a cluster spends in the store's thread while the cluster starts)."""
+    from importlib.util import find_spec
+
+    for name in ("xarray", "zarr"):
+        if find_spec(name) is None:
+            raise ModuleNotFoundError(f"gebeam sweep needs {name}: pip install 'gebeam[sweep]'", name=name)
+
+
 def _modules():
     try:
         import xarray as xr
@@ -400,7 +410,7 @@ def sweep(study, store=None, *, workers: int | None = None, scheduler: str | Non
     is called as cases complete.  Raises :class:`StoreError` (nothing written) for a store that
     exists without ``resume``/``overwrite``, or that belongs to another study.
     """
-    _modules()
+    _require_modules()
     if not isinstance(study, Study):
         study = load_study(study, extra_set)
     elif extra_set:
