@@ -328,7 +328,8 @@ def phases(n: int = 300, t_end: float = 15.0) -> dict:
 def phases_table(runs: dict) -> None:
     keys = list(dict.fromkeys(k for k, label, _, _ in PHASES if label))
     labels = {k: label for k, label, _, _ in PHASES if label}
-    labels.update(rest="the rest (the driver's loop)", sweep_ms="**the sweep, per case**")
+    labels.update(rest="the rest (the driver's loop)", sweep_ms="**the sweep, per case**",
+                  loop="the compiled loop (kernels_step.newmark_march)")
     print("\nWall ms per P4 case (150 steps) of gb.sweep(..., workers=0) by phase, perf_counter around each "
           "function (exclusive), the sweep of the rounds that took least\n")
     names = list(runs)
