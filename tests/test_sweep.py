@@ -347,6 +347,17 @@ def test_a_worker_killed_midway_loses_no_case_and_writes_none_twice(study_dir, c
     assert pids[0] not in client.run(os.getpid).values()  # the nanny started a new worker
 
 
+def test_an_unreachable_scheduler_makes_no_store(study_dir):
+    """On an existing cluster the store is made once the first tasks are out: a scheduler that
+    cannot be reached raises (OSError, as Dask says it) and leaves nothing behind."""
+    import dask
+
+    store = study_dir / "study.zarr"
+    with dask.config.set({"distributed.comm.timeouts.connect": "0.5s"}), pytest.raises(OSError):
+        gb.sweep(study_dir / "study.toml", store, scheduler="tcp://127.0.0.1:9")
+    assert not store.exists() and not store.with_name("study.zarr.partial").exists()
+
+
 def test_resume_runs_only_the_pending_cases(study_dir):
     study = study_dir / "study.toml"
     stop = {"at": 4}

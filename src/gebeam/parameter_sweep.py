@@ -497,9 +497,8 @@ def sweep(study, store=None, *, workers: int | None = None, scheduler: str | Non
             where, n_workers = _run_distributed(study, parts, todo, record, counts, workers, address, client,
                                                 batch_size, started=None if own else open_store)
     finally:  # what completed is in the store, also when interrupted
-        if writer is None:  # interrupted before the first tasks went out
-            open_store(background=False)
-        writer.flush()
+        if writer is not None:  # None: stopped before the first task went out (no cluster): no store made
+            writer.flush()
     wall = time.perf_counter() - t0
     return SweepReport(store, study.n_cases, int(todo.size), counts["completed"], counts["failed"],
                        counts["invalid"], wall, n_workers, where, counts["tasks"], writer.written, failures)
