@@ -26,7 +26,37 @@ geometric part (eq. 23), with ``B_I = [[N_I' 1, N_I skew(phi')], [0, N_I' 1]]``.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import carray, njit, types
+from numba.core import cgutils
+from numba.core.errors import TypingError
+from numba.extending import intrinsic
+
+
+def _stack_pointer(dtype):
+    """An intrinsic ``f(n)``: a pointer to ``n`` (a constant) items of ``dtype`` in the stack frame
+    of the compiled function that calls it (an LLVM ``alloca`` in its entry block).  A kernel's
+    small scratch arrays are made with it, ``carray(_stack_f8(9), (3, 3))``: no heap allocation
+    (``np.zeros`` costs about 30 ns a call, several per kernel call, on a 5-element model a tenth of
+    a residual evaluation), no reference counting, and arrays LLVM knows alias nothing else.  Their
+    entries are not initialised; they must not outlive the call (never returned or stored)."""
+
+    @intrinsic(prefer_literal=True)
+    def stack(typingctx, n):
+        if not isinstance(n, types.IntegerLiteral):
+            raise TypingError("the size of a stack array must be a constant")
+        size = n.literal_value
+
+        def codegen(context, builder, sig, args):
+            ty = context.get_value_type(dtype)
+            return cgutils.alloca_once(builder, ty, size=context.get_constant(types.intp, size))
+
+        return types.CPointer(dtype)(n), codegen
+
+    return stack
+
+
+_stack_f8 = _stack_pointer(types.float64)
+_stack_i8 = _stack_pointer(types.int64)
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
@@ -136,6 +166,9 @@ def _skew_into(a, S):
     _skew(a[0], a[1], a[2], S)
 
 
+MAX_NODES = 4  # nodes of the largest elements (order 3); they have 3 stiffness points
+
+
 @njit(cache=True, nogil=True)
 def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K, bw,
                   want_K, sect, Me, vec, cm, Kn, own, first, Kbi, Kib):
@@ -154,6 +187,8 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
     tangent's first writers there, so it needs no zeroing before the sweep (see ``System.begin``)."""
     ne, nen = conn.shape
     nq = N.shape[0]
+    if nen > MAX_NODES or nq > MAX_NODES - 1:
+        raise ValueError("beam_internal: elements of at most 4 nodes and 3 stiffness points")
     cond = Kbi.shape[0] == ne
     energy = 0.0
     ref_u = 0.0
@@ -163,32 +198,42 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
     want_mass = Me.shape[0] == ne
     want_rot = own.shape[0] == ne
     set_first = first.shape[0] == ne
-    fi = np.zeros((nen, 3))
-    fe = np.zeros((nen, 6))
-    dphi = np.zeros(3)
-    Lam = np.zeros((3, 3))
-    eps = np.zeros(6)
-    S = np.zeros(6)
-    nsp = np.zeros(3)
-    msp = np.zeros(3)
-    PC = np.zeros((6, 6))  # Pi C
-    c = np.zeros((6, 6))  # Pi C Pi^T, spatial stiffness (blocks c11 c12 / c21 c22)
-    P = np.zeros((3, 3))  # skew(phi')
-    cP = np.zeros((6, 3))  # [c11; c21] P
-    Pc = np.zeros((3, 6))  # P [c11 c12]
-    PcP = np.zeros((3, 3))  # P c11 P
-    G = np.zeros((3, 3))  # n (x) phi' - (n . phi') 1
-    Sn = np.zeros((3, 3))  # skew(n)
-    Sm = np.zeros((3, 3))  # skew(m)
+    # scratch arrays on the stack (see _stack_pointer), sized for the largest elements
+    fi = carray(_stack_f8(12), (nen, 3))  # 3 MAX_NODES
+    fe = carray(_stack_f8(24), (nen, 6))  # 6 MAX_NODES
+    dphi = carray(_stack_f8(3), 3)
+    Lam = carray(_stack_f8(9), (3, 3))
+    eps = carray(_stack_f8(6), 6)
+    S = carray(_stack_f8(6), 6)
+    nsp = carray(_stack_f8(3), 3)
+    msp = carray(_stack_f8(3), 3)
+    PC = carray(_stack_f8(36), (6, 6))  # Pi C
+    c = carray(_stack_f8(36), (6, 6))  # Pi C Pi^T, spatial stiffness (blocks c11 c12 / c21 c22)
+    P = carray(_stack_f8(9), (3, 3))  # skew(phi')
+    P[0, 0] = P[1, 1] = P[2, 2] = 0.0
+    cP = carray(_stack_f8(18), (6, 3))  # [c11; c21] P
+    Pc = carray(_stack_f8(18), (3, 6))  # P [c11 c12]
+    PcP = carray(_stack_f8(9), (3, 3))  # P c11 P
+    G = carray(_stack_f8(9), (3, 3))  # n (x) phi' - (n . phi') 1
+    Sn = carray(_stack_f8(9), (3, 3))  # skew(n)
+    Sm = carray(_stack_f8(9), (3, 3))  # skew(m)
     # per Gauss point g the four 6x6 matrices the node-pair blocks are combined from (see below),
     # rows 4 g + (uu, ut, tu, tt), each row a 6x6 block by rows; the zero quadrants of ut, tu and
     # tt are never written
-    Mg = np.zeros((4 * nq, 36))
-    Bab = np.zeros(36)  # one node-pair block of the element tangent
+    Mg = carray(_stack_f8(432), (4 * nq, 36))  # 4 (MAX_NODES - 1) 36
+    Mc = carray(_stack_f8(432), (4 * nq, 36))  # Mg's entries of the live components
+    if want_K:
+        for g4 in range(4 * nq):
+            for t in range(36):
+                Mg[g4, t] = 0.0
+    Bab = carray(_stack_f8(36), 36)  # one node-pair block of the element tangent
+    live = carray(_stack_i8(6), 6)
     for e in range(ne):
-        fe[:] = 0.0
+        for a in range(nen):
+            for i in range(6):
+                fe[a, i] = 0.0
         for g in range(nq):
-            dphi[:] = 0.0
+            dphi[0] = dphi[1] = dphi[2] = 0.0
             for a in range(nen):
                 na = conn[e, a]
                 d = dNds[e, g, a]
@@ -282,7 +327,8 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
                     Mg[g4 + 2, 6 * (3 + i) + 3 + j] = -Pc[i, 3 + j]
                     Mg[g4 + 3, 6 * (3 + i) + 3 + j] = G[i, j] - PcP[i, j]
         if want_mass:
-            fi[:] = 0.0
+            for a in range(nen):
+                fi[a, 0] = fi[a, 1] = fi[a, 2] = 0.0
             for a in range(nen):
                 for b in range(nen):
                     m = Me[e, a, b]
@@ -306,79 +352,133 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
                         r[da + i] += fi[a, i]
         if not want_K:
             continue
-        # the element tangent block by block (6x6 by rows), each where it belongs: the band's block
-        # of the two nodes, or the couplings Kbi / Kib of a condensed element; set there by its
-        # first writer, added by the others; rows and columns of fixed DOFs stay out of the matrix
-        any_fixed = False
+        # the node-pair blocks are summed over the element's live components alone: those free at
+        # one of its nodes at least (a plane model's ux, uy, rz: 9 entries of each block's 36).  The
+        # other components' rows and columns are zero in all the element's blocks (they are fixed
+        # at both nodes of each), and stay zero: the blocks the sweep sets are set whole, and the
+        # blocks it adds to were set by their first writer in this sweep (or zeroed before it).
+        k = 0
+        for i in range(6):
+            free = False
+            for a in range(nen):
+                free |= not fixed[dof0[conn[e, a]] + i]
+            if free:
+                live[k] = i
+                k += 1
+        any_fixed = False  # a live component fixed at one of the nodes (a support)
         for a in range(nen):
             da = dof0[conn[e, a]]
-            for i in range(6):
-                any_fixed |= fixed[da + i]
-        for a in range(nen):
-            da = dof0[conn[e, a]]
-            Ia = da // 6
-            a_in = cond and 0 < a < nen - 1
-            for b in range(nen):
-                db = dof0[conn[e, b]]
-                b_in = cond and 0 < b < nen - 1
-                Bab[:] = 0.0
-                for g in range(nq):
-                    w = wJ[e, g]
-                    wNa = w * N[g, a]
-                    wdNa = w * dNds[e, g, a]
-                    Nb = N[g, b]
-                    dNb = dNds[e, g, b]
-                    f_uu = wdNa * dNb
-                    f_ut = wdNa * Nb
-                    f_tu = wNa * dNb
-                    f_tt = wNa * Nb
-                    g4 = 4 * g
-                    for t in range(36):
-                        Bab[t] += (f_uu * Mg[g4, t] + f_ut * Mg[g4 + 1, t] + f_tu * Mg[g4 + 2, t]
-                                   + f_tt * Mg[g4 + 3, t])
-                if want_mass:
-                    m = cm * Me[e, a, b]
-                    Bab[0] += m
-                    Bab[7] += m
-                    Bab[14] += m
-                if want_rot and a == b and own[e, a]:
-                    Kna = Kn[conn[e, a]]
-                    for k in range(3):
-                        for l in range(3):
-                            Bab[6 * (3 + k) + 3 + l] += Kna[k, l]
-                if any_fixed:
-                    for i in range(6):
-                        if fixed[da + i]:
-                            for j in range(6):
-                                Bab[6 * i + j] = 0.0
-                        if fixed[db + i]:
-                            for j in range(6):
-                                Bab[6 * j + i] = 0.0
-                if a_in != b_in:  # end-interior couplings (:func:`_coupling_place`, written out
-                    # here: choosing the array through it cost this sweep 5%)
-                    if b_in:
-                        cb = 6 * (b - 1)
-                        ra = 0 if a == 0 else 6
-                        for i in range(6):
-                            for j in range(6):
-                                Kbi[e, ra + i, cb + j] = Bab[6 * i + j]
-                    else:
-                        ra = 6 * (a - 1)
-                        cb = 0 if b == 0 else 6
-                        for i in range(6):
-                            for j in range(6):
-                                Kib[e, ra + i, cb + j] = Bab[6 * i + j]
-                    continue
-                blk = K[Ia, bw + db // 6 - Ia]
-                if a_in or (set_first and first[e, a, b]):  # Kii (one writer), or a first writer
-                    for i in range(6):
-                        for j in range(6):
-                            blk[i, j] = Bab[6 * i + j]
-                else:
-                    for i in range(6):
-                        for j in range(6):
-                            blk[i, j] += Bab[6 * i + j]
+            for i in range(k):
+                any_fixed |= fixed[da + live[i]]
+        if k == 6:  # Mg as it is; the loops' bounds constants (unrolled)
+            _pair_blocks(e, 6, True, live, Mg, Bab, any_fixed, cond, want_mass, want_rot, set_first, conn, dof0,
+                         fixed, N, dNds, wJ, Me, cm, own, Kn, first, K, bw, Kbi, Kib)
+        else:
+            for g4 in range(4 * nq):
+                for i in range(k):
+                    for j in range(k):
+                        Mc[g4, k * i + j] = Mg[g4, 6 * live[i] + live[j]]
+            if k == 3:  # a plane model's (the loops unrolled)
+                _pair_blocks(e, 3, False, live, Mc, Bab, any_fixed, cond, want_mass, want_rot, set_first, conn,
+                             dof0, fixed, N, dNds, wJ, Me, cm, own, Kn, first, K, bw, Kbi, Kib)
+            else:
+                _pair_blocks(e, k, False, live, Mc, Bab, any_fixed, cond, want_mass, want_rot, set_first, conn,
+                             dof0, fixed, N, dNds, wJ, Me, cm, own, Kn, first, K, bw, Kbi, Kib)
     return energy, ref_u, ref_r, ref_i
+
+
+@njit(cache=True, inline="always", no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _pair_blocks(e, k, full, live, Mg, Bab, any_fixed, cond, want_mass, want_rot, set_first, conn, dof0, fixed, N,
+                 dNds, wJ, Me, cm, own, Kn, first, K, bw, Kbi, Kib):
+    """The node-pair blocks of element e's tangent (:func:`beam_internal`), over its ``k`` live
+    components ``live[:k]`` (``full``: all six, in order), each entry where it belongs: the band's
+    block of the two nodes, or the couplings ``Kbi`` / ``Kib`` of a condensed element; set there by
+    its first writer (then whole, the other components' entries zero), added by the others; rows
+    and columns of fixed DOFs stay out of the matrix.  ``Mg``: the Gauss points' four matrices,
+    entries ``k i + j`` of the live components i, j."""
+    nen = conn.shape[1]
+    nq = N.shape[0]
+    kk = k * k
+    for a in range(nen):
+        da = dof0[conn[e, a]]
+        Ia = da // 6
+        a_in = cond and 0 < a < nen - 1
+        for b in range(nen):
+            db = dof0[conn[e, b]]
+            b_in = cond and 0 < b < nen - 1
+            for t in range(kk):
+                Bab[t] = 0.0
+            for g in range(nq):
+                w = wJ[e, g]
+                wNa = w * N[g, a]
+                wdNa = w * dNds[e, g, a]
+                Nb = N[g, b]
+                dNb = dNds[e, g, b]
+                f_uu = wdNa * dNb
+                f_ut = wdNa * Nb
+                f_tu = wNa * dNb
+                f_tt = wNa * Nb
+                g4 = 4 * g
+                for t in range(kk):
+                    Bab[t] += (f_uu * Mg[g4, t] + f_ut * Mg[g4 + 1, t] + f_tu * Mg[g4 + 2, t]
+                               + f_tt * Mg[g4 + 3, t])
+            if want_mass:
+                m = cm * Me[e, a, b]
+                for i in range(k):
+                    if (i if full else live[i]) < 3:
+                        Bab[(k + 1) * i] += m
+            if want_rot and a == b and own[e, a]:
+                na = conn[e, a]
+                for i in range(k):
+                    li = i if full else live[i]
+                    if li >= 3:
+                        for j in range(k):
+                            lj = j if full else live[j]
+                            if lj >= 3:
+                                Bab[k * i + j] += Kn[na, li - 3, lj - 3]
+            if any_fixed:
+                for i in range(k):
+                    li = i if full else live[i]
+                    if fixed[da + li]:
+                        for j in range(k):
+                            Bab[k * i + j] = 0.0
+                    if fixed[db + li]:
+                        for j in range(k):
+                            Bab[k * j + i] = 0.0
+            if a_in != b_in:  # end-interior couplings (:func:`_coupling_place`, written out here)
+                if b_in:
+                    cb = 6 * (b - 1)
+                    ra = 0 if a == 0 else 6
+                    dst = Kbi[e]
+                else:
+                    ra = 6 * (a - 1)
+                    cb = 0 if b == 0 else 6
+                    dst = Kib[e]
+                if not full:
+                    for i in range(6):
+                        for j in range(6):
+                            dst[ra + i, cb + j] = 0.0
+                for i in range(k):
+                    li = i if full else live[i]
+                    for j in range(k):
+                        dst[ra + li, cb + (j if full else live[j])] = Bab[k * i + j]
+                continue
+            # the band's block K[Ia, cI], indexed whole (a view of it costs more than its 9 entries)
+            cI = bw + db // 6 - Ia
+            if a_in or (set_first and first[e, a, b]):  # Kii (one writer), or a first writer
+                if not full:
+                    for i in range(6):
+                        for j in range(6):
+                            K[Ia, cI, i, j] = 0.0
+                for i in range(k):
+                    li = i if full else live[i]
+                    for j in range(k):
+                        K[Ia, cI, li, j if full else live[j]] = Bab[k * i + j]
+            else:
+                for i in range(k):
+                    li = i if full else live[i]
+                    for j in range(k):
+                        K[Ia, cI, li, j if full else live[j]] += Bab[k * i + j]
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
@@ -417,14 +517,14 @@ def update_gauss(conn, N, dNds, Qg, Kg, dx):
     and curvature."""
     ne, nen = conn.shape
     nq = N.shape[0]
-    th = np.zeros(3)
-    ths = np.zeros(3)
-    v = np.zeros(3)
-    R = np.zeros((3, 3))
+    th = carray(_stack_f8(3), 3)
+    ths = carray(_stack_f8(3), 3)
+    v = carray(_stack_f8(3), 3)
+    R = carray(_stack_f8(9), (3, 3))
     for e in range(ne):
         for g in range(nq):
-            th[:] = 0.0
-            ths[:] = 0.0
+            th[0] = th[1] = th[2] = 0.0
+            ths[0] = ths[1] = ths[2] = 0.0
             for a in range(nen):
                 na = conn[e, a]
                 for k in range(3):
@@ -491,7 +591,7 @@ def rotation_step(q1, q0, th, Th, D):
     """Per node: spatial step rotation ``th = log(q1 q0^-1)``, its material form ``Th = R0^T th`` and
     ``D = R0^T T(th)`` (seed eq. 19), the derivative of Th with respect to a spatial iterative
     rotation of q1."""
-    R0 = np.zeros((3, 3))
+    R0 = carray(_stack_f8(9), (3, 3))
     for i in range(q0.shape[0]):
         a = q1[i]
         b = q0[i]
@@ -591,12 +691,12 @@ def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K, Kn, ad
     kernel on large meshes (docs/performance.md).
     """
     n = q.shape[0]
-    R = np.zeros((3, 3))
-    JW = np.zeros(3)
-    mm = np.zeros(3)
-    msp = np.zeros(3)
-    Mt = np.zeros((3, 3))
-    RM = np.zeros((3, 3))
+    R = carray(_stack_f8(9), (3, 3))
+    JW = carray(_stack_f8(3), 3)
+    mm = carray(_stack_f8(3), 3)
+    msp = carray(_stack_f8(3), 3)
+    Mt = carray(_stack_f8(9), (3, 3))
+    RM = carray(_stack_f8(9), (3, 3))
     ref = 0.0
     for i in range(n):
         _qmat_into(q[i], R)
@@ -668,7 +768,7 @@ def nodal_outputs(q, Q0, W, A, J, x, p, q_abs, omega, alpha):
     material), and returns ``sum W . J W`` (twice the rotational kinetic energy) and the angular
     momentum about the origin ``sum R J W + x x p`` (``p`` the nodal linear momenta, J the nodal
     rotational inertia in reference axes) as (e, hx, hy, hz)."""
-    R = np.zeros((3, 3))
+    R = carray(_stack_f8(9), (3, 3))
     e = 0.0
     hx = 0.0
     hy = 0.0
@@ -701,8 +801,8 @@ def follower_loads(nodes, F, s, q, dof0, fixed, r, K, bw, want_K):
     ``want_K``, their load stiffness ``d(-R F0)/dtheta = +skew(R F0)`` (eq. 24: rows of the forces
     and of the moments, columns rx..rz) added to ``K``.  Returns the sums of squares of the forces
     and of the moments (their scale for the convergence test)."""
-    R = np.zeros((3, 3))
-    f = np.zeros(3)
+    R = carray(_stack_f8(9), (3, 3))
+    f = carray(_stack_f8(3), 3)
     su = 0.0
     sr = 0.0
     for k in range(nodes.shape[0]):

@@ -24,13 +24,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import carray, njit
 
 from .blockband import BACKWARD_ERROR
 from .blockband import solve as band_solve
 from .blockband import solve_compact as band_solve_compact
 from .kernels import (
     _qmat_into,
+    _stack_f8,
     beam_internal,
     condense,
     expand,
@@ -110,8 +111,8 @@ def increment_norm(dx, L):
 def predict_into(q0, v0, a0, W0, A0, h, c, fixed_by_node, dx):
     """Newton's start: ``dx = [h v0 + c a0, R0 (h W0 + c A0)]`` per node (``c = h^2 / 2`` for
     constant accelerations over the step, 0 for constant velocities), zero on fixed DOFs."""
-    R = np.zeros((3, 3))
-    w = np.zeros(3)
+    R = carray(_stack_f8(9), (3, 3))
+    w = carray(_stack_f8(3), 3)
     for i in range(q0.shape[0]):
         for k in range(3):
             dx[i, k] = h * v0[i, k] + c * a0[i, k]
@@ -168,7 +169,7 @@ def _external_forces(load_kind, load_ptr, load_nodes, load_F, amp, j, q, f):
     """Nodal external forces (n, 6) of the loads at step column j of ``amp`` (as
     ``System.external_forces``: dead ``s F``, follower ``s R F0``)."""
     f[:] = 0.0
-    R = np.zeros((3, 3))
+    R = carray(_stack_f8(9), (3, 3))
     for ld in range(load_kind.size):
         s = amp[ld, j]
         if s == 0.0:
@@ -189,7 +190,7 @@ def _external_forces(load_kind, load_ptr, load_nodes, load_F, amp, j, q, f):
 @njit(cache=True, nogil=True)
 def _damping_forces(mu_v, mu_w, p, q, J, W, fd):
     """Damping forces ``mu_v M v`` and moments ``mu_w R J W`` (n, 6) (``p = M v``)."""
-    R = np.zeros((3, 3))
+    R = carray(_stack_f8(9), (3, 3))
     for i in range(fd.shape[0]):
         for k in range(3):
             fd[i, k] = mu_v * p[i, k] if mu_v != 0.0 else 0.0
@@ -229,7 +230,7 @@ def _evaluate(want_K, j, h, beta, gamma, ca, cv, muv, muw, x, q, x0, q0, v0, a0,
         vec[:] = a
     ir = rot_inertia(q, W, A, J, D, ca, cv, muw, dof0, fixed, r, K, bw, want_K, Kn, False)
     de, du, dr, di = beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K, bw, want_K,
-                                   np.zeros((0, 0, 18)), Me, vec, ca + muv * cv, Kn, own, first, Kbi, Kib)
+                                   carray(_stack_f8(1), (0, 0, 18)), Me, vec, ca + muv * cv, Kn, own, first, Kbi, Kib)
     ru = (0.0 + du) + (0.0 + di)
     rr = (0.0 + dr) + ir
     su = sr = 0.0
