@@ -169,6 +169,124 @@ def _skew_into(a, S):
 MAX_NODES = 4  # nodes of the largest elements (order 3); they have 3 stiffness points
 
 
+@njit(cache=True, inline="always", no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _gauss_tangent(e, g, Lam, dphi, nsp, msp, C, PC, c, P, cP, Pc, PcP, G, Sn, Sm, Mg):
+    """Gauss point g's four 6x6 matrices of :func:`beam_internal`'s tangent, rows 4 g + (uu, ut, tu,
+    tt) of ``Mg`` (their zero quadrants left as they are)."""
+    # c = Pi C Pi^T with Pi = diag(Lambda, Lambda)
+    for I in range(6):
+        bi = 3 * (I // 3)
+        i = I % 3
+        for J in range(6):
+            PC[I, J] = (Lam[i, 0] * C[e, bi, J] + Lam[i, 1] * C[e, bi + 1, J]
+                        + Lam[i, 2] * C[e, bi + 2, J])
+    for I in range(6):
+        for J in range(6):
+            bj = 3 * (J // 3)
+            j = J % 3
+            c[I, J] = PC[I, bj] * Lam[j, 0] + PC[I, bj + 1] * Lam[j, 1] + PC[I, bj + 2] * Lam[j, 2]
+    P[0, 1] = -dphi[2]
+    P[0, 2] = dphi[1]
+    P[1, 0] = dphi[2]
+    P[1, 2] = -dphi[0]
+    P[2, 0] = -dphi[1]
+    P[2, 1] = dphi[0]
+    for I in range(6):
+        for j in range(3):
+            cP[I, j] = c[I, 0] * P[0, j] + c[I, 1] * P[1, j] + c[I, 2] * P[2, j]
+    for i in range(3):
+        for J in range(6):
+            Pc[i, J] = P[i, 0] * c[0, J] + P[i, 1] * c[1, J] + P[i, 2] * c[2, J]
+    for i in range(3):
+        for j in range(3):
+            PcP[i, j] = Pc[i, 0] * P[0, j] + Pc[i, 1] * P[1, j] + Pc[i, 2] * P[2, j]
+    nd = nsp[0] * dphi[0] + nsp[1] * dphi[1] + nsp[2] * dphi[2]
+    for i in range(3):
+        for j in range(3):
+            G[i, j] = nsp[i] * dphi[j]
+        G[i, i] -= nd
+    _skew_into(nsp, Sn)
+    _skew_into(msp, Sm)
+    # material part B_a^T c B_b with B_a = [[N_a' 1, N_a P], [0, N_a' 1]] and the geometric
+    # part (eq. 23), gathered by the shape-function products they multiply:
+    # K_ab = w (N_a' N_b Kuu + N_a' N_b Kut + N_a N_b' Ktu + N_a N_b Ktt) with
+    # Kuu = c, Kut = [[0, cP_1 - skew(n)], [0, cP_2 - skew(m)]],
+    # Ktu = [[0, 0], [skew(n) - Pc_1, -Pc_2]], Ktt = [[0, 0], [0, G - P c11 P]]
+    g4 = 4 * g
+    for I in range(6):
+        for J in range(6):
+            Mg[g4, 6 * I + J] = c[I, J]
+    for i in range(3):
+        for j in range(3):
+            Mg[g4 + 1, 6 * i + 3 + j] = cP[i, j] - Sn[i, j]
+            Mg[g4 + 1, 6 * (3 + i) + 3 + j] = cP[3 + i, j] - Sm[i, j]
+            Mg[g4 + 2, 6 * (3 + i) + j] = Sn[i, j] - Pc[i, j]
+            Mg[g4 + 2, 6 * (3 + i) + 3 + j] = -Pc[i, 3 + j]
+            Mg[g4 + 3, 6 * (3 + i) + 3 + j] = G[i, j] - PcP[i, j]
+
+
+@njit(cache=True, inline="always", no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _gauss_tangent_live(e, g, k, live, need, Lam, dphi, nsp, msp, C, PC, c, P, Sn, Sm, Mc):
+    """:func:`_gauss_tangent`'s entries of the live components ``live[:k]`` alone, entry ``k i + j``
+    of each row of ``Mc`` for the components live[i], live[j]; each computed as there (the same
+    products summed in the same order), from the entries of c = Pi C Pi^T with ``need``."""
+    for I in range(6):
+        if need[I]:
+            bi = 3 * (I // 3)
+            i = I % 3
+            for J in range(6):
+                PC[I, J] = (Lam[i, 0] * C[e, bi, J] + Lam[i, 1] * C[e, bi + 1, J]
+                            + Lam[i, 2] * C[e, bi + 2, J])
+    for I in range(6):
+        if need[I]:
+            for J in range(6):
+                if need[J]:
+                    bj = 3 * (J // 3)
+                    j = J % 3
+                    c[I, J] = PC[I, bj] * Lam[j, 0] + PC[I, bj + 1] * Lam[j, 1] + PC[I, bj + 2] * Lam[j, 2]
+    P[0, 1] = -dphi[2]
+    P[0, 2] = dphi[1]
+    P[1, 0] = dphi[2]
+    P[1, 2] = -dphi[0]
+    P[2, 0] = -dphi[1]
+    P[2, 1] = dphi[0]
+    nd = nsp[0] * dphi[0] + nsp[1] * dphi[1] + nsp[2] * dphi[2]
+    _skew_into(nsp, Sn)
+    _skew_into(msp, Sm)
+    g4 = 4 * g
+    for i in range(k):
+        I = live[i]
+        for j in range(k):
+            J = live[j]
+            t = k * i + j
+            Mc[g4, t] = c[I, J]
+            if J >= 3:  # cP_1 - skew(n), cP_2 - skew(m)
+                jj = J - 3
+                cPv = c[I, 0] * P[0, jj] + c[I, 1] * P[1, jj] + c[I, 2] * P[2, jj]
+                Mc[g4 + 1, t] = cPv - Sn[I, jj] if I < 3 else cPv - Sm[I - 3, jj]
+            else:
+                Mc[g4 + 1, t] = 0.0
+            if I >= 3:  # skew(n) - Pc_1, -Pc_2
+                ii = I - 3
+                Pcv = P[ii, 0] * c[0, J] + P[ii, 1] * c[1, J] + P[ii, 2] * c[2, J]
+                Mc[g4 + 2, t] = Sn[ii, J] - Pcv if J < 3 else -Pcv
+            else:
+                Mc[g4 + 2, t] = 0.0
+            if I >= 3 and J >= 3:  # G - P c11 P
+                ii = I - 3
+                jj = J - 3
+                Pc0 = P[ii, 0] * c[0, 0] + P[ii, 1] * c[1, 0] + P[ii, 2] * c[2, 0]
+                Pc1 = P[ii, 0] * c[0, 1] + P[ii, 1] * c[1, 1] + P[ii, 2] * c[2, 1]
+                Pc2 = P[ii, 0] * c[0, 2] + P[ii, 1] * c[1, 2] + P[ii, 2] * c[2, 2]
+                PcPv = Pc0 * P[0, jj] + Pc1 * P[1, jj] + Pc2 * P[2, jj]
+                Gv = nsp[ii] * dphi[jj]
+                if ii == jj:
+                    Gv -= nd
+                Mc[g4 + 3, t] = Gv - PcPv
+            else:
+                Mc[g4 + 3, t] = 0.0
+
+
 @njit(cache=True, nogil=True)
 def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K, bw,
                   want_K, sect, Me, vec, cm, Kn, own, first, Kbi, Kib):
@@ -217,21 +335,40 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
     G = carray(_stack_f8(9), (3, 3))  # n (x) phi' - (n . phi') 1
     Sn = carray(_stack_f8(9), (3, 3))  # skew(n)
     Sm = carray(_stack_f8(9), (3, 3))  # skew(m)
-    # per Gauss point g the four 6x6 matrices the node-pair blocks are combined from (see below),
-    # rows 4 g + (uu, ut, tu, tt), each row a 6x6 block by rows; the zero quadrants of ut, tu and
-    # tt are never written
+    # per Gauss point g the four 6x6 matrices the node-pair blocks are combined from (see
+    # _gauss_tangent), rows 4 g + (uu, ut, tu, tt), each row a 6x6 block by rows; the zero
+    # quadrants of ut, tu and tt are never written.  Mc: their entries of an element's k live
+    # components alone (k x k blocks by rows), where k < 6
     Mg = carray(_stack_f8(432), (4 * nq, 36))  # 4 (MAX_NODES - 1) 36
-    Mc = carray(_stack_f8(432), (4 * nq, 36))  # Mg's entries of the live components
+    Mc = carray(_stack_f8(432), (4 * nq, 36))
     if want_K:
         for g4 in range(4 * nq):
             for t in range(36):
                 Mg[g4, t] = 0.0
     Bab = carray(_stack_f8(36), 36)  # one node-pair block of the element tangent
     live = carray(_stack_i8(6), 6)
+    need = carray(_stack_i8(6), 6)
+    k = 6
     for e in range(ne):
         for a in range(nen):
             for i in range(6):
                 fe[a, i] = 0.0
+        if want_K:
+            # the element's live components: those free at one of its nodes at least (a plane
+            # model's ux, uy, rz).  The other components' rows and columns are zero in all the
+            # element's blocks (they are fixed at both nodes of each): its Gauss points' matrices
+            # and node-pair blocks are formed for the live ones alone, from the entries of
+            # c = Pi C Pi^T they need (``need``: theirs and the translational ones, of which the
+            # rotational parts are made)
+            k = 0
+            for i in range(6):
+                free = False
+                for a in range(nen):
+                    free |= not fixed[dof0[conn[e, a]] + i]
+                need[i] = free or i < 3
+                if free:
+                    live[k] = i
+                    k += 1
         for g in range(nq):
             dphi[0] = dphi[1] = dphi[2] = 0.0
             for a in range(nen):
@@ -276,56 +413,10 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
                 fe[a, 5] += dNa * msp[2] + Na * nx2
             if not want_K:
                 continue
-            # c = Pi C Pi^T with Pi = diag(Lambda, Lambda)
-            for I in range(6):
-                bi = 3 * (I // 3)
-                i = I % 3
-                for J in range(6):
-                    PC[I, J] = (Lam[i, 0] * C[e, bi, J] + Lam[i, 1] * C[e, bi + 1, J]
-                                + Lam[i, 2] * C[e, bi + 2, J])
-            for I in range(6):
-                for J in range(6):
-                    bj = 3 * (J // 3)
-                    j = J % 3
-                    c[I, J] = PC[I, bj] * Lam[j, 0] + PC[I, bj + 1] * Lam[j, 1] + PC[I, bj + 2] * Lam[j, 2]
-            P[0, 1] = -dphi[2]
-            P[0, 2] = dphi[1]
-            P[1, 0] = dphi[2]
-            P[1, 2] = -dphi[0]
-            P[2, 0] = -dphi[1]
-            P[2, 1] = dphi[0]
-            for I in range(6):
-                for j in range(3):
-                    cP[I, j] = c[I, 0] * P[0, j] + c[I, 1] * P[1, j] + c[I, 2] * P[2, j]
-            for i in range(3):
-                for J in range(6):
-                    Pc[i, J] = P[i, 0] * c[0, J] + P[i, 1] * c[1, J] + P[i, 2] * c[2, J]
-            for i in range(3):
-                for j in range(3):
-                    PcP[i, j] = Pc[i, 0] * P[0, j] + Pc[i, 1] * P[1, j] + Pc[i, 2] * P[2, j]
-            nd = nsp[0] * dphi[0] + nsp[1] * dphi[1] + nsp[2] * dphi[2]
-            for i in range(3):
-                for j in range(3):
-                    G[i, j] = nsp[i] * dphi[j]
-                G[i, i] -= nd
-            _skew_into(nsp, Sn)
-            _skew_into(msp, Sm)
-            # material part B_a^T c B_b with B_a = [[N_a' 1, N_a P], [0, N_a' 1]] and the geometric
-            # part (eq. 23), gathered by the shape-function products they multiply:
-            # K_ab = w (N_a' N_b Kuu + N_a' N_b Kut + N_a N_b' Ktu + N_a N_b Ktt) with
-            # Kuu = c, Kut = [[0, cP_1 - skew(n)], [0, cP_2 - skew(m)]],
-            # Ktu = [[0, 0], [skew(n) - Pc_1, -Pc_2]], Ktt = [[0, 0], [0, G - P c11 P]]
-            g4 = 4 * g
-            for I in range(6):
-                for J in range(6):
-                    Mg[g4, 6 * I + J] = c[I, J]
-            for i in range(3):
-                for j in range(3):
-                    Mg[g4 + 1, 6 * i + 3 + j] = cP[i, j] - Sn[i, j]
-                    Mg[g4 + 1, 6 * (3 + i) + 3 + j] = cP[3 + i, j] - Sm[i, j]
-                    Mg[g4 + 2, 6 * (3 + i) + j] = Sn[i, j] - Pc[i, j]
-                    Mg[g4 + 2, 6 * (3 + i) + 3 + j] = -Pc[i, 3 + j]
-                    Mg[g4 + 3, 6 * (3 + i) + 3 + j] = G[i, j] - PcP[i, j]
+            if k == 6:
+                _gauss_tangent(e, g, Lam, dphi, nsp, msp, C, PC, c, P, cP, Pc, PcP, G, Sn, Sm, Mg)
+            else:
+                _gauss_tangent_live(e, g, k, live, need, Lam, dphi, nsp, msp, C, PC, c, P, Sn, Sm, Mc)
         if want_mass:
             for a in range(nen):
                 fi[a, 0] = fi[a, 1] = fi[a, 2] = 0.0
@@ -352,32 +443,18 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
                         r[da + i] += fi[a, i]
         if not want_K:
             continue
-        # the node-pair blocks are summed over the element's live components alone: those free at
-        # one of its nodes at least (a plane model's ux, uy, rz: 9 entries of each block's 36).  The
-        # other components' rows and columns are zero in all the element's blocks (they are fixed
-        # at both nodes of each), and stay zero: the blocks the sweep sets are set whole, and the
-        # blocks it adds to were set by their first writer in this sweep (or zeroed before it).
-        k = 0
-        for i in range(6):
-            free = False
-            for a in range(nen):
-                free |= not fixed[dof0[conn[e, a]] + i]
-            if free:
-                live[k] = i
-                k += 1
+        # the node-pair blocks over the live components (9 entries of each block's 36 in a plane
+        # model); the others' entries stay zero: the blocks the sweep sets are set whole, and the
+        # blocks it adds to were set by their first writer in this sweep (or zeroed before it)
         any_fixed = False  # a live component fixed at one of the nodes (a support)
         for a in range(nen):
             da = dof0[conn[e, a]]
             for i in range(k):
                 any_fixed |= fixed[da + live[i]]
-        if k == 6:  # Mg as it is; the loops' bounds constants (unrolled)
+        if k == 6:  # all six: the loops' bounds constants (unrolled)
             _pair_blocks(e, 6, True, live, Mg, Bab, any_fixed, cond, want_mass, want_rot, set_first, conn, dof0,
                          fixed, N, dNds, wJ, Me, cm, own, Kn, first, K, bw, Kbi, Kib)
         else:
-            for g4 in range(4 * nq):
-                for i in range(k):
-                    for j in range(k):
-                        Mc[g4, k * i + j] = Mg[g4, 6 * live[i] + live[j]]
             if k == 3:  # a plane model's (the loops unrolled)
                 _pair_blocks(e, 3, False, live, Mc, Bab, any_fixed, cond, want_mass, want_rot, set_first, conn,
                              dof0, fixed, N, dNds, wJ, Me, cm, own, Kn, first, K, bw, Kbi, Kib)
