@@ -59,6 +59,27 @@ _stack_f8 = _stack_pointer(types.float64)
 _stack_i8 = _stack_pointer(types.int64)
 
 
+@intrinsic
+def _borrowed(typingctx, arr):
+    """The array ``arr`` without its reference count (its meminfo pointer null), for a compiled
+    function that holds ``arr`` for the whole time it uses the result: each numba function an
+    array is passed to increments and decrements its count, an atomic operation (about 7 ns) --
+    with the dozens of arrays a Newton iteration passes to its kernels, a fifth of a P4
+    evaluation.  The result must not outlive ``arr`` (never returned or stored)."""
+    if not isinstance(arr, types.Array):
+        raise TypingError("_borrowed takes an array")
+
+    def codegen(context, builder, sig, args):
+        src = context.make_array(sig.args[0])(context, builder, value=args[0])
+        out = context.make_array(sig.return_type)(context, builder)
+        for field in ("parent", "nitems", "itemsize", "data", "shape", "strides"):
+            setattr(out, field, getattr(src, field))
+        out.meminfo = cgutils.get_null_value(out.meminfo.type)
+        return out._getvalue()
+
+    return arr(arr), codegen
+
+
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _add(K, bw, fixed, i, j, v):
     """K[i, j] += v for the global DOFs i, j (unless one is fixed)."""
@@ -135,7 +156,15 @@ def scatter_tangent(Ke, e, conn, dof0, fixed, K, bw, cond, Kbi, Kib):
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _qmat_into(q, R):
-    w, x, y, z = q[0], q[1], q[2], q[3]
+    """R = the rotation matrix of the unit quaternion q (w, x, y, z), in place."""
+    _qmat(q[0], q[1], q[2], q[3], R)
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _qmat(w, x, y, z, R):
+    """:func:`_qmat_into` of the quaternion (w, x, y, z) given by its entries: hot loops pass
+    ``q[i, 0], ..., q[i, 3]`` rather than the row ``q[i]``, whose view costs two atomic reference
+    count updates (about as much as the matrix itself)."""
     R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
     R[0, 1] = 2.0 * (x * y - w * z)
     R[0, 2] = 2.0 * (x * z + w * y)
@@ -377,7 +406,7 @@ def beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K
                 dphi[0] += d * x[na, 0]
                 dphi[1] += d * x[na, 1]
                 dphi[2] += d * x[na, 2]
-            _qmat_into(Qg[e, g], Lam)
+            _qmat(Qg[e, g, 0], Qg[e, g, 1], Qg[e, g, 2], Qg[e, g, 3], Lam)
             for i in range(3):  # Gamma = Lambda^T phi' - Lambda0^T X', K - K0
                 eps[i] = Lam[0, i] * dphi[0] + Lam[1, i] * dphi[1] + Lam[2, i] * dphi[2] - Gamma0[e, g, i]
                 eps[3 + i] = Kg[e, g, i] - K0[e, g, i]
@@ -575,16 +604,18 @@ def _qexp_t(t0, t1, t2):
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _qmul_into(aw, ax, ay, az, q):
     """q <- normalise((aw, ax, ay, az) * q)."""
-    bw, bx, by, bz = q[0], q[1], q[2], q[3]
+    q[0], q[1], q[2], q[3] = _qmul(aw, ax, ay, az, q[0], q[1], q[2], q[3])
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _qmul(aw, ax, ay, az, bw, bx, by, bz):
+    """normalise((aw, ax, ay, az) * (bw, bx, by, bz)) as a tuple (see :func:`_qmat`)."""
     w = aw * bw - ax * bx - ay * by - az * bz
     x = aw * bx + ax * bw + ay * bz - az * by
     y = aw * by - ax * bz + ay * bw + az * bx
     z = aw * bz + ax * by - ay * bx + az * bw
     n = 1.0 / np.sqrt(w * w + x * x + y * y + z * z)
-    q[0] = w * n
-    q[1] = x * n
-    q[2] = y * n
-    q[3] = z * n
+    return w * n, x * n, y * n, z * n
 
 
 @njit(cache=True, nogil=True)
@@ -608,7 +639,8 @@ def update_gauss(conn, N, dNds, Qg, Kg, dx):
                     th[k] += N[g, a] * dx[na, 3 + k]
                     ths[k] += dNds[e, g, a] * dx[na, 3 + k]
             w, x, y, z = _qexp_t(th[0], th[1], th[2])
-            _qmul_into(w, x, y, z, Qg[e, g])
+            Qg[e, g, 0], Qg[e, g, 1], Qg[e, g, 2], Qg[e, g, 3] = _qmul(w, x, y, z, Qg[e, g, 0], Qg[e, g, 1],
+                                                                     Qg[e, g, 2], Qg[e, g, 3])
             # K += Lambda^T dexp(th) th',  dexp = 1 + b skew(th) + c skew(th)^2
             a2 = th[0] * th[0] + th[1] * th[1] + th[2] * th[2]
             if a2 < 1e-8:
@@ -628,7 +660,7 @@ def update_gauss(conn, N, dNds, Qg, Kg, dx):
             v[0] = ths[0] + b * c0 + cc * d0
             v[1] = ths[1] + b * c1 + cc * d1
             v[2] = ths[2] + b * c2 + cc * d2
-            _qmat_into(Qg[e, g], R)
+            _qmat(Qg[e, g, 0], Qg[e, g, 1], Qg[e, g, 2], Qg[e, g, 3], R)
             for k in range(3):
                 Kg[e, g, k] += R[0, k] * v[0] + R[1, k] * v[1] + R[2, k] * v[2]
 
@@ -641,7 +673,7 @@ def update_nodes(x, q, dx):
         for k in range(3):
             x[i, k] += dx[i, k]
         w, a, b, c = _qexp_t(dx[i, 3], dx[i, 4], dx[i, 5])
-        _qmul_into(w, a, b, c, q[i])
+        q[i, 0], q[i, 1], q[i, 2], q[i, 3] = _qmul(w, a, b, c, q[i, 0], q[i, 1], q[i, 2], q[i, 3])
 
 
 @njit(cache=True, nogil=True)
@@ -670,12 +702,10 @@ def rotation_step(q1, q0, th, Th, D):
     rotation of q1."""
     R0 = carray(_stack_f8(9), (3, 3))
     for i in range(q0.shape[0]):
-        a = q1[i]
-        b = q0[i]
-        w = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]
-        vx = -a[0] * b[1] + a[1] * b[0] - a[2] * b[3] + a[3] * b[2]
-        vy = -a[0] * b[2] + a[1] * b[3] + a[2] * b[0] - a[3] * b[1]
-        vz = -a[0] * b[3] - a[1] * b[2] + a[2] * b[1] + a[3] * b[0]
+        w = q1[i, 0] * q0[i, 0] + q1[i, 1] * q0[i, 1] + q1[i, 2] * q0[i, 2] + q1[i, 3] * q0[i, 3]
+        vx = -q1[i, 0] * q0[i, 1] + q1[i, 1] * q0[i, 0] - q1[i, 2] * q0[i, 3] + q1[i, 3] * q0[i, 2]
+        vy = -q1[i, 0] * q0[i, 2] + q1[i, 1] * q0[i, 3] + q1[i, 2] * q0[i, 0] - q1[i, 3] * q0[i, 1]
+        vz = -q1[i, 0] * q0[i, 3] - q1[i, 1] * q0[i, 2] + q1[i, 2] * q0[i, 1] + q1[i, 3] * q0[i, 0]
         if w < 0.0:
             w, vx, vy, vz = -w, -vx, -vy, -vz
         sn = np.sqrt(vx * vx + vy * vy + vz * vz)
@@ -703,7 +733,7 @@ def rotation_step(q1, q0, th, Th, D):
         T20 = dd * t0 * t2 + 0.5 * t1
         T12 = dd * t1 * t2 + 0.5 * t0
         T21 = dd * t1 * t2 - 0.5 * t0
-        _qmat_into(b, R0)
+        _qmat(q0[i, 0], q0[i, 1], q0[i, 2], q0[i, 3], R0)
         for k in range(3):
             r0, r1, r2 = R0[0, k], R0[1, k], R0[2, k]  # row k of R0^T
             Th[i, k] = r0 * t0 + r1 * t1 + r2 * t2
@@ -776,13 +806,12 @@ def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K, Kn, ad
     RM = carray(_stack_f8(9), (3, 3))
     ref = 0.0
     for i in range(n):
-        _qmat_into(q[i], R)
-        Ji = J[i]
+        _qmat(q[i, 0], q[i, 1], q[i, 2], q[i, 3], R)
         w0, w1, w2 = W[i, 0], W[i, 1], W[i, 2]
         for k in range(3):
-            JW[k] = Ji[k, 0] * w0 + Ji[k, 1] * w1 + Ji[k, 2] * w2
+            JW[k] = J[i, k, 0] * w0 + J[i, k, 1] * w1 + J[i, k, 2] * w2
         for k in range(3):  # J A + mu J W
-            mm[k] = Ji[k, 0] * A[i, 0] + Ji[k, 1] * A[i, 1] + Ji[k, 2] * A[i, 2] + mu * JW[k]
+            mm[k] = J[i, k, 0] * A[i, 0] + J[i, k, 1] * A[i, 1] + J[i, k, 2] * A[i, 2] + mu * JW[k]
         mm[0] += w1 * JW[2] - w2 * JW[1]  # + W x J W
         mm[1] += w2 * JW[0] - w0 * JW[2]
         mm[2] += w0 * JW[1] - w1 * JW[0]
@@ -797,11 +826,11 @@ def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K, Kn, ad
             # Mt = ca J + cv (skew(W) J - skew(J W)) + mu cv J
             for k in range(3):
                 for l in range(3):
-                    Mt[k, l] = (ca + mu * cv) * Ji[k, l]
+                    Mt[k, l] = (ca + mu * cv) * J[i, k, l]
             for l in range(3):
-                Mt[0, l] += cv * (-w2 * Ji[1, l] + w1 * Ji[2, l])
-                Mt[1, l] += cv * (w2 * Ji[0, l] - w0 * Ji[2, l])
-                Mt[2, l] += cv * (-w1 * Ji[0, l] + w0 * Ji[1, l])
+                Mt[0, l] += cv * (-w2 * J[i, 1, l] + w1 * J[i, 2, l])
+                Mt[1, l] += cv * (w2 * J[i, 0, l] - w0 * J[i, 2, l])
+                Mt[2, l] += cv * (-w1 * J[i, 0, l] + w0 * J[i, 1, l])
             Mt[0, 1] -= cv * -JW[2]
             Mt[0, 2] -= cv * JW[1]
             Mt[1, 0] -= cv * JW[2]
@@ -811,10 +840,9 @@ def rot_inertia(q, W, A, J, D, ca, cv, mu, dof0, fixed, r, K, bw, want_K, Kn, ad
             for k in range(3):
                 for l in range(3):
                     RM[k, l] = R[k, 0] * Mt[0, l] + R[k, 1] * Mt[1, l] + R[k, 2] * Mt[2, l]
-            Di = D[i]
             for k in range(3):
                 for l in range(3):
-                    v = RM[k, 0] * Di[0, l] + RM[k, 1] * Di[1, l] + RM[k, 2] * Di[2, l]
+                    v = RM[k, 0] * D[i, 0, l] + RM[k, 1] * D[i, 1, l] + RM[k, 2] * D[i, 2, l]
                     Mt[k, l] = v
             Mt[0, 1] -= -msp[2]
             Mt[0, 2] -= msp[1]
@@ -853,14 +881,14 @@ def nodal_outputs(q, Q0, W, A, J, x, p, q_abs, omega, alpha):
     for i in range(q.shape[0]):
         for k in range(4):
             q_abs[i, k] = Q0[i, k]
-        _qmul_into(q[i, 0], q[i, 1], q[i, 2], q[i, 3], q_abs[i])  # q * Q0
-        _qmat_into(q[i], R)
+        q_abs[i, 0], q_abs[i, 1], q_abs[i, 2], q_abs[i, 3] = _qmul(q[i, 0], q[i, 1], q[i, 2], q[i, 3], q_abs[i, 0],
+                                                               q_abs[i, 1], q_abs[i, 2], q_abs[i, 3])  # q * Q0
+        _qmat(q[i, 0], q[i, 1], q[i, 2], q[i, 3], R)
         w0, w1, w2 = W[i, 0], W[i, 1], W[i, 2]
         a0, a1, a2 = A[i, 0], A[i, 1], A[i, 2]
-        Ji = J[i]
-        j0 = Ji[0, 0] * w0 + Ji[0, 1] * w1 + Ji[0, 2] * w2
-        j1 = Ji[1, 0] * w0 + Ji[1, 1] * w1 + Ji[1, 2] * w2
-        j2 = Ji[2, 0] * w0 + Ji[2, 1] * w1 + Ji[2, 2] * w2
+        j0 = J[i, 0, 0] * w0 + J[i, 0, 1] * w1 + J[i, 0, 2] * w2
+        j1 = J[i, 1, 0] * w0 + J[i, 1, 1] * w1 + J[i, 1, 2] * w2
+        j2 = J[i, 2, 0] * w0 + J[i, 2, 1] * w1 + J[i, 2, 2] * w2
         e += w0 * j0 + w1 * j1 + w2 * j2
         for k in range(3):
             omega[i, k] = R[k, 0] * w0 + R[k, 1] * w1 + R[k, 2] * w2
@@ -883,7 +911,8 @@ def follower_loads(nodes, F, s, q, dof0, fixed, r, K, bw, want_K):
     su = 0.0
     sr = 0.0
     for k in range(nodes.shape[0]):
-        _qmat_into(q[nodes[k]], R)
+        nd = nodes[k]
+        _qmat(q[nd, 0], q[nd, 1], q[nd, 2], q[nd, 3], R)
         d = dof0[nodes[k]]
         for h in range(2):  # the force, then the moment
             for i in range(3):

@@ -30,7 +30,8 @@ from .blockband import BACKWARD_ERROR
 from .blockband import solve as band_solve
 from .blockband import solve_compact as band_solve_compact
 from .kernels import (
-    _qmat_into,
+    _borrowed,
+    _qmat,
     _stack_f8,
     beam_internal,
     condense,
@@ -117,7 +118,7 @@ def predict_into(q0, v0, a0, W0, A0, h, c, fixed_by_node, dx):
         for k in range(3):
             dx[i, k] = h * v0[i, k] + c * a0[i, k]
             w[k] = h * W0[i, k] + c * A0[i, k]
-        _qmat_into(q0[i], R)
+        _qmat(q0[i, 0], q0[i, 1], q0[i, 2], q0[i, 3], R)
         for k in range(3):
             dx[i, 3 + k] = R[k, 0] * w[0] + R[k, 1] * w[1] + R[k, 2] * w[2]
         for k in range(6):
@@ -177,7 +178,7 @@ def _external_forces(load_kind, load_ptr, load_nodes, load_F, amp, j, q, f):
         for kk in range(load_ptr[ld], load_ptr[ld + 1]):
             nd = load_nodes[kk]
             if load_kind[ld] == 1:
-                _qmat_into(q[nd], R)
+                _qmat(q[nd, 0], q[nd, 1], q[nd, 2], q[nd, 3], R)
                 for h in range(2):
                     for i in range(3):
                         f[nd, 3 * h + i] += s * (R[i, 0] * load_F[kk, 3 * h] + R[i, 1] * load_F[kk, 3 * h + 1]
@@ -195,7 +196,7 @@ def _damping_forces(mu_v, mu_w, p, q, J, W, fd):
         for k in range(3):
             fd[i, k] = mu_v * p[i, k] if mu_v != 0.0 else 0.0
         if mu_w != 0.0:
-            _qmat_into(q[i], R)
+            _qmat(q[i, 0], q[i, 1], q[i, 2], q[i, 3], R)
             j0 = J[i, 0, 0] * W[i, 0] + J[i, 0, 1] * W[i, 1] + J[i, 0, 2] * W[i, 2]
             j1 = J[i, 1, 0] * W[i, 0] + J[i, 1, 1] * W[i, 1] + J[i, 1, 2] * W[i, 2]
             j2 = J[i, 2, 0] * W[i, 0] + J[i, 2, 1] * W[i, 1] + J[i, 2, 2] * W[i, 2]
@@ -289,12 +290,6 @@ def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
     LU with ``Wband``, ``piv``)."""
     n = x0.shape[0]
     ndof = r.size
-    max_iter, slow, bw, nb = ip[0], ip[1], ip[2], ip[3]
-    cond = ip[4] != 0
-    want_sections = ip[5] != 0
-    beta, gamma, rtol, xtol, L = fp[0], fp[1], fp[2], fp[3], fp[4]
-    max_rot, energy_jump = fp[14], fp[15]
-    alpha = ip[9] != 0  # generalised-alpha (fp[18:22]: alpha_m, alpha_f, gamma, beta), else Newmark
     a1 = np.empty_like(a0)
     A1 = np.empty_like(A0)
     x = np.empty_like(x0)
@@ -316,6 +311,59 @@ def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
     empty_me = np.zeros((0, 0, 0))
     zero3 = np.zeros((1, 3))
     no_own = np.zeros((0, 0), dtype=np.bool_)
+    return _march(ip, fp, times, amp, mu_v, mu_w, store_slot, x0, q0, v0, a0, W0, A0, Qg0, Kg0, a0_alg, A0_alg, conn,
+                  K0, Gamma0, N, dNds, wJ, C, Me, J, Q0, own, first, Kbi, Kib, z, elements, dof0, perm, fixed,
+                  fixed_by_node, fixed_diagonal, r, K, Wband, piv, band_x, Kn, free, Ac, Wc, pivc, yc, m_indptr,
+                  m_indices, m_data, load_kind, load_ptr, load_nodes, load_F, load_idx, load_Ffree, load_F2, f0, fd0,
+                  out_t, out_x, out_q, out_v, out_a, out_omega, out_alpha, out_ke, out_se, out_we, out_wd, out_lm,
+                  out_am, out_strain, out_stress, out_stress_spatial, sect, out_iterations, out_residual, a1, A1, x,
+                  q, v, a, W, A, Qg, Kg, th, D, vec, dx, dxs, f1, fd1, p, empty_me, zero3, no_own)
+
+
+@njit(cache=True, nogil=True)
+def _march(ip, fp, times, amp, mu_v, mu_w, store_slot, x0, q0, v0, a0, W0, A0, Qg0, Kg0, a0_alg, A0_alg, conn, K0,
+           Gamma0, N, dNds, wJ, C, Me, J, Q0, own, first, Kbi, Kib, z, elements, dof0, perm, fixed, fixed_by_node,
+           fixed_diagonal, r, K, Wband, piv, band_x, Kn, free, Ac, Wc, pivc, yc, m_indptr, m_indices, m_data,
+           load_kind, load_ptr, load_nodes, load_F, load_idx, load_Ffree, load_F2, f0, fd0, out_t, out_x, out_q,
+           out_v, out_a, out_omega, out_alpha, out_ke, out_se, out_we, out_wd, out_lm, out_am, out_strain, out_stress,
+           out_stress_spatial, sect, out_iterations, out_residual, a1, A1, x, q, v, a, W, A, Qg, Kg, th, D, vec, dx,
+           dxs, f1, fd1, p, empty_me, zero3, no_own):
+    """:func:`newmark_march`'s loop, with its work arrays given.  It runs on borrowed arrays
+    (:func:`gebeam.kernels._borrowed`): every array it passes to a kernel, dozens per Newton
+    iteration, would otherwise cost two atomic reference count updates per call; they are
+    newmark_march's and its caller's, alive until it returns."""
+    ip, fp, times, amp, mu_v = _borrowed(ip), _borrowed(fp), _borrowed(times), _borrowed(amp), _borrowed(mu_v)
+    mu_w, store_slot, x0, q0, v0 = _borrowed(mu_w), _borrowed(store_slot), _borrowed(x0), _borrowed(q0), _borrowed(v0)
+    a0, W0, A0, Qg0, Kg0 = _borrowed(a0), _borrowed(W0), _borrowed(A0), _borrowed(Qg0), _borrowed(Kg0)
+    a0_alg, A0_alg, conn, K0 = _borrowed(a0_alg), _borrowed(A0_alg), _borrowed(conn), _borrowed(K0)
+    Gamma0, N, dNds, wJ, C = _borrowed(Gamma0), _borrowed(N), _borrowed(dNds), _borrowed(wJ), _borrowed(C)
+    Me, J, Q0, own, first = _borrowed(Me), _borrowed(J), _borrowed(Q0), _borrowed(own), _borrowed(first)
+    Kbi, Kib, z, elements, dof0 = _borrowed(Kbi), _borrowed(Kib), _borrowed(z), _borrowed(elements), _borrowed(dof0)
+    perm, fixed, fixed_by_node = _borrowed(perm), _borrowed(fixed), _borrowed(fixed_by_node)
+    fixed_diagonal, r, K, Wband = _borrowed(fixed_diagonal), _borrowed(r), _borrowed(K), _borrowed(Wband)
+    piv, band_x, Kn, free, Ac = _borrowed(piv), _borrowed(band_x), _borrowed(Kn), _borrowed(free), _borrowed(Ac)
+    Wc, pivc, yc, m_indptr = _borrowed(Wc), _borrowed(pivc), _borrowed(yc), _borrowed(m_indptr)
+    m_indices, m_data, load_kind = _borrowed(m_indices), _borrowed(m_data), _borrowed(load_kind)
+    load_ptr, load_nodes, load_F = _borrowed(load_ptr), _borrowed(load_nodes), _borrowed(load_F)
+    load_idx, load_Ffree, load_F2, f0 = _borrowed(load_idx), _borrowed(load_Ffree), _borrowed(load_F2), _borrowed(f0)
+    fd0, out_t, out_x, out_q = _borrowed(fd0), _borrowed(out_t), _borrowed(out_x), _borrowed(out_q)
+    out_v, out_a, out_omega = _borrowed(out_v), _borrowed(out_a), _borrowed(out_omega)
+    out_alpha, out_ke, out_se, out_we = _borrowed(out_alpha), _borrowed(out_ke), _borrowed(out_se), _borrowed(out_we)
+    out_wd, out_lm, out_am = _borrowed(out_wd), _borrowed(out_lm), _borrowed(out_am)
+    out_strain, out_stress = _borrowed(out_strain), _borrowed(out_stress)
+    out_stress_spatial, sect = _borrowed(out_stress_spatial), _borrowed(sect)
+    out_iterations, out_residual, a1 = _borrowed(out_iterations), _borrowed(out_residual), _borrowed(a1)
+    A1, x, q, v, a, W = _borrowed(A1), _borrowed(x), _borrowed(q), _borrowed(v), _borrowed(a), _borrowed(W)
+    A, Qg, Kg, th, D, vec = _borrowed(A), _borrowed(Qg), _borrowed(Kg), _borrowed(th), _borrowed(D), _borrowed(vec)
+    dx, dxs, f1, fd1, p = _borrowed(dx), _borrowed(dxs), _borrowed(f1), _borrowed(fd1), _borrowed(p)
+    empty_me, zero3, no_own = _borrowed(empty_me), _borrowed(zero3), _borrowed(no_own)
+    n = x0.shape[0]
+    max_iter, slow, bw, nb = ip[0], ip[1], ip[2], ip[3]
+    cond = ip[4] != 0
+    want_sections = ip[5] != 0
+    beta, gamma, rtol, xtol, L = fp[0], fp[1], fp[2], fp[3], fp[4]
+    max_rot, energy_jump = fp[14], fp[15]
+    alpha = ip[9] != 0  # generalised-alpha (fp[18:22]: alpha_m, alpha_f, gamma, beta), else Newmark
     for j in range(times.size):
         t1 = times[j]
         h = t1 - fp[7]
