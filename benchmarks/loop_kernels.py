@@ -4,7 +4,9 @@
 
 Runs the P4 flying beam (the built-in example, 150 steps of h = 0.1, no section outputs, as a sweep
 runs it) to t = 5, then times, at the state reached, each kernel that a step of the compiled loop
-(gebeam.kernels_step.newmark_march) calls, in a numba loop (best of 40 runs of 300 calls): one
+(gebeam.kernels_step.newmark_march) calls, in a numba loop (best of 40 runs of 300 calls; the
+evaluation and the element sweep with borrowed arrays, as the loop passes them:
+``kernels._borrowed``): one
 evaluation with the tangent and one without (``kernels_step._evaluate``), the element sweep
 ``kernels.beam_internal`` in it, the Newmark kinematics, the nodal rotational inertia, the band
 solve over the free DOFs (``blockband.solve_compact``) and the 6x6 one (``blockband.solve``) on
@@ -27,6 +29,7 @@ import gebeam as gb
 import gebeam.fast_march as fm
 from gebeam import blockband, kernels, kernels_step
 from gebeam.examples import EXAMPLES, load_case
+from gebeam.kernels import _borrowed as _b
 
 REPS, CALLS = 40, 300
 
@@ -55,6 +58,16 @@ def _time_evaluate(calls, want_K, a):
     (h, beta, gamma, ca, cv, x, q, x0, q0, v0, a0, W0, A0, v, acc, W, A, th, D, vec, a0_alg, A0_alg, a1, A1, Qg, Kg,
      conn, K0, Gamma0, N, dNds, wJ, C, Me, J, own, first, Kbi, Kib, dof0, fixed, fixed_diagonal, r, K, bw, Kn, amp,
      load_kind, load_ptr, load_nodes, load_F, load_idx, load_Ffree, load_F2, fp) = a
+    # borrowed, as the loop passes them (kernels._borrowed: no reference counts)
+    x, q, x0, q0, v0, a0, W0, A0, v, acc, W, A = (_b(x), _b(q), _b(x0), _b(q0), _b(v0), _b(a0), _b(W0), _b(A0), _b(v),
+                                                  _b(acc), _b(W), _b(A))
+    th, D, vec, a0_alg, A0_alg, a1, A1 = _b(th), _b(D), _b(vec), _b(a0_alg), _b(A0_alg), _b(a1), _b(A1)
+    Qg, Kg, conn, K0, Gamma0, N, dNds = _b(Qg), _b(Kg), _b(conn), _b(K0), _b(Gamma0), _b(N), _b(dNds)
+    wJ, C, Me, J = _b(wJ), _b(C), _b(Me), _b(J)
+    own, first, Kbi, Kib, dof0, fixed = _b(own), _b(first), _b(Kbi), _b(Kib), _b(dof0), _b(fixed)
+    fixed_diagonal, r, K, Kn, amp = _b(fixed_diagonal), _b(r), _b(K), _b(Kn), _b(amp)
+    load_kind, load_ptr, load_nodes, load_F = _b(load_kind), _b(load_ptr), _b(load_nodes), _b(load_F)
+    load_idx, load_Ffree, load_F2, fp = _b(load_idx), _b(load_Ffree), _b(load_F2), _b(fp)
     s = 0.0
     for _ in range(calls):
         rel, _, _ = kernels_step._evaluate(want_K, 0, h, beta, gamma, ca, cv, 0.0, 0.0, x, q, x0, q0, v0, a0, W0, A0,
@@ -80,6 +93,10 @@ def _best(f, *args):
 def _time_sweep(calls, want_K, x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K, bw, Me, vec, cm, Kn,
                 own, first, Kbi, Kib):
     sect = np.zeros((0, 0, 18))
+    x, conn, Qg, Kg, K0, Gamma0, N, dNds = _b(x), _b(conn), _b(Qg), _b(Kg), _b(K0), _b(Gamma0), _b(N), _b(dNds)
+    wJ, C, dof0, fixed, r, K, Me, vec = _b(wJ), _b(C), _b(dof0), _b(fixed), _b(r), _b(K), _b(Me), _b(vec)
+    Kn, own, first = _b(Kn), _b(own), _b(first)
+    Kbi, Kib, sect = _b(Kbi), _b(Kib), _b(sect)
     s = 0.0
     for _ in range(calls):
         s += kernels.beam_internal(x, conn, Qg, Kg, K0, Gamma0, N, dNds, wJ, C, dof0, fixed, r, K, bw, want_K, sect,
