@@ -182,16 +182,30 @@ def _standard_pairs(chol, B, n: int, tol: float = TOL, seed: int = 0, ncv: int |
 
     k = min(int(n), ndof - 2)
     ncv = ncv or min(ndof - 1, max(2 * k + 1, 20))
-    # the vibration problem's Lanczos (gebeam.eigen._lanczos) with B = I: C's start vector C r is in
-    # its range; the test waits for ARPACK's first Krylov space of ncv vectors, as there
-    out = _lanczos(op, None, ndof, k, np.random.default_rng(seed).uniform(0.5, 1.5, ndof), tol=tol, least=ncv)
+    # the vibration problem's Lanczos (gebeam.eigen._lanczos) with B = I: its first vector C r (r
+    # random) in C's range; the test waits for ARPACK's first Krylov space of ncv vectors, as there
+    first = op(np.random.default_rng(seed).uniform(0.5, 1.5, ndof))
+    # every Krylov vector lies in C's range, and that is zero on the rows of the DOFs that the
+    # buckling load does not couple to its modes (F keeps K_0's decoupling exactly: a straight
+    # column's axial and torsional DOFs, 42% of its rows): the basis holds the rows of C r's
+    # nonzero entries alone (its Gram-Schmidt and vector work in proportion), and every product is
+    # checked to vanish outside them (else the Lanczos runs again on all rows)
+    support = np.flatnonzero(first)
+    out = None
+    if support.size < 0.9 * ndof:
+        out = _lanczos_on_rows(op, support, ndof, k, first, tol, ncv)
+    if out is None:
+        support = None
+        out = _lanczos(op, None, ndof, k, None, tol=tol, least=ncv, first=first)
     if out is None:
         raise RuntimeError("the standard form's Lanczos did not converge within its basis")
-    theta, rows, solves = out  # y as orthonormal rows
+    theta, rows, solves = out  # y as orthonormal rows (on the support alone, where it is used)
     if info is not None:
         info["solves"] = solves
-    # directions in C's null space (fixed DOFs; where fewer than n eigenvalues are not zero)
-    # come out at round-off: they are no buckling modes (as eigen_pairs drops mu = 0)
+    if support is not None:
+        full = np.zeros((rows.shape[0], ndof))
+        full[:, support] = rows
+        rows = full
     keep = np.abs(theta) > 1e-12 * np.abs(theta).max(initial=0.0)
     if not np.all(keep):
         theta, rows = theta[keep], rows[keep]
@@ -212,6 +226,34 @@ def _standard_pairs(chol, B, n: int, tol: float = TOL, seed: int = 0, ncv: int |
     if info is not None:
         info["method"] = "Lanczos (standard form)"
     return lam, vec
+
+
+class _OutsideRows(Exception):
+    """A product of the standard form's operator was not zero outside the basis' rows."""
+
+
+def _lanczos_on_rows(op, rows, ndof, k, first, tol, least):
+    """:func:`gebeam.eigen._lanczos` of ``op`` (B = I) with its basis on ``rows`` alone (the
+    nonzero rows of the first vector ``first``, in op's range): each product scatters its vector
+    to all rows, applies op and gathers ``rows`` back; None where a product is not zero outside
+    ``rows`` (the caller runs it on all rows) or the Lanczos did not converge."""
+    from .eigen import _lanczos
+
+    nnz = rows.size
+
+    def op_rows(xs):
+        x = np.zeros(ndof)
+        x[rows] = xs
+        y = op(x)
+        ys = y[rows]
+        if np.count_nonzero(y) != np.count_nonzero(ys):
+            raise _OutsideRows
+        return ys
+
+    try:
+        return _lanczos(op_rows, None, nnz, k, None, tol=tol, least=least, first=first[rows])
+    except _OutsideRows:
+        return None
 
 
 def _follower_or_moment(system: System, t: float) -> bool:

@@ -480,7 +480,7 @@ def _block_shift_invert(solve, Bc, ndof, n, inner, tol=TOL, seed=0, block=None, 
         V[:, p:q], NV[:, p:q] = Qn, NQn
 
 
-def _lanczos(solve, Bc, ndof, n, start, tol=TOL, basis=None, least=0, seed=0):
+def _lanczos(solve, Bc, ndof, n, start, tol=TOL, basis=None, least=0, seed=0, first=None):
     """The ``n`` largest-magnitude eigenpairs ``(theta, X^T)`` of ``OP = (A - sigma B)^-1 B`` for
     a symmetric A and a positive semi-definite B (a mass), by shift-invert Lanczos in the B inner
     product (Ericsson & Ruhe 1980) with full reorthogonalisation and no restart, in the system's
@@ -494,7 +494,8 @@ def _lanczos(solve, Bc, ndof, n, start, tol=TOL, basis=None, least=0, seed=0):
     CSR, or None for B = I: then ``solve`` applies any symmetric operator OP (the standard form of
     buckling, :func:`gebeam.buckling._standard_pairs`) and the inner product is the Euclidean one;
     ``start``: ``B r`` of a random r (the first vector is ``OP r``: in OP's range, as ARPACK's
-    ``dgetv0`` makes it).  Step j, with ``v_j`` and ``B v_j`` kept (``V^T B V = I``):
+    ``dgetv0`` makes it); ``first``: ``OP r`` itself where the caller has it (``start`` is then
+    not used; it is counted as a solve).  Step j, with ``v_j`` and ``B v_j`` kept (``V^T B V = I``):
 
     1. ``w = OP v_j`` (one solve of ``B v_j``), ``alpha_j = (B v_j)^T w``;
     2. ``w -= alpha_j v_j + beta_j v_j-1`` (the three-term recurrence), then one pass of classical
@@ -544,7 +545,7 @@ def _lanczos(solve, Bc, ndof, n, start, tol=TOL, basis=None, least=0, seed=0):
     beta = np.zeros(m + 1)
     eps23 = np.finfo(float).eps ** (2.0 / 3.0)
     solves = 0  # beyond one a step: the fresh directions' solves
-    w = solve(np.array(start, dtype=float))
+    w = solve(np.array(start, dtype=float)) if first is None else np.array(first, dtype=float)
     Bw = w if Bc is None else Bc @ w
     b = np.sqrt(max(float(w @ Bw), 0.0))
     if not b > 0.0:
