@@ -11,7 +11,7 @@ import pytest
 import gebeam as gb
 from gebeam import buckling
 from gebeam.eigen import eigen_pairs
-from gebeam.linalg import Factorization
+from gebeam.linalg import CholeskyFactor, Factorization, SystemMatrix
 from gebeam.system import System
 
 
@@ -45,8 +45,17 @@ def test_cholesky_factor_of_a_positive_definite_matrix(model):
     st = system.initial_state()
     A = system.stiffness(st) + 3.0 * system.mass(st)
     lu = A.factor()
-    ch = lu.cholesky()
-    assert ch is not None and lu.n_negative == 0
+    assert lu.cholesky() is not None and lu.n_negative == 0
+    n = system.ndof
+    for ch in (lu.cholesky(), CholeskyFactor.factor(A)):  # from the LU, and straight
+        _check_cholesky_factor(system, A, lu, ch)
+    blocks = A.blocks.copy()
+    straight = CholeskyFactor.factor(A).forward(np.eye(n))
+    assert np.array_equal(CholeskyFactor.factor(SystemMatrix(system, blocks, A.couplings), overwrite=True).forward(
+        np.eye(n)), straight)  # the matrix's band taken over: the same factor bit for bit
+
+
+def _check_cholesky_factor(system, A, lu, ch):
     n = system.ndof
     Finv = ch.forward(np.eye(n))  # F^-1 applied to the identity's columns
     FinvT = ch.back(np.eye(n))
@@ -58,6 +67,8 @@ def test_cholesky_factor_of_a_positive_definite_matrix(model):
     x = ch.back(ch.forward(b.copy()))
     ref = lu.solve_ordered(b.copy(), check=False)
     assert np.abs(x - ref).max() <= 1e-10 * np.abs(ref).max()
+    xs = ch.solve(b)  # node order, as Factorization.solve
+    assert np.abs(xs - lu.solve(b)).max() <= 1e-10 * np.abs(ref).max()
     # the one-column kernels (registers, quadratic elements) against the many-column ones
     one = ch.forward(np.ascontiguousarray(b[:, :1]))
     assert np.allclose(one[:, 0], ch.forward(b.copy())[:, 0], rtol=0, atol=1e-14 * np.abs(one).max())
@@ -72,7 +83,7 @@ def test_no_cholesky_factor_of_an_indefinite_or_non_symmetric_matrix():
     st = system.initial_state()
     K, M = system.stiffness(st), system.mass(st)
     lu = (K - 1e3 * M).factor()
-    assert lu.n_negative > 0 and lu.cholesky() is None
+    assert lu.n_negative > 0 and lu.cholesky() is None and CholeskyFactor.factor(K - 1e3 * M) is None
     system = System(_column(ne=10, follower=True).discretize(), condense=True)
     st = system.initial_state()
     system.update(st, np.full((system.n_nodes, 6), 1e-3))
@@ -105,20 +116,59 @@ def test_symmetrize_is_the_symmetric_part_in_place():
     assert K.asymmetry() == 0.0
 
 
+def _pencil(model, eps):
+    """K_0 and B = -K_1 (eq. 2 of gebeam.buckling, straight column: eq. 3 is eq. 2) of ``model``
+    about its reference state, with the derivative step ``eps`` of a run (``info``), B's
+    symmetric part, as the buckling path forms them."""
+    system = System(model.discretize())
+    base = system.initial_state()
+    q = system.load_vector(base, 0.0)
+    K0 = system.stiffness(base, 0.0, 0.0)
+    u = K0.factor().solve(q.reshape(-1)).reshape(q.shape)
+    plus, minus = base.copy(), base.copy()
+    system.update(plus, eps * u)
+    system.update(minus, -eps * u)
+    B = system.stiffness(minus, 0.0, -eps).combined(system.stiffness(plus, 0.0, eps), 1.0, -1.0)
+    B *= 0.5 / eps
+    return system, K0, B.symmetrize(), u
+
+
+def _refined_factors(K0, B, n):
+    """The n lowest critical factors of ``K_0 phi = mu B phi`` from the dense ``K_0^-1 B``, its
+    columns solved by the block LU and refined with residuals in long double (80-bit, eps 1e-19)
+    until they are exact to double precision: a reference free of the solves' round-off."""
+    A, Bd = K0.ordered_csr().toarray(), B.ordered_csr().toarray()
+    lu = K0.factor()
+    X = lu.solve_ordered(Bd.copy(), check=False)
+    for _ in range(4):
+        R = (Bd.astype(np.longdouble) - A.astype(np.longdouble) @ X.astype(np.longdouble)).astype(float)
+        X += lu.solve_ordered(np.ascontiguousarray(R), check=False)
+    theta = np.linalg.eigvals(X)
+    theta = theta[np.argsort(-np.abs(theta))][:n]
+    return np.sort(1.0 / theta.real)
+
+
 @pytest.mark.parametrize("order", [1, 2, 3])
 def test_standard_form_equals_arnoldi(monkeypatch, order):
-    """The default path (Lanczos on the standard form) against shift-invert Arnoldi on the block LU
-    (``STANDARD_FORM = False``, the path before it), on a column of moderate stiffness (EA / EI
-    = 1e4): both converge their Ritz residuals to TOL = 1e-10; a symmetric eigenvalue's error is
-    the residual's square over the gap and Arnoldi's the residual times its condition, both far
-    below the solves' round-off here, measured 3e-13 on the factors; 1e-11 leaves room.  The
-    vectors' error is the residual over the gap (1e-10 / 0.1 at the sixth); 1e-8 on the modes."""
+    """The default path (Lanczos on the standard form, K_0's Cholesky factor made straight) against
+    shift-invert Arnoldi on the block LU (``STANDARD_FORM = False``, the path before it) and both
+    against a reference free of the solves' round-off (:func:`_refined_factors`), on a column of
+    moderate stiffness (EA / EI = 1e4).  Both eigensolvers converge their Ritz residuals to TOL =
+    1e-10, whose error on a symmetric eigenvalue (the residual's square over the gap) is far below
+    what is left: the round-off of the solves with K_0, whose bending directions are 1e5 below
+    its axial ones here (EA / h^2 against EI), amplified by that condition -- measured against
+    the reference, the standard form 0.7e-10 (quadratic) to 2.3e-10 (cubic) and Arnoldi 1.1e-10
+    to 1.6e-10; 5e-10 each leaves room.  The vectors' error is the residual over the gap (1e-10 /
+    0.1 at the sixth); 1e-8 on the modes."""
     model = _column(ne=30, order=order)
     res = gb.solve_buckling(model, n_modes=6)
     monkeypatch.setattr(buckling, "STANDARD_FORM", False)
     ref = gb.solve_buckling(model, n_modes=6)
     assert "standard form" in res.info["eigensolver"] and ref.info["eigensolver"] == "ARPACK"
-    np.testing.assert_allclose(res.buckling_factors, ref.buckling_factors, rtol=1e-11)
+    _, K0, B, _ = _pencil(model, res.info["derivative_step"])
+    exact = _refined_factors(K0, B, 6)
+    np.testing.assert_allclose(np.sort(res.buckling_factors), exact, rtol=5e-10)
+    np.testing.assert_allclose(np.sort(ref.buckling_factors), exact, rtol=5e-10)
     for a, b in zip(res.buckling_modes, ref.buckling_modes):  # both scaled to unit largest entry
         assert min(np.abs(a - b).max(), np.abs(a + b).max()) <= 1e-8
     # Euler's cantilever, (2k - 1)^2 pi^2 EI / (4 L^2), EI = 1 and 2: the two lowest within the
@@ -129,9 +179,15 @@ def test_standard_form_equals_arnoldi(monkeypatch, order):
 def test_standard_form_on_a_stiff_column_is_arnoldi_with_the_same_solve():
     """On the benchmark's stiff column (EA / EI = 1e7) the two paths differ by the round-off of
     their solves on an ill-conditioned K_0 (the Cholesky halves against the LU's substitutions):
-    Arnoldi run with its solves through the Cholesky factor, ``(F F^T)^-1 B``, gives the standard
-    form's factors to 1e-12 (measured 1e-13), and Arnoldi with the LU's solve 2e-10 from both;
-    the difference is the solve's, not the eigensolver's."""
+    Arnoldi run with its solves through the same Cholesky factor (made straight,
+    CholeskyFactor.factor, as the path makes it), ``(F F^T)^-1 B``, gives the standard form's
+    factors to 1e-12 (measured 1e-13); the difference is the solve's, not the eigensolver's.
+    Against a reference free of the solves' round-off (:func:`_refined_factors`; a Rayleigh
+    quotient in long double of its vectors agrees with it to 1e-10) the straight Cholesky factor
+    is the more accurate: measured 3.6e-8 off at the first factor, Arnoldi with the LU's solve
+    1.6e-7 (the LU's pivot blocks carry the axial stiffness, 1e7 times the bending one, into the
+    bending directions' round-off; the Cholesky is backward stable without pivoting): 1e-7 and
+    5e-7."""
     from scipy.sparse.linalg import LinearOperator, eigs
 
     model = _column(ne=24, EA=1e7, EI2=1.0)
@@ -142,8 +198,8 @@ def test_standard_form_on_a_stiff_column_is_arnoldi_with_the_same_solve():
     q = system.load_vector(base, 0.0)
     K0 = system.stiffness(base, 0.0, 0.0)
     lu0 = K0.factor()
-    ch = lu0.cholesky()
-    u = lu0.solve(q.reshape(-1)).reshape(q.shape)
+    ch = CholeskyFactor.factor(K0)
+    u = ch.solve(q.reshape(-1)).reshape(q.shape)
     eps = res.info["derivative_step"]
     plus, minus = base.copy(), base.copy()
     system.update(plus, eps * u)
@@ -160,12 +216,15 @@ def test_standard_form_on_a_stiff_column_is_arnoldi_with_the_same_solve():
     mu, _ = eigs(LinearOperator((n, n), matvec=op, dtype=float), k=3, which="LM", v0=v0, tol=1e-10, ncv=20)
     np.testing.assert_allclose(res.buckling_factors, np.sort(1.0 / mu.real), rtol=1e-12)
     lu_mu, _ = eigen_pairs(K0, B, 3, factorization=lu0, semidefinite=False)
-    np.testing.assert_allclose(res.buckling_factors, lu_mu, rtol=1e-9)
+    exact = _refined_factors(K0, B, 3)
+    np.testing.assert_allclose(res.buckling_factors, exact, rtol=1e-7)
+    np.testing.assert_allclose(lu_mu, exact, rtol=5e-7)
 
 
 def test_arnoldi_where_the_standard_form_does_not_apply(monkeypatch):
     """Past the first critical load (K_0 indefinite: no Cholesky factor), with a shift, and under a
-    follower load, the path is Arnoldi's as before, bit for bit."""
+    follower load, the path is Arnoldi's as before (or the block solver's, where Arnoldi's vectors
+    of the square column's double load come out dependent), bit for bit."""
     model = _column(ne=16, EI2=1.0)
     lam = gb.solve_buckling(model, n_modes=2).buckling_factors
     runs = [dict(preload_factor=1.5 * lam[0]), dict(shift=0.5 * lam[0])]
@@ -175,7 +234,7 @@ def test_arnoldi_where_the_standard_form_does_not_apply(monkeypatch):
     monkeypatch.setattr(buckling, "STANDARD_FORM", False)
     old = [gb.solve_buckling(model, n_modes=2, **kw) for kw in runs] + [gb.solve_buckling(follower, n_modes=2)]
     for a, b in zip(new, old):
-        assert a.info["eigensolver"] == b.info["eigensolver"] == "ARPACK"
+        assert a.info["eigensolver"] == b.info["eigensolver"] and "standard form" not in a.info["eigensolver"]
         assert np.array_equal(a.buckling_factors, b.buckling_factors)
         assert np.array_equal(a.buckling_modes, b.buckling_modes)
 
@@ -297,8 +356,9 @@ def test_one_column_condensation_in_registers_is_the_plain_loops_bit_for_bit():
 
 def test_arnoldi_answers_where_lanczos_does_not_converge(monkeypatch):
     """A Lanczos that does not converge within its basis (None) leaves the answer to Arnoldi on B's
-    symmetric part: the factors of the Arnoldi path to round-off (the skew part's square, 1e-13
-    measured here)."""
+    symmetric part, through the block LU: the factors of the standard form to the round-off of the
+    two solves (each within 2.3e-10 of a reference free of it, test_standard_form_equals_arnoldi;
+    the skew part's square, 1e-13, is below that): 1e-9."""
     from gebeam import eigen
 
     model = _column(ne=16)
@@ -306,4 +366,32 @@ def test_arnoldi_answers_where_lanczos_does_not_converge(monkeypatch):
     monkeypatch.setattr(eigen, "_lanczos", lambda *args, **kwargs: None)
     res = gb.solve_buckling(model, n_modes=3)
     assert res.info["eigensolver"] == "ARPACK"
-    np.testing.assert_allclose(res.buckling_factors, ref.buckling_factors, rtol=1e-11)
+    np.testing.assert_allclose(res.buckling_factors, ref.buckling_factors, rtol=1e-9)
+
+
+def test_lanczos_basis_on_the_rows_of_the_operators_range(monkeypatch):
+    """The standard form's Krylov vectors are exactly zero on a straight column's axial and
+    torsional rows (F keeps K_0's decoupling of them from the bending DOFs, and B does not reach
+    them): the basis on the other rows alone gives the Lanczos on all rows to round-off (the same
+    Krylov space, summed over fewer zeros: the factors to 1e-13, the modes to 1e-9, the vectors'
+    convergence being 1e-10 / gap); and an operator whose products leave those rows is caught
+    (None: the caller runs it on all rows)."""
+    model = _column(ne=20)
+    calls = []
+    real = buckling._lanczos_on_rows
+    monkeypatch.setattr(buckling, "_lanczos_on_rows", lambda *a: calls.append(a[1].size) or real(*a))
+    res = gb.solve_buckling(model, n_modes=5)
+    ndof = System(model.discretize()).ndof
+    assert len(calls) == 1 and 0 < calls[0] < 0.9 * ndof
+    monkeypatch.setattr(buckling, "_lanczos_on_rows", lambda *a: None)
+    full = gb.solve_buckling(model, n_modes=5)
+    np.testing.assert_allclose(res.buckling_factors, full.buckling_factors, rtol=1e-13)
+    for a, b in zip(res.buckling_modes, full.buckling_modes):
+        assert min(np.abs(a - b).max(), np.abs(a + b).max()) <= 1e-9
+    # an operator that mixes every row: its product leaves the first vector's rows
+    rng = np.random.default_rng(1)
+    M = rng.normal(size=(30, 30))
+    M = M + M.T
+    first = np.zeros(30)
+    first[:10] = rng.normal(size=10)
+    assert real(lambda x: M @ x, np.arange(10), 30, 3, first, 1e-10, 8) is None

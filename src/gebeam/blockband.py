@@ -950,6 +950,110 @@ def band_cholesky(P, W, m, C, H):
 
 
 @njit(cache=True, nogil=True)
+def cholesky_condense(conn, dof0, K, bw, Kbi, Kib, L, X):
+    """The condensation of one element group's interior nodes for a symmetric positive definite
+    matrix, straight into the Cholesky form (:meth:`gebeam.linalg.CholeskyFactor.factor`; no LU):
+    per element, with ``Kii = L L^T`` given (:func:`cholesky_blocks`: reciprocals on L's diagonal)
+    and the coupling's symmetric part ``Kib_s = (Kib + Kbi^T) / 2``, ``Y = L^-1 Kib_s``, ``X =
+    L^-T Y = Kii^-1 Kib_s`` and the Schur complement ``Kbb -= Y^T Y`` (symmetric: ``Kbi Kii^-1
+    Kib``) in K's band rows."""
+    ne, nen = conn.shape
+    m6 = 6 * (nen - 2)
+    Y = np.empty((m6, 12))
+    S = np.empty((12, 12))
+    for e in range(ne):
+        Le, Xe, Be, Ce = L[e], X[e], Kib[e], Kbi[e]
+        for c in range(12):  # Y = L^-1 Kib_s, X = L^-T Y, column by column
+            for r in range(m6):
+                acc = 0.5 * (Be[r, c] + Ce[c, r])
+                for s in range(r):
+                    acc -= Le[r, s] * Y[s, c]
+                Y[r, c] = acc * Le[r, r]
+            for r in range(m6 - 1, -1, -1):
+                acc = Y[r, c]
+                for s in range(r + 1, m6):
+                    acc -= Le[s, r] * Xe[s, c]
+                Xe[r, c] = acc * Le[r, r]
+        for a in range(12):  # S = Y^T Y
+            for b in range(a, 12):
+                acc = 0.0
+                for r in range(m6):
+                    acc += Y[r, a] * Y[r, b]
+                S[a, b] = acc
+                S[b, a] = acc
+        for aa in range(2):
+            Ia = dof0[conn[e, aa * (nen - 1)]] // 6
+            for bb in range(2):
+                blk = K[Ia, bw + dof0[conn[e, bb * (nen - 1)]] // 6 - Ia]
+                for i in range(6):
+                    for j in range(6):
+                        blk[i, j] -= S[6 * aa + i, 6 * bb + j]
+
+
+@njit(cache=True, nogil=True)
+def band_cholesky_factor(K, m, nn, C, H):
+    """The block Cholesky factor of the symmetric part of the band ``K[:nn]`` (block bandwidth m),
+    straight (no LU first; :func:`band_cholesky`'s C and H, the same factor ``F`` to round-off):
+    ``C_k`` the Cholesky factor of the pivot block, ``H[k, j - 1] = C_k^-1 S_k,k+j`` (zero past
+    the last row), and the Schur complement ``S_k+i,k+j -= H_k,i^T H_k,j`` of the rows below,
+    written in K (both halves of the band, so that their mean stays the symmetric part).
+    Returns 0, or ``k + 1`` if the pivot block of row k is not positive definite (the matrix
+    is not: Sylvester's law of inertia)."""
+    for k in range(nn):
+        P = K[k, m]
+        Ck = C[k]
+        for j in range(6):  # C_k: Cholesky of P's symmetric part (cholesky_blocks' storage)
+            d = P[j, j]
+            for s in range(j):
+                d -= Ck[j, s] * Ck[j, s]
+            if not d > 0.0:
+                return k + 1
+            inv = 1.0 / np.sqrt(d)
+            Ck[j, j] = inv
+            for i in range(j + 1, 6):
+                a = 0.5 * (P[i, j] + P[j, i])
+                for s in range(j):
+                    a -= Ck[i, s] * Ck[j, s]
+                Ck[i, j] = a * inv
+            for i in range(j):
+                Ck[i, j] = 0.0
+        for j in range(1, m + 1):  # H_k,j = C_k^-1 S_k,k+j
+            Hk = H[k, j - 1]
+            if k + j >= nn:
+                for r in range(6):
+                    for c in range(6):
+                        Hk[r, c] = 0.0
+                continue
+            U = K[k, m + j]
+            Lo = K[k + j, m - j]
+            for c in range(6):
+                for r in range(6):
+                    acc = 0.5 * (U[r, c] + Lo[c, r])
+                    for s in range(r):
+                        acc -= Ck[r, s] * Hk[s, c]
+                    Hk[r, c] = acc * Ck[r, r]
+        for i in range(1, m + 1):  # S_k+i,k+j -= H_k,i^T H_k,j
+            if k + i >= nn:
+                break
+            Hi = H[k, i - 1]
+            for j in range(i, m + 1):
+                if k + j >= nn:
+                    break
+                Hj = H[k, j - 1]
+                T = K[k + i, m + j - i]
+                Tm = K[k + j, m - j + i]
+                for r in range(6):
+                    for c in range(6):
+                        acc = 0.0
+                        for s in range(6):
+                            acc += Hi[s, r] * Hj[s, c]
+                        T[r, c] -= acc
+                        if j > i:
+                            Tm[c, r] -= acc
+    return 0
+
+
+@njit(cache=True, nogil=True)
 def cholesky_forward(C, H, m, B):
     """``B <- F^-1 B`` in place for ``B`` (nn, 6, nc) (C, H of :func:`band_cholesky`):
     ``z_k = C_k^-1 (b_k - sum_i H_k-i,i^T z_k-i)``."""

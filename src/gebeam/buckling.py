@@ -66,7 +66,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .eigen import EIGENSOLVERS, TOL, eigen_pairs
-from .linalg import Factorization
+from .linalg import CholeskyFactor
 from .model import Model
 from .newton import TIMED
 from .solver import Recorder, _settings, solve_static
@@ -318,27 +318,28 @@ def solve_buckling(model: Model, settings: BucklingSettings | None = None, prelo
     dead = (not _follower_or_moment(system, t)
             and not (preload is not None and _follower_or_moment(base_system, t)))
     standard = STANDARD_FORM and s.eigensolver == "arpack" and sigma == 0.0 and dead
-    # there K0 is not copied: its factorisation is all the eigensolve needs (a copy is made below
-    # where that path does not apply after all)
+    # there K0 is not copied: its factor is all the eigensolve needs, made from the system's own
+    # assembly in place (a copy is made, or K0 assembled again, where that path does not apply)
     K0 = tangent(base, base_factor if preload is None else 0.0, copy=not standard)
     own = standard and K0.blocks is system.K
-    chol = None
+    chol = lu0 = None
     if standard:
-        symmetric0 = K0.is_symmetric(1e-6)
-        lu0 = Factorization(K0, check=False, symmetric=symmetric0)
-        # a Cholesky factor exists exactly where K0 is positive definite, and then the block LU
-        # is backward stable without the probe (CholeskyFactor); else the probe as ever
-        chol = lu0.cholesky() if symmetric0 else None
+        # the Cholesky factor K0 = F F^T straight (CholeskyFactor.factor): it exists exactly where
+        # K0 is positive definite, and needs no probe there (block elimination of a positive
+        # definite matrix is backward stable); else the block LU, checked, as ever
+        if K0.is_symmetric(1e-6):
+            chol = CholeskyFactor.factor(K0, overwrite=own)
+            if chol is None and own:  # consumed by the attempt: assembled again
+                K0 = tangent(base, base_factor if preload is None else 0.0)
+        elif own:
+            K0 = system.matrix()  # still the assembly of K0: nothing assembled since
         if chol is None:
-            lu0.verify()
-            standard = False
-            if own:
-                K0 = system.matrix()  # still the assembly of K0: nothing assembled since
-    else:
+            standard = own = False
+    if chol is None:
         lu0 = K0.factor()  # kept: the eigensolver's factorisation too where the shift is zero
     # the linear prebuckling solution; the factorisation was checked at construction (a probe's
     # backward error) or needs none (positive definite), so this solve is not checked again
-    u = lu0.solve(q.reshape(-1), check=False).reshape(q.shape)
+    u = (chol.solve(q.reshape(-1)) if chol is not None else lu0.solve(q.reshape(-1), check=False)).reshape(q.shape)
     L = system.disc.length
     size = float(max(np.max(np.abs(u[:, :3])) / L, np.max(np.abs(u[:, 3:]))))
     if not (np.isfinite(size) and size > 0):
@@ -372,7 +373,7 @@ def solve_buckling(model: Model, settings: BucklingSettings | None = None, prelo
         except RuntimeError:  # Lanczos did not converge (not met): Arnoldi on B's symmetric part
             eig_info.clear()
     if mu is None:
-        if own:  # K0's assembly was overwritten by the two tangents of eq. (3): assembled again
+        if own:  # K0's assembly was consumed by its factor (and the two tangents of eq. 3): assembled again
             K0 = tangent(base, base_factor if preload is None else 0.0)
         symmetric = (s.eigensolver == "block" and dead and K0.is_symmetric(1e-6) and B.is_symmetric(1e-6))
         if symmetric:

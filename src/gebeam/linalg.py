@@ -464,9 +464,11 @@ class CholeskyFactor:
     without pivoting between blocks is backward stable for such a matrix (no growth: the pivot
     blocks are Schur complements of a positive definite matrix), so the factor needs no probe."""
 
-    def __init__(self, lu, interior, C, H):
-        self.lu = lu
-        self.system = lu.system
+    def __init__(self, lu, interior, C, H, system=None, nb=None, bw=None):
+        self.lu = lu  # the block LU it was made from (None: factorised straight, :meth:`factor`)
+        self.system = lu.system if lu is not None else system
+        self._nb = lu._nb if lu is not None else nb
+        self._bw = lu._bw if lu is not None else bw
         self._interior = interior  # (conn, X, L) per condensed group
         self._C, self._H = C, H
 
@@ -485,21 +487,76 @@ class CholeskyFactor:
             return None
         return cls(lu, interior, C, H)
 
+    @classmethod
+    def factor(cls, matrix: SystemMatrix, overwrite: bool = False) -> CholeskyFactor | None:
+        """``F`` of the symmetric part of ``matrix`` straight, without a block LU first: per
+        condensed group ``Kii = L L^T`` and the condensation in that form
+        (:func:`blockband.cholesky_condense`: ``X = Kii^-1 Kib``, ``Kbb -= Kbi Kii^-1 Kib``), then
+        the band's block Cholesky (:func:`blockband.band_cholesky_factor`) -- the factor of
+        :meth:`of` to round-off, for half the LU's work and none of its pivoting, inverses and
+        copies.  None where the matrix is not positive definite (a Kii or a pivot block without a
+        Cholesky factor: Sylvester, Haynsworth).  ``overwrite=True``: the matrix's band rows take
+        the Schur complements (it is consumed, as :class:`Factorization`'s ``overwrite``; its
+        couplings are only read); the factor's arrays are its own either way."""
+        s = matrix.system
+        nb, bw = s._n_band_nodes, s.block_bandwidth
+        if overwrite:
+            blocks = matrix.blocks
+            if not blocks.flags.c_contiguous:
+                raise ValueError("overwrite needs C-contiguous blocks")
+        else:
+            blocks = np.empty((nb,) + matrix.blocks.shape[1:])
+            blocks[:] = matrix.blocks[:nb]  # the band rows alone: the Kii are gathered below
+        interior = []
+        for g, (Kbi, Kib), c in zip(s.disc.groups, matrix.couplings, s.condensed):
+            if not c:
+                continue
+            inner = s.perm[g.conn[:, 1:-1]]  # (ne, m) node positions
+            ne, m = inner.shape
+            Kii = np.empty((ne, m, 6, m, 6))
+            for a in range(m):
+                for b in range(m):
+                    Kii[:, a, :, b, :] = matrix.blocks[inner[:, a], bw + inner[:, b] - inner[:, a]]
+            Kii = Kii.reshape(ne, 6 * m, 6 * m)
+            L = np.empty_like(Kii)
+            if blockband.cholesky_blocks(Kii, L):
+                return None
+            X = np.empty((ne, 6 * m, 12))
+            blockband.cholesky_condense(g.conn, s.dof0, blocks, bw, np.ascontiguousarray(Kbi),
+                                        np.ascontiguousarray(Kib), L, X)
+            interior.append((g.conn, X, L))
+        C = np.empty((nb, 6, 6))
+        H = np.empty((nb, bw, 6, 6))
+        if blockband.band_cholesky_factor(blocks, bw, nb, C, H):
+            return None
+        return cls(None, interior, C, H, system=s, nb=nb, bw=bw)
+
+    def solve(self, b):
+        """``A^-1 b = F^-T F^-1 b`` for b (ndof,) or (ndof, k) in node order (as
+        :meth:`Factorization.solve`; a positive definite matrix's factor needs no check)."""
+        b = np.asarray(b, dtype=float)
+        cols = b.reshape(b.shape[0], -1)
+        p = self.system.node_order
+        B = np.empty((cols.shape[0], cols.shape[1]))
+        B[p] = cols  # to the system's ordering
+        self.back(self.forward(B))
+        return self.system.expand_ties(np.take(B, p, axis=0)).reshape(b.shape)
+
     def forward(self, B):
         """``B <- F^-1 B`` in place for B (ndof,) or (ndof, k) C-contiguous in the system's ordering."""
         B2 = B.reshape(B.shape[0], -1)
         dof0 = self.system.dof0
         for conn, X, L in self._interior:
             kernels.condense_cholesky(conn, dof0, X, L, B2)
-        nb = self.lu._nb
-        blockband.cholesky_forward(self._C, self._H, self.lu._bw, B2[:6 * nb].reshape(nb, 6, -1))
+        nb = self._nb
+        blockband.cholesky_forward(self._C, self._H, self._bw, B2[:6 * nb].reshape(nb, 6, -1))
         return B
 
     def back(self, B):
         """``B <- F^-T B`` in place for B (ndof,) or (ndof, k) C-contiguous in the system's ordering."""
         B2 = B.reshape(B.shape[0], -1)
-        nb = self.lu._nb
-        blockband.cholesky_back(self._C, self._H, self.lu._bw, B2[:6 * nb].reshape(nb, 6, -1))
+        nb = self._nb
+        blockband.cholesky_back(self._C, self._H, self._bw, B2[:6 * nb].reshape(nb, 6, -1))
         dof0 = self.system.dof0
         for conn, X, L in self._interior:
             kernels.expand_cholesky(conn, dof0, X, L, B2)
