@@ -395,3 +395,25 @@ def test_lanczos_basis_on_the_rows_of_the_operators_range(monkeypatch):
     first = np.zeros(30)
     first[:10] = rng.normal(size=10)
     assert real(lambda x: M @ x, np.arange(10), 30, 3, first, 1e-10, 8) is None
+
+
+@pytest.mark.parametrize("model", [_column(ne=10, order=1), _column(ne=10, order=2), _column(ne=6, order=3),
+                                   _tied_frame(), _column(ne=10, follower=True)],
+                         ids=["linear", "quadratic", "cubic", "tied", "follower"])
+def test_symmetric_difference_csr_is_the_symmetrised_difference_bit_for_bit(model):
+    """``A.symmetric_difference_csr(P, c)`` (one compiled sweep over the two assemblies) is
+    ``(A - P) c`` symmetrised and turned into sparse rows, bit for bit, and its asymmetry that of
+    ``(A - P) c``: two tangents of turned states (a follower load's: non-symmetric)."""
+    system = System(model.discretize(), condense=True)
+    a, p = system.initial_state(), system.initial_state()
+    system.update(a, np.full((system.n_nodes, 6), 1e-3))
+    system.update(p, np.full((system.n_nodes, 6), -2e-3))
+    A, P = system.stiffness(a, 0.0, 1.0), system.stiffness(p, 0.0, 1.5)
+    S, asym = A.symmetric_difference_csr(P, 123.0)
+    B = A.combined(P, 1.0, -1.0)
+    B *= 123.0
+    ref_asym = B.asymmetry()
+    R = B.symmetrize().ordered_csr()
+    assert np.array_equal(S.indptr, R.indptr) and np.array_equal(S.indices, R.indices)
+    assert np.array_equal(S.data, R.data)
+    assert asym == pytest.approx(ref_asym, rel=1e-12, abs=1e-300)

@@ -1054,6 +1054,76 @@ def band_cholesky_factor(K, m, nn, C, H):
 
 
 @njit(cache=True, nogil=True)
+def symmetric_difference_csr(Km, Kp, m, conn, dof0, Kbim, Kibm, Kbip, Kibp, c, indptr, indices, data):
+    """The symmetric part of ``B = c (A_m - A_p)`` of two assemblies (block bands ``Km``, ``Kp``
+    with block bandwidth m and, where ``conn`` has elements, one condensed group's couplings) as
+    compressed sparse rows in the system's ordering, straight from the two: :func:`csr_arrays` of
+    ``B`` made by ``A_m - A_p``, times c and :func:`band_symmetrize` (and the couplings' mean),
+    bit for bit, in two passes and no copy.  Called as :func:`csr_arrays` (count with ``indices``
+    empty, then fill; m < 0: the couplings alone); returns ``(max |B - B^T|, max |B|)`` over
+    what it read (:meth:`gebeam.linalg.SystemMatrix.asymmetry`'s terms)."""
+    nn = Km.shape[0]
+    count = indices.size == 0
+    ne, nen = conn.shape
+    m6 = 6 * (nen - 2) if ne else 0
+    diff, big = 0.0, 0.0
+    if m >= 0:
+        for k in range(nn):
+            for r in range(6):
+                row = 6 * k + r
+                for d in range(max(-m, -k), min(m, nn - 1 - k) + 1):
+                    for s in range(6):
+                        b = (Km[k, m + d, r, s] - Kp[k, m + d, r, s]) * c
+                        bt = (Km[k + d, m - d, s, r] - Kp[k + d, m - d, s, r]) * c
+                        a = 0.5 * (b + bt)
+                        if count:
+                            t = abs(b - bt)
+                            if t > diff:
+                                diff = t
+                            if abs(b) > big:
+                                big = abs(b)
+                        if a != 0.0:
+                            if count:
+                                indptr[row + 1] += 1
+                            else:
+                                p = indptr[row]
+                                indices[p] = 6 * (k + d) + s
+                                data[p] = a
+                                indptr[row] = p + 1
+    for e in range(ne):
+        d0 = dof0[conn[e, 1]]
+        for aa in range(2):
+            da = dof0[conn[e, aa * (nen - 1)]]
+            for i in range(6):
+                for j in range(m6):
+                    b = (Kbim[e, 6 * aa + i, j] - Kbip[e, 6 * aa + i, j]) * c
+                    bt = (Kibm[e, j, 6 * aa + i] - Kibp[e, j, 6 * aa + i]) * c
+                    a = (b + bt) * 0.5
+                    if count:
+                        t = abs(b - bt)
+                        if t > diff:
+                            diff = t
+                        if abs(b) > big:
+                            big = abs(b)
+                        if abs(bt) > big:
+                            big = abs(bt)
+                    if a != 0.0:
+                        if count:
+                            indptr[da + i + 1] += 1
+                            indptr[d0 + j + 1] += 1
+                        else:
+                            p = indptr[da + i]
+                            indices[p] = d0 + j
+                            data[p] = a
+                            indptr[da + i] = p + 1
+                            p = indptr[d0 + j]
+                            indices[p] = da + i
+                            data[p] = a
+                            indptr[d0 + j] = p + 1
+    return diff, big
+
+
+@njit(cache=True, nogil=True)
 def cholesky_forward(C, H, m, B):
     """``B <- F^-1 B`` in place for ``B`` (nn, 6, nc) (C, H of :func:`band_cholesky`):
     ``z_k = C_k^-1 (b_k - sum_i H_k-i,i^T z_k-i)``."""

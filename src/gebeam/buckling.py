@@ -152,7 +152,7 @@ def _corotate(K, du):
     return type(K)(system, out, couplings)
 
 
-def _standard_pairs(chol, B, n: int, tol: float = TOL, seed: int = 0, ncv: int | None = None, info=None):
+def _standard_pairs(chol, Bc, n: int, tol: float = TOL, seed: int = 0, ncv: int | None = None, info=None):
     """The ``n`` eigenpairs of ``K_0 phi = mu B phi`` (K_0 symmetric positive definite, B
     symmetric: buckling under dead loads about a stable state) of smallest ``|mu|``, as
     :func:`gebeam.eigen.eigen_pairs` returns them (sorted by ``|mu|``, vectors (ndof, n) in node
@@ -168,12 +168,12 @@ def _standard_pairs(chol, B, n: int, tol: float = TOL, seed: int = 0, ncv: int |
     unknowns in registers.  The eigenvalues are those of shift-invert Arnoldi on ``K_0^-1 B`` to
     round-off; the vectors of a multiple eigenvalue come out K_0-orthogonal (then made an
     orthonormal basis of their span, as eigen_pairs does).  ``info`` receives the Lanczos counts
-    and ``"method"``."""
+    and ``"method"``.  ``Bc``: B in the system's ordering as compressed sparse rows
+    (:meth:`gebeam.linalg.SystemMatrix.ordered_csr`)."""
     from .eigen import CLUSTER, _cluster_bases, _lanczos
 
     system = chol.system
     ndof = system.ndof
-    Bc = B.ordered_csr()
     if Bc.nnz == 0 or not np.any(Bc.data):
         raise ValueError("B is zero: there is no eigenproblem")
 
@@ -349,30 +349,40 @@ def solve_buckling(model: Model, settings: BucklingSettings | None = None, prelo
     plus, minus = base.copy(), base.copy()
     system.update(plus, eps * u)
     system.update(minus, -eps * u)
-    # B = -K_1 of eq. (3) (or (2)): the two tangents' difference times -1 / (2 eps), in place: the
-    # first tangent a copy of ours, the second the system's own assembly, subtracted at once
+    # B = -K_1 of eq. (3) (or (2)): the two tangents' difference times -1 / (2 eps): the first
+    # tangent a copy of ours, the second the system's own assembly
     if s.corotated:  # eq. (3): the nodes' prebuckling rotations taken out of the two tangents
-        B = _corotate(tangent(minus, f0 - eps), -eps * u)
-        B -= _corotate(tangent(plus, f0 + eps, copy=False), eps * u)
-    else:
-        B = tangent(minus, f0 - eps)
-        B -= tangent(plus, f0 + eps, copy=False)  # eq. (2)
-    B *= 0.5 / eps
+        Km = _corotate(tangent(minus, f0 - eps), -eps * u)
+        Kp = _corotate(tangent(plus, f0 + eps, copy=False), eps * u)
+    else:  # eq. (2)
+        Km = tangent(minus, f0 - eps)
+        Kp = tangent(plus, f0 + eps, copy=False)
+    c = 0.5 / eps
     # dead loads: K0 and K1 symmetric up to round-off (K1's of the difference (3): relative 2e-8 on
     # a stiff column, EA / EI = 1e7; 1e-6 leaves room, and the symmetric part's eigenvalues differ
     # from the whole's by the square of the skew part); follower loads and applied moments make
     # them non-symmetric by their physics.  The symmetric ones about a positive definite K0 at
-    # shift zero go to the standard form (eq. 4); everything else to ARPACK's Arnoldi, or, with
+    # shift zero go to the standard form (eq. 4: B's symmetric part as the sparse rows its
+    # products use, straight from the two tangents); everything else to ARPACK's Arnoldi, or, with
     # eigensolver = "block", the symmetric ones where K0 - shift K1 is positive definite to the
     # block solver (gebeam.eigen.eigen_pairs)
     eig_info = {}
     mu = None
-    if standard and B.is_symmetric(1e-6):
-        try:
-            mu, vec = _standard_pairs(chol, B.symmetrize(), s.n_modes, info=eig_info)
-        except RuntimeError:  # Lanczos did not converge (not met): Arnoldi on B's symmetric part
-            eig_info.clear()
+    symmetric_B = None
+    if standard:
+        Bc, asymmetry = Km.symmetric_difference_csr(Kp, c)
+        if asymmetry <= 1e-6:
+            symmetric_B = True
+            try:
+                mu, vec = _standard_pairs(chol, Bc, s.n_modes, info=eig_info)
+            except RuntimeError:  # Lanczos did not converge (not met): Arnoldi on B's symmetric part
+                eig_info.clear()
     if mu is None:
+        B = Km
+        B -= Kp  # before anything is assembled again: Kp may be the system's own assembly
+        B *= c
+        if symmetric_B:
+            B.symmetrize()
         if own:  # K0's assembly was consumed by its factor (and the two tangents of eq. 3): assembled again
             K0 = tangent(base, base_factor if preload is None else 0.0)
         symmetric = (s.eigensolver == "block" and dead and K0.is_symmetric(1e-6) and B.is_symmetric(1e-6))

@@ -161,6 +161,40 @@ class SystemMatrix:
             self._ordered = csr_matrix((data, indices, indptr), shape=(n, n))
         return self._ordered
 
+    def symmetric_difference_csr(self, other: SystemMatrix, c: float):
+        """``(S, asymmetry)`` of ``B = c (self - other)``: S its symmetric part as
+        :meth:`ordered_csr` makes it, and ``max |B - B^T| / max |B|`` (:meth:`asymmetry`'s
+        measure), straight from the two matrices (:func:`blockband.symmetric_difference_csr`):
+        ``B = self.combined(other, c, -c)``'s ``B.symmetrize().ordered_csr()`` bit for bit (where
+        ``c (a - b)`` rounds as ``(a - b) c``), with no copy of the band and no pass of its own for
+        the difference, the symmetry test and the symmetrising."""
+        if not isinstance(other, SystemMatrix) or other.system is not self.system:
+            raise TypeError("only matrices of the same System combine")
+        s = self.system
+        bw, n = s.block_bandwidth, s.ndof
+        none, empty = np.zeros((0, 2), dtype=np.int64), np.zeros((0, 0, 0))
+        A, P = np.ascontiguousarray(self.blocks), np.ascontiguousarray(other.blocks)
+        parts = [(g.conn,) + tuple(np.ascontiguousarray(x) for x in (a, b, p, q))
+                 for g, (a, b), (p, q), cnd in zip(s.disc.groups, self.couplings, other.couplings, s.condensed) if cnd]
+        c = float(c)
+
+        def sweep(indptr, indices, data):
+            diff, big = blockband.symmetric_difference_csr(A, P, bw, none, s.dof0, empty, empty, empty, empty, c,
+                                                           indptr, indices, data)
+            for conn, a, b, p, q in parts:
+                d, g = blockband.symmetric_difference_csr(A, P, -1, conn, s.dof0, a, b, p, q, c, indptr, indices, data)
+                diff, big = max(diff, d), max(big, g)
+            return diff, big
+
+        indptr = np.zeros(n + 1, dtype=np.int64)
+        diff, big = sweep(indptr, np.zeros(0, dtype=np.int64), np.zeros(0))
+        np.cumsum(indptr, out=indptr)
+        indices, data = np.empty(indptr[-1], dtype=np.int64), np.empty(indptr[-1])
+        sweep(indptr.copy(), indices, data)
+        if indptr[-1] < 2**31:  # 32-bit indices where they fit, as ordered_csr
+            indices, indptr = indices.astype(np.int32), indptr.astype(np.int32)
+        return csr_matrix((data, indices, indptr), shape=(n, n)), (diff / big if big > 0 else 0.0)
+
     def product(self, X):
         """``A X`` for ``X`` (ndof,) or (ndof, k) in the system's ordering (not node order), by
         :meth:`ordered_csr` (built on the first product and kept)."""
