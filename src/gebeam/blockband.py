@@ -963,24 +963,34 @@ def cholesky_condense(conn, dof0, K, bw, Kbi, Kib, L, X):
     S = np.empty((12, 12))
     for e in range(ne):
         Le, Xe, Be, Ce = L[e], X[e], Kib[e], Kbi[e]
-        for c in range(12):  # Y = L^-1 Kib_s, X = L^-T Y, column by column
-            for r in range(m6):
-                acc = 0.5 * (Be[r, c] + Ce[c, r])
-                for s in range(r):
-                    acc -= Le[r, s] * Y[s, c]
-                Y[r, c] = acc * Le[r, r]
-            for r in range(m6 - 1, -1, -1):
-                acc = Y[r, c]
-                for s in range(r + 1, m6):
-                    acc -= Le[s, r] * Xe[s, c]
-                Xe[r, c] = acc * Le[r, r]
+        for r in range(m6):  # Y = L^-1 Kib_s by rows (the 12 columns of a row at once)
+            for c in range(12):
+                Y[r, c] = 0.5 * (Be[r, c] + Ce[c, r])
+            for s in range(r):
+                f = Le[r, s]
+                for c in range(12):
+                    Y[r, c] -= f * Y[s, c]
+            f = Le[r, r]
+            for c in range(12):
+                Y[r, c] *= f
+        for r in range(m6 - 1, -1, -1):  # X = L^-T Y
+            for c in range(12):
+                Xe[r, c] = Y[r, c]
+            for s in range(r + 1, m6):
+                f = Le[s, r]
+                for c in range(12):
+                    Xe[r, c] -= f * Xe[s, c]
+            f = Le[r, r]
+            for c in range(12):
+                Xe[r, c] *= f
         for a in range(12):  # S = Y^T Y
-            for b in range(a, 12):
-                acc = 0.0
-                for r in range(m6):
-                    acc += Y[r, a] * Y[r, b]
-                S[a, b] = acc
-                S[b, a] = acc
+            for b in range(12):
+                S[a, b] = 0.0
+        for r in range(m6):
+            for a in range(12):
+                f = Y[r, a]
+                for b in range(12):
+                    S[a, b] += f * Y[r, b]
         for aa in range(2):
             Ia = dof0[conn[e, aa * (nen - 1)]] // 6
             for bb in range(2):
