@@ -417,3 +417,24 @@ def test_symmetric_difference_csr_is_the_symmetrised_difference_bit_for_bit(mode
     assert np.array_equal(S.indptr, R.indptr) and np.array_equal(S.indices, R.indices)
     assert np.array_equal(S.data, R.data)
     assert asym == pytest.approx(ref_asym, rel=1e-12, abs=1e-300)
+
+
+@pytest.mark.parametrize("model", [_column(ne=10, order=1), _column(ne=10, order=2), _column(ne=6, order=3),
+                                   _tied_frame()], ids=["linear", "quadratic", "cubic", "tied"])
+def test_standard_operator_is_the_two_halves_around_b(model):
+    """``CholeskyFactor.standard_operator(Bc)`` (one sweep through the condensed elements) is
+    ``F^-1 (B (F^-T x))`` by the separate halves to round-off (the band rows' sums in another
+    order: 1e-14 of the product's scale), and 32-bit indices are what it runs on."""
+    system = System(model.discretize(), condense=True)
+    st = system.initial_state()
+    A = system.stiffness(st) + 3.0 * system.mass(st)
+    ch = CholeskyFactor.factor(A)
+    turned = system.initial_state()
+    system.update(turned, np.full((system.n_nodes, 6), 1e-3))
+    Bc, _ = system.stiffness(turned).symmetric_difference_csr(system.stiffness(st), 10.0)
+    assert Bc.indices.dtype == np.int32
+    op = ch.standard_operator(Bc)
+    for seed in range(3):
+        x = np.random.default_rng(seed).normal(size=system.ndof)
+        ref = ch.forward(Bc @ ch.back(x.copy()))
+        assert np.abs(op(x.copy()) - ref).max() <= 1e-14 * np.abs(ref).max()

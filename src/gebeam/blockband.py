@@ -1238,3 +1238,154 @@ def coupling_asymmetry(Kbi, Kib):
                 if abs(b) > big:
                     big = abs(b)
     return diff, big
+
+
+@njit(cache=True, nogil=True)
+def standard_form_interior(conn, dof0, X, L, indptr, indices, data, x, y):
+    """The condensed elements' share of one product of the standard form ``y = F^-1 B F^-T x``
+    (:func:`gebeam.buckling._standard_pairs`), element by element in one sweep that reads each
+    element's ``X`` and ``L`` once (the separate halves read them twice): after the band's part of
+    ``F^-T`` (:func:`cholesky_back` on x's band rows), per element of one condensed group
+
+    1. ``x_i <- L^-T x_i - X x_b`` (the interior part of ``F^-T``, in x);
+    2. ``w = B_i x`` (the interior rows of B, CSR ``indptr, indices, data`` in the system's
+       ordering: they couple the element's own nodes alone, all known now);
+    3. ``y_b -= X^T w`` (into y's band rows, zero before the first group) and ``y_i = L^-1 w``
+       (the interior part of ``F^-1``).
+
+    The band rows of ``B x`` are added afterwards (:func:`csr_rows_add`), then the band's part of
+    ``F^-1`` (:func:`cholesky_forward`).  The operations of :func:`gebeam.kernels.expand_cholesky`
+    and :func:`gebeam.kernels.condense_cholesky` in their order, but for the band rows' sums (the
+    couplings' share first, the band product's after)."""
+    ne, nen = conn.shape
+    m6 = 6 * (nen - 2)
+    if m6 == 6:
+        _standard_form_interior_6(conn, dof0, X, L, indptr, indices, data, x, y)
+        return
+    z = np.empty(m6)
+    w = np.empty(m6)
+    xb = np.empty(12)
+    for e in range(ne):
+        d0 = dof0[conn[e, 1]]
+        da = dof0[conn[e, 0]]
+        db = dof0[conn[e, nen - 1]]
+        Xe = X[e]
+        Le = L[e]
+        for j in range(6):
+            xb[j] = x[da + j]
+            xb[6 + j] = x[db + j]
+        for r in range(m6 - 1, -1, -1):  # z = L^-T x_i
+            acc = x[d0 + r]
+            for s in range(r + 1, m6):
+                acc -= Le[s, r] * z[s]
+            z[r] = acc * Le[r, r]
+        for i in range(m6):  # x_i = z - X x_b
+            acc = Xe[i, 0] * xb[0]
+            for j in range(1, 12):
+                acc += Xe[i, j] * xb[j]
+            x[d0 + i] = z[i] - acc
+        for i in range(m6):  # w = B_i x
+            acc = 0.0
+            for p in range(indptr[d0 + i], indptr[d0 + i + 1]):
+                acc += data[p] * x[indices[p]]
+            w[i] = acc
+        for i in range(12):  # y_b -= X^T w
+            acc = Xe[0, i] * w[0]
+            for j in range(1, m6):
+                acc += Xe[j, i] * w[j]
+            if i < 6:
+                y[da + i] -= acc
+            else:
+                y[db + i - 6] -= acc
+        for r in range(m6):  # y_i = L^-1 w
+            acc = w[r]
+            for s in range(r):
+                acc -= Le[r, s] * y[d0 + s]
+            y[d0 + r] = acc * Le[r, r]
+
+
+@njit(cache=True, nogil=True)
+def csr_rows_add(indptr, indices, data, x, y, r0, r1):
+    """``y[r] += (A x)[r]`` for the rows r0 <= r < r1 of the CSR matrix ``(data, indices, indptr)``."""
+    for r in range(r0, r1):
+        acc = 0.0
+        for p in range(indptr[r], indptr[r + 1]):
+            acc += data[p] * x[indices[p]]
+        y[r] += acc
+
+
+@njit(cache=True, inline="always", no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _row_product(indptr, indices, data, x, r):
+    acc = 0.0
+    for p in range(indptr[r], indptr[r + 1]):
+        acc += data[p] * x[indices[p]]
+    return acc
+
+
+@njit(cache=True, inline="always", no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _dot12(Xi, a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5):
+    acc = Xi[0] * a0
+    acc += Xi[1] * a1
+    acc += Xi[2] * a2
+    acc += Xi[3] * a3
+    acc += Xi[4] * a4
+    acc += Xi[5] * a5
+    acc += Xi[6] * b0
+    acc += Xi[7] * b1
+    acc += Xi[8] * b2
+    acc += Xi[9] * b3
+    acc += Xi[10] * b4
+    acc += Xi[11] * b5
+    return acc
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _standard_form_interior_6(conn, dof0, X, L, indptr, indices, data, x, y):
+    """:func:`standard_form_interior` for one interior node (quadratic elements), its unknowns in
+    registers (the operations of kernels._expand_cholesky_6 and kernels._condense_cholesky_6)."""
+    ne, nen = conn.shape
+    for e in range(ne):
+        d0 = dof0[conn[e, 1]]
+        da = dof0[conn[e, 0]]
+        db = dof0[conn[e, nen - 1]]
+        Xe = X[e]
+        Le = L[e]
+        y0, y1, y2, y3, y4, y5 = x[d0], x[d0 + 1], x[d0 + 2], x[d0 + 3], x[d0 + 4], x[d0 + 5]
+        z5 = y5 * Le[5, 5]
+        z4 = (y4 - Le[5, 4] * z5) * Le[4, 4]
+        z3 = ((y3 - Le[4, 3] * z4) - Le[5, 3] * z5) * Le[3, 3]
+        z2 = (((y2 - Le[3, 2] * z3) - Le[4, 2] * z4) - Le[5, 2] * z5) * Le[2, 2]
+        z1 = ((((y1 - Le[2, 1] * z2) - Le[3, 1] * z3) - Le[4, 1] * z4) - Le[5, 1] * z5) * Le[1, 1]
+        z0 = (((((y0 - Le[1, 0] * z1) - Le[2, 0] * z2) - Le[3, 0] * z3) - Le[4, 0] * z4) - Le[5, 0] * z5) * Le[0, 0]
+        a0, a1, a2, a3, a4, a5 = x[da], x[da + 1], x[da + 2], x[da + 3], x[da + 4], x[da + 5]
+        b0, b1, b2, b3, b4, b5 = x[db], x[db + 1], x[db + 2], x[db + 3], x[db + 4], x[db + 5]
+        x[d0] = z0 - _dot12(Xe[0], a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5)
+        x[d0 + 1] = z1 - _dot12(Xe[1], a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5)
+        x[d0 + 2] = z2 - _dot12(Xe[2], a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5)
+        x[d0 + 3] = z3 - _dot12(Xe[3], a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5)
+        x[d0 + 4] = z4 - _dot12(Xe[4], a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5)
+        x[d0 + 5] = z5 - _dot12(Xe[5], a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5)
+        w0 = _row_product(indptr, indices, data, x, d0)
+        w1 = _row_product(indptr, indices, data, x, d0 + 1)
+        w2 = _row_product(indptr, indices, data, x, d0 + 2)
+        w3 = _row_product(indptr, indices, data, x, d0 + 3)
+        w4 = _row_product(indptr, indices, data, x, d0 + 4)
+        w5 = _row_product(indptr, indices, data, x, d0 + 5)
+        for i in range(12):  # y_b -= X^T w
+            acc = Xe[0, i] * w0
+            acc += Xe[1, i] * w1
+            acc += Xe[2, i] * w2
+            acc += Xe[3, i] * w3
+            acc += Xe[4, i] * w4
+            acc += Xe[5, i] * w5
+            if i < 6:
+                y[da + i] -= acc
+            else:
+                y[db + i - 6] -= acc
+        z0 = w0 * Le[0, 0]
+        z1 = (w1 - Le[1, 0] * z0) * Le[1, 1]
+        z2 = ((w2 - Le[2, 0] * z0) - Le[2, 1] * z1) * Le[2, 2]
+        z3 = (((w3 - Le[3, 0] * z0) - Le[3, 1] * z1) - Le[3, 2] * z2) * Le[3, 3]
+        z4 = ((((w4 - Le[4, 0] * z0) - Le[4, 1] * z1) - Le[4, 2] * z2) - Le[4, 3] * z3) * Le[4, 4]
+        z5 = (((((w5 - Le[5, 0] * z0) - Le[5, 1] * z1) - Le[5, 2] * z2) - Le[5, 3] * z3) - Le[5, 4] * z4) * Le[5, 5]
+        y[d0], y[d0 + 1], y[d0 + 2], y[d0 + 3], y[d0 + 4], y[d0 + 5] = z0, z1, z2, z3, z4, z5

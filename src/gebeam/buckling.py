@@ -177,8 +177,7 @@ def _standard_pairs(chol, Bc, n: int, tol: float = TOL, seed: int = 0, ncv: int 
     if Bc.nnz == 0 or not np.any(Bc.data):
         raise ValueError("B is zero: there is no eigenproblem")
 
-    def op(x):  # C x (x a copy the Lanczos gives away: the halves solve in place)
-        return chol.forward(Bc @ chol.back(x))
+    op = chol.standard_operator(Bc)  # C x, eq. (4), consuming x (a copy the Lanczos gives away)
 
     k = min(int(n), ndof - 2)
     ncv = ncv or min(ndof - 1, max(2 * k + 1, 20))
