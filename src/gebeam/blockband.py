@@ -1078,11 +1078,14 @@ def symmetric_difference_csr(Km, Kp, m, conn, dof0, Kbim, Kibm, Kbip, Kibp, c, i
     m6 = 6 * (nen - 2) if ne else 0
     diff, big = 0.0, 0.0
     if m >= 0:
+        # the upper triangle's entries, each with its mirror: a row's entries left of the diagonal
+        # are mirrors of earlier rows' (emitted in column order before its own), so every row
+        # comes out in csr_arrays' order
         for k in range(nn):
             for r in range(6):
                 row = 6 * k + r
-                for d in range(max(-m, -k), min(m, nn - 1 - k) + 1):
-                    for s in range(6):
+                for d in range(0, min(m, nn - 1 - k) + 1):
+                    for s in range(r if d == 0 else 0, 6):
                         b = (Km[k, m + d, r, s] - Kp[k, m + d, r, s]) * c
                         bt = (Km[k + d, m - d, s, r] - Kp[k + d, m - d, s, r]) * c
                         a = 0.5 * (b + bt)
@@ -1092,14 +1095,24 @@ def symmetric_difference_csr(Km, Kp, m, conn, dof0, Kbim, Kibm, Kbip, Kibp, c, i
                                 diff = t
                             if abs(b) > big:
                                 big = abs(b)
+                            if abs(bt) > big:
+                                big = abs(bt)
                         if a != 0.0:
+                            col = 6 * (k + d) + s
                             if count:
                                 indptr[row + 1] += 1
+                                if col != row:
+                                    indptr[col + 1] += 1
                             else:
                                 p = indptr[row]
-                                indices[p] = 6 * (k + d) + s
+                                indices[p] = col
                                 data[p] = a
                                 indptr[row] = p + 1
+                                if col != row:
+                                    p = indptr[col]
+                                    indices[p] = row
+                                    data[p] = a
+                                    indptr[col] = p + 1
     for e in range(ne):
         d0 = dof0[conn[e, 1]]
         for aa in range(2):
