@@ -170,7 +170,7 @@ def _standard_pairs(chol, Bc, n: int, tol: float = TOL, seed: int = 0, ncv: int 
     orthonormal basis of their span, as eigen_pairs does).  ``info`` receives the Lanczos counts
     and ``"method"``.  ``Bc``: B in the system's ordering as compressed sparse rows
     (:meth:`gebeam.linalg.SystemMatrix.ordered_csr`)."""
-    from .eigen import CLUSTER, _cluster_bases, _lanczos
+    from .eigen import CLUSTER, _cluster_bases, _lanczos, largest_entries, node_order_vectors
 
     system = chol.system
     ndof = system.ndof
@@ -201,27 +201,25 @@ def _standard_pairs(chol, Bc, n: int, tol: float = TOL, seed: int = 0, ncv: int 
     theta, rows, solves = out  # y as orthonormal rows (on the support alone, where it is used)
     if info is not None:
         info["solves"] = solves
+    # directions in C's null space (fixed DOFs; where fewer than n eigenvalues are not zero)
+    # come out at round-off: they are no buckling modes (as eigen_pairs drops mu = 0)
+    keep = np.abs(theta) > 1e-12 * np.abs(theta).max(initial=0.0)
+    order = np.argsort(np.abs(1.0 / theta[keep]), kind="stable")  # by |mu|, as eigen_pairs sorts
+    lam = 1.0 / theta[keep][order]
+    rows = rows[np.flatnonzero(keep)[order]]
     if support is not None:
         full = np.zeros((rows.shape[0], ndof))
         full[:, support] = rows
         rows = full
-    keep = np.abs(theta) > 1e-12 * np.abs(theta).max(initial=0.0)
-    if not np.all(keep):
-        theta, rows = theta[keep], rows[keep]
-    lam = 1.0 / theta
     for r in rows:  # phi = F^-T y, eq. (4): each row in place
         chol.back(r)
     srt = np.sort(lam)  # _cluster_bases' test of a cluster, to skip its copy where there is none
     if np.any(np.diff(srt) <= CLUSTER * np.maximum(np.abs(srt[1:]), 1e-12 * max(np.abs(srt).max(), 1e-300))):
         rows = np.ascontiguousarray(_cluster_bases(lam, rows.T)[0].T)  # K_0-orthogonal: an orthonormal basis
-    order = np.argsort(np.abs(lam), kind="stable")
-    lam = lam[order]
-    # the shapes as rows (mode, DOF): node order and the scaling along contiguous rows; returned as
-    # their (ndof, n) view, which the caller's (mode, node, 6) reshape reads as it is
-    rows = np.take(rows[order], system.node_order, axis=1)
-    system.expand_ties(rows.T)
-    rows /= rows[np.arange(rows.shape[0]), np.argmax(np.abs(rows), axis=1)][:, None]
-    vec = rows.T
+    # the shapes in node order (ties' slaves their masters' values), each scaled to unit largest
+    # entry: (ndof, n), whose transpose the caller's (mode, node, 6) reshape reads as it is
+    vec = node_order_vectors(system, rows)
+    vec /= vec[largest_entries(vec.T), np.arange(vec.shape[1])]
     if info is not None:
         info["method"] = "Lanczos (standard form)"
     return lam, vec
