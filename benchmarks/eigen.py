@@ -1,5 +1,5 @@
 """The eigensolver targets of issues 17 (part 8) and 18 (part 7), side by side in one run:
-``python -m benchmarks.eigen [--base TREE] [--block] [--only CASE] [--reps 3] [--quick] [--json F]``.
+``python -m benchmarks.eigen [--base TREE] [--block] [--only CASE] [--reps 3] [--quick] [--phases] [--json F]``.
 
   buckling  the lowest 10 buckling modes of a 10,000-element column (benchmarks.stability's column:
             quadratic elements, condensed, 120,006 DOFs; ``gb.solve_buckling(model, n_modes=10)``)
@@ -25,7 +25,9 @@ before) the same measurements of that tree alternate with this one's, so that th
 and after come from one run; ``--block`` adds this tree with the block eigensolver
 (``eigensolver="block"``, gebeam.eigen).  OpenBLAS single-threaded (see benchmarks/modal.py).  Prints a
 markdown table and writes the numbers to JSON (default ``benchmarks/results-eigen.json``).
-Nothing here asserts a time.
+``--phases`` also times the eigen call's phases (the functions listed in ``PHASES``, wrapped
+in the child; those a tree lacks are left out) and prints them per tree: a breakdown of the same
+runs, with the wrappers' small cost in them.  Nothing here asserts a time.
 """
 
 from __future__ import annotations
@@ -47,7 +49,27 @@ from benchmarks.cases import p3_model
 from benchmarks.stability import column
 
 case, ne, reps = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
-kw = {"eigensolver": sys.argv[4]} if len(sys.argv) > 4 else {}  # the tree's default where not given
+kw = {"eigensolver": sys.argv[4]} if len(sys.argv) > 4 and sys.argv[4] else {}  # the tree's default where not given
+PHASES = {}
+if len(sys.argv) > 5:  # --phases: the wall time of the named functions inside the eigen call
+    import functools, importlib
+    def _wrap(owner, name, label):
+        f = getattr(owner, name)
+        @functools.wraps(f)
+        def timed(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return f(*a, **k)
+            finally:
+                PHASES[label] = PHASES.get(label, 0.0) + time.perf_counter() - t0
+        setattr(owner, name, timed)
+    for spec in sys.argv[5].split(","):
+        path, name = spec.rsplit(".", 1)
+        mod, _, cls = path.partition(":")
+        owner = importlib.import_module(mod)
+        owner = getattr(owner, cls) if cls else owner
+        if hasattr(owner, name):
+            _wrap(owner, name, (cls + "." if cls else "") + name)
 if case == "buckling":
     make, n = column, 10
     def eig(model):
@@ -70,19 +92,39 @@ def newton_iterations():
 
 eig(make(8)); newton_iterations()  # kernels compiled or loaded, memory touched
 best = {"eigen": np.inf, "newton": np.inf, "setup": np.inf}
+phases = {}
 for _ in range(reps):
-    t0 = time.perf_counter(); values = eig(model); best["eigen"] = min(best["eigen"], time.perf_counter() - t0)
+    PHASES.clear()
+    t0 = time.perf_counter(); values = eig(model); dt = time.perf_counter() - t0
+    if dt < best["eigen"]:
+        best["eigen"], phases = dt, dict(PHASES)
     t0 = time.perf_counter(); newton_iterations(); best["newton"] = min(best["newton"], time.perf_counter() - t0)
     t0 = time.perf_counter(); gb.System(model.discretize()); dt = time.perf_counter() - t0
     best["setup"] = min(best["setup"], dt)
-print(json.dumps(best | {"n": n, "ndof": system.ndof, "values": [float(v) for v in values]}))
+print(json.dumps(best | {"n": n, "ndof": system.ndof, "values": [float(v) for v in values]}
+                 | ({"phases": phases} if len(sys.argv) > 5 else {})))
 """
 
 
-def _run(tree, case, ne, reps, eigensolver=None):
+# --phases: the functions timed inside the eigen call (module[:class].function; those a tree lacks
+# are left out): the assemblies, the factorisations, the operators' set-up, the eigensolver and the
+# results, so that a tree's eigen time can be read phase by phase (nested ones are included in
+# their callers': _lanczos in _standard_pairs, CholeskyFactor.back in _standard_pairs)
+PHASES = ",".join([
+    "gebeam.model:Model.discretize", "gebeam.system:System.__init__", "gebeam.system:System.stiffness",
+    "gebeam.system:System.update", "gebeam.linalg:Factorization.__init__", "gebeam.linalg:Factorization.cholesky",
+    "gebeam.linalg:Factorization.solve", "gebeam.linalg:CholeskyFactor.factor", "gebeam.linalg:CholeskyFactor.solve",
+    "gebeam.linalg:SystemMatrix.is_symmetric", "gebeam.linalg:SystemMatrix.symmetrize",
+    "gebeam.linalg:SystemMatrix.ordered_csr", "gebeam.linalg:SystemMatrix.symmetric_difference_csr",
+    "gebeam.linalg:SystemMatrix.__isub__", "gebeam.linalg:SystemMatrix.__imul__", "gebeam.system:System.matrix",
+    "gebeam.buckling._standard_pairs", "gebeam.eigen._lanczos", "gebeam.linalg:CholeskyFactor.back",
+    "gebeam.linalg:CholeskyFactor.forward", "gebeam.solver:Recorder.store"])
+
+
+def _run(tree, case, ne, reps, eigensolver=None, phases=False):
     env = dict(os.environ, GEBEAM_JIT="1", OPENBLAS_NUM_THREADS=os.environ.get("OPENBLAS_NUM_THREADS", "1"),
                PYTHONPATH=os.pathsep.join([str(Path(tree) / "src"), str(HERE.parent)]))
-    extra = [eigensolver] if eigensolver else []
+    extra = [eigensolver or ""] + ([PHASES] if phases else [])
     out = subprocess.run([sys.executable, "-c", CHILD, case, str(ne), str(reps)] + extra, env=env, capture_output=True,
                          text=True, check=True, cwd=str(HERE.parent))
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -98,6 +140,8 @@ def main(argv=None) -> int:
                    help="also this tree with the block eigensolver (eigensolver=\"block\")")
     p.add_argument("--only", choices=("buckling", "modes"),
                    help="one case alone (default: both); the JSON keeps the other case's record")
+    p.add_argument("--phases", action="store_true",
+                   help="also time the eigen call's phases (the functions of PHASES; prints them per tree)")
     p.add_argument("--json", default=str(HERE / "results-eigen.json"))
     a = p.parse_args(argv)
     ne = 200 if a.quick else 10000
@@ -112,8 +156,10 @@ def main(argv=None) -> int:
         best = {}
         for _ in range(runs):
             for name, (tree, eigensolver) in trees.items():  # the trees alternate
-                r = _run(tree, case, ne, reps, eigensolver)
+                r = _run(tree, case, ne, reps, eigensolver, a.phases)
                 b = best.setdefault(name, r)
+                if r["eigen"] < b["eigen"] and "phases" in r:
+                    b["phases"] = r["phases"]
                 for k in ("eigen", "newton", "setup"):
                     b[k] = min(b[k], r[k])
         for name, b in best.items():
@@ -121,6 +167,11 @@ def main(argv=None) -> int:
             b["ratio_without_setup"] = (b["eigen"] - b["setup"]) / b["newton"]
             print(f"| {case} {b['n']} modes | {name} | {b['ndof']:,} | {b['eigen']:.3f} | {b['setup']:.3f} | "
                   f"{b['newton']:.3f} | {b['ratio']:.2f} | {b['ratio_without_setup']:.2f} |", flush=True)
+        if a.phases:
+            for name, b in best.items():
+                print(f"phases of {case}, {name} (its best eigen call of the run it was best in, ms): "
+                      + ", ".join(f"{k} {1e3 * v:.1f}" for k, v in sorted(b.get("phases", {}).items(),
+                                                                        key=lambda kv: -kv[1])), flush=True)
         out["cases"][case] = best
     if a.only and Path(a.json).exists():  # one case measured: the other's record kept, each with its run's settings
         kept = json.loads(Path(a.json).read_text())
