@@ -394,7 +394,10 @@ def test_lanczos_basis_on_the_rows_of_the_operators_range(monkeypatch):
     M = M + M.T
     first = np.zeros(30)
     first[:10] = rng.normal(size=10)
-    assert real(lambda x: M @ x, np.arange(10), 30, 3, first, 1e-10, 8) is None
+    def mixing(x, y):
+        y[:] = M @ x
+
+    assert real(mixing, np.arange(10), 30, 3, first, 1e-10, 8) is None
 
 
 @pytest.mark.parametrize("model", [_column(ne=10, order=1), _column(ne=10, order=2), _column(ne=6, order=3),

@@ -231,24 +231,26 @@ class _OutsideRows(Exception):
 
 def _lanczos_on_rows(op, rows, ndof, k, first, tol, least):
     """:func:`gebeam.eigen._lanczos` of ``op`` (B = I) with its basis on ``rows`` alone (the
-    nonzero rows of the first vector ``first``, in op's range): each product scatters its vector
-    to all rows, applies op and gathers ``rows`` back; None where a product is not zero outside
-    ``rows`` (the caller runs it on all rows) or the Lanczos did not converge."""
+    nonzero rows of the first vector ``first``, in op's range; ``op(x, y)`` puts op x in y): each
+    product scatters its vector to all rows, applies op and gathers ``rows`` back; None where a
+    product is not zero outside ``rows`` (the caller runs it on all rows) or the Lanczos did not
+    converge."""
     from .eigen import _lanczos
 
     nnz = rows.size
+    x, y = np.zeros(ndof), np.zeros(ndof)  # the products' work arrays (op(x, y): y = op x, x consumed)
 
     def op_rows(xs):
-        x = np.zeros(ndof)
-        x[rows] = xs
-        y = op(x)
+        x[rows] = xs  # zero elsewhere (reset after each product)
+        op(x, y)
         ys = y[rows]
         if np.count_nonzero(y) != np.count_nonzero(ys):
             raise _OutsideRows
+        x.fill(0.0)
         return ys
 
     try:
-        return _lanczos(op_rows, None, nnz, k, None, tol=tol, least=least, first=first[rows])
+        return _lanczos(op_rows, None, nnz, k, None, tol=tol, least=least, first=first[rows], copy=False)
     except _OutsideRows:
         return None
 

@@ -480,7 +480,7 @@ def _block_shift_invert(solve, Bc, ndof, n, inner, tol=TOL, seed=0, block=None, 
         V[:, p:q], NV[:, p:q] = Qn, NQn
 
 
-def _lanczos(solve, Bc, ndof, n, start, tol=TOL, basis=None, least=0, seed=0, first=None):
+def _lanczos(solve, Bc, ndof, n, start, tol=TOL, basis=None, least=0, seed=0, first=None, copy=True):
     """The ``n`` largest-magnitude eigenpairs ``(theta, X^T)`` of ``OP = (A - sigma B)^-1 B`` for
     a symmetric A and a positive semi-definite B (a mass), by shift-invert Lanczos in the B inner
     product (Ericsson & Ruhe 1980) with full reorthogonalisation and no restart, in the system's
@@ -495,7 +495,8 @@ def _lanczos(solve, Bc, ndof, n, start, tol=TOL, basis=None, least=0, seed=0, fi
     buckling, :func:`gebeam.buckling._standard_pairs`) and the inner product is the Euclidean one;
     ``start``: ``B r`` of a random r (the first vector is ``OP r``: in OP's range, as ARPACK's
     ``dgetv0`` makes it); ``first``: ``OP r`` itself where the caller has it (``start`` is then
-    not used; it is counted as a solve).  Step j, with ``v_j`` and ``B v_j`` kept (``V^T B V = I``):
+    not used; it is counted as a solve); ``copy=False``: ``solve`` leaves its argument as it is
+    (no copy of a basis vector is made for it).  Step j, with ``v_j`` and ``B v_j`` kept (``V^T B V = I``):
 
     1. ``w = OP v_j`` (one solve of ``B v_j``), ``alpha_j = (B v_j)^T w``;
     2. ``w -= alpha_j v_j + beta_j v_j-1`` (the three-term recurrence), then one pass of classical
@@ -554,7 +555,7 @@ def _lanczos(solve, Bc, ndof, n, start, tol=TOL, basis=None, least=0, seed=0, fi
     if Bc is not None:
         np.divide(Bw, b, out=BV[0])
     for j in range(m):
-        w = solve(BV[j].copy())
+        w = solve(BV[j].copy() if copy else BV[j])
         a = float(BV[j] @ w)
         w = daxpy(V[j], w, a=-a)  # w -= a v_j in place (no temporary)
         if j:

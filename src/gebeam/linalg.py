@@ -579,23 +579,34 @@ class CholeskyFactor:
     def standard_operator(self, Bc):
         """The symmetric standard form's product ``x -> F^-1 B F^-T x`` (B as
         :meth:`SystemMatrix.ordered_csr` gives it) for x (ndof,) C-contiguous in the system's
-        ordering, which it consumes (it returns a new y): the band's part of ``F^-T``, then one
+        ordering, which it consumes (``op(x, y)`` writes the product in y, ``op(x)`` returns a new
+        array): the band's part of ``F^-T``, then one
         sweep per condensed group through its elements (:func:`blockband.standard_form_interior`:
         the interior parts of ``F^-T`` and ``F^-1`` and B's interior rows, each element's factor
         read once), B's band rows, the band's part of ``F^-1`` -- :meth:`forward` of ``Bc @``
         :meth:`back` to round-off (the band rows' sums in another order), a quarter less data
         read.  Those three in turn where B's indices are not 32-bit."""
         if Bc.indices.dtype != np.int32 or Bc.indptr.dtype != np.int32:
-            return lambda x: self.forward(Bc @ self.back(x))
+            def halves(x, y=None):
+                z = self.forward(Bc @ self.back(x))
+                if y is None:
+                    return z
+                y[:] = z
+                return y
+
+            return halves
         s = self.system
         nb, bw, ndof, dof0 = self._nb, self._bw, s.ndof, s.dof0
         nb6 = 6 * nb
         indptr, indices, data = Bc.indptr, Bc.indices, np.ascontiguousarray(Bc.data)
         C, H = self._C, self._H
 
-        def op(x):
+        def op(x, y=None):  # y: where to put the product (overwritten), else a new array
             blockband.cholesky_back(C, H, bw, x[:nb6].reshape(nb, 6, 1))
-            y = np.zeros(ndof)
+            if y is None:
+                y = np.zeros(ndof)
+            else:
+                y.fill(0.0)
             for conn, X, L in self._interior:
                 blockband.standard_form_interior(conn, dof0, X, L, indptr, indices, data, x, y)
             blockband.csr_rows_add(indptr, indices, data, x, y, 0, nb6)
