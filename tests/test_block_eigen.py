@@ -134,11 +134,13 @@ def test_buckling_of_a_stiff_column_in_the_stiffness_inner_product(monkeypatch):
     block = gb.solve_buckling(model, n_modes=8, eigensolver="block")
     assert block.info["eigensolver"] == "block" and arnoldi.info["eigensolver"] == "ARPACK"
     np.testing.assert_allclose(block.buckling_factors, arnoldi.buckling_factors, rtol=1e-10)
-    # the standard form solves through the two halves of the Cholesky factor, the others through
-    # the LU's substitutions: on this ill-conditioned K_0 that moves the factors by 2e-10
-    # (Arnoldi itself moves as much with the other solve: tests/test_buckling_standard_form.py)
+    # the standard form solves through the two halves of the Cholesky factor (made straight), the
+    # others through the LU's substitutions: on this ill-conditioned K_0 that moves the factors by
+    # the solves' round-off -- against a reference free of it (the dense K_0^-1 B refined in long
+    # double, tests/test_buckling_standard_form.py) measured 3.6e-8 for the standard form and
+    # 1.6e-7 for Arnoldi on the block LU at the first factor: 3e-7 between them
     assert "standard form" in standard.info["eigensolver"]
-    np.testing.assert_allclose(standard.buckling_factors, arnoldi.buckling_factors, rtol=1e-9)
+    np.testing.assert_allclose(standard.buckling_factors, arnoldi.buckling_factors, rtol=3e-7)
     # (2k - 1)^2 pi^2 EI / (4 L^2) in both planes (EI = 1, 2), the 8 lowest: 24 quadratic elements
     # leave a discretisation error growing as ((2k - 1) h)^4, measured 3.3e-4 at the highest (k = 5,
     # EI = 1), 2e-7 at the lowest; 5e-4 bounds it
@@ -164,9 +166,10 @@ def test_buckling_double_loads_and_the_indefinite_fallback():
     for i in (0, 2, 4):
         a, b = res.buckling_modes[i].reshape(-1), res.buckling_modes[i + 1].reshape(-1)
         assert abs(a @ b) ** 2 / ((a @ a) * (b @ b)) <= 1e-8  # two planes: orthogonal shapes
-    # the lowest load once more from the default path (Lanczos on the standard form: its solve's
-    # round-off on this stiff K_0, 2e-10 measured, see test_buckling_standard_form.py)
-    assert lam[0] == pytest.approx(gb.solve_buckling(model, n_modes=2).buckling_factors[0], rel=1e-9)
+    # the lowest load once more from the default path (Lanczos on the standard form: each within
+    # its solve's round-off on this stiff K_0 of a reference free of it, see
+    # test_buckling_standard_form.py: measured -3.7e-8 and -2.9e-8 here, 7.6e-9 apart): 1e-7
+    assert lam[0] == pytest.approx(gb.solve_buckling(model, n_modes=2).buckling_factors[0], rel=1e-7)
     past = gb.solve_buckling(model, n_modes=2, eigensolver="block", shift=1.5 * lam[0])
     assert past.info["eigensolver"] == "ARPACK"
     # Arnoldi's Euclidean residual test bounds the eigenvalue's error by the residual times the
