@@ -225,6 +225,18 @@ def _standard_pairs(chol, Bc, n: int, tol: float = TOL, seed: int = 0, ncv: int 
     return lam, vec
 
 
+def _assign(dst, src):
+    """``dst``'s arrays (configuration, rates, Gauss-point rotations and curvatures) set to
+    ``src``'s in place: a copy of a state into another of the same system without new arrays."""
+    for name in ("x", "q", "v", "a", "W", "A"):
+        np.copyto(getattr(dst, name), getattr(src, name))
+    for (Qd, Kd), (Qs, Ks) in zip(dst.gauss, src.gauss):
+        np.copyto(Qd, Qs)
+        np.copyto(Kd, Ks)
+    for k, v in src.aux.items():
+        np.copyto(dst.aux[k], v)
+
+
 class _OutsideRows(Exception):
     """A product of the standard form's operator was not zero outside the basis' rows."""
 
@@ -345,17 +357,20 @@ def solve_buckling(model: Model, settings: BucklingSettings | None = None, prelo
         raise ValueError("the buckling loads do not deform the model (the prebuckling solution is zero)")
     eps = STEP / size
     f0 = base_factor if preload is None else 0.0
-    plus, minus = base.copy(), base.copy()
-    system.update(plus, eps * u)
-    system.update(minus, -eps * u)
+    # one working state for the two perturbed ones, x0 - eps u and then x0 + eps u (set back to the
+    # base state in place between them: no new 10,000-element state), and the critical points' state
+    # after them
+    work = base.copy()
+    system.update(work, -eps * u)
     # B = -K_1 of eq. (3) (or (2)): the two tangents' difference times -1 / (2 eps): the first
     # tangent a copy of ours, the second the system's own assembly
+    Km = tangent(work, f0 - eps)
+    _assign(work, base)
+    system.update(work, eps * u)
+    Kp = tangent(work, f0 + eps, copy=False)
+    _assign(work, base)
     if s.corotated:  # eq. (3): the nodes' prebuckling rotations taken out of the two tangents
-        Km = _corotate(tangent(minus, f0 - eps), -eps * u)
-        Kp = _corotate(tangent(plus, f0 + eps, copy=False), eps * u)
-    else:  # eq. (2)
-        Km = tangent(minus, f0 - eps)
-        Kp = tangent(plus, f0 + eps, copy=False)
+        Km, Kp = _corotate(Km, -eps * u), _corotate(Kp, eps * u)
     c = 0.5 / eps
     # dead loads: K0 and K1 symmetric up to round-off (K1's of the difference (3): relative 2e-8 on
     # a stiff column, EA / EI = 1e7; 1e-6 leaves room, and the symmetric part's eigenvalues differ
@@ -400,8 +415,8 @@ def solve_buckling(model: Model, settings: BucklingSettings | None = None, prelo
     rec.run_info = {"analysis": "buckling", "buckling_settings": vars(s).copy(),
                     "newton": vars(_settings(newton)).copy()}
     # every mode is about the same base state: one copy of it, shared (n copies of a 10,000-element
-    # state's arrays took 10 ms)
-    at = base.copy()
+    # state's arrays took 10 ms): the working state, set back to it
+    at = work
     rec.critical = [CriticalPoint("buckling", float(np.real(f)), 0.0, 0, at, m, float(np.real(f)), 0.0, 1)
                     for f, m in zip(factors, modes)]
     rec.store(base, 0.0, 0.0)
