@@ -124,12 +124,12 @@ def test_buckling_with_the_uncopied_tangent_equals_eq_2_by_copies(monkeypatch, s
     mu, _ = eigen_pairs(K0, B, 3, factorization=lu0, semidefinite=False)
     if standard_form:
         assert "standard form" in res.info["eigensolver"]
-        # the two paths solve with different halves of one factorisation (F^-T F^-1 against the
-        # LU's substitutions), and this column's K_0 is ill-conditioned (EA / EI = 1e7): Arnoldi
-        # itself, with its solves through the Cholesky factor, moves by 2.1e-10 from Arnoldi with
-        # the LU's (measured), and the standard form is 1e-13 from that (tests/
-        # test_buckling_standard_form.py); 1e-9 is that round-off with room
-        assert np.allclose(res.buckling_factors, mu, rtol=1e-9, atol=0)
+        # the two paths solve with different factorisations (the Cholesky factor made straight
+        # against the block LU), and this column's K_0 is ill-conditioned (EA / EI = 1e7): against
+        # a reference free of the solves' round-off (the dense K_0^-1 B refined in long double,
+        # tests/test_buckling_standard_form.py, the same column) the standard form's first factor
+        # is 3.6e-8 off and Arnoldi's on the LU 1.6e-7 (measured); 3e-7 between them
+        assert np.allclose(res.buckling_factors, mu, rtol=3e-7, atol=0)
     else:
         assert np.array_equal(res.buckling_factors, mu)
     assert np.allclose(res.buckling_factors[:2] / (np.pi**2 / 4 * np.array([1, 9])), 1.0, rtol=1e-5, atol=0)
