@@ -441,3 +441,20 @@ def test_standard_operator_is_the_two_halves_around_b(model):
         x = np.random.default_rng(seed).normal(size=system.ndof)
         ref = ch.forward(Bc @ ch.back(x.copy()))
         assert np.abs(op(x.copy()) - ref).max() <= 1e-14 * np.abs(ref).max()
+
+
+def test_no_copy_of_a_double_load_is_missing_sturm_count():
+    """A round column (EI1 = EI2) buckles at double loads, one copy in each bending plane: the
+    default path (the standard form, its basis on the range's rows) returns both copies of each,
+    and the Sturm count proves none is missing -- ``K_0 - lam B`` is congruent to ``I - lam C``
+    (``F^-1 (K_0 - lam B) F^-T``), so its negative pivots count the critical factors in (0, lam):
+    between the 6th returned factor and the 7th that count is exactly 6."""
+    model = _column(ne=16, EI2=1.0)
+    res = gb.solve_buckling(model, n_modes=7)
+    assert "standard form" in res.info["eigensolver"]
+    lam = res.buckling_factors
+    np.testing.assert_allclose(lam[0:6:2], lam[1:6:2], rtol=1e-9)  # the pairs: the solves' round-off
+    system, K0, B, _ = _pencil(model, res.info["derivative_step"])
+    for count, at in ((6, 0.5 * (lam[5] + lam[6])), (2, 0.5 * (lam[1] + lam[2])), (0, 0.5 * lam[0])):
+        lu = K0.combined(B, 1.0, -at).factor()
+        assert lu.n_negative == count
