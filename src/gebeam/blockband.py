@@ -1266,7 +1266,7 @@ def standard_form_interior(conn, dof0, X, L, indptr, indices, data, x, y):
     3. ``y_b -= X^T w`` (into y's band rows, zero before the first group) and ``y_i = L^-1 w``
        (the interior part of ``F^-1``).
 
-    The band rows of ``B x`` are added afterwards (:func:`csr_rows_add`), then the band's part of
+    The band rows of ``B x`` are added afterwards, then the band's part of
     ``F^-1`` (:func:`cholesky_forward`).  The operations of :func:`gebeam.kernels.expand_cholesky`
     and :func:`gebeam.kernels.condense_cholesky` in their order, but for the band rows' sums (the
     couplings' share first, the band product's after)."""
@@ -1315,16 +1315,6 @@ def standard_form_interior(conn, dof0, X, L, indptr, indices, data, x, y):
             for s in range(r):
                 acc -= Le[r, s] * y[d0 + s]
             y[d0 + r] = acc * Le[r, r]
-
-
-@njit(cache=True, nogil=True)
-def csr_rows_add(indptr, indices, data, x, y, r0, r1):
-    """``y[r] += (A x)[r]`` for the rows r0 <= r < r1 of the CSR matrix ``(data, indices, indptr)``."""
-    for r in range(r0, r1):
-        acc = 0.0
-        for p in range(indptr[r], indptr[r + 1]):
-            acc += data[p] * x[indices[p]]
-        y[r] += acc
 
 
 @njit(cache=True, inline="always", no_cpython_wrapper=True, no_cfunc_wrapper=True)

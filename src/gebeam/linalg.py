@@ -599,6 +599,7 @@ class CholeskyFactor:
         nb, bw, ndof, dof0 = self._nb, self._bw, s.ndof, s.dof0
         nb6 = 6 * nb
         indptr, indices, data = Bc.indptr, Bc.indices, np.ascontiguousarray(Bc.data)
+        band_rows = Bc[:nb6]  # B's band rows, multiplied by SciPy's CSR product (faster than a loop here)
         C, H = self._C, self._H
 
         def op(x, y=None):  # y: where to put the product (overwritten), else a new array
@@ -609,8 +610,9 @@ class CholeskyFactor:
                 y.fill(0.0)
             for conn, X, L in self._interior:
                 blockband.standard_form_interior(conn, dof0, X, L, indptr, indices, data, x, y)
-            blockband.csr_rows_add(indptr, indices, data, x, y, 0, nb6)
-            blockband.cholesky_forward(C, H, bw, y[:nb6].reshape(nb, 6, 1))
+            yb = y[:nb6]
+            np.add(yb, band_rows @ x, out=yb)
+            blockband.cholesky_forward(C, H, bw, yb.reshape(nb, 6, 1))
             return y
 
         return op
