@@ -1064,23 +1064,22 @@ def band_cholesky_factor(K, m, nn, C, H):
 
 
 @njit(cache=True, nogil=True)
-def symmetric_difference_csr(Km, Kp, m, conn, dof0, Kbim, Kibm, Kbip, Kibp, c, indptr, indices, data):
-    """The symmetric part of ``B = c (A_m - A_p)`` of two assemblies (block bands ``Km``, ``Kp``
-    with block bandwidth m and, where ``conn`` has elements, one condensed group's couplings) as
-    compressed sparse rows in the system's ordering, straight from the two: :func:`csr_arrays` of
-    ``B`` made by ``A_m - A_p``, times c and :func:`band_symmetrize` (and the couplings' mean),
-    bit for bit, in two passes and no copy.  Called as :func:`csr_arrays` (count with ``indices``
-    empty, then fill; m < 0: the couplings alone); returns ``(max |B - B^T|, max |B|)`` over
-    what it read (:meth:`gebeam.linalg.SystemMatrix.asymmetry`'s terms)."""
+def symmetric_difference_entries(Km, Kp, m, conn, dof0, Kbim, Kibm, Kbip, Kibp, c, counts, rows, cols, vals, t):
+    """The nonzero entries of the symmetric part of ``B = c (A_m - A_p)`` of two assemblies (block
+    bands ``Km``, ``Kp`` with block bandwidth m and, where ``conn`` has elements, one condensed
+    group's couplings; m < 0: the couplings alone), in the system's ordering: ``(row, col, value)``
+    appended to ``rows, cols, vals`` from position t on, each row's in :func:`csr_arrays`' order,
+    and counted per row into ``counts[row + 1]`` -- the values of ``B`` made by ``A_m - A_p``, times
+    c and :func:`band_symmetrize` (and the couplings' mean), bit for bit, in one pass over the two
+    without a copy (:func:`csr_fill` then places them as CSR).  The band's upper triangle is read,
+    each entry with its mirror: a row's entries left of the diagonal are mirrors of earlier rows'
+    (appended in column order before its own).  Returns ``(max |B - B^T|, max |B|, t)`` over what
+    it read (:meth:`gebeam.linalg.SystemMatrix.asymmetry`'s terms) and the next position."""
     nn = Km.shape[0]
-    count = indices.size == 0
     ne, nen = conn.shape
     m6 = 6 * (nen - 2) if ne else 0
     diff, big = 0.0, 0.0
     if m >= 0:
-        # the upper triangle's entries, each with its mirror: a row's entries left of the diagonal
-        # are mirrors of earlier rows' (emitted in column order before its own), so every row
-        # comes out in csr_arrays' order
         for k in range(nn):
             for r in range(6):
                 row = 6 * k + r
@@ -1089,61 +1088,57 @@ def symmetric_difference_csr(Km, Kp, m, conn, dof0, Kbim, Kibm, Kbip, Kibp, c, i
                         b = (Km[k, m + d, r, s] - Kp[k, m + d, r, s]) * c
                         bt = (Km[k + d, m - d, s, r] - Kp[k + d, m - d, s, r]) * c
                         a = 0.5 * (b + bt)
-                        if count:
-                            t = abs(b - bt)
-                            if t > diff:
-                                diff = t
-                            if abs(b) > big:
-                                big = abs(b)
-                            if abs(bt) > big:
-                                big = abs(bt)
-                        if a != 0.0:
-                            col = 6 * (k + d) + s
-                            if count:
-                                indptr[row + 1] += 1
-                                if col != row:
-                                    indptr[col + 1] += 1
-                            else:
-                                p = indptr[row]
-                                indices[p] = col
-                                data[p] = a
-                                indptr[row] = p + 1
-                                if col != row:
-                                    p = indptr[col]
-                                    indices[p] = row
-                                    data[p] = a
-                                    indptr[col] = p + 1
-    for e in range(ne):
-        d0 = dof0[conn[e, 1]]
-        for aa in range(2):
-            da = dof0[conn[e, aa * (nen - 1)]]
-            for i in range(6):
-                for j in range(m6):
-                    b = (Kbim[e, 6 * aa + i, j] - Kbip[e, 6 * aa + i, j]) * c
-                    bt = (Kibm[e, j, 6 * aa + i] - Kibp[e, j, 6 * aa + i]) * c
-                    a = (b + bt) * 0.5
-                    if count:
-                        t = abs(b - bt)
-                        if t > diff:
-                            diff = t
+                        e = abs(b - bt)
+                        if e > diff:
+                            diff = e
                         if abs(b) > big:
                             big = abs(b)
                         if abs(bt) > big:
                             big = abs(bt)
+                        if a != 0.0:
+                            col = 6 * (k + d) + s
+                            rows[t], cols[t], vals[t] = row, col, a
+                            counts[row + 1] += 1
+                            t += 1
+                            if col != row:
+                                rows[t], cols[t], vals[t] = col, row, a
+                                counts[col + 1] += 1
+                                t += 1
+    for el in range(ne):
+        d0 = dof0[conn[el, 1]]
+        for aa in range(2):
+            da = dof0[conn[el, aa * (nen - 1)]]
+            for i in range(6):
+                for j in range(m6):
+                    b = (Kbim[el, 6 * aa + i, j] - Kbip[el, 6 * aa + i, j]) * c
+                    bt = (Kibm[el, j, 6 * aa + i] - Kibp[el, j, 6 * aa + i]) * c
+                    a = (b + bt) * 0.5
+                    e = abs(b - bt)
+                    if e > diff:
+                        diff = e
+                    if abs(b) > big:
+                        big = abs(b)
+                    if abs(bt) > big:
+                        big = abs(bt)
                     if a != 0.0:
-                        if count:
-                            indptr[da + i + 1] += 1
-                            indptr[d0 + j + 1] += 1
-                        else:
-                            p = indptr[da + i]
-                            indices[p] = d0 + j
-                            data[p] = a
-                            indptr[da + i] = p + 1
-                            p = indptr[d0 + j]
-                            indices[p] = da + i
-                            data[p] = a
-                            indptr[d0 + j] = p + 1
-    return diff, big
+                        rows[t], cols[t], vals[t] = da + i, d0 + j, a
+                        rows[t + 1], cols[t + 1], vals[t + 1] = d0 + j, da + i, a
+                        counts[da + i + 1] += 1
+                        counts[d0 + j + 1] += 1
+                        t += 2
+    return diff, big, t
+
+
+@njit(cache=True, nogil=True)
+def csr_fill(rows, cols, vals, nt, fill, indices, data):
+    """The entries ``(rows, cols, vals)[:nt]`` placed as CSR: ``fill`` the rows' starts (advanced
+    to their ends), each row's entries in the order given."""
+    for t in range(nt):
+        r = rows[t]
+        p = fill[r]
+        indices[p] = cols[t]
+        data[p] = vals[t]
+        fill[r] = p + 1
 
 
 @njit(cache=True, nogil=True)

@@ -164,7 +164,8 @@ class SystemMatrix:
     def symmetric_difference_csr(self, other: SystemMatrix, c: float):
         """``(S, asymmetry)`` of ``B = c (self - other)``: S its symmetric part as
         :meth:`ordered_csr` makes it, and ``max |B - B^T| / max |B|`` (:meth:`asymmetry`'s
-        measure), straight from the two matrices (:func:`blockband.symmetric_difference_csr`):
+        measure), straight from the two matrices (:func:`blockband.symmetric_difference_entries`,
+        one pass over them, then :func:`blockband.csr_fill`):
         ``B = self.combined(other, c, -c)``'s ``B.symmetrize().ordered_csr()`` bit for bit (where
         ``c (a - b)`` rounds as ``(a - b) c``), with no copy of the band and no pass of its own for
         the difference, the symmetry test and the symmetrising."""
@@ -178,19 +179,21 @@ class SystemMatrix:
                  for g, (a, b), (p, q), cnd in zip(s.disc.groups, self.couplings, other.couplings, s.condensed) if cnd]
         c = float(c)
 
-        def sweep(indptr, indices, data):
-            diff, big = blockband.symmetric_difference_csr(A, P, bw, none, s.dof0, empty, empty, empty, empty, c,
-                                                           indptr, indices, data)
-            for conn, a, b, p, q in parts:
-                d, g = blockband.symmetric_difference_csr(A, P, -1, conn, s.dof0, a, b, p, q, c, indptr, indices, data)
-                diff, big = max(diff, d), max(big, g)
-            return diff, big
-
+        # room for every entry the band's blocks and the couplings can hold (allocated, touched
+        # only as far as the nonzero entries go)
+        nn, m6s = A.shape[0], [6 * (conn.shape[1] - 2) * conn.shape[0] for conn, *_ in parts]
+        room = 2 * nn * (21 + 36 * bw) + 2 * 12 * sum(m6s)
+        rows, cols, vals = np.empty(room, dtype=np.int64), np.empty(room, dtype=np.int64), np.empty(room)
         indptr = np.zeros(n + 1, dtype=np.int64)
-        diff, big = sweep(indptr, np.zeros(0, dtype=np.int64), np.zeros(0))
+        diff, big, t = blockband.symmetric_difference_entries(A, P, bw, none, s.dof0, empty, empty, empty, empty, c,
+                                                              indptr, rows, cols, vals, 0)
+        for conn, a, b, p, q in parts:
+            d, g, t = blockband.symmetric_difference_entries(A, P, -1, conn, s.dof0, a, b, p, q, c, indptr, rows, cols,
+                                                             vals, t)
+            diff, big = max(diff, d), max(big, g)
         np.cumsum(indptr, out=indptr)
         indices, data = np.empty(indptr[-1], dtype=np.int64), np.empty(indptr[-1])
-        sweep(indptr.copy(), indices, data)
+        blockband.csr_fill(rows, cols, vals, t, indptr.copy(), indices, data)
         if indptr[-1] < 2**31:  # 32-bit indices where they fit, as ordered_csr
             indices, indptr = indices.astype(np.int32), indptr.astype(np.int32)
         return csr_matrix((data, indices, indptr), shape=(n, n)), (diff / big if big > 0 else 0.0)
