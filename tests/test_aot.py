@@ -81,7 +81,12 @@ def _runs(model):
     # the operators apart and a factorisation kept for two right-hand sides (gebeam.linalg)
     system = System(model.discretize())
     K, M = system.stiffness(out[0].final_state), system.mass(out[0].final_state)
-    (K + M).factor().solve(np.ones((system.ndof, 2)))
+    KM = K + M
+    KM.factor().solve(np.ones((system.ndof, 2)))
+    # the Cholesky factor of a kept block LU (Factorization.cholesky: the unstressed stiffness is
+    # symmetric positive definite) and the band's symmetric part in place (buckling's Arnoldi path)
+    assert system.stiffness(system.initial_state(), loads=False).factor().cholesky() is not None
+    KM.symmetrize()
     K.is_symmetric()  # the band's symmetry test, and the CSR that the eigensolvers' products use
     M @ np.ones(system.ndof)
     # buckling under an axial dead load: the symmetric standard form (the Cholesky factor's
