@@ -182,6 +182,23 @@ def _time_copies(calls, x, q, v, a, W, A, Qg, Kg, x0, q0, v0, a0, W0, A0, Qg0, K
 
 
 @njit(cache=True)
+def _time_evaluation_rest(calls, r, vec, a, K, fixed_diagonal, fp):
+    """What an evaluation does besides its kernels (no loads): the residual zeroed, the inertia's
+    vector, ones on the fixed DOFs' diagonal, the relative residual."""
+    r, vec, a, K, fixed_diagonal, fp = _b(r), _b(vec), _b(a), _b(K), _b(fixed_diagonal), _b(fp)
+    s = 0.0
+    for _ in range(calls):
+        r[:] = 0.0
+        vec[:] = a
+        Kf = K.reshape(-1)
+        for kk in range(fixed_diagonal.size):
+            Kf[fixed_diagonal[kk]] = 1.0
+        rel, rel_noise = kernels_step.relative_residual(r, 1.0, 1.0, fp[4], fp[5], fp[6])
+        s += rel + rel_noise
+    return s
+
+
+@njit(cache=True)
 def _time_iteration_glue(calls, r, dxs, band_x, perm, dx, nb, L):
     """A Newton iteration's glue: the right-hand side, the solution back, the node-order permutation,
     the increment's size."""
@@ -276,19 +293,20 @@ def _time_record(calls, slot, x, q, v, a, W, A, J, Q0, p, out_t, out_x, out_q, o
 
 
 @njit(cache=True)
-def _time_newton_step(calls, mode, a, x0, q0, v0, a0, W0, A0, Qg0, Kg0, fixed_by_node, dx, dxs, perm, free, Ac, Wc, pivc, yc,
-                      band_x, nb):
+def _time_newton_step(calls, mode, a, x0, q0, v0, a0, W0, A0, Qg0, Kg0, fixed_by_node, dx, dxs, perm, free, Ac,
+                      Wc, pivc, yc, band_x, nb):
     """A step's Newton alone, in the loop's order (the state copied to the iterate, the predictor and its update,
     three iterations of evaluation with the tangent, solve over the free DOFs and update, the last residual),
-    none of the loop's other bookkeeping: the kernels' cost in place, against the sum of their costs alone."""
+    none of the loop's other bookkeeping: the kernels' cost in place, against the sum of their costs alone.
+    ``mode``: 1 the solves, 2 the updates, 3 both (0: the four evaluations at the state alone)."""
     (h, beta, gamma, ca, cv, x, q, _x0, _q0, _v0, _a0, _W0, _A0, v, acc, W, A, th, D, vec, a0_alg, A0_alg, a1, A1, Qg,
      Kg, conn, K0, Gamma0, N, dNds, wJ, C, Me, J, own, first, Kbi, Kib, dof0, fixed, fixed_diagonal, r, K, bw, Kn,
      amp, load_kind, load_ptr, load_nodes, load_F, load_idx, load_Ffree, load_F2, fp) = a
     x, q, x0, q0, v0, a0, W0, A0 = _b(x), _b(q), _b(x0), _b(q0), _b(v0), _b(a0), _b(W0), _b(A0)
     v, acc, W, A, th, D, vec, a0_alg, A0_alg, a1, A1 = (_b(v), _b(acc), _b(W), _b(A), _b(th), _b(D), _b(vec),
                                                         _b(a0_alg), _b(A0_alg), _b(a1), _b(A1))
-    Qg, Kg, Qg0, Kg0, conn, K0, Gamma0, N, dNds = _b(Qg), _b(Kg), _b(Qg0), _b(Kg0), _b(conn), _b(K0), _b(Gamma0), _b(N), \
-        _b(dNds)
+    Qg, Kg, Qg0, Kg0, conn, K0 = _b(Qg), _b(Kg), _b(Qg0), _b(Kg0), _b(conn), _b(K0)
+    Gamma0, N, dNds = _b(Gamma0), _b(N), _b(dNds)
     wJ, C, Me, J = _b(wJ), _b(C), _b(Me), _b(J)
     own, first, Kbi, Kib, dof0, fixed = _b(own), _b(first), _b(Kbi), _b(Kib), _b(dof0), _b(fixed)
     fixed_diagonal, r, K, Kn, amp = _b(fixed_diagonal), _b(r), _b(K), _b(Kn), _b(amp)
@@ -354,6 +372,16 @@ def main(argv=None):
           s["load_idx"], s["load_Ffree"], s["load_F2"], cn.fp)
     out = {"evaluation with the tangent": _best(_time_evaluate, True, ev),
            "evaluation, residual only": _best(_time_evaluate, False, ev)}
+    # the same at the predictor's iterate: a step rotation at every node, as a step's first evaluations
+    # see it (the iterate above has none, and the kinematics' atan2 and tan are skipped there)
+    dxp = np.zeros((n, 6))
+    kernels_step.predict_into(st.q, st.v, st.a, st.W, st.A, h, 0.5 * h * h, s["fixed_by_node"], dxp)
+    xp, qp, Qgp, Kgp = st.x.copy(), st.q.copy(), Qg.copy(), Kg.copy()
+    kernels.update_nodes(xp, qp, dxp)
+    kernels.update_gauss(s["conn"], s["N"], s["dNds"], Qgp, Kgp, dxp)
+    evp = ev[:5] + (xp, qp) + ev[7:24] + (Qgp, Kgp) + ev[26:]
+    out["evaluation with the tangent, at the predictor's iterate"] = _best(_time_evaluate, True, evp)
+    out["evaluation, residual only, at the predictor's iterate"] = _best(_time_evaluate, False, evp)
     sweep = (x, s["conn"], Qg, Kg, s["K0"], s["Gamma0"], s["N"], s["dNds"], s["wJ"], s["C"], s["dof0"], s["fixed"],
              s["r"], s["K"], system.block_bandwidth, s["Me"], vec, ca, s["Kn"], s["own"], s["first"], s["Kbi"],
              s["Kib"])
@@ -361,6 +389,10 @@ def main(argv=None):
     out["element sweep, residual only"] = _best(_time_sweep, False, *sweep)
     out["Newmark kinematics"] = _best(_time_kinematics, x, q, st.x, st.q, st.v, st.a, st.W, st.A, h, beta, gamma,
                                       v, acc, W, A, th, D)
+    out["Newmark kinematics, at the predictor's iterate"] = _best(_time_kinematics, xp, qp, st.x, st.q, st.v, st.a,
+                                                                  st.W, st.A, h, beta, gamma, v, acc, W, A, th, D)
+    out["an evaluation's own work besides its kernels"] = _best(_time_evaluation_rest, s["r"], vec, acc, s["K"],
+                                                                s["fixed_diagonal"], cn.fp)
     out["rotational inertia (kernels.rot_inertia)"] = _best(_time_rot_inertia, q, W, A, s["J"], D, ca, cv,
                                                            s["dof0"], s["fixed"], s["r"], s["K"],
                                                            system.block_bandwidth, s["Kn"])
@@ -380,8 +412,6 @@ def main(argv=None):
         _time_update, x.copy(), q.copy(), s["conn"], s["N"], s["dNds"], Qg.copy(), Kg.copy(), dx)
     # the increments a step's updates apply: the predictor's, then Newton's corrections (smaller each time;
     # below 1e-4 rad the rotation's series branch runs, without sin and cos)
-    dxp = np.zeros((n, 6))
-    kernels_step.predict_into(st.q, st.v, st.a, st.W, st.A, h, 0.5 * h * h, s["fixed_by_node"], dxp)
     for scale in (1.0, 1e-2, 1e-5):
         out[f"multiplicative update, nodes and Gauss points, {scale:g} x the predictor's increment"] = _best(
             _time_update, x.copy(), q.copy(), s["conn"], s["N"], s["dNds"], Qg.copy(), Kg.copy(), scale * dxp)

@@ -588,16 +588,20 @@ def _pair_blocks(e, k, full, live, Mg, Bab, any_fixed, cond, want_mass, want_rot
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _qexp_ws(a2):
+    """(w, s, a, sin(a / 2)) for a rotation vector t of squared length a2 = a^2: its quaternion is
+    (w, s t) = (cos(a / 2), sin(a / 2) / a t); below a2 = 1e-8 the series (a and sin(a / 2) then 0)."""
+    if a2 < 1e-8:  # series to O(a^4), below 1e-16 relative here
+        return 1.0 - a2 / 8.0 + a2 * a2 / 384.0, 0.5 - a2 / 48.0, 0.0, 0.0
+    a = np.sqrt(a2)
+    sh = np.sin(0.5 * a)
+    return np.cos(0.5 * a), sh / a, a, sh
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _qexp_t(t0, t1, t2):
     """Quaternion (w, x, y, z) of the rotation vector (t0, t1, t2), as a tuple (no allocation)."""
-    a2 = t0 * t0 + t1 * t1 + t2 * t2
-    if a2 < 1e-8:  # series to O(a^4), below 1e-16 relative here
-        s = 0.5 - a2 / 48.0
-        w = 1.0 - a2 / 8.0 + a2 * a2 / 384.0
-    else:
-        a = np.sqrt(a2)
-        s = np.sin(0.5 * a) / a
-        w = np.cos(0.5 * a)
+    w, s, _, _ = _qexp_ws(t0 * t0 + t1 * t1 + t2 * t2)
     return w, s * t0, s * t1, s * t2
 
 
@@ -638,17 +642,17 @@ def update_gauss(conn, N, dNds, Qg, Kg, dx):
                 for k in range(3):
                     th[k] += N[g, a] * dx[na, 3 + k]
                     ths[k] += dNds[e, g, a] * dx[na, 3 + k]
-            w, x, y, z = _qexp_t(th[0], th[1], th[2])
-            Qg[e, g, 0], Qg[e, g, 1], Qg[e, g, 2], Qg[e, g, 3] = _qmul(w, x, y, z, Qg[e, g, 0], Qg[e, g, 1],
-                                                                     Qg[e, g, 2], Qg[e, g, 3])
-            # K += Lambda^T dexp(th) th',  dexp = 1 + b skew(th) + c skew(th)^2
+            # the rotation's quaternion and dexp's coefficients share its angle and sin(angle / 2)
             a2 = th[0] * th[0] + th[1] * th[1] + th[2] * th[2]
+            w, s, an, sh = _qexp_ws(a2)
+            Qg[e, g, 0], Qg[e, g, 1], Qg[e, g, 2], Qg[e, g, 3] = _qmul(w, s * th[0], s * th[1], s * th[2],
+                                                                     Qg[e, g, 0], Qg[e, g, 1], Qg[e, g, 2],
+                                                                     Qg[e, g, 3])
+            # K += Lambda^T dexp(th) th',  dexp = 1 + b skew(th) + c skew(th)^2
             if a2 < 1e-8:
                 b = 0.5 - a2 / 24.0
                 cc = 1.0 / 6.0 - a2 / 120.0
             else:
-                an = np.sqrt(a2)
-                sh = np.sin(0.5 * an)
                 b = 2.0 * sh * sh / a2
                 cc = (an - np.sin(an)) / (a2 * an)
             c0 = th[1] * ths[2] - th[2] * ths[1]  # th x th'
