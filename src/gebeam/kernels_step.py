@@ -270,8 +270,10 @@ def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
                   out_lm, out_am, out_strain, out_stress, out_stress_spatial, sect, out_iterations, out_residual):
     """Newmark steps to ``times[0], times[1], ...`` from the state (x0, q0, v0, a0, W0, A0, Qg0,
     Kg0), which is advanced in place (with ``f0``, ``fd0``: the external and damping forces at it)
-    over the steps taken.  Returns (number of steps taken, why it stopped: 0 all taken, 1 a step
-    the Python path must redo, 2 after a stored step, as asked).
+    over the steps taken (in the loop the state's and the iterate's arrays swap roles at each accepted
+    step; after an odd number of steps the state is copied back here).  Returns (number of steps
+    taken, why it stopped: 0 all taken, 1 a step the Python path must redo, 2 after a stored step,
+    as asked).
 
     ``ip``: [max_iter, SLOW, bw, n_band, condensed, sections, first start (in/out), stop after a
     stored step, damping force at the start (in/out), generalised-alpha (else Newmark), the
@@ -311,13 +313,28 @@ def newmark_march(ip, fp, times, amp, mu_v, mu_w, store_slot,
     empty_me = np.zeros((0, 0, 0))
     zero3 = np.zeros((1, 3))
     no_own = np.zeros((0, 0), dtype=np.bool_)
-    return _march(ip, fp, times, amp, mu_v, mu_w, store_slot, x0, q0, v0, a0, W0, A0, Qg0, Kg0, a0_alg, A0_alg, conn,
-                  K0, Gamma0, N, dNds, wJ, C, Me, J, Q0, own, first, Kbi, Kib, z, elements, dof0, perm, fixed,
-                  fixed_by_node, fixed_diagonal, r, K, Wband, piv, band_x, Kn, free, Ac, Wc, pivc, yc, m_indptr,
-                  m_indices, m_data, load_kind, load_ptr, load_nodes, load_F, load_idx, load_Ffree, load_F2, f0, fd0,
-                  out_t, out_x, out_q, out_v, out_a, out_omega, out_alpha, out_ke, out_se, out_we, out_wd, out_lm,
-                  out_am, out_strain, out_stress, out_stress_spatial, sect, out_iterations, out_residual, a1, A1, x,
-                  q, v, a, W, A, Qg, Kg, th, D, vec, dx, dxs, f1, fd1, p, empty_me, zero3, no_own)
+    steps, why = _march(ip, fp, times, amp, mu_v, mu_w, store_slot, x0, q0, v0, a0, W0, A0, Qg0, Kg0, a0_alg, A0_alg,
+                        conn, K0, Gamma0, N, dNds, wJ, C, Me, J, Q0, own, first, Kbi, Kib, z, elements, dof0, perm,
+                        fixed, fixed_by_node, fixed_diagonal, r, K, Wband, piv, band_x, Kn, free, Ac, Wc, pivc, yc,
+                        m_indptr, m_indices, m_data, load_kind, load_ptr, load_nodes, load_F, load_idx, load_Ffree,
+                        load_F2, f0, fd0, out_t, out_x, out_q, out_v, out_a, out_omega, out_alpha, out_ke, out_se,
+                        out_we, out_wd, out_lm, out_am, out_strain, out_stress, out_stress_spatial, sect,
+                        out_iterations, out_residual, a1, A1, x, q, v, a, W, A, Qg, Kg, th, D, vec, dx, dxs, f1, fd1, p,
+                        empty_me, zero3, no_own)
+    if steps % 2:  # each accepted step swapped the state's arrays with the iterate's: the state is in these
+        x0[:] = x
+        q0[:] = q
+        v0[:] = v
+        a0[:] = a
+        W0[:] = W
+        A0[:] = A
+        Qg0[:] = Qg
+        Kg0[:] = Kg
+        f0[:] = f1
+        if ip[9] != 0:
+            a0_alg[:] = a1
+            A0_alg[:] = A1
+    return steps, why
 
 
 @njit(cache=True, nogil=True)
@@ -534,18 +551,6 @@ def _march(ip, fp, times, amp, mu_v, mu_w, store_slot, x0, q0, v0, a0, W0, A0, Q
         fp[16] = rot
         fp[17] = jrel
         fp[7] = t1
-        x0[:] = x
-        q0[:] = q
-        v0[:] = v
-        a0[:] = a
-        W0[:] = W
-        A0[:] = A
-        Qg0[:] = Qg
-        Kg0[:] = Kg
-        if alpha:
-            a0_alg[:] = a1
-            A0_alg[:] = A1
-        f0[:] = f1
         if has_fd1:
             fd0[:] = fd1
         ip[8] = 1 if has_fd1 else 0
@@ -590,6 +595,13 @@ def _march(ip, fp, times, amp, mu_v, mu_w, store_slot, x0, q0, v0, a0, W0, A0, Q
                             out_strain[slot, ge, g, c6] = sect[e, g, c6]
                             out_stress[slot, ge, g, c6] = sect[e, g, 6 + c6]
                             out_stress_spatial[slot, ge, g, c6] = sect[e, g, 12 + c6]
-            if ip[7] != 0:
-                return j + 1, 2
+        # the iterate becomes the state: the arrays swap roles instead of being copied (newmark_march
+        # copies the state back into its caller's arrays after an odd number of steps)
+        x0, x, q0, q, v0, v, a0, a = x, x0, q, q0, v, v0, a, a0
+        W0, W, A0, A, Qg0, Qg, Kg0, Kg = W, W0, A, A0, Qg, Qg0, Kg, Kg0
+        f0, f1 = f1, f0
+        if alpha:
+            a0_alg, a1, A0_alg, A1 = a1, a0_alg, A1, A0_alg
+        if slot >= 0 and ip[7] != 0:
+            return j + 1, 2
     return times.size, 0
