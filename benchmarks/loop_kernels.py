@@ -10,7 +10,12 @@ evaluation and the element sweep with borrowed arrays, as the loop passes them:
 evaluation with the tangent and one without (``kernels_step._evaluate``), the element sweep
 ``kernels.beam_internal`` in it, the Newmark kinematics, the nodal rotational inertia, the band
 solve over the free DOFs (``blockband.solve_compact``) and the 6x6 one (``blockband.solve``) on
-the same tangent, and a multiplicative update.  Prints microseconds per call and writes them to
+the same tangent, and a multiplicative update.  The evaluation, the kinematics and the update are
+also timed where a step's first iterations run them (at the predictor's iterate, at its increment:
+the rotations' atan2, tan, sin and cos run there, not at a zero step rotation).  Then the loop's
+bookkeeping part by part (an attempt's start, an iteration's glue, an accepted step's end, a stored
+step's recording) and a step's Newton in place, with its solves and updates switched off in turn
+(docs/performance.md section 20).  Prints microseconds per call and writes them to
 ``benchmarks/results-loop-kernels.json``.
 """
 
