@@ -1322,6 +1322,7 @@ def _row_product(indptr, indices, data, x, r):
 
 @njit(cache=True, inline="always", no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _dot12(Xi, a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5):
+    """``sum_j Xi[j] v_j`` over the 12 values ``v = (a, b)``, in order (also gebeam.kernels')."""
     acc = Xi[0] * a0
     acc += Xi[1] * a1
     acc += Xi[2] * a2

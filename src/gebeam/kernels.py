@@ -31,6 +31,8 @@ from numba.core import cgutils
 from numba.core.errors import TypingError
 from numba.extending import intrinsic
 
+from .blockband import _dot12  # sum_j Xi[j] v_j over 12 values, in order
+
 
 def _stack_pointer(dtype):
     """An intrinsic ``f(n)``: a pointer to ``n`` (a constant) items of ``dtype`` in the stack frame
@@ -1254,24 +1256,6 @@ def _expand_cholesky_6(conn, dof0, X, L, B):
         B[d0 + 3, 0] = z3 - _dot12(Xe[3], a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5)
         B[d0 + 4, 0] = z4 - _dot12(Xe[4], a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5)
         B[d0 + 5, 0] = z5 - _dot12(Xe[5], a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5)
-
-
-@njit(cache=True, inline="always", no_cpython_wrapper=True, no_cfunc_wrapper=True)
-def _dot12(Xi, a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5):
-    """``sum_j Xi[j] v_j`` over the 12 values ``v = (a, b)``, in order."""
-    acc = Xi[0] * a0
-    acc += Xi[1] * a1
-    acc += Xi[2] * a2
-    acc += Xi[3] * a3
-    acc += Xi[4] * a4
-    acc += Xi[5] * a5
-    acc += Xi[6] * b0
-    acc += Xi[7] * b1
-    acc += Xi[8] * b2
-    acc += Xi[9] * b3
-    acc += Xi[10] * b4
-    acc += Xi[11] * b5
-    return acc
 
 
 @njit(cache=True, nogil=True)
