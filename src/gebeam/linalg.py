@@ -270,6 +270,17 @@ class SystemMatrix:
         return Factorization(self)
 
 
+def _interior_blocks(blocks, inner, bw):
+    """The condensed elements' interior blocks ``Kii`` (ne, 6m, 6m), gathered from the band
+    ``blocks`` for their interior node positions ``inner`` (ne, m)."""
+    ne, m = inner.shape
+    Kii = np.empty((ne, m, 6, m, 6))
+    for a in range(m):  # m interior nodes per element (1 quadratic, 2 cubic): not an element loop
+        for b in range(m):
+            Kii[:, a, :, b, :] = blocks[inner[:, a], bw + inner[:, b] - inner[:, a]]
+    return Kii.reshape(ne, 6 * m, 6 * m)
+
+
 def _sym_negatives(blocks) -> int:
     """Negative eigenvalues of the symmetric parts of a stack of square blocks."""
     if blocks.size == 0:
@@ -326,11 +337,7 @@ class Factorization:
                 continue
             inner = s.perm[g.conn[:, 1:-1]]  # (ne, m) node positions
             ne, m = inner.shape
-            Kii = np.empty((ne, m, 6, m, 6))
-            for a in range(m):
-                for b in range(m):
-                    Kii[:, a, :, b, :] = blocks[inner[:, a], bw + inner[:, b] - inner[:, a]]
-            Kii = Kii.reshape(ne, 6 * m, 6 * m)
+            Kii = _interior_blocks(blocks, inner, bw)
             Kii_inv = np.empty_like(Kii)
             sg, ld = blockband.inverse_logdet(Kii, Kii_inv)
             if sg == 0.0 or not np.isfinite(ld):
@@ -550,11 +557,7 @@ class CholeskyFactor:
                 continue
             inner = s.perm[g.conn[:, 1:-1]]  # (ne, m) node positions
             ne, m = inner.shape
-            Kii = np.empty((ne, m, 6, m, 6))
-            for a in range(m):
-                for b in range(m):
-                    Kii[:, a, :, b, :] = matrix.blocks[inner[:, a], bw + inner[:, b] - inner[:, a]]
-            Kii = Kii.reshape(ne, 6 * m, 6 * m)
+            Kii = _interior_blocks(matrix.blocks, inner, bw)
             L = np.empty_like(Kii)
             if blockband.cholesky_blocks(Kii, L):
                 return None
