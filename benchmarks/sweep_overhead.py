@@ -184,42 +184,12 @@ def splits(reps: int = 300) -> dict:
     perf_counter around each function, exclusive of the other parts it calls), and ``rest``: the
     case less its parts (run_case's, analysis.run's and solve_dynamic's own work, the state, the
     grid).  Best of 5 repetitions of ``reps`` consecutive cases of the EI study, as a worker runs them."""
-    import importlib
-
     from gebeam import study as S
 
     st = S.load_study(_study(Path(tempfile.mkdtemp()), reps, 0.1))
     parts_, ovs = st.parts, [st.case_overrides(c) for c in range(reps)]
     acc, stack = {}, []
-
-    def wrap(owner, name, key):
-        f = getattr(owner, name)
-
-        def timed(*a, **k):
-            stack.append(0.0)
-            t0 = time.perf_counter()
-            try:
-                return f(*a, **k)
-            finally:
-                dt = time.perf_counter() - t0
-                inner = stack.pop()
-                acc[key] = acc.get(key, 0.0) + dt - inner
-                if stack:
-                    stack[-1] += dt
-        setattr(owner, name, timed)
-        return owner, name, f
-
-    undo = []
-    for key, _, module, path in SPLITS:
-        try:
-            owner = importlib.import_module(module)
-            *chain, name = path.split(".")
-            for c in chain:
-                owner = getattr(owner, c)
-            getattr(owner, name)
-        except (ImportError, AttributeError):
-            continue
-        undo.append(wrap(owner, name, key))
+    undo = _wrap_parts(SPLITS, acc, stack)
     try:
         for i in range(min(20, reps)):
             S.run_case(parts_, ovs[i])
