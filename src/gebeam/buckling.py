@@ -225,18 +225,6 @@ def _standard_pairs(chol, Bc, n: int, tol: float = TOL, seed: int = 0, ncv: int 
     return lam, vec
 
 
-def _assign(dst, src):
-    """``dst``'s arrays (configuration, rates, Gauss-point rotations and curvatures) set to
-    ``src``'s in place: a copy of a state into another of the same system without new arrays."""
-    for name in ("x", "q", "v", "a", "W", "A"):
-        np.copyto(getattr(dst, name), getattr(src, name))
-    for (Qd, Kd), (Qs, Ks) in zip(dst.gauss, src.gauss):
-        np.copyto(Qd, Qs)
-        np.copyto(Kd, Ks)
-    for k, v in src.aux.items():
-        np.copyto(dst.aux[k], v)
-
-
 class _OutsideRows(Exception):
     """A product of the standard form's operator was not zero outside the basis' rows."""
 
@@ -365,10 +353,10 @@ def solve_buckling(model: Model, settings: BucklingSettings | None = None, prelo
     # B = -K_1 of eq. (3) (or (2)): the two tangents' difference times -1 / (2 eps): the first
     # tangent a copy of ours, the second the system's own assembly
     Km = tangent(work, f0 - eps)
-    _assign(work, base)
+    work.assign(base)
     system.update(work, eps * u)
     Kp = tangent(work, f0 + eps, copy=False)
-    _assign(work, base)
+    work.assign(base)
     if s.corotated:  # eq. (3): the nodes' prebuckling rotations taken out of the two tangents
         Km, Kp = _corotate(Km, -eps * u), _corotate(Kp, eps * u)
     c = 0.5 / eps

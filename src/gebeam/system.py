@@ -53,6 +53,18 @@ class State:
                        A=_f8(self.A), gauss=[(_f8(Q), _f8(K)) for Q, K in self.gauss],
                        aux={k: np.array(v, copy=True) for k, v in self.aux.items()})
 
+    def assign(self, other: State) -> None:
+        """This state's arrays (configuration, rates, Gauss-point rotations and curvatures, the
+        integrator's) set to ``other``'s in place: :meth:`copy` into a state of the same system,
+        without new arrays."""
+        for name in ("x", "q", "v", "a", "W", "A"):
+            np.copyto(getattr(self, name), getattr(other, name))
+        for (Qd, Kd), (Qs, Ks) in zip(self.gauss, other.gauss):
+            np.copyto(Qd, Qs)
+            np.copyto(Kd, Ks)
+        for k, v in other.aux.items():
+            np.copyto(self.aux[k], v)
+
     def is_finite(self) -> bool:
         # a sum is finite only if every term is (a NaN or infinity propagates; finite values of a
         # state never sum to an overflow)
